@@ -1,0 +1,124 @@
+"""The one-sided Hertz contact law, as a numpy reference and as an OpenMM force.
+
+    V(r) = K (max(0, σ_ij - r) / σ_ij)^α,   σ_ij = R_i + R_j,
+
+with α = 5/2 for Hertzian disks (α = 2 is the harmonic soft-disk case).  The paper
+writes V(δ) = K (δ/2R)^{5/2} with 2R the mean diameter; for equal disks the two agree,
+and for polydisperse packings we scale by σ_ij as in the standard jamming model
+(O'Hern et al. 2003) but without its 1/α prefactor.  Purely repulsive: exactly zero at
+and beyond contact, no attraction.
+
+Reduced units throughout: lengths in σ (mean diameter), energies in K.  OpenMM's own units
+(nm, amu, ps, kJ/mol) form a consistent set, so reduced numbers pass through unchanged:
+1 nm ≡ σ, 1 amu ≡ m, 1 kJ/mol ≡ K and hence 1 ps ≡ τ = σ (m/K)^{1/2}.
+
+References
+----------
+C. S. O'Hern, L. E. Silbert, A. J. Liu, S. R. Nagel, Phys. Rev. E 68, 011306 (2003),
+doi:10.1103/PhysRevE.68.011306.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import openmm
+
+__all__ = ["hertz_energy", "hertz_force_magnitude", "hertz_force", "HERTZ_ALPHA"]
+
+#: Hertz exponent for elastic disks/spheres.
+HERTZ_ALPHA = 2.5
+
+# NOTE: max(0, .)^alpha rather than step(.)*(.)^alpha (a negative base to a fractional
+# power is NaN and 0*NaN is NaN) or x*x*sqrt(x) (its derivative at contact is 0*inf).
+ENERGY_EXPRESSION = "granular_K*max(0, 1 - r/sig)^granular_alpha; sig = R1 + R2"
+
+
+def _check_law(K, alpha):
+    if not (np.isfinite(K) and K > 0):
+        raise ValueError(f"K={K!r} must be a finite stiffness > 0 (in reduced units K=1)")
+    if not (np.isfinite(alpha) and alpha >= 2):
+        raise ValueError(f"alpha={alpha!r} must be >= 2 (5/2 Hertz, 2 harmonic)")
+
+
+def hertz_energy(r, sigma, *, K=1.0, alpha=HERTZ_ALPHA):
+    """Pair energy V(r) = K (max(0, σ - r)/σ)^α.
+
+    Parameters
+    ----------
+    r : array_like
+        Centre distance, in σ.
+    sigma : array_like
+        Contact distance σ_ij = R_i + R_j, in σ.
+    K : float
+        Energy scale, in K (1 in reduced units).
+    alpha : float
+        Exponent (5/2 Hertz, 2 harmonic).
+
+    Returns
+    -------
+    ndarray
+        Energy, in K.
+    """
+    _check_law(K, alpha)
+    strain = np.maximum(0.0, 1.0 - np.asarray(r, float) / np.asarray(sigma, float))
+    return K * strain**alpha
+
+
+def hertz_force_magnitude(r, sigma, *, K=1.0, alpha=HERTZ_ALPHA):
+    """Repulsive force -dV/dr = (α K / σ) (max(0, σ - r)/σ)^(α-1).
+
+    Parameters
+    ----------
+    r, sigma, K, alpha
+        As in :func:`hertz_energy`.
+
+    Returns
+    -------
+    ndarray
+        Force magnitude along the line of centres, in K/σ (≥ 0: pushes apart).
+    """
+    _check_law(K, alpha)
+    sigma = np.asarray(sigma, float)
+    strain = np.maximum(0.0, 1.0 - np.asarray(r, float) / sigma)
+    return alpha * K / sigma * strain ** (alpha - 1.0)
+
+
+def hertz_force(radii, *, K=1.0, alpha=HERTZ_ALPHA, periodic=False, cutoff=None):
+    """The Hertz law as an OpenMM ``CustomNonbondedForce``.
+
+    Parameters
+    ----------
+    radii : array_like, shape (n,)
+        Per-particle radius R_i, in σ (the per-particle parameter ``R``).
+    K : float
+        Energy scale (global parameter ``granular_K``), in K.
+    alpha : float
+        Exponent (global parameter ``granular_alpha``).
+    periodic : bool
+        Use ``CutoffPeriodic`` (minimum image in the context's box) rather than
+        ``CutoffNonPeriodic``.
+    cutoff : float, optional
+        Neighbour cutoff, in σ; defaults to the largest possible contact distance
+        2 max(R).  It only limits the search: V is exactly zero beyond σ_ij.
+
+    Returns
+    -------
+    openmm.CustomNonbondedForce
+    """
+    _check_law(K, alpha)
+    radii = np.asarray(radii, float)
+    force = openmm.CustomNonbondedForce(ENERGY_EXPRESSION)
+    force.setName("HertzContact")
+    force.addGlobalParameter("granular_K", float(K))
+    force.addGlobalParameter("granular_alpha", float(alpha))
+    force.addPerParticleParameter("R")
+    for radius in radii:
+        force.addParticle([float(radius)])
+    force.setNonbondedMethod(
+        openmm.CustomNonbondedForce.CutoffPeriodic if periodic
+        else openmm.CustomNonbondedForce.CutoffNonPeriodic
+    )
+    force.setCutoffDistance(float(2.0 * radii.max() if cutoff is None else cutoff))
+    force.setUseSwitchingFunction(False)
+    force.setUseLongRangeCorrection(False)
+    return force

@@ -1,0 +1,138 @@
+"""Bins along the impact direction x, and the impulse on the leftmost bin.
+
+The paper "discretizes the packings into bins along the x-direction" and "imparts an
+initial speed U_p to the left most bin".  Bins are fixed in the lab frame.
+
+Scale invariance at zero pressure: with V ∝ δ^{5/2} and no pre-compression there is no
+intrinsic velocity scale, so a run at impact speed U_p maps onto one at U_p' by
+v → v U_p'/U_p and t → t (U_p/U_p')^{1/5}, up to geometric corrections of relative order
+δ/σ ~ U_p^{4/5}.  A small U_p (default 0.01, δ/σ ≈ 0.02) therefore loses no generality,
+while a large one leaves the small-strain range where the Hertz law holds (the largest
+overlap of a chain's solitary wave is ≈ 0.74 σ at U_p = 1).
+
+Reduced units throughout: lengths in σ, velocities in σ/τ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Bins", "impulse_velocities", "DEFAULT_IMPACT_SPEED", "OVERLAP_WARNING"]
+
+#: Default impact speed U_p, in σ/τ.
+DEFAULT_IMPACT_SPEED = 0.01
+
+#: Relative overlap δ/σ above which a run warns that the Hertz law is stretched.
+OVERLAP_WARNING = 0.1
+
+
+@dataclass(frozen=True)
+class Bins:
+    """Equal bins along x, fixed in the lab frame.
+
+    Attributes
+    ----------
+    origin : float
+        Left edge of bin 0, in σ.
+    width : float
+        Bin width, in σ (default one diameter).
+    count : int
+        Number of bins.
+    """
+
+    origin: float
+    width: float
+    count: int
+
+    def __post_init__(self):
+        if not (np.isfinite(self.width) and self.width > 0):
+            raise ValueError(f"bin width={self.width!r} must be a finite length > 0 (in σ)")
+        if int(self.count) != self.count or self.count < 1:
+            raise ValueError(f"bin count={self.count!r} must be an integer >= 1")
+
+    @classmethod
+    def covering(cls, packing, width=1.0, *, origin=None):
+        """Bins that cover the packing's x domain.
+
+        Parameters
+        ----------
+        packing : Packing
+        width : float
+            Bin width, in σ.
+        origin : float, optional
+            Left edge of bin 0, in σ.  Default: the leftmost grain centre, so that bin 0
+            holds the leftmost column of grains.
+        """
+        if not (np.isfinite(width) and width > 0):
+            raise ValueError(f"bin_width={width!r} must be a finite length > 0 (in σ)")
+        x0 = float(packing.positions[:, 0].min()) if origin is None else float(origin)
+        span = float(packing.box[0]) - x0
+        return cls(x0, float(width), max(1, int(np.ceil(span / width))))
+
+    @property
+    def centers(self) -> np.ndarray:
+        """Bin centres, in σ."""
+        return self.origin + self.width * (np.arange(self.count) + 0.5)
+
+    def index(self, x) -> np.ndarray:
+        """Bin index of each x (−1 or ``count`` outside the bins)."""
+        k = np.floor((np.asarray(x, float) - self.origin) / self.width).astype(int)
+        return np.clip(k, -1, self.count)
+
+    def average(self, x, values):
+        """Per-bin count and mean of ``values`` for particles at ``x``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n,)
+            Particle x positions, in σ.
+        values : ndarray, shape (n,) or (n, k)
+            Per-particle quantities.
+
+        Returns
+        -------
+        count : ndarray of int, shape (count,)
+        mean : ndarray, shape (count,) or (count, k)
+            NaN in empty bins.
+        """
+        k = self.index(x)
+        inside = (k >= 0) & (k < self.count)
+        k = k[inside]
+        values = np.asarray(values, float)[inside]
+        count = np.bincount(k, minlength=self.count)
+        flat = values.reshape(len(k), -1)
+        sums = np.stack([np.bincount(k, weights=flat[:, c], minlength=self.count)
+                         for c in range(flat.shape[1])], axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = sums / count[:, None]
+        return count, mean.reshape((self.count,) + values.shape[1:])
+
+
+def impulse_velocities(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, bins=None):
+    """Initial velocities: v_x = U_p for every grain in the leftmost bin, all others at rest.
+
+    Parameters
+    ----------
+    packing : Packing
+    impact_speed : float
+        U_p, in σ/τ (> 0).
+    bins : Bins, optional
+        Default ``Bins.covering(packing)`` (width 1 σ, starting at the leftmost grain).
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+        Velocities, in σ/τ.
+    """
+    if not (np.isfinite(impact_speed) and impact_speed > 0):
+        raise ValueError(f"impact_speed={impact_speed!r} must be a finite speed > 0 (in σ/τ)")
+    bins = Bins.covering(packing) if bins is None else bins
+    hit = bins.index(packing.positions[:, 0]) == 0
+    if not hit.any():
+        raise ValueError(f"the leftmost bin [{bins.origin:g}, {bins.origin + bins.width:g}) "
+                         f"holds no grain")
+    v = np.zeros((packing.n, 2))
+    v[hit, 0] = impact_speed
+    return v

@@ -1,0 +1,174 @@
+"""Energy-conserving integration: velocity Verlet, and the time step it needs.
+
+Two routes give the same trajectory (positions agree to round-off):
+
+* OpenMM's ``VerletIntegrator`` is leapfrog: its ``State`` velocities lag the positions
+  by half a step, v(t - dt/2).  The package synchronises them where they are read,
+  v(t) = v(t - dt/2) + (dt/2) f(t)/m (:func:`openmm_granular.simulation.read_state`).
+* :class:`VelocityVerletIntegrator` (a ``CustomIntegrator``) keeps v(t) synchronous
+  directly, at a measured extra cost per step (see ``benchmarks/``).
+
+Reduced units throughout: time in τ = σ (m/K)^{1/2}, velocities in σ/τ.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import openmm
+from openmm import unit
+
+from .forces import HERTZ_ALPHA
+
+__all__ = [
+    "VelocityVerletIntegrator",
+    "velocity_lag",
+    "collision_time",
+    "default_timestep",
+    "check_timestep",
+    "STEPS_PER_COLLISION",
+    "MIN_STEPS_PER_COLLISION",
+]
+
+#: Default number of time steps per Hertz two-body collision (dt = t_c / this).
+STEPS_PER_COLLISION = 200
+
+#: Coarsest allowed resolution of a collision: dt > t_c / this is refused.
+MIN_STEPS_PER_COLLISION = 10
+
+_MARKER = "granular_velocity_verlet"
+
+
+class VelocityVerletIntegrator(openmm.CustomIntegrator):
+    """Velocity Verlet with velocities synchronous with positions.
+
+    ``v += dt/2 f/m; x += dt v; v += dt/2 f/m`` (one force evaluation per step).  The
+    global variable ``granular_velocity_verlet`` marks it, so that it is recognised even
+    after an XML round trip, when the Python subclass is lost.
+
+    Parameters
+    ----------
+    timestep : float
+        Time step, in τ.
+    """
+
+    def __init__(self, timestep):
+        super().__init__(float(timestep))
+        self.addGlobalVariable(_MARKER, 1.0)
+        self.addUpdateContextState()
+        self.addComputePerDof("v", "v + 0.5*dt*f/m")
+        self.addComputePerDof("x", "x + dt*v")
+        self.addComputePerDof("v", "v + 0.5*dt*f/m")
+
+
+def _is_velocity_verlet(integrator):
+    if not isinstance(integrator, openmm.CustomIntegrator):
+        return False
+    names = [integrator.getGlobalVariableName(k) for k in range(integrator.getNumGlobalVariables())]
+    return _MARKER in names
+
+
+def velocity_lag(integrator):
+    """How far a ``State``'s velocities lag its positions, in τ.
+
+    Parameters
+    ----------
+    integrator : openmm.Integrator
+        ``VerletIntegrator`` (lag dt/2) or :class:`VelocityVerletIntegrator` (lag 0).
+
+    Returns
+    -------
+    float
+    """
+    if _is_velocity_verlet(integrator):
+        return 0.0
+    if isinstance(integrator, openmm.VerletIntegrator):
+        return 0.5 * integrator.getStepSize().value_in_unit(unit.picosecond)
+    raise TypeError(
+        f"{type(integrator).__name__} is not an energy-conserving integrator this package "
+        f"knows; use openmm.VerletIntegrator or VelocityVerletIntegrator"
+    )
+
+
+def _hertz_collision_integral(alpha):
+    """∫_0^1 du / sqrt(1 - u^α) = √π Γ(1 + 1/α) / Γ(1/2 + 1/α)."""
+    return math.sqrt(math.pi) * math.gamma(1 + 1 / alpha) / math.gamma(0.5 + 1 / alpha)
+
+
+def collision_time(speed, *, reduced_mass=0.5, K=1.0, alpha=HERTZ_ALPHA):
+    """Duration of a two-body collision under V = K (δ/σ)^α, σ = 1.
+
+    Parameters
+    ----------
+    speed : float
+        Relative approach speed, in σ/τ.
+    reduced_mass : float
+        μ = m_1 m_2/(m_1 + m_2), in m (1/2 for two mean grains).
+    K, alpha : float
+        The contact law.
+
+    Returns
+    -------
+    float
+        t_c = 2 (δ_max / v) ∫_0^1 du/√(1 - u^α), with δ_max = (μ v²/2K)^{1/α}, in τ.
+        For α = 5/2 the integral is 1.4716; t_c ∝ v^{-1/5}.
+    """
+    if not (np.isfinite(speed) and speed > 0):
+        raise ValueError(f"speed={speed!r} must be a finite velocity > 0 (in σ/τ)")
+    delta_max = (reduced_mass * speed**2 / (2.0 * K)) ** (1.0 / alpha)
+    return 2.0 * delta_max / speed * _hertz_collision_integral(alpha)
+
+
+def _min_reduced_mass(masses):
+    m = np.sort(np.asarray(masses, float))
+    return m[0] * m[1] / (m[0] + m[1]) if m.size > 1 else 0.5 * m[0]
+
+
+def default_timestep(speed, masses, *, K=1.0, alpha=HERTZ_ALPHA,
+                     steps_per_collision=STEPS_PER_COLLISION):
+    """Time step t_c / ``steps_per_collision`` for the lightest pair hit at ``speed``.
+
+    Parameters
+    ----------
+    speed : float
+        Largest relative speed expected (the impact speed U_p), in σ/τ.
+    masses : array_like
+        Grain masses, in m; the two lightest set the reduced mass.
+    K, alpha : float
+        The contact law.
+    steps_per_collision : float
+        Resolution of a collision.
+
+    Returns
+    -------
+    float
+        Time step, in τ.
+    """
+    return collision_time(speed, reduced_mass=_min_reduced_mass(masses), K=K,
+                          alpha=alpha) / steps_per_collision
+
+
+def check_timestep(dt, speed, masses, *, K=1.0, alpha=HERTZ_ALPHA):
+    """Refuse a time step that resolves a collision by fewer than 10 steps.
+
+    Velocity Verlet is unstable for a harmonic contact above dt = 2/ω, about t_c/1.6; the
+    stiffening Hertz contact is worse, and the energy error of a coarse step is already
+    percent-level at t_c/10, so that is the limit.
+
+    Raises
+    ------
+    ValueError
+        Naming ``dt``, its value and the allowed range.
+    """
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt={dt!r} must be a finite time step > 0 (in τ)")
+    limit = default_timestep(speed, masses, K=K, alpha=alpha,
+                             steps_per_collision=MIN_STEPS_PER_COLLISION)
+    if dt > limit:
+        raise ValueError(
+            f"dt={dt:g} τ is beyond the stability limit: a collision at speed {speed:g} "
+            f"lasts t_c = {limit * MIN_STEPS_PER_COLLISION:.4g} τ, and dt must be <= "
+            f"t_c/{MIN_STEPS_PER_COLLISION} = {limit:.4g} τ"
+        )
+    return float(dt)

@@ -1,0 +1,218 @@
+"""Crystalline packings at zero pressure: the hexagonal lattice and the 1D chain.
+
+Every grain has diameter 1 and the grains just touch (zero overlap, zero pressure), so
+the packing sits in Nesterenko's "sonic vacuum".  Mass disorder is drawn per grain.
+
+Reduced units throughout: lengths in mean diameters σ, masses in mean masses m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .packing import Packing, PackingError
+
+__all__ = ["hexagonal", "chain", "draw_masses", "LAYER_SPACING", "ORIENTATIONS"]
+
+#: Distance between neighbouring close-packed rows of touching unit disks, √3/2 σ.
+LAYER_SPACING = np.sqrt(3.0) / 2.0
+
+#: Orientations of the hexagonal lattice relative to the impact direction x.
+ORIENTATIONS = ("layers", "rows")
+
+MASS_DISTRIBUTIONS = ("normal", "truncated")
+
+
+def draw_masses(n, mass_disorder, *, distribution="normal", bounds=(0.1, 1.9), seed=None):
+    """Draw grain masses m_i = 1 + ε ξ_i, with ξ_i standard normal.
+
+    Parameters
+    ----------
+    n : int
+        Number of grains.
+    mass_disorder : float
+        ε, the standard deviation of the relative mass (dimensionless, ≥ 0).  The paper
+        calls it the "variance ε" of a Gaussian mass distribution; we read ε as the
+        standard deviation, so that neighbouring mass ratios have variance ≈ 2ε².
+    distribution : {"normal", "truncated"}
+        ``"normal"``: a draw with any m_i ≤ 0 raises :class:`PackingError`.
+        ``"truncated"``: the normal distribution truncated to ``bounds`` by rejection
+        (symmetric bounds keep the mean mass 1; the realised standard deviation is then
+        below ε, and is what the packing records).
+    bounds : tuple of float
+        (m_min, m_max) for ``"truncated"``, in m; must satisfy 0 < m_min < 1 < m_max.
+    seed : int or None
+        Seed of ``numpy.random.default_rng``.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Masses, in m.
+    """
+    if not (np.isfinite(mass_disorder) and mass_disorder >= 0):
+        raise PackingError(f"mass_disorder={mass_disorder!r} must be a finite number >= 0")
+    if distribution not in MASS_DISTRIBUTIONS:
+        raise PackingError(
+            f"mass distribution {distribution!r} is unknown; use one of {MASS_DISTRIBUTIONS}"
+        )
+    lo, hi = bounds
+    if not 0 < lo < 1 < hi:
+        raise PackingError(f"mass bounds={bounds!r} must satisfy 0 < m_min < 1 < m_max")
+    if mass_disorder == 0:
+        return np.ones(n)
+    rng = np.random.default_rng(seed)
+    masses = 1.0 + mass_disorder * rng.standard_normal(n)
+    if distribution == "normal":
+        if np.any(masses <= 0):
+            k = int(np.argmin(masses))
+            raise PackingError(
+                f"mass_disorder={mass_disorder:g} drew a non-positive mass (m[{k}] = "
+                f"{masses[k]:.3g}) with seed={seed}; use a smaller mass_disorder (a draw of "
+                f"{n} grains stays positive with high probability for ε < ~0.25) or "
+                f"distribution='truncated'"
+            )
+        return masses
+    bad = (masses < lo) | (masses > hi)
+    while np.any(bad):
+        masses[bad] = 1.0 + mass_disorder * rng.standard_normal(int(bad.sum()))
+        bad = (masses < lo) | (masses > hi)
+    return masses
+
+
+def _resolve_seed(seed, mass_disorder):
+    """Random packings always record the seed that made them."""
+    if seed is None and mass_disorder > 0:
+        seed = int(np.random.SeedSequence().entropy % (2**63))
+    return seed
+
+
+def _check_count(name, value, minimum):
+    if int(value) != value or value < minimum:
+        raise PackingError(f"{name}={value!r} must be an integer >= {minimum}")
+    return int(value)
+
+
+def _check_room(room):
+    left, right = room
+    if not (np.isfinite(left) and np.isfinite(right) and left >= 0 and right >= 0):
+        raise PackingError(f"room={room!r} must be two finite lengths >= 0 (in σ)")
+    return float(left), float(right)
+
+
+def hexagonal(nx, ny, *, orientation="layers", mass_disorder=0.0,
+              mass_distribution="normal", seed=None, periodic_x=False, room=(1.0, 10.0)):
+    """A triangular lattice of touching unit disks, periodic in y, open (or periodic) in x.
+
+    Parameters
+    ----------
+    nx, ny : int
+        Lattice size.  ``"layers"``: ``nx`` close-packed layers along x, each of ``ny``
+        grains spaced 1 σ along y.  ``"rows"``: ``ny`` close-packed rows along x, each of
+        ``nx`` grains; ``ny`` must be even for the rows to close periodically in y.
+    orientation : {"layers", "rows"}
+        ``"layers"`` (default): close-packed rows run along y, so the lattice is a stack
+        of layers perpendicular to the impact direction x (spacing √3/2 σ; each grain
+        touches two grains of the next layer at ±30°).  A planar wave is then exactly
+        one-dimensional and, by symmetry, v_y stays 0: this is why it is the default.
+        ``"rows"``: close-packed rows along x (x = i + j%2 / 2, y = j √3/2; contacts at 0°
+        and ±60°); its planar wave is unstable to transverse perturbations grown from
+        round-off, so two platforms drift apart after some time.
+    mass_disorder : float
+        ε, the standard deviation of the relative grain mass (see :func:`draw_masses`).
+    mass_distribution : {"normal", "truncated"}
+        See :func:`draw_masses`.
+    seed : int or None
+        Seed for the masses; drawn and recorded if None and ``mass_disorder > 0``.
+    periodic_x : bool
+        Make x periodic too (a closed box, for the fluctuating state and momentum tests).
+        In ``"layers"`` ``nx`` must then be even.
+    room : tuple of float
+        Open x only: empty space (σ) left of the lattice and right of it; the right room
+        lets the far end expand when the wave arrives.
+
+    Returns
+    -------
+    Packing
+
+    Examples
+    --------
+    >>> p = hexagonal(10, 4, mass_disorder=0.05, seed=1)
+    >>> p.n, p.periodic
+    (40, (False, True))
+    """
+    if orientation not in ORIENTATIONS:
+        raise PackingError(f"orientation={orientation!r} is unknown; use one of {ORIENTATIONS}")
+    nx = _check_count("nx", nx, 2)
+    # a periodic axis must be longer than twice the contact distance (1 σ), or a grain
+    # would meet two images of the same neighbour
+    ny = _check_count("ny", ny, 3 if orientation == "layers" else 4)
+    left, right = _check_room(room)
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    # NOTE: no grain sits on a periodic boundary (offset by a quarter spacing): a grain at
+    # y = -1e-18 wraps to exactly L, which the Reference platform's voxel neighbour list
+    # (OpenMM 8.6) then misses, silently dropping its contacts.
+    if orientation == "layers":
+        x = (i + 0.5) * LAYER_SPACING
+        y = j + 0.5 * (i % 2) + 0.25
+        ly = float(ny)
+        period_x = nx * LAYER_SPACING
+        if periodic_x and nx % 2:
+            raise PackingError(f"nx={nx} must be even for a 'layers' lattice periodic in x")
+    else:
+        if ny % 2:
+            raise PackingError(
+                f"ny={ny} must be even: 'rows' alternate their x offset, so an odd number "
+                f"of rows cannot close periodically in y"
+            )
+        x = i + 0.5 * (j % 2) + 0.25
+        y = (j + 0.5) * LAYER_SPACING
+        ly = ny * LAYER_SPACING
+        period_x = float(nx)
+    if periodic_x:
+        if period_x <= 2.0:
+            raise PackingError(f"nx={nx} is too small for a periodic x (period must exceed 2 σ)")
+        lx = period_x
+    else:
+        x = x - x.min() + left + 0.5
+        lx = float(x.max() + 0.5 + right)
+    seed = _resolve_seed(seed, mass_disorder)
+    masses = draw_masses(nx * ny, mass_disorder, distribution=mass_distribution, seed=seed)
+    params = dict(nx=nx, ny=ny, orientation=orientation, mass_disorder=float(mass_disorder),
+                  mass_distribution=mass_distribution, periodic_x=bool(periodic_x),
+                  room=[left, right])
+    return Packing(np.column_stack([x, y]), np.full(nx * ny, 0.5), masses,
+                   np.array([lx, ly]), (bool(periodic_x), True), "hexagonal", params, seed)
+
+
+def chain(n, *, mass_disorder=0.0, mass_distribution="normal", seed=None, room=(1.0, 10.0)):
+    """A 1D chain of touching unit beads along x (open at both ends).
+
+    Parameters
+    ----------
+    n : int
+        Number of beads (≥ 2).
+    mass_disorder, mass_distribution, seed
+        As in :func:`hexagonal`.
+    room : tuple of float
+        Empty space (σ) left and right of the chain.
+
+    Returns
+    -------
+    Packing
+        Beads at y = 0.5 in an open domain of height 1; they never move in y.
+
+    Examples
+    --------
+    >>> chain(5).positions[:, 0]
+    array([1.5, 2.5, 3.5, 4.5, 5.5])
+    """
+    n = _check_count("n", n, 2)
+    left, right = _check_room(room)
+    x = left + 0.5 + np.arange(n, dtype=float)
+    seed = _resolve_seed(seed, mass_disorder)
+    masses = draw_masses(n, mass_disorder, distribution=mass_distribution, seed=seed)
+    params = dict(n=n, mass_disorder=float(mass_disorder), mass_distribution=mass_distribution,
+                  room=[left, right])
+    return Packing(np.column_stack([x, np.full(n, 0.5)]), np.full(n, 0.5), masses,
+                   np.array([x[-1] + 0.5 + right, 1.0]), (False, False), "chain", params, seed)

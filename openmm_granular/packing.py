@@ -1,0 +1,212 @@
+"""The :class:`Packing`: an immutable set of disks in a 2D box, and its HDF5 form.
+
+Reduced units throughout: lengths in mean diameters σ, masses in mean masses m.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .contacts import find_contacts
+
+__all__ = ["Packing", "save_packing", "load_packing", "PackingError"]
+
+FORMAT_NAME = "openmm-granular packing"
+FORMAT_VERSION = 1
+
+
+class PackingError(ValueError):
+    """A packing that cannot be simulated as given (bad geometry, masses or radii)."""
+
+
+def _readonly(array, dtype=float):
+    out = np.array(array, dtype=dtype, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Packing:
+    """Disks in a 2D box: positions, radii, masses, box and which axes are periodic.
+
+    The arrays are copied and made read-only, so a packing never changes once built.
+
+    Parameters
+    ----------
+    positions : array_like, shape (n, 2)
+        Disk centres, in σ.  Along an open axis they must lie inside [0, L].
+    radii : array_like, shape (n,)
+        Disk radii, in σ (a monodisperse packing has radii 0.5).
+    masses : array_like, shape (n,)
+        Disk masses, in m.
+    box : array_like, shape (2,)
+        Box lengths (L_x, L_y), in σ.  Along a periodic axis, the period; along an
+        open axis, the length of the domain the grains must stay in.
+    periodic : tuple of bool, shape (2,)
+        Whether x and y are periodic.
+    kind : str
+        What built the packing (``"hexagonal"``, ``"chain"``, ...).
+    params : dict
+        The builder's parameters (JSON-serialisable), kept for provenance.
+    seed : int or None
+        Random seed of the builder, if it drew random numbers.
+    """
+
+    positions: np.ndarray
+    radii: np.ndarray
+    masses: np.ndarray
+    box: np.ndarray
+    periodic: tuple
+    kind: str = "custom"
+    params: dict = field(default_factory=dict)
+    seed: int | None = None
+
+    def __post_init__(self):
+        pos = _readonly(self.positions)
+        radii = _readonly(self.radii)
+        masses = _readonly(self.masses)
+        box = _readonly(self.box)
+        periodic = tuple(bool(p) for p in np.broadcast_to(self.periodic, (2,)))
+        if pos.ndim != 2 or pos.shape[1] != 2:
+            raise PackingError(f"positions must have shape (n, 2), got {pos.shape}")
+        n = pos.shape[0]
+        if n < 1:
+            raise PackingError("a packing needs at least one particle")
+        for name, arr in (("radii", radii), ("masses", masses)):
+            if arr.shape != (n,):
+                raise PackingError(f"{name} must have shape ({n},), got {arr.shape}")
+        if box.shape != (2,):
+            raise PackingError(f"box must have shape (2,), got {box.shape}")
+        for name, arr in (("positions", pos), ("radii", radii), ("masses", masses), ("box", box)):
+            if not np.all(np.isfinite(arr)):
+                raise PackingError(f"{name} contains NaN or inf")
+        if np.any(radii <= 0):
+            raise PackingError(f"radii must be > 0 (smallest is {radii.min():g})")
+        if np.any(masses <= 0):
+            k = int(np.argmin(masses))
+            raise PackingError(f"masses must be > 0 (particle {k} has mass {masses[k]:g})")
+        if np.any(box <= 0):
+            raise PackingError(f"box lengths must be > 0, got {box.tolist()}")
+        for axis, name in enumerate("xy"):
+            if not periodic[axis]:
+                lo, hi = pos[:, axis].min(), pos[:, axis].max()
+                if lo < 0 or hi > box[axis]:
+                    raise PackingError(
+                        f"open axis {name}: positions span [{lo:g}, {hi:g}], outside the "
+                        f"domain [0, {box[axis]:g}]"
+                    )
+        object.__setattr__(self, "positions", pos)
+        object.__setattr__(self, "radii", radii)
+        object.__setattr__(self, "masses", masses)
+        object.__setattr__(self, "box", box)
+        object.__setattr__(self, "periodic", periodic)
+        object.__setattr__(self, "params", dict(self.params))
+
+    @property
+    def n(self) -> int:
+        """Number of particles."""
+        return self.positions.shape[0]
+
+    def contacts(self, *, margin=0.0):
+        """Pairs closer than contact (see :func:`openmm_granular.contacts.find_contacts`)."""
+        return find_contacts(self.positions, self.radii, self.box, self.periodic, margin=margin)
+
+    def check_overlaps(self, max_overlap=0.1):
+        """Raise :class:`PackingError` for coincident disks or overlaps beyond the Hertz range.
+
+        Parameters
+        ----------
+        max_overlap : float
+            Largest allowed relative overlap δ_ij/σ_ij (dimensionless).  The Hertz law is a
+            small-strain law; 0.1 is the default.  Pass ``np.inf`` to skip the check
+            (coincident disks are an error regardless).
+
+        Returns
+        -------
+        float
+            The largest relative overlap found.
+        """
+        c = self.contacts()
+        if c.distance.size and c.distance.min() < 1e-9 * c.sigma.max():
+            k = int(np.argmin(c.distance))
+            raise PackingError(
+                f"duplicate positions: particles {c.i[k]} and {c.j[k]} are at the same place"
+            )
+        worst = c.max_relative_overlap()
+        if worst > max_overlap:
+            k = int(np.argmax(c.relative_overlap))
+            raise PackingError(
+                f"particles {c.i[k]} and {c.j[k]} overlap by δ/σ = {worst:.3g}, beyond "
+                f"max_overlap={max_overlap:g}, outside the small-strain range of the Hertz "
+                f"law; pass a larger max_overlap to accept it"
+            )
+        return worst
+
+    def with_masses(self, masses) -> "Packing":
+        """A copy with other masses (same geometry and provenance)."""
+        return Packing(self.positions, self.radii, masses, self.box, self.periodic,
+                       self.kind, self.params, self.seed)
+
+
+def save_packing(packing: Packing, target, name="packing"):
+    """Write a packing into an HDF5 file or group.
+
+    Parameters
+    ----------
+    packing : Packing
+    target : str, Path or h5py.Group
+        A file name (created or overwritten only if it does not exist: an existing file
+        raises ``FileExistsError``) or an open group to write under.
+    name : str
+        Name of the group that holds the packing.
+    """
+    if isinstance(target, (str, Path)):
+        with h5py.File(target, "w-") as f:
+            return save_packing(packing, f, name)
+    g = target.create_group(name)
+    g.attrs["format"] = FORMAT_NAME
+    g.attrs["format_version"] = FORMAT_VERSION
+    g.attrs["units"] = "reduced: length sigma (mean diameter), mass m (mean mass)"
+    for key in ("positions", "radii", "masses"):
+        d = g.create_dataset(key, data=getattr(packing, key))
+        d.attrs["units"] = "m" if key == "masses" else "sigma"
+    g.attrs["box"] = packing.box
+    g.attrs["periodic"] = np.array(packing.periodic, dtype=bool)
+    g.attrs["kind"] = packing.kind
+    g.attrs["params"] = json.dumps(packing.params, sort_keys=True)
+    g.attrs["seed"] = -1 if packing.seed is None else int(packing.seed)
+    return g
+
+
+def load_packing(source, name="packing") -> Packing:
+    """Read a packing written by :func:`save_packing`.
+
+    Parameters
+    ----------
+    source : str, Path or h5py.Group
+        A file name or an open group that contains the packing group.
+    name : str
+        Name of the packing group.
+    """
+    if isinstance(source, (str, Path)):
+        with h5py.File(source, "r") as f:
+            return load_packing(f, name)
+    g = source[name]
+    if g.attrs.get("format") != FORMAT_NAME:
+        raise PackingError(f"{g.name} is not an {FORMAT_NAME} group")
+    seed = int(g.attrs["seed"])
+    return Packing(
+        positions=g["positions"][()],
+        radii=g["radii"][()],
+        masses=g["masses"][()],
+        box=g.attrs["box"],
+        periodic=tuple(bool(p) for p in g.attrs["periodic"]),
+        kind=str(g.attrs["kind"]),
+        params=json.loads(g.attrs["params"]),
+        seed=None if seed < 0 else seed,
+    )

@@ -1,0 +1,200 @@
+"""An ``openmm.app.Simulation`` of a packing, and synchronous reads of its state.
+
+Everything the package reports or analyses goes through :func:`read_state`, the one
+place where leapfrog velocities v(t - dt/2) become synchronous ones,
+v(t) = v(t - dt/2) + (dt/2) f(t)/m, so that kinetic and potential energy, positions and
+velocities all refer to the same instant.
+
+Reduced units throughout: σ, m, K, τ = σ (m/K)^{1/2}.
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+import openmm
+from openmm import app, unit
+
+from .forces import HERTZ_ALPHA
+from .integrators import VelocityVerletIntegrator, velocity_lag
+from .system import build_system, get_platform
+
+__all__ = ["make_simulation", "read_state", "set_velocities", "Snapshot", "INTEGRATORS"]
+
+#: Names accepted by :func:`make_simulation` for its ``integrator``.
+INTEGRATORS = ("verlet", "velocity-verlet")
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """The state of the grains at one instant, in the plane.
+
+    Attributes
+    ----------
+    step : int
+        Integration step.
+    time : float
+        Time, in τ.
+    positions : ndarray, shape (n, 2)
+        Unwrapped positions, in σ.
+    velocities : ndarray, shape (n, 2)
+        Velocities at the same instant as the positions, in σ/τ.
+    forces : ndarray, shape (n, 2)
+        Contact forces, in K/σ.
+    kinetic_energy, potential_energy : float
+        In K.
+    masses : ndarray, shape (n,)
+        Particle masses, in m.
+    max_abs_z : float
+        Largest |z| or |v_z| (σ, σ/τ): the dynamics is planar, so this stays exactly 0.
+    """
+
+    step: int
+    time: float
+    positions: np.ndarray
+    velocities: np.ndarray
+    forces: np.ndarray
+    kinetic_energy: float
+    potential_energy: float
+    masses: np.ndarray
+    max_abs_z: float
+
+    @property
+    def momentum(self) -> np.ndarray:
+        """Total momentum, shape (2,), in m σ/τ."""
+        return (self.masses[:, None] * self.velocities).sum(axis=0)
+
+    @property
+    def total_energy(self) -> float:
+        """Kinetic plus potential energy, in K."""
+        return self.kinetic_energy + self.potential_energy
+
+
+class _Reader:
+    """Per-simulation constants needed to synchronise a State: 1/m and the velocity lag."""
+
+    def __init__(self, simulation):
+        system = simulation.system
+        masses = np.array([system.getParticleMass(k).value_in_unit(unit.dalton)
+                           for k in range(system.getNumParticles())])
+        self.masses = masses
+        self.inverse_mass = (1.0 / masses)[:, None]
+        self.lag = velocity_lag(simulation.integrator)
+
+
+_READERS: "weakref.WeakKeyDictionary[app.Simulation, _Reader]" = weakref.WeakKeyDictionary()
+
+
+def _reader(simulation):
+    reader = _READERS.get(simulation)
+    if reader is None:
+        reader = _READERS[simulation] = _Reader(simulation)
+    return reader
+
+
+def read_state(simulation, state=None) -> Snapshot:
+    """Read a synchronous :class:`Snapshot` from a simulation (or a State it produced).
+
+    Parameters
+    ----------
+    simulation : openmm.app.Simulation
+    state : openmm.State, optional
+        A state with positions, velocities, forces and energy (what reporters of this
+        package request).  Fetched from the context when omitted.
+
+    Returns
+    -------
+    Snapshot
+    """
+    if state is None:
+        state = simulation.context.getState(getPositions=True, getVelocities=True,
+                                            getForces=True, getEnergy=True)
+    reader = _reader(simulation)
+    positions = state.getPositions(asNumpy=True).value_in_unit(unit.nanometer)
+    velocities = state.getVelocities(asNumpy=True).value_in_unit(unit.nanometer / unit.picosecond)
+    forces = state.getForces(asNumpy=True).value_in_unit(unit.kilojoule_per_mole / unit.nanometer)
+    max_abs_z = float(max(np.abs(positions[:, 2]).max(), np.abs(velocities[:, 2]).max()))
+    velocities = velocities[:, :2] + reader.lag * forces[:, :2] * reader.inverse_mass
+    kinetic = 0.5 * float(np.sum(reader.masses[:, None] * velocities**2))
+    return Snapshot(
+        step=int(state.getStepCount()),
+        time=state.getTime().value_in_unit(unit.picosecond),
+        positions=np.array(positions[:, :2]),
+        velocities=velocities,
+        forces=np.array(forces[:, :2]),
+        kinetic_energy=kinetic,
+        potential_energy=state.getPotentialEnergy().value_in_unit(unit.kilojoule_per_mole),
+        masses=reader.masses,
+        max_abs_z=max_abs_z,
+    )
+
+
+def set_velocities(simulation, velocities):
+    """Set synchronous velocities v(t) at the current positions.
+
+    For the leapfrog ``VerletIntegrator`` the context stores v(t - dt/2), so the velocities
+    are shifted back by (dt/2) f(t)/m; for velocity Verlet they are stored as given.
+
+    Parameters
+    ----------
+    simulation : openmm.app.Simulation
+    velocities : array_like, shape (n, 2)
+        In σ/τ.
+    """
+    velocities = np.asarray(velocities, float)
+    reader = _reader(simulation)
+    n = reader.masses.size
+    if velocities.shape != (n, 2) or not np.all(np.isfinite(velocities)):
+        raise ValueError(f"velocities must be a finite array of shape ({n}, 2)")
+    if reader.lag:
+        forces = simulation.context.getState(getForces=True).getForces(asNumpy=True)
+        forces = forces.value_in_unit(unit.kilojoule_per_mole / unit.nanometer)[:, :2]
+        velocities = velocities - reader.lag * forces * reader.inverse_mass
+    simulation.context.setVelocities(_to_3d(velocities))
+
+
+def _to_3d(xy):
+    return np.column_stack([xy, np.zeros(len(xy))])
+
+
+def make_simulation(packing, *, dt, platform="CPU", precision=None, threads=None,
+                    integrator="verlet", K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1):
+    """An ``openmm.app.Simulation`` of a packing, at rest, positions set.
+
+    Parameters
+    ----------
+    packing : Packing
+    dt : float
+        Time step, in τ (see :func:`openmm_granular.integrators.default_timestep`).
+    platform : str
+        OpenMM platform name (Reference, CPU, OpenCL, CUDA, HIP).
+    precision : {"single", "mixed", "double"}, optional
+        See :func:`openmm_granular.system.get_platform`.
+    threads : int, optional
+        CPU threads.
+    integrator : {"verlet", "velocity-verlet"}
+        OpenMM's leapfrog ``VerletIntegrator`` (velocities synchronised when read) or
+        :class:`VelocityVerletIntegrator`.  Both give the same trajectory.
+    K, alpha : float
+        The contact law (see :func:`openmm_granular.forces.hertz_force`).
+    max_overlap : float
+        Largest accepted relative overlap in the packing.
+
+    Returns
+    -------
+    openmm.app.Simulation
+    """
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator={integrator!r} is unknown; use one of {INTEGRATORS}")
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt={dt!r} must be a finite time step > 0 (in τ)")
+    plat, properties = get_platform(platform, precision=precision, threads=threads)
+    system, topology = build_system(packing, K=K, alpha=alpha, max_overlap=max_overlap)
+    integ = (openmm.VerletIntegrator(float(dt)) if integrator == "verlet"
+             else VelocityVerletIntegrator(float(dt)))
+    simulation = app.Simulation(topology, system, integ, plat, properties)
+    simulation.context.setPositions(_to_3d(packing.positions))
+    simulation.context.setVelocities(np.zeros((packing.n, 3)))
+    return simulation

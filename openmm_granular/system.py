@@ -1,0 +1,163 @@
+"""From a :class:`Packing` to an OpenMM ``System``, ``Topology`` and platform.
+
+The model is two-dimensional inside OpenMM's three-dimensional world: every particle sits
+at z = 0 with v_z = 0; all pair separations then lie in the plane, so f_z = 0 exactly and
+z, v_z stay exactly 0 for ever.  No thermostat, barostat or centre-of-mass remover is
+added: the dynamics is Newtonian and conserves energy.
+
+Reduced units throughout (σ, m, K; see :mod:`openmm_granular.forces`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import openmm
+from openmm import app
+
+from .forces import HERTZ_ALPHA, hertz_force
+
+__all__ = ["build_system", "box_vectors", "get_platform", "PLATFORMS", "PlatformError"]
+
+#: Platform names OpenMM may provide, in order of preference for speed.
+PLATFORMS = ("CUDA", "HIP", "OpenCL", "CPU", "Reference")
+
+PRECISIONS = ("single", "mixed", "double")
+
+#: Platforms whose precision is fixed by OpenMM.
+FIXED_PRECISION = {"Reference": "double", "CPU": "mixed"}
+
+
+class PlatformError(ValueError):
+    """An OpenMM platform or precision that is not available here."""
+
+
+def _cutoff(packing):
+    return 2.0 * float(packing.radii.max())
+
+
+def box_vectors(packing):
+    """OpenMM box lengths (3,) for a packing, in σ.
+
+    A periodic axis gets its period.  An open axis gets its domain length plus twice the
+    contact cutoff, so that no pair of grains inside the domain can interact through the
+    periodic image OpenMM imposes.  z gets four cutoffs (everything is at z = 0).
+
+    Parameters
+    ----------
+    packing : Packing
+
+    Returns
+    -------
+    ndarray, shape (3,)
+    """
+    cutoff = _cutoff(packing)
+    lengths = [packing.box[a] if packing.periodic[a] else packing.box[a] + 2.0 * cutoff
+               for a in range(2)]
+    return np.array(lengths + [4.0 * cutoff])
+
+
+def build_system(packing, *, K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1):
+    """Build the OpenMM ``System`` and ``Topology`` of a packing.
+
+    Parameters
+    ----------
+    packing : Packing
+    K : float
+        Contact stiffness, in K (1 in reduced units).
+    alpha : float
+        Contact exponent (5/2 Hertz, 2 harmonic).
+    max_overlap : float
+        Largest accepted relative overlap δ/σ in the packing; see
+        :meth:`Packing.check_overlaps`.
+
+    Returns
+    -------
+    system : openmm.System
+        Particles with the packing's masses and one Hertz ``CustomNonbondedForce``.
+    topology : openmm.app.Topology
+        One chain, one residue ``GRN`` with one atom ``G`` per grain, and the box, so that
+        ``openmm.app.Simulation``, its reporters and mdtraj work unchanged.
+    """
+    packing.check_overlaps(max_overlap)
+    cutoff = _cutoff(packing)
+    for axis, name in enumerate("xy"):
+        if packing.periodic[axis] and packing.box[axis] <= 2.0 * cutoff:
+            raise ValueError(
+                f"periodic box length L_{name}={packing.box[axis]:g} σ must exceed twice the "
+                f"contact distance ({2 * cutoff:g} σ)"
+            )
+    system = openmm.System()
+    for mass in packing.masses:
+        system.addParticle(float(mass))
+    periodic = any(packing.periodic)
+    system.addForce(hertz_force(packing.radii, K=K, alpha=alpha, periodic=periodic))
+    topology = app.Topology()
+    chain = topology.addChain("A")
+    for k in range(packing.n):
+        residue = topology.addResidue("GRN", chain, id=str(k + 1))
+        topology.addAtom("G", None, residue, id=str(k + 1))
+    if periodic:
+        lx, ly, lz = box_vectors(packing)
+        vectors = (openmm.Vec3(lx, 0, 0), openmm.Vec3(0, ly, 0), openmm.Vec3(0, 0, lz))
+        system.setDefaultPeriodicBoxVectors(*vectors)
+        topology.setPeriodicBoxVectors(vectors)
+    return system, topology
+
+
+def available_platforms():
+    """Names of the OpenMM platforms that loaded on this machine."""
+    return [openmm.Platform.getPlatform(k).getName() for k in range(openmm.Platform.getNumPlatforms())]
+
+
+def get_platform(name="CPU", *, precision=None, threads=None):
+    """Look up an OpenMM platform and the properties for the requested precision.
+
+    Parameters
+    ----------
+    name : str
+        ``"Reference"``, ``"CPU"``, ``"OpenCL"``, ``"CUDA"`` or ``"HIP"``.
+    precision : {"single", "mixed", "double"}, optional
+        GPU-style platforms (OpenCL, CUDA, HIP): default ``"mixed"``.  Reference is always
+        double and CPU always mixed (single-precision forces, double accumulation); asking
+        them for anything else raises.
+    threads : int, optional
+        CPU platform only: number of threads.
+
+    Returns
+    -------
+    platform : openmm.Platform
+    properties : dict
+        Platform properties to pass to ``openmm.Context``/``Simulation``.
+    """
+    have = available_platforms()
+    if name not in have:
+        raise PlatformError(
+            f"platform {name!r} is not available here; available: {', '.join(have)}"
+            + (" (OpenCL on a CPU needs an ICD such as Debian's pocl-opencl-icd; CUDA needs "
+               "the openmm-cuda-12/13 package and a GPU)" if name in PLATFORMS else "")
+        )
+    platform = openmm.Platform.getPlatformByName(name)
+    properties = {}
+    fixed = FIXED_PRECISION
+    if precision is not None and precision not in PRECISIONS:
+        raise PlatformError(f"precision={precision!r} is unknown; use one of {PRECISIONS}")
+    if name in fixed:
+        if precision not in (None, fixed[name]):
+            raise PlatformError(
+                f"the {name} platform computes in {fixed[name]} precision only; got "
+                f"precision={precision!r}"
+            )
+    else:
+        properties["Precision"] = precision or "mixed"
+    if threads is not None:
+        if name != "CPU":
+            raise PlatformError(f"threads={threads!r} applies to the CPU platform only")
+        if int(threads) != threads or threads < 1:
+            raise PlatformError(f"threads={threads!r} must be an integer >= 1")
+        properties["Threads"] = str(int(threads))
+    return platform, properties
+
+
+def platform_precision(name, properties):
+    """The precision a platform computes in, given its properties."""
+    return FIXED_PRECISION.get(name, properties.get("Precision", "mixed"))
