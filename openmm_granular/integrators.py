@@ -32,7 +32,7 @@ __all__ = [
 ]
 
 #: Default number of time steps per Hertz two-body collision (dt = t_c / this).
-STEPS_PER_COLLISION = 200
+STEPS_PER_COLLISION = 300
 
 #: Coarsest allowed resolution of a collision: dt > t_c / this is refused.
 MIN_STEPS_PER_COLLISION = 10

@@ -97,7 +97,7 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
         Number of time steps.
     dt : float, optional
         Time step, in τ; default :func:`~openmm_granular.integrators.default_timestep`
-        (t_c/200 for the lightest pair at U_p).  Refused beyond t_c/10.
+        (t_c/300 for the lightest pair at U_p).  Refused beyond t_c/10.
     platform, precision, threads
         See :func:`openmm_granular.system.get_platform`.
     integrator : {"verlet", "velocity-verlet"}

@@ -1,0 +1,259 @@
+"""The ``openmm-granular`` command.
+
+::
+
+    openmm-granular impulse [options]   hit a packing with an impulse, write a run file
+    openmm-granular platforms           list the OpenMM platforms that load here
+    openmm-granular --version
+
+User errors (a bad value, an unavailable platform, a time step beyond the stability
+limit, an existing output file) end with one line ``openmm-granular: error: ...`` on
+stderr and exit status 2; the package's own ``ValueError`` messages (``PackingError``,
+``PlatformError``, ...) are printed unchanged.  A run that fails once started (a grain
+leaves the domain, OpenMM fails) exits with status 1; the run file keeps the reports
+written up to then.
+
+Reduced units throughout: lengths in σ (mean diameter), masses in m (mean mass),
+energies in K, time in τ = σ (m/K)^{1/2}, velocities in σ/τ.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import warnings
+from pathlib import Path
+
+import openmm
+
+from . import __version__
+from .impulse import DEFAULT_IMPACT_SPEED
+from .integrators import MIN_STEPS_PER_COLLISION, STEPS_PER_COLLISION
+from .lattices import ORIENTATIONS, chain, hexagonal
+from .reporters import DomainError
+from .run import run_impulse
+from .simulation import INTEGRATORS
+from .system import FIXED_PRECISION, PLATFORMS, PRECISIONS, available_platforms
+
+__all__ = ["main"]
+
+PROG = "openmm-granular"
+
+#: Exit status of a usage error or a bad input.
+EXIT_USAGE = 2
+
+#: Exit status of a run that failed once started.
+EXIT_FAILURE = 1
+
+#: Default lattice sizes of ``openmm-granular impulse`` (a run of a few seconds).
+DEFAULT_NX, DEFAULT_NY, DEFAULT_N = 60, 8, 100
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line, ``openmm-granular: error: ...``."""
+
+    def error(self, message):
+        self.exit(EXIT_USAGE, f"{PROG}: error: {message} (see '{self.prog} --help')\n")
+
+
+def _checked(convert, test, allowed):
+    """An argparse ``type`` that converts, then refuses values failing ``test``."""
+
+    def parse(text):
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {allowed}") from None
+        if not test(value):
+            raise argparse.ArgumentTypeError(f"{text!r} is not {allowed}")
+        return value
+
+    return parse
+
+
+# Only the options whose package parameter has another name (--epsilon is mass_disorder,
+# --up impact_speed, --time duration, --bin-width bin_width), or whose package check comes
+# too late (interval, seed), are checked here; run_impulse and the lattice builders check
+# the rest, naming nx, ny, n, dt, steps, platform, precision and threads as the options do.
+_NONNEGATIVE = _checked(float, lambda v: math.isfinite(v) and v >= 0, "a finite number >= 0")
+_POSITIVE = _checked(float, lambda v: math.isfinite(v) and v > 0, "a finite number > 0")
+_COUNT = _checked(int, lambda v: v >= 1, "an integer >= 1")
+_SEED = _checked(int, lambda v: v >= 0, "an integer >= 0")
+
+
+def _parser():
+    parser = _Parser(prog=PROG, description="Fragile granular matter (Hertzian disks at "
+                     "zero pressure) simulated with OpenMM.  Reduced units: σ (mean "
+                     "diameter), m (mean mass), K (contact stiffness), τ = σ (m/K)^{1/2}.")
+    parser.add_argument("--version", action="version",
+                        version=f"%(prog)s {__version__} (OpenMM {openmm.__version__})")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
+                                     parser_class=_Parser)
+
+    p = commands.add_parser(
+        "impulse", help="hit the leftmost bin of a packing and integrate (writes a run file)",
+        description="Give every grain of the leftmost bin the speed U_p along x, integrate "
+        "the Newtonian (energy-conserving) dynamics with OpenMM and stream the bin-averaged "
+        "velocity profile and the energies into an HDF5 run file.  Reduced units: σ, m, K, τ.")
+    g = p.add_argument_group("packing")
+    g.add_argument("--packing", choices=("hexagonal", "chain"), default="hexagonal",
+                   help="hexagonal lattice periodic in y, or 1D chain along x (default: "
+                   "hexagonal)")
+    g.add_argument("--nx", type=int, help=f"hexagonal: lattice size along x, in layers or "
+                   f"grains per row (default {DEFAULT_NX})")
+    g.add_argument("--ny", type=int, help=f"hexagonal: lattice size along y, in grains per "
+                   f"layer or rows; even for 'rows' (default {DEFAULT_NY})")
+    g.add_argument("--n", type=int, help=f"chain: number of beads (default {DEFAULT_N})")
+    g.add_argument("--orientation", choices=ORIENTATIONS,
+                   help="hexagonal: 'layers' (close-packed rows along y, layers ⊥ impact; "
+                   "default) or 'rows' (close-packed rows along x)")
+    g.add_argument("--epsilon", type=_NONNEGATIVE, default=0.0, metavar="EPS",
+                   help="mass disorder ε: standard deviation of the relative grain mass "
+                   "m_i = 1 + ε ξ_i, in m; the package's mass_disorder (default 0: uniform)")
+    g.add_argument("--mass-distribution", choices=("normal", "truncated"), default="normal",
+                   help="normal, or normal truncated to [0.1, 1.9] m; the package's "
+                   "mass_distribution (default: normal)")
+    g.add_argument("--seed", type=_SEED, help="seed of the masses (default: drawn, and "
+                   "recorded in the run file)")
+
+    g = p.add_argument_group("run")
+    g.add_argument("--up", type=_POSITIVE, default=DEFAULT_IMPACT_SPEED, metavar="U_P",
+                   help=f"impact speed U_p in σ/τ (default {DEFAULT_IMPACT_SPEED:g})")
+    length = g.add_mutually_exclusive_group()
+    length.add_argument("--time", type=_POSITIVE, metavar="T",
+                        help="simulated time in τ (default: 0.8 × the time a Nesterenko "
+                        "wave of speed ∝ U_p^{1/5} takes to cross the packing)")
+    length.add_argument("--steps", type=int, metavar="N", help="number of time steps")
+    g.add_argument("--dt", type=float, help=f"time step in τ (default: t_c/"
+                   f"{STEPS_PER_COLLISION} for the lightest pair colliding at U_p; refused "
+                   f"beyond t_c/{MIN_STEPS_PER_COLLISION})")
+    g.add_argument("--platform", default="CPU",
+                   help="OpenMM platform (default: CPU; see 'openmm-granular platforms')")
+    g.add_argument("--precision", choices=PRECISIONS,
+                   help="GPU platforms only (default: mixed); CPU is always mixed, "
+                   "Reference always double")
+    g.add_argument("--threads", type=int, help="CPU platform threads (default: OpenMM's)")
+    g.add_argument("--integrator", choices=INTEGRATORS, default="verlet",
+                   help="OpenMM's leapfrog Verlet (velocities synchronised when read) or "
+                   "velocity Verlet (default: verlet)")
+
+    g = p.add_argument_group("output")
+    g.add_argument("--bin-width", type=_POSITIVE, default=1.0, metavar="W",
+                   help="bin width along x in σ (default 1)")
+    g.add_argument("--interval", type=_COUNT, metavar="K",
+                   help="time steps between reports (default: about 200 reports per run)")
+    g.add_argument("--out", default="impulse.h5", metavar="PATH",
+                   help="run file to write (default: impulse.h5)")
+    g.add_argument("--overwrite", action="store_true", help="replace an existing run file")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(handler=_impulse)
+
+    p = commands.add_parser("platforms", help="list the OpenMM platforms that load here",
+                            description="List the OpenMM platforms that loaded on this "
+                            "machine, fastest first, with the precisions they compute in.")
+    p.set_defaults(handler=_platforms)
+    return parser
+
+
+def _packing(args):
+    """The packing the options describe; refuses options of the other kind of packing."""
+    if args.packing == "chain":
+        extra = [f"--{k}" for k in ("nx", "ny", "orientation") if getattr(args, k) is not None]
+        if extra:
+            raise ValueError(f"{', '.join(extra)} applies to --packing hexagonal only; a "
+                             f"chain takes --n")
+        return chain(DEFAULT_N if args.n is None else args.n, mass_disorder=args.epsilon,
+                     mass_distribution=args.mass_distribution, seed=args.seed)
+    if args.n is not None:
+        raise ValueError("--n applies to --packing chain only; a hexagonal lattice takes "
+                         "--nx and --ny")
+    return hexagonal(DEFAULT_NX if args.nx is None else args.nx,
+                     DEFAULT_NY if args.ny is None else args.ny,
+                     orientation=args.orientation or ORIENTATIONS[0],
+                     mass_disorder=args.epsilon, mass_distribution=args.mass_distribution,
+                     seed=args.seed)
+
+
+def _check_output(out):
+    if out.is_dir():
+        raise ValueError(f"--out {out} is a folder; give a file name")
+    if not out.parent.is_dir():
+        raise ValueError(f"--out {out}: folder {out.parent} does not exist")
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """Warnings as one line, printed above the progress bar."""
+    from tqdm.auto import tqdm
+
+    tqdm.write(f"{PROG}: warning: {message}", file=sys.stderr)
+
+
+def _impulse(args):
+    out = Path(args.out)
+    try:
+        _check_output(out)
+        packing = _packing(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            run = run_impulse(
+                packing, args.up, duration=args.time, steps=args.steps, dt=args.dt,
+                platform=args.platform, precision=args.precision, threads=args.threads,
+                integrator=args.integrator, bin_width=args.bin_width, interval=args.interval,
+                output=out, overwrite=args.overwrite, progress=not args.no_progress)
+    except ValueError as exc:  # PackingError, PlatformError and run_impulse's own checks
+        return _fail(exc, EXIT_USAGE)
+    except FileExistsError:  # the run file is created once every input has been checked
+        return _fail(f"--out {out} exists; pass --overwrite to replace it, or choose "
+                     f"another --out", EXIT_USAGE)
+    except (DomainError, openmm.OpenMMException) as exc:
+        return _fail(f"{exc} (reports up to the failure are in {out})"
+                     if out.exists() else exc, EXIT_FAILURE)
+    except KeyboardInterrupt:
+        return _fail(f"interrupted; reports up to then are in {out}" if out.exists()
+                     else "interrupted", 130)
+    print(run.summary())
+    return 0
+
+
+def _platforms(args):
+    names = sorted(available_platforms(),
+                   key=lambda n: -openmm.Platform.getPlatformByName(n).getSpeed())
+    for name in names:
+        precision = FIXED_PRECISION.get(name, "single, mixed (default), double")
+        print(f"{name:<10} precision: {precision}")
+    missing = [n for n in PLATFORMS if n not in names]
+    if missing:
+        print(f"not available here: {', '.join(missing)}")
+    return 0
+
+
+def _fail(message, status):
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+    return status
+
+
+def main(argv=None):
+    """Run the ``openmm-granular`` command.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments after the program name (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status: 0 on success (and for ``--help``, ``--version``), 2 for a usage error
+        or a bad input, 1 for a run that failed once started, 130 when interrupted.
+    """
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:  # --help, --version and usage errors
+        code = exc.code
+        return 0 if code is None else code if isinstance(code, int) else EXIT_USAGE
+    return args.handler(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

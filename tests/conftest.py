@@ -1,0 +1,29 @@
+"""Shared test helpers: platform choice and small runs.
+
+Set ``GRANULAR_REQUIRE_OPENCL=1`` (as ``.ci/run`` does) to turn a missing OpenCL platform
+into a failure instead of a skip, so CI cannot pass without testing the OpenCL path.
+"""
+
+import os
+
+import pytest
+
+from openmm_granular.system import available_platforms
+
+HAVE_OPENCL = "OpenCL" in available_platforms()
+
+
+def require_opencl():
+    """Skip (or fail in CI) when the OpenCL platform is missing."""
+    if not HAVE_OPENCL:
+        if os.environ.get("GRANULAR_REQUIRE_OPENCL") == "1":
+            pytest.fail("OpenCL platform missing: install pocl-opencl-icd")
+        pytest.skip("OpenCL platform not available (install pocl-opencl-icd)")
+
+
+@pytest.fixture
+def double_platform():
+    """The fastest double-precision platform here: OpenCL double, else Reference."""
+    if HAVE_OPENCL:
+        return dict(platform="OpenCL", precision="double")
+    return dict(platform="Reference")
