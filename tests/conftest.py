@@ -13,6 +13,7 @@ from openmm_granular.system import available_platforms
 HAVE_OPENCL = "OpenCL" in available_platforms()
 
 
+@pytest.fixture
 def require_opencl():
     """Skip (or fail in CI) when the OpenCL platform is missing."""
     if not HAVE_OPENCL:
