@@ -26,6 +26,7 @@ import warnings
 from pathlib import Path
 
 import openmm
+from tqdm.auto import tqdm
 
 from . import __version__
 from .impulse import DEFAULT_IMPACT_SPEED
@@ -161,8 +162,8 @@ def _packing(args):
     if args.packing == "chain":
         extra = [f"--{k}" for k in ("nx", "ny", "orientation") if getattr(args, k) is not None]
         if extra:
-            raise ValueError(f"{', '.join(extra)} applies to --packing hexagonal only; a "
-                             f"chain takes --n")
+            raise ValueError(f"{', '.join(extra)} {'apply' if len(extra) > 1 else 'applies'} "
+                             f"to --packing hexagonal only; a chain takes --n")
         return chain(DEFAULT_N if args.n is None else args.n, mass_disorder=args.epsilon,
                      mass_distribution=args.mass_distribution, seed=args.seed)
     if args.n is not None:
@@ -184,8 +185,6 @@ def _check_output(out):
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):
     """Warnings as one line, printed above the progress bar."""
-    from tqdm.auto import tqdm
-
     tqdm.write(f"{PROG}: warning: {message}", file=sys.stderr)
 
 

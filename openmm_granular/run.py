@@ -135,6 +135,8 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
         raise ValueError(f"steps={steps!r} must be an integer >= 1")
     steps = int(steps)
     interval = max(1, steps // DEFAULT_REPORTS) if interval is None else interval
+    if int(interval) != interval or interval < 1:
+        raise ValueError(f"interval={interval!r} must be an integer >= 1 (steps)")
     _, properties = get_platform(platform, precision=precision, threads=threads)
     simulation = make_simulation(packing, dt=dt, platform=platform, precision=precision,
                                  threads=threads, integrator=integrator, K=K, alpha=alpha,
@@ -158,7 +160,9 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
                                             getForces=True, getEnergy=True)
         for reporter in simulation.reporters:
             reporter.report(simulation, state)
-        with tqdm(total=steps, disable=not progress, unit="step", desc="impulse") as bar:
+        # disable=None: tqdm stays quiet when stderr is not a terminal (logs, CI)
+        with tqdm(total=steps, disable=None if progress else True, unit="step",
+                  desc="impulse") as bar:
             done = 0
             while done < steps:
                 chunk = min(interval, steps - done)

@@ -1,0 +1,113 @@
+"""run_impulse, the run file, the reporters inside a plain Simulation, and the CLI."""
+
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+import openmm_granular as g
+from openmm_granular.cli import main
+
+
+def test_run_file_round_trip_matches_memory(tmp_path):
+    p = g.hexagonal(20, 4, mass_disorder=0.05, seed=5)
+    kwargs = dict(steps=400, interval=50, platform="Reference")
+    mem = g.run_impulse(p, 0.01, **kwargs)
+    disk = g.run_impulse(p, 0.01, output=tmp_path / "run.h5", **kwargs)
+    data = g.load_run(tmp_path / "run.h5")
+    for stream in ("bins", "thermo"):
+        for col, values in mem.streams[stream].items():
+            np.testing.assert_array_equal(values, data[stream][col], err_msg=f"{stream}/{col}")
+    assert data["bins"]["vx"].shape == (9, disk.bins.count)
+    np.testing.assert_array_equal(data["bins"]["step"], np.arange(0, 401, 50))
+    np.testing.assert_array_equal(data["packing"].masses, p.masses)
+    assert data["parameters"]["dt_units"] == "tau"
+    with h5py.File(tmp_path / "run.h5") as f:  # plain h5py sees units and a chunked layout
+        assert f["bins/vx"].chunks is not None and f["bins/vx"].maxshape[0] is None
+        assert f["packing/positions"].attrs["units"] == "sigma"
+    with pytest.raises(FileExistsError):
+        g.run_impulse(p, 0.01, output=tmp_path / "run.h5", **kwargs)
+
+
+def test_bin_profile_of_the_impulse_and_its_propagation():
+    p = g.hexagonal(30, 4)
+    run = g.run_impulse(p, 0.01, steps=2000, interval=1000, platform="Reference")
+    bins = run.streams["bins"]
+    np.testing.assert_array_equal(bins["count"][0][:3], [8, 4, 4])  # layers at 0, .87 in bin 0
+    np.testing.assert_allclose(bins["vx"][0][0], 0.01)
+    np.testing.assert_array_equal(bins["vx"][0][1:][bins["count"][0][1:] > 0], 0.0)
+    assert np.nanargmax(bins["vx"][-1]) > 5  # the pulse has moved right
+    np.testing.assert_array_equal(np.nan_to_num(bins["vy"]), 0.0)  # uniform layers: exactly 1D (double)
+    assert 0.005 < run.max_overlap < 0.1
+
+
+def test_reporters_work_in_a_plain_simulation_next_to_openmm_and_mdtraj(tmp_path):
+    import mdtraj
+    from mdtraj.reporters import HDF5Reporter
+    from openmm.app import StateDataReporter
+
+    p = g.hexagonal(12, 4)
+    sim = g.make_simulation(p, dt=0.01, platform="Reference")
+    g.set_velocities(sim, g.impulse_velocities(p, 0.01))
+    writer = g.runfile.MemoryWriter()
+    sim.reporters += [
+        g.BinnedVelocityReporter(writer, 10, g.Bins.covering(p)),
+        g.ThermoReporter(writer, 25, p),
+        StateDataReporter(str(tmp_path / "log.csv"), 50, step=True, potentialEnergy=True),
+        HDF5Reporter(str(tmp_path / "traj.h5"), 50, velocities=True),
+    ]
+    sim.step(100)
+    sim.reporters[-1].close()
+    streams = writer.arrays()
+    np.testing.assert_array_equal(streams["bins"]["step"], np.arange(10, 101, 10))
+    np.testing.assert_array_equal(streams["thermo"]["step"], [25, 50, 75, 100])
+    traj = mdtraj.load(str(tmp_path / "traj.h5"))
+    assert traj.n_atoms == p.n and traj.n_frames == 2
+    np.testing.assert_allclose(traj.xyz[:, :, 2], 0.0)
+
+
+def test_thermo_reporter_stops_a_run_whose_grain_leaves_the_domain_and_keeps_the_data(tmp_path):
+    p = g.chain(5, room=(1.0, 0.2))
+    with pytest.raises(g.DomainError, match="left the open x domain"):
+        g.run_impulse(p, 0.1, duration=400.0, output=tmp_path / "r.h5", platform="Reference")
+    data = g.load_run(tmp_path / "r.h5")
+    assert data["thermo"]["time"].size > 2  # the reports before the failure are on disk
+
+
+def test_overlap_warning_for_a_hard_impact():
+    p = g.chain(20)
+    with pytest.warns(UserWarning, match="exceeds 0.1"):
+        run = g.run_impulse(p, 0.5, steps=3000, platform="Reference")
+    assert run.max_overlap > 0.1
+
+
+def test_cli_impulse_writes_a_run_file_and_summary(tmp_path, capsys):
+    out = tmp_path / "cli.h5"
+    status = main(["impulse", "--nx", "20", "--ny", "4", "--steps", "300", "--platform",
+                   "Reference", "--no-progress", "--out", str(out)])
+    assert status == 0
+    assert "N=80" in capsys.readouterr().out
+    assert g.load_run(out)["thermo"]["step"][-1] == 300
+    assert main(["impulse", "--steps", "10", "--out", str(out)]) == 2  # refuses to overwrite
+    assert "exists" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--platform", "Metal"], "platform 'Metal' is not available"),
+    (["--epsilon", "-1"], "--epsilon"),
+    (["--orientation", "rows", "--ny", "7"], "ny=7 must be even"),
+    (["--dt", "5"], "beyond the stability limit"),
+])
+def test_cli_bad_input_is_one_line_and_exit_2(args, message, tmp_path, capsys):
+    assert main(["impulse", "--out", str(tmp_path / "x.h5"), "--no-progress", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not (tmp_path / "x.h5").exists()
+
+
+def test_console_script_is_installed():
+    result = subprocess.run([sys.executable, "-m", "openmm_granular.cli", "--version"],
+                            capture_output=True, text=True)
+    assert result.returncode == 0 and g.__version__ in result.stdout
