@@ -82,6 +82,7 @@ class _Reader:
         self.masses = masses
         self.inverse_mass = (1.0 / masses)[:, None]
         self.lag = velocity_lag(simulation.integrator)
+        self.last = (None, None)  # (state, snapshot): reporters due together share one read
 
 
 _READERS: "weakref.WeakKeyDictionary[app.Simulation, _Reader]" = weakref.WeakKeyDictionary()
@@ -112,13 +113,15 @@ def read_state(simulation, state=None) -> Snapshot:
         state = simulation.context.getState(getPositions=True, getVelocities=True,
                                             getForces=True, getEnergy=True)
     reader = _reader(simulation)
+    if reader.last[0] is state:
+        return reader.last[1]
     positions = state.getPositions(asNumpy=True).value_in_unit(unit.nanometer)
     velocities = state.getVelocities(asNumpy=True).value_in_unit(unit.nanometer / unit.picosecond)
     forces = state.getForces(asNumpy=True).value_in_unit(unit.kilojoule_per_mole / unit.nanometer)
     max_abs_z = float(max(np.abs(positions[:, 2]).max(), np.abs(velocities[:, 2]).max()))
     velocities = velocities[:, :2] + reader.lag * forces[:, :2] * reader.inverse_mass
     kinetic = 0.5 * float(np.sum(reader.masses[:, None] * velocities**2))
-    return Snapshot(
+    snapshot = Snapshot(
         step=int(state.getStepCount()),
         time=state.getTime().value_in_unit(unit.picosecond),
         positions=np.array(positions[:, :2]),
@@ -129,6 +132,8 @@ def read_state(simulation, state=None) -> Snapshot:
         masses=reader.masses,
         max_abs_z=max_abs_z,
     )
+    reader.last = (state, snapshot)
+    return snapshot
 
 
 def set_velocities(simulation, velocities):

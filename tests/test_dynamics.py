@@ -90,3 +90,12 @@ def test_initial_velocities_are_synchronous_for_leapfrog_in_a_compressed_packing
         sim = g.make_simulation(p, dt=0.01, platform="Reference", integrator=integrator)
         g.set_velocities(sim, v)
         np.testing.assert_allclose(read_state(sim).velocities, v, rtol=0, atol=1e-15)
+
+
+@pytest.mark.slow
+def test_energy_conserved_at_the_papers_size(double_platform):
+    # N = 4000 as in the paper (200 layers of 20), ε = 0.1, soliton over 100 grains
+    p = g.hexagonal(200, 20, mass_disorder=0.1, seed=11)
+    run = g.run_impulse(p, U_P, duration=200.0, interval=500, **double_platform)
+    assert (_front(run) - p.positions[:, 0].min()) / g.lattices.LAYER_SPACING > 100
+    assert run.energy_drift < 1e-5, run.summary()
