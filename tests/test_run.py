@@ -111,3 +111,16 @@ def test_console_script_is_installed():
     result = subprocess.run([sys.executable, "-m", "openmm_granular.cli", "--version"],
                             capture_output=True, text=True)
     assert result.returncode == 0 and g.__version__ in result.stdout
+
+
+def test_readme_python_example_runs(tmp_path, monkeypatch, capsys):
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    code = re.findall(r"```python\n(.*?)```", readme, re.S)[0]
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert "leading pulse at x =" in out and "nan" not in out
+    assert (tmp_path / "run.h5").exists()
