@@ -20,10 +20,13 @@ doi:10.1103/PhysRevE.68.011306.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import openmm
 
-__all__ = ["hertz_energy", "hertz_force_magnitude", "hertz_force", "HERTZ_ALPHA"]
+__all__ = ["hertz_energy", "hertz_force_magnitude", "hertz_force", "contact_law",
+           "ContactLaw", "HERTZ_ALPHA"]
 
 #: Hertz exponent for elastic disks/spheres.
 HERTZ_ALPHA = 2.5
@@ -122,3 +125,74 @@ def hertz_force(radii, *, K=1.0, alpha=HERTZ_ALPHA, periodic=False, cutoff=None)
     force.setUseSwitchingFunction(False)
     force.setUseLongRangeCorrection(False)
     return force
+
+
+@dataclass(frozen=True)
+class ContactLaw:
+    """The Hertz law of a System, read back from its force.
+
+    Attributes
+    ----------
+    radii : ndarray, shape (n,)
+        Per-particle radii, in σ.
+    K : float
+        Energy scale, in K.
+    alpha : float
+        Exponent.
+    periodic : bool
+        Whether the force uses periodic boundary conditions (the context's box).
+    """
+
+    radii: np.ndarray
+    K: float
+    alpha: float
+    periodic: bool
+
+    def pair_terms(self, contacts):
+        """Energy and force of each pair in contact.
+
+        Parameters
+        ----------
+        contacts : Contacts
+            From :func:`openmm_granular.contacts.find_contacts`.
+
+        Returns
+        -------
+        energy : ndarray, shape (n_pairs,)
+            V(r_ij), in K.
+        force : ndarray, shape (n_pairs, 2)
+            Force on particle j from particle i (repulsive: along r_j - r_i), in K/σ.
+        """
+        energy = hertz_energy(contacts.distance, contacts.sigma, K=self.K, alpha=self.alpha)
+        magnitude = hertz_force_magnitude(contacts.distance, contacts.sigma, K=self.K,
+                                          alpha=self.alpha)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            unit = contacts.separation / contacts.distance[:, None]
+        return energy, np.nan_to_num(unit) * magnitude[:, None]
+
+
+def contact_law(system):
+    """Read the Hertz law back from a System built by this package.
+
+    Parameters
+    ----------
+    system : openmm.System
+
+    Returns
+    -------
+    ContactLaw
+
+    Raises
+    ------
+    ValueError
+        If the System has no ``HertzContact`` force.
+    """
+    for force in system.getForces():
+        if isinstance(force, openmm.CustomNonbondedForce) and force.getName() == "HertzContact":
+            params = {force.getGlobalParameterName(k): force.getGlobalParameterDefaultValue(k)
+                      for k in range(force.getNumGlobalParameters())}
+            radii = np.array([force.getParticleParameters(k)[0]
+                              for k in range(force.getNumParticles())])
+            periodic = force.getNonbondedMethod() == openmm.CustomNonbondedForce.CutoffPeriodic
+            return ContactLaw(radii, params["granular_K"], params["granular_alpha"], periodic)
+    raise ValueError("the System has no HertzContact force (build it with build_system)")

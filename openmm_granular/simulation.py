@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import openmm
 from openmm import app, unit
 
-from .forces import HERTZ_ALPHA
+from .contacts import find_contacts
+from .forces import HERTZ_ALPHA, ContactLaw, contact_law
 from .integrators import VelocityVerletIntegrator, velocity_lag
 from .system import build_system, get_platform
 
@@ -49,6 +51,10 @@ class Snapshot:
         Particle masses, in m.
     max_abs_z : float
         Largest |z| or |v_z| (σ, σ/τ): the dynamics is planar, so this stays exactly 0.
+    box : ndarray, shape (2,)
+        The context's box lengths in the plane, in σ (for open axes, OpenMM's padded box).
+    law : ContactLaw
+        The contact law of the System.
     """
 
     step: int
@@ -60,6 +66,29 @@ class Snapshot:
     potential_energy: float
     masses: np.ndarray
     max_abs_z: float
+    box: np.ndarray
+    law: ContactLaw
+
+    @cached_property
+    def pairs(self):
+        """Contacts and their energies and forces, in the geometry OpenMM uses.
+
+        Computed once per snapshot (scipy ``cKDTree``, double precision) and shared by
+        every reporter.  Periodic images as in the context: none for an open packing,
+        the context's (padded) box otherwise.
+
+        Returns
+        -------
+        contacts : Contacts
+        energy : ndarray, shape (n_pairs,)
+            In K.
+        force : ndarray, shape (n_pairs, 2)
+            Force on j from i, in K/σ.
+        """
+        periodic = (self.law.periodic, self.law.periodic)
+        contacts = find_contacts(self.positions, self.law.radii, self.box, periodic)
+        energy, force = self.law.pair_terms(contacts)
+        return contacts, energy, force
 
     @property
     def momentum(self) -> np.ndarray:
@@ -82,6 +111,7 @@ class _Reader:
         self.masses = masses
         self.inverse_mass = (1.0 / masses)[:, None]
         self.lag = velocity_lag(simulation.integrator)
+        self.law = contact_law(system)
         self.last = (None, None)  # (state, snapshot): reporters due together share one read
 
 
@@ -119,6 +149,7 @@ def read_state(simulation, state=None) -> Snapshot:
     velocities = state.getVelocities(asNumpy=True).value_in_unit(unit.nanometer / unit.picosecond)
     forces = state.getForces(asNumpy=True).value_in_unit(unit.kilojoule_per_mole / unit.nanometer)
     max_abs_z = float(max(np.abs(positions[:, 2]).max(), np.abs(velocities[:, 2]).max()))
+    box = np.diag(state.getPeriodicBoxVectors(asNumpy=True).value_in_unit(unit.nanometer))[:2]
     velocities = velocities[:, :2] + reader.lag * forces[:, :2] * reader.inverse_mass
     kinetic = 0.5 * float(np.sum(reader.masses[:, None] * velocities**2))
     snapshot = Snapshot(
@@ -131,6 +162,8 @@ def read_state(simulation, state=None) -> Snapshot:
         potential_energy=state.getPotentialEnergy().value_in_unit(unit.kilojoule_per_mole),
         masses=reader.masses,
         max_abs_z=max_abs_z,
+        box=box,
+        law=reader.law,
     )
     reader.last = (state, snapshot)
     return snapshot

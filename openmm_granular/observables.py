@@ -1,0 +1,119 @@
+"""Instantaneous observables of a granular state: pure numpy, no OpenMM.
+
+Reduced units throughout: lengths σ, masses m, energies K, time τ = σ (m/K)^{1/2};
+stresses in K/σ² (2D: force per length).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["wavenumbers", "current_densities", "stress_tensor", "particle_energies",
+           "contact_number"]
+
+
+def wavenumbers(length, n_max):
+    """k_n = 2π n / L for n = 1 … n_max.
+
+    Parameters
+    ----------
+    length : float
+        Box length along x, in σ.
+    n_max : int
+        Number of wavenumbers (≥ 1).
+
+    Returns
+    -------
+    ndarray, shape (n_max,)
+        In 1/σ.
+    """
+    if int(n_max) != n_max or n_max < 1:
+        raise ValueError(f"n_max={n_max!r} must be an integer >= 1")
+    if not (np.isfinite(length) and length > 0):
+        raise ValueError(f"length={length!r} must be a finite length > 0 (in σ)")
+    return 2.0 * np.pi * np.arange(1, int(n_max) + 1) / float(length)
+
+
+def current_densities(positions, velocities, k):
+    """Fourier current densities j_α(k) = N^{-1/2} Σ_i v_iα exp(i k x_i), k along x.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n, 2)
+        In σ.
+    velocities : ndarray, shape (n, 2)
+        In σ/τ.
+    k : ndarray, shape (n_k,)
+        Wavenumbers along x, in 1/σ.
+
+    Returns
+    -------
+    ndarray of complex, shape (n_k, 2)
+        Column 0: longitudinal j_x(k); column 1: transverse j_y(k); in σ/τ.
+    """
+    positions = np.asarray(positions, float)
+    phase = np.exp(1j * np.outer(np.asarray(k, float), positions[:, 0]))
+    return phase @ np.asarray(velocities, float) / np.sqrt(positions.shape[0])
+
+
+def stress_tensor(velocities, masses, contacts, pair_force, area):
+    """The 2D pressure tensor, kinetic and contact parts apart.
+
+    σ^kin_αβ = (1/A) Σ_i m_i v_iα v_iβ,   σ^con_αβ = (1/A) Σ_pairs r_ij,α f_ij,β,
+
+    with r_ij = r_j - r_i and f_ij the force on j from i.  Positive in compression (a
+    repulsive contact gives σ^con_xx + σ^con_yy > 0); the pressure is P = tr σ / 2.
+
+    Parameters
+    ----------
+    velocities : ndarray, shape (n, 2)
+        In σ/τ.
+    masses : ndarray, shape (n,)
+        In m.
+    contacts : Contacts
+    pair_force : ndarray, shape (n_pairs, 2)
+        Force on j from i for each pair of ``contacts``, in K/σ.
+    area : float
+        Area of the box, in σ².
+
+    Returns
+    -------
+    kinetic, contact : ndarray, shape (2, 2)
+        In K/σ².
+    """
+    v = np.asarray(velocities, float)
+    kinetic = np.einsum("i,ia,ib->ab", np.asarray(masses, float), v, v) / area
+    contact = np.einsum("pa,pb->ab", contacts.separation, pair_force) / area
+    return kinetic, contact
+
+
+def particle_energies(n, contacts, pair_energy):
+    """Potential energy per particle, each pair's energy split half to each grain.
+
+    Parameters
+    ----------
+    n : int
+        Number of particles.
+    contacts : Contacts
+    pair_energy : ndarray, shape (n_pairs,)
+        In K.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        In K; sums to the total potential energy.
+    """
+    half = 0.5 * np.asarray(pair_energy, float)
+    return np.bincount(contacts.i, half, minlength=n) + np.bincount(contacts.j, half, minlength=n)
+
+
+def contact_number(n, contacts):
+    """Mean number of contacts per grain, Z = 2 N_c / N (pairs with δ > 0; rattlers kept).
+
+    Parameters
+    ----------
+    n : int
+        Number of particles.
+    contacts : Contacts
+    """
+    return 2.0 * float(np.count_nonzero(contacts.overlap > 0)) / n
