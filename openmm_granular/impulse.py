@@ -67,6 +67,9 @@ class Bins:
         """
         if not (np.isfinite(width) and width > 0):
             raise ValueError(f"bin_width={width!r} must be a finite length > 0 (in σ)")
+        if width > packing.box[0]:
+            raise ValueError(f"bin_width={width:g} σ is wider than the box (L_x = "
+                             f"{packing.box[0]:g} σ)")
         x0 = float(packing.positions[:, 0].min()) if origin is None else float(origin)
         span = float(packing.box[0]) - x0
         return cls(x0, float(width), max(1, int(np.ceil(span / width))))
@@ -80,6 +83,29 @@ class Bins:
         """Bin index of each x (−1 or ``count`` outside the bins)."""
         k = np.floor((np.asarray(x, float) - self.origin) / self.width).astype(int)
         return np.clip(k, -1, self.count)
+
+    def sum(self, x, values):
+        """Per-bin sums of ``values`` for particles at ``x``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n,)
+            Particle x positions, in σ.
+        values : ndarray, shape (n,) or (n, k)
+            Per-particle quantities.
+
+        Returns
+        -------
+        ndarray, shape (count,) or (count, k)
+            Grains outside the bins are left out.
+        """
+        k = self.index(x)
+        inside = (k >= 0) & (k < self.count)
+        values = np.asarray(values, float)
+        flat = values[inside].reshape(int(inside.sum()), -1)
+        sums = np.stack([np.bincount(k[inside], weights=flat[:, c], minlength=self.count)
+                         for c in range(flat.shape[1])], axis=1)
+        return sums.reshape((self.count,) + values.shape[1:])
 
     def average(self, x, values):
         """Per-bin count and mean of ``values`` for particles at ``x``.
@@ -97,17 +123,10 @@ class Bins:
         mean : ndarray, shape (count,) or (count, k)
             NaN in empty bins.
         """
-        k = self.index(x)
-        inside = (k >= 0) & (k < self.count)
-        k = k[inside]
-        values = np.asarray(values, float)[inside]
-        count = np.bincount(k, minlength=self.count)
-        flat = values.reshape(len(k), -1)
-        sums = np.stack([np.bincount(k, weights=flat[:, c], minlength=self.count)
-                         for c in range(flat.shape[1])], axis=1)
+        count = self.sum(x, np.ones(len(x))).round().astype(np.int64)
+        sums = self.sum(x, values)
         with np.errstate(invalid="ignore", divide="ignore"):
-            mean = sums / count[:, None]
-        return count, mean.reshape((self.count,) + values.shape[1:])
+            return count, sums / count.reshape((-1,) + (1,) * (sums.ndim - 1))
 
 
 def impulse_velocities(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, bins=None):

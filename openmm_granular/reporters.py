@@ -2,21 +2,31 @@
 
 They follow OpenMM 8's reporter protocol (``describeNextReport`` returning the dict form,
 ``report(simulation, state)``), so they sit in ``Simulation.reporters`` next to OpenMM's
-and mdtraj's own.  Each turns the State into a synchronous
-:class:`~openmm_granular.simulation.Snapshot` and hands one row to its writer.
+and mdtraj's own.  Each turns the State into the synchronous
+:class:`~openmm_granular.simulation.Snapshot` (one per State, shared by all reporters due
+at that step, with its pair forces computed once) and hands one row to its writer.
 
-Reduced units throughout: σ, m, K, τ.
+With a :class:`~openmm_granular.runfile.RunWriter`, call every reporter's
+``declare()`` before ``writer.start()`` (``run_impulse`` does this).
+
+Reduced units throughout: σ, m, K, τ; stresses in K/σ².
 """
 
 from __future__ import annotations
 
+import os
 import warnings
+from pathlib import Path
 
-from .contacts import find_contacts
+import numpy as np
+
 from .impulse import OVERLAP_WARNING
+from .observables import (contact_number, current_densities, particle_energies,
+                          stress_tensor, wavenumbers)
 from .simulation import read_state
 
-__all__ = ["BinnedVelocityReporter", "ThermoReporter", "DomainError"]
+__all__ = ["BinnedVelocityReporter", "CurrentDensityReporter", "ThermoReporter",
+           "TrajectoryReporter", "CheckpointReporter", "DomainError"]
 
 _INCLUDE = ["positions", "velocities", "forces", "energy"]
 
@@ -25,25 +35,41 @@ class DomainError(RuntimeError):
     """A grain left the open domain of its packing (its interactions would wrap)."""
 
 
+def _check_interval(interval):
+    if int(interval) != interval or interval < 1:
+        raise ValueError(f"interval={interval!r} must be an integer >= 1 (steps)")
+    return int(interval)
+
+
 class _Periodic:
-    """Shared reporter plumbing: report every ``interval`` steps, and at step 0."""
+    """Shared reporter plumbing: report every ``interval`` steps."""
+
+    stream = None
 
     def __init__(self, writer, interval):
-        if int(interval) != interval or interval < 1:
-            raise ValueError(f"interval={interval!r} must be an integer >= 1 (steps)")
         self.writer = writer
-        self.interval = int(interval)
+        self.interval = _check_interval(interval)
 
     def describeNextReport(self, simulation):
         steps = self.interval - simulation.currentStep % self.interval
         return {"steps": steps, "periodic": None, "include": list(_INCLUDE)}
 
+    def columns(self):
+        """``{column: (row shape, dtype, units)}`` of this reporter's stream."""
+        return {"step": ((), np.int64, "steps"), "time": ((), np.float64, "tau")}
+
+    def declare(self):
+        """Create this reporter's stream in its writer (before ``writer.start()``)."""
+        self.writer.declare(self.stream, **self.columns())
+
 
 class BinnedVelocityReporter(_Periodic):
-    """Bin-averaged velocity profile v(x, t) along the impact direction.
+    """Bin-averaged velocity profile v(x, t) along the impact direction (Fig. 2).
 
-    Writes stream ``bins`` with columns ``step``, ``time`` (τ), ``count`` (grains per
-    bin), ``vx``, ``vy`` (mean velocity per bin, σ/τ; NaN in empty bins).
+    Stream ``bins``: ``step``, ``time`` (τ), ``count`` (grains per bin), ``vx``, ``vy``
+    (mean velocity per bin, σ/τ; NaN in empty bins), ``kinetic_bin`` and
+    ``potential_bin`` (total kinetic and potential energy of the grains in the bin, K;
+    each pair's energy split half to each grain).
 
     Parameters
     ----------
@@ -60,19 +86,80 @@ class BinnedVelocityReporter(_Periodic):
         super().__init__(writer, interval)
         self.bins = bins
 
+    def columns(self):
+        n = (self.bins.count,)
+        return {**super().columns(), "count": (n, np.int64, "grains"),
+                "vx": (n, np.float64, "sigma/tau"), "vy": (n, np.float64, "sigma/tau"),
+                "kinetic_bin": (n, np.float64, "K"), "potential_bin": (n, np.float64, "K")}
+
     def report(self, simulation, state):
         snap = read_state(simulation, state)
-        count, mean = self.bins.average(snap.positions[:, 0], snap.velocities)
+        contacts, energy, _ = snap.pairs
+        kinetic = 0.5 * snap.masses * np.einsum("ia,ia->i", snap.velocities, snap.velocities)
+        potential = particle_energies(len(snap.masses), contacts, energy)
+        x = snap.positions[:, 0]
+        count, mean = self.bins.average(x, snap.velocities)
+        sums = self.bins.sum(x, np.column_stack([kinetic, potential]))
         self.writer.append(self.stream, step=snap.step, time=snap.time, count=count,
-                           vx=mean[:, 0], vy=mean[:, 1])
+                           vx=mean[:, 0], vy=mean[:, 1], kinetic_bin=sums[:, 0],
+                           potential_bin=sums[:, 1])
+
+
+class CurrentDensityReporter(_Periodic):
+    """Fourier current densities j_α(k, t) = N^{-1/2} Σ_i v_iα exp(i k x_i) (Fig. 3).
+
+    Stream ``currents``: ``step``, ``time`` (τ), ``j`` (complex, shape (n_max, 2):
+    longitudinal α = x and transverse α = y, σ/τ), and the coordinate ``k`` (1/σ).
+
+    Parameters
+    ----------
+    writer : RunWriter or MemoryWriter
+    interval : int
+        Steps between reports.
+    length : float
+        L_x, in σ: k_n = 2π n / L_x (the period of a periodic box).
+    n_max : int
+        Number of wavenumbers, n = 1 … n_max.
+    bin_width : float
+        Coarse-graining length of the analysis, in σ: k_{n_max} must not exceed its
+        Nyquist wavenumber π / bin_width.
+    """
+
+    stream = "currents"
+
+    def __init__(self, writer, interval, length, n_max, *, bin_width=1.0):
+        super().__init__(writer, interval)
+        self.k = wavenumbers(length, n_max)
+        if not (np.isfinite(bin_width) and bin_width > 0):
+            raise ValueError(f"bin_width={bin_width!r} must be a finite length > 0 (in σ)")
+        nyquist = np.pi / bin_width
+        if self.k[-1] > nyquist * (1 + 1e-12):
+            raise ValueError(
+                f"n_max={n_max} gives k = {self.k[-1]:.4g}/σ beyond the Nyquist limit "
+                f"π/bin_width = {nyquist:.4g}/σ of the bin grid; use n_max <= "
+                f"{int(np.floor(length / (2 * bin_width)))}")
+
+    def columns(self):
+        return {**super().columns(), "j": ((self.k.size, 2), np.complex128, "sigma/tau")}
+
+    def declare(self):
+        self.writer.declare(self.stream, coords={"k": (self.k, "1/sigma")}, **self.columns())
+
+    def report(self, simulation, state):
+        snap = read_state(simulation, state)
+        self.writer.append(self.stream, step=snap.step, time=snap.time,
+                           j=current_densities(snap.positions, snap.velocities, self.k))
 
 
 class ThermoReporter(_Periodic):
-    """Energies, momentum, largest overlap and domain checks.
+    """Energies, stress tensor, pressure, contacts, momentum, largest overlap.
 
-    Writes stream ``thermo`` with ``step``, ``time`` (τ), ``kinetic``, ``potential``,
-    ``total`` (K), ``drift`` ((E - E_0)/|E_0|, dimensionless), ``momentum`` (m σ/τ,
-    shape (2,)), ``max_overlap`` (largest δ/σ), ``max_abs_z`` (largest |z|, |v_z|; stays exactly 0).
+    Stream ``thermo``: ``step``, ``time`` (τ), ``kinetic``, ``potential``, ``total`` (K),
+    ``drift`` ((E - E_0)/|E_0|), ``stress_kinetic`` and ``stress_contact`` (2×2, K/σ²,
+    positive in compression; see :func:`openmm_granular.observables.stress_tensor`),
+    ``pressure`` (tr σ / 2, K/σ²), ``contact_number`` (Z), ``momentum`` (m σ/τ),
+    ``max_overlap`` (largest δ/σ) and ``max_abs_z`` (largest |z|, |v_z|: stays 0).
+    The area is the packing's box (L_x L_y; along an open axis, its domain).
     Warns once when the largest overlap exceeds δ/σ = 0.1, and raises
     :class:`DomainError` (after writing the row) when a grain leaves an open domain.
 
@@ -82,7 +169,7 @@ class ThermoReporter(_Periodic):
     interval : int
         Steps between reports.
     packing : Packing
-        Supplies radii, box and periodicity.
+        Supplies the box, its periodicity and the area.
     """
 
     stream = "thermo"
@@ -90,37 +177,140 @@ class ThermoReporter(_Periodic):
     def __init__(self, writer, interval, packing):
         super().__init__(writer, interval)
         self.packing = packing
+        self.area = float(np.prod(packing.box))
         self.initial_energy = None
         self.last_drift = 0.0
         self.max_overlap = 0.0
         self._warned = False
 
+    def columns(self):
+        scalar = ((), np.float64)
+        return {**super().columns(), **{k: scalar + ("K",) for k in ("kinetic", "potential", "total")},
+                "drift": scalar + ("1",), "stress_kinetic": ((2, 2), np.float64, "K/sigma^2"),
+                "stress_contact": ((2, 2), np.float64, "K/sigma^2"),
+                "pressure": scalar + ("K/sigma^2",), "contact_number": scalar + ("1",),
+                "momentum": ((2,), np.float64, "m sigma/tau"), "max_overlap": scalar + ("1",),
+                "max_abs_z": scalar + ("sigma",)}
+
+    def restore(self, thermo):
+        """Continue from the rows of an earlier run's ``thermo`` stream (for resume)."""
+        if len(thermo["total"]):
+            self.initial_energy = float(thermo["total"][0])
+            self.last_drift = float(thermo["drift"][-1])
+            self.max_overlap = float(np.max(thermo["max_overlap"]))
+
     def report(self, simulation, state):
         snap = read_state(simulation, state)
-        p = self.packing
-        overlap = find_contacts(snap.positions, p.radii, p.box, p.periodic).max_relative_overlap()
+        contacts, _, force = snap.pairs
+        n = len(snap.masses)
+        overlap = contacts.max_relative_overlap()
         self.max_overlap = max(self.max_overlap, overlap)
         energy = snap.total_energy
         if self.initial_energy is None:
             self.initial_energy = energy
-        scale = abs(self.initial_energy) or 1.0
-        self.last_drift = (energy - self.initial_energy) / scale
+        self.last_drift = (energy - self.initial_energy) / (abs(self.initial_energy) or 1.0)
+        kinetic, contact = stress_tensor(snap.velocities, snap.masses, contacts, force, self.area)
         self.writer.append(
             self.stream, step=snap.step, time=snap.time, kinetic=snap.kinetic_energy,
-            potential=snap.potential_energy, total=energy,
-            drift=self.last_drift,
-            momentum=snap.momentum, max_overlap=overlap, max_abs_z=snap.max_abs_z,
-        )
+            potential=snap.potential_energy, total=energy, drift=self.last_drift,
+            stress_kinetic=kinetic, stress_contact=contact,
+            pressure=0.5 * np.trace(kinetic + contact),
+            contact_number=contact_number(n, contacts), momentum=snap.momentum,
+            max_overlap=overlap, max_abs_z=snap.max_abs_z)
         if overlap > OVERLAP_WARNING and not self._warned:
             self._warned = True
             warnings.warn(
                 f"largest overlap δ/σ = {overlap:.3g} at t = {snap.time:.4g} τ exceeds "
                 f"{OVERLAP_WARNING}: outside the small-strain range of the Hertz law; use a "
                 f"smaller impact speed", stacklevel=2)
+        p = self.packing
         for axis, name in enumerate("xy"):
             if not p.periodic[axis]:
                 coord = snap.positions[:, axis]
                 if coord.min() < 0 or coord.max() > p.box[axis]:
+                    self.writer.flush()
                     raise DomainError(
                         f"a grain left the open {name} domain [0, {p.box[axis]:g}] σ at t = "
                         f"{snap.time:.4g} τ; give the packing more room or stop earlier")
+
+
+class TrajectoryReporter:
+    """Full trajectory with synchronous velocities, in mdtraj's HDF5 format.
+
+    A thin adapter onto ``mdtraj.formats.HDF5TrajectoryFile``: ``mdtraj.load(path)``
+    reads it (positions in σ ≡ nm, time in τ ≡ ps, velocities in σ/τ).  Unlike mdtraj's
+    own ``HDF5Reporter`` it stores v(t), not the leapfrog v(t - dt/2).
+
+    Parameters
+    ----------
+    path : str or Path
+        File to create (refused if it exists).
+    interval : int
+        Steps between frames.
+    """
+
+    def __init__(self, path, interval):
+        from mdtraj.formats import HDF5TrajectoryFile
+
+        self.interval = _check_interval(interval)
+        if Path(path).exists():
+            raise FileExistsError(f"trajectory {path} exists")
+        self._file = HDF5TrajectoryFile(str(path), "w", force_overwrite=False)
+        self._topology_written = False
+
+    def describeNextReport(self, simulation):
+        steps = self.interval - simulation.currentStep % self.interval
+        return {"steps": steps, "periodic": False, "include": list(_INCLUDE)}
+
+    def report(self, simulation, state):
+        import mdtraj
+
+        snap = read_state(simulation, state)
+        if not self._topology_written:
+            self._file.topology = mdtraj.Topology.from_openmm(simulation.topology)
+            self._topology_written = True
+        n = len(snap.masses)
+        xyz = np.zeros((1, n, 3), np.float32)
+        xyz[0, :, :2] = snap.positions
+        vel = np.zeros((1, n, 3), np.float32)
+        vel[0, :, :2] = snap.velocities
+        box = np.array([[*snap.box, 0.0]], np.float32)
+        self._file.write(coordinates=xyz, time=np.array([snap.time]), velocities=vel,
+                         cell_lengths=box if snap.law.periodic else None,
+                         cell_angles=np.array([[90.0, 90.0, 90.0]], np.float32)
+                         if snap.law.periodic else None)
+        self._file.flush()
+
+    def close(self):
+        self._file.close()
+
+
+class CheckpointReporter:
+    """OpenMM checkpoints beside the run file, written atomically.
+
+    Before each checkpoint the run file is flushed, so every row up to the checkpoint's
+    step is on disk: a resumed run keeps those rows and recomputes the rest.
+
+    Parameters
+    ----------
+    path : str or Path
+        Checkpoint file (OpenMM binary checkpoint; platform-specific).
+    interval : int
+        Steps between checkpoints (a multiple of the report intervals).
+    writer : RunWriter
+    """
+
+    def __init__(self, path, interval, writer):
+        self.path = Path(path)
+        self.interval = _check_interval(interval)
+        self.writer = writer
+
+    def describeNextReport(self, simulation):
+        steps = self.interval - simulation.currentStep % self.interval
+        return {"steps": steps, "periodic": None, "include": []}
+
+    def report(self, simulation, state):
+        self.writer.flush()
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp.write_bytes(simulation.context.createCheckpoint())
+        os.replace(tmp, self.path)

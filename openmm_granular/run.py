@@ -7,6 +7,9 @@ from __future__ import annotations
 
 import time as _time
 from dataclasses import dataclass, field
+from pathlib import Path
+
+import h5py
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -14,13 +17,14 @@ from tqdm.auto import tqdm
 from .forces import HERTZ_ALPHA
 from .impulse import DEFAULT_IMPACT_SPEED, Bins, impulse_velocities
 from .integrators import check_timestep, default_timestep
-from .reporters import BinnedVelocityReporter, ThermoReporter
-from .runfile import MemoryWriter, RunWriter, load_run
+from .reporters import (BinnedVelocityReporter, CheckpointReporter, CurrentDensityReporter,
+                        ThermoReporter, TrajectoryReporter)
+from .runfile import FLUSH_SECONDS, MemoryWriter, RunWriter, load_run
 from .simulation import make_simulation, set_velocities
 from .system import get_platform, platform_precision
 from .theory import nesterenko_speed
 
-__all__ = ["run_impulse", "ImpulseRun", "crossing_time"]
+__all__ = ["run_impulse", "resume_run", "ImpulseRun", "crossing_time", "checkpoint_path"]
 
 #: Default number of reports over a run.
 DEFAULT_REPORTS = 200
@@ -36,7 +40,8 @@ class ImpulseRun:
     parameters : dict
         Every run parameter (``dt`` in τ, ``impact_speed`` in σ/τ, ...).
     streams : dict
-        ``{"bins": {...}, "thermo": {...}}`` as numpy arrays (see the reporters).
+        ``{"bins": {...}, "thermo": {...}, "currents": {...}}`` as numpy arrays (see the
+        reporters; ``currents`` only when asked for).
     path : str or None
         The run file, if one was written.
     wall_seconds : float
@@ -79,11 +84,28 @@ def crossing_time(packing, impact_speed):
     return span / float(nesterenko_speed(impact_speed))
 
 
+def checkpoint_path(output):
+    """The checkpoint file beside a run file: ``<output>.chk``."""
+    output = Path(output)
+    return output.with_name(output.name + ".chk")
+
+
+def _positive_int(name, value):
+    if value is None:
+        return None
+    if int(value) != value or value < 1:
+        raise ValueError(f"{name}={value!r} must be an integer >= 1 (steps)")
+    return int(value)
+
+
 def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, steps=None,
                 dt=None, platform="CPU", precision=None, threads=None, integrator="verlet",
-                bin_width=1.0, bins=None, interval=None, output=None, overwrite=False,
-                progress=False, K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1):
-    """Hit the leftmost bin of a packing at speed U_p and integrate.
+                bin_width=1.0, bins=None, interval=None, thermo_interval=None,
+                n_modes=None, current_interval=None, checkpoint_interval=None,
+                trajectory=None, trajectory_interval=None, output=None, overwrite=False,
+                flush_seconds=FLUSH_SECONDS, progress=False, K=1.0, alpha=HERTZ_ALPHA,
+                max_overlap=0.1):
+    """Hit the leftmost bin of a packing at speed U_p and integrate, streaming the results.
 
     Parameters
     ----------
@@ -107,13 +129,29 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
     bins : Bins, optional
         Explicit bins (overrides ``bin_width``).
     interval : int, optional
-        Steps between reports (default: about 200 reports per run).
+        Steps between bin-profile reports (default: about 200 reports per run).
+    thermo_interval : int, optional
+        Steps between thermodynamic reports (default ``interval``).
+    n_modes : int, optional
+        Stream the current densities j(k) for k = 2πn/L_x, n = 1 … n_modes (default: off).
+    current_interval : int, optional
+        Steps between current-density reports (default ``interval``).
+    checkpoint_interval : int, optional
+        Steps between OpenMM checkpoints beside ``output`` (:func:`checkpoint_path`);
+        default: ten per run when ``output`` is given.  :func:`resume_run` continues from
+        the last one.
+    trajectory : str or Path, optional
+        Also write the full trajectory (synchronous velocities) in mdtraj's HDF5 format.
+    trajectory_interval : int, optional
+        Steps between trajectory frames (default ``interval``).
     output : str or Path, optional
-        Run file to write (streams flushed at every report).
+        Run file to write (see ``docs/run-format.md``).
     overwrite : bool
         Allow replacing ``output``.
+    flush_seconds : float
+        Longest wall-clock time between flushes of the run file.
     progress : bool
-        Show a tqdm progress bar.
+        Show a tqdm progress bar (quiet when stderr is not a terminal).
     K, alpha, max_overlap
         Contact law and accepted initial overlap.
 
@@ -121,7 +159,7 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
     -------
     ImpulseRun
     """
-    # everything is validated before the first step
+    # everything is validated before the first step and before any file is created
     bins = bins or Bins.covering(packing, bin_width)
     v0 = impulse_velocities(packing, impact_speed, bins=bins)
     dt = default_timestep(impact_speed, packing.masses, K=K, alpha=alpha) if dt is None else dt
@@ -131,50 +169,170 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
         if not (np.isfinite(duration) and duration > 0):
             raise ValueError(f"duration={duration!r} must be a finite time > 0 (in τ)")
         steps = int(np.ceil(duration / dt))
-    if int(steps) != steps or steps < 1:
-        raise ValueError(f"steps={steps!r} must be an integer >= 1")
-    steps = int(steps)
-    interval = max(1, steps // DEFAULT_REPORTS) if interval is None else interval
-    if int(interval) != interval or interval < 1:
-        raise ValueError(f"interval={interval!r} must be an integer >= 1 (steps)")
+    steps = _positive_int("steps", steps)
+    interval = _positive_int("interval", max(1, steps // DEFAULT_REPORTS) if interval is None
+                             else interval)
+    if output is None and checkpoint_interval is not None:
+        raise ValueError("checkpoint_interval needs an output run file")
+    if checkpoint_interval is None and output is not None:
+        checkpoint_interval = max(1, steps // 10)
     _, properties = get_platform(platform, precision=precision, threads=threads)
+    parameters = dict(
+        impact_speed=float(impact_speed), dt=float(dt), steps=steps, interval=interval,
+        thermo_interval=_positive_int("thermo_interval", thermo_interval or interval),
+        n_modes=_positive_int("n_modes", n_modes),
+        current_interval=_positive_int("current_interval", current_interval or interval),
+        checkpoint_interval=_positive_int("checkpoint_interval", checkpoint_interval),
+        trajectory=None if trajectory is None else str(trajectory),
+        trajectory_interval=_positive_int("trajectory_interval", trajectory_interval or interval),
+        platform=platform, precision=platform_precision(platform, properties), threads=threads,
+        integrator=integrator, K=float(K), alpha=float(alpha), max_overlap=float(max_overlap),
+        bin_width=float(bins.width), bin_origin=float(bins.origin), bin_count=int(bins.count),
+        flush_seconds=float(flush_seconds))
     simulation = make_simulation(packing, dt=dt, platform=platform, precision=precision,
                                  threads=threads, integrator=integrator, K=K, alpha=alpha,
                                  max_overlap=max_overlap)
     set_velocities(simulation, v0)
-    parameters = dict(impact_speed=float(impact_speed), dt=float(dt), steps=steps,
-                      interval=int(interval), platform=platform,
-                      precision=platform_precision(platform, properties),
-                      threads=threads, integrator=integrator, K=float(K), alpha=float(alpha),
-                      bin_width=float(bins.width), bin_origin=float(bins.origin))
-    units = dict(impact_speed="sigma/tau", dt="tau", K="K", bin_width="sigma",
-                 bin_origin="sigma")
-    writer = MemoryWriter() if output is None else RunWriter(output, packing, overwrite=overwrite)
+    if output is not None and Path(output).exists() and not overwrite:
+        raise FileExistsError(f"{output} exists; pass overwrite=True to replace it, or "
+                              f"resume_run() it")
+    reporters = _Reporters(packing, parameters, output, bins)  # validates n_modes, bins
+    writer = (MemoryWriter() if output is None else
+              RunWriter(output, packing, overwrite=overwrite, flush_seconds=flush_seconds))
+    writer.write_parameters(parameters, _UNITS)
+    return _execute(simulation, writer, reporters, packing, parameters, progress,
+                    first_report=True)
+
+
+_UNITS = dict(impact_speed="sigma/tau", dt="tau", K="K", bin_width="sigma",
+              bin_origin="sigma", interval="steps", thermo_interval="steps",
+              current_interval="steps", checkpoint_interval="steps",
+              trajectory_interval="steps", flush_seconds="s (wall clock)")
+
+
+class _Reporters:
+    """The reporters of a run, built from its parameters (the same for a resume)."""
+
+    def __init__(self, packing, parameters, output, bins):
+        p = parameters
+        self.bins = bins
+        self.data = []  # (factory, stream) built once the writer exists
+        self.p, self.packing, self.output = p, packing, output
+        if p["n_modes"] is not None:  # validate before any file exists
+            CurrentDensityReporter(None, p["current_interval"], packing.box[0], p["n_modes"],
+                                   bin_width=p["bin_width"])
+
+    def build(self, writer, *, trajectory=True):
+        p, packing = self.p, self.packing
+        self.thermo = ThermoReporter(writer, p["thermo_interval"], packing)
+        data = [BinnedVelocityReporter(writer, p["interval"], self.bins), self.thermo]
+        if p["n_modes"] is not None:
+            data.append(CurrentDensityReporter(writer, p["current_interval"], packing.box[0],
+                                               p["n_modes"], bin_width=p["bin_width"]))
+        extra = []
+        if trajectory and p["trajectory"] is not None:
+            extra.append(TrajectoryReporter(p["trajectory"], p["trajectory_interval"]))
+        if p["checkpoint_interval"] is not None:
+            extra.append(CheckpointReporter(checkpoint_path(self.output),
+                                            p["checkpoint_interval"], writer))
+        self.all = data + extra  # checkpoints last: after the rows of their step
+        return data
+
+
+def _execute(simulation, writer, reporters, packing, parameters, progress, *,
+             first_report, restore=None):
+    steps = parameters["steps"]
+    dt = parameters["dt"]
     try:
-        writer.write_parameters(parameters, units)
-        thermo = ThermoReporter(writer, interval, packing)
-        simulation.reporters += [BinnedVelocityReporter(writer, interval, bins), thermo]
+        data = reporters.build(writer, trajectory=first_report)
+        if first_report:  # a resumed file has its streams already
+            for reporter in data:
+                reporter.declare()
+        if restore is not None:
+            reporters.thermo.restore(restore)
+        writer.start()
+        simulation.reporters += reporters.all
         start = _time.perf_counter()
-        # report the initial state, then step in report-sized chunks for the progress bar
-        state = simulation.context.getState(getPositions=True, getVelocities=True,
-                                            getForces=True, getEnergy=True)
-        for reporter in simulation.reporters:
-            reporter.report(simulation, state)
+        if first_report:  # the initial state, at step 0
+            state = simulation.context.getState(getPositions=True, getVelocities=True,
+                                                getForces=True, getEnergy=True)
+            for reporter in data:
+                reporter.report(simulation, state)
+        chunk = min(r.interval for r in reporters.all)
+        thermo = reporters.thermo
         # disable=None: tqdm stays quiet when stderr is not a terminal (logs, CI)
-        with tqdm(total=steps, disable=None if progress else True, unit="step",
-                  desc="impulse") as bar:
-            done = 0
-            while done < steps:
-                chunk = min(interval, steps - done)
-                simulation.step(chunk)
-                done += chunk
-                bar.update(chunk)
+        with tqdm(total=steps, initial=simulation.currentStep, unit="step",
+                  disable=None if progress else True, desc="impulse") as bar:
+            while simulation.currentStep < steps:
+                n = min(chunk, steps - simulation.currentStep)
+                simulation.step(n)
+                bar.update(n)
                 bar.set_postfix(t=f"{simulation.currentStep * dt:.4g}",
-                                dE=f"{thermo.last_drift:.1e}", overlap=f"{thermo.max_overlap:.3g}")
+                                dE=f"{thermo.last_drift:.1e}",
+                                overlap=f"{thermo.max_overlap:.3g}")
         wall = _time.perf_counter() - start
     finally:
         writer.close()
-    streams = writer.arrays() if output is None else {
-        k: v for k, v in load_run(output).items() if k in ("bins", "thermo")}
+        for reporter in getattr(reporters, "all", []):
+            if isinstance(reporter, TrajectoryReporter):
+                reporter.close()
+    output = reporters.output
+    if output is None:
+        streams = writer.arrays()
+    else:
+        with h5py.File(output, "r+") as f:  # closed cleanly: mark it complete
+            f.attrs["complete"] = True
+        checkpoint_path(output).unlink(missing_ok=True)
+        run = load_run(output)
+        streams = {k: v for k, v in run.items() if k not in ("packing", "parameters", "attrs")}
     return ImpulseRun(packing, parameters, streams, None if output is None else str(output),
-                      wall, bins)
+                      wall, reporters.bins)
+
+
+def resume_run(path, *, progress=False):
+    """Continue an interrupted run file from its last checkpoint, to its planned end.
+
+    The run is rebuilt from the parameters and packing stored in the file, on the same
+    platform; the checkpoint restores positions, velocities and step exactly, every row
+    written after the checkpoint is dropped and recomputed, and the file is continued in
+    place.  On the Reference platform the result equals an uninterrupted run.
+
+    Parameters
+    ----------
+    path : str or Path
+        A run file written by :func:`run_impulse` with checkpoints.
+    progress : bool
+        Show a tqdm progress bar.
+
+    Returns
+    -------
+    ImpulseRun
+    """
+    path = Path(path)
+    run = load_run(path)
+    if run["attrs"].get("complete"):
+        raise ValueError(f"{path} is a complete run; nothing to resume")
+    chk = checkpoint_path(path)
+    if not chk.exists():
+        raise FileNotFoundError(f"{path} has no checkpoint {chk}; it cannot be resumed")
+    p = dict(run["parameters"])
+    p = {k: v for k, v in p.items() if not k.endswith("_units")}
+    if p.get("trajectory") is not None:
+        raise ValueError("resume does not continue the mdtraj trajectory of a run; start "
+                         "the run again, or run it without a trajectory")
+    packing = run["packing"]
+    simulation = make_simulation(packing, dt=p["dt"], platform=p["platform"],
+                                 precision=None if p["platform"] in ("CPU", "Reference")
+                                 else p["precision"], threads=p["threads"],
+                                 integrator=p["integrator"], K=p["K"], alpha=p["alpha"],
+                                 max_overlap=p["max_overlap"])
+    simulation.loadCheckpoint(str(chk))
+    step = int(simulation.context.getState().getStepCount())
+    simulation.currentStep = step
+    keep = {name: int(np.count_nonzero(run[name]["step"] <= step))
+            for name in ("bins", "thermo", "currents") if name in run}
+    writer = RunWriter.reopen(path, keep, flush_seconds=p["flush_seconds"])
+    bins = Bins(p["bin_origin"], p["bin_width"], p["bin_count"])
+    thermo_rows = {k: v[:keep["thermo"]] for k, v in run["thermo"].items()}
+    return _execute(simulation, writer, _Reporters(packing, p, path, bins), packing, p,
+                    progress, first_report=False, restore=thermo_rows)
