@@ -15,9 +15,10 @@ from .impulse import Bins, impulse_velocities
 from .integrators import VelocityVerletIntegrator, collision_time, default_timestep
 from .lattices import chain, hexagonal
 from .packing import Packing, PackingError, load_packing, save_packing
-from .reporters import BinnedVelocityReporter, DomainError, ThermoReporter
-from .run import ImpulseRun, run_impulse
-from .runfile import load_run
+from .reporters import (BinnedVelocityReporter, CheckpointReporter, CurrentDensityReporter,
+                        DomainError, ThermoReporter, TrajectoryReporter)
+from .run import ImpulseRun, resume_run, run_impulse
+from .runfile import load_run, to_xarray
 from .simulation import make_simulation, read_state, set_velocities
 from .system import PlatformError, build_system, get_platform
 
@@ -26,8 +27,9 @@ __all__ = [
     "hertz_energy", "hertz_force_magnitude", "hertz_force", "build_system", "get_platform",
     "PlatformError", "VelocityVerletIntegrator", "collision_time", "default_timestep",
     "make_simulation", "read_state", "set_velocities", "Bins", "impulse_velocities",
-    "BinnedVelocityReporter", "ThermoReporter", "DomainError", "run_impulse", "ImpulseRun",
-    "load_run", "find_contacts",
+    "BinnedVelocityReporter", "CurrentDensityReporter", "ThermoReporter",
+    "TrajectoryReporter", "CheckpointReporter", "DomainError", "run_impulse", "resume_run",
+    "ImpulseRun", "load_run", "to_xarray", "find_contacts",
 ]
 
 __citation__ = """N. Upadhyaya, L. R. Gómez, V. Vitelli, "Soliton attenuation and emergent

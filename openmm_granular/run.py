@@ -101,7 +101,7 @@ def _positive_int(name, value):
 def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, steps=None,
                 dt=None, platform="CPU", precision=None, threads=None, integrator="verlet",
                 bin_width=1.0, bins=None, interval=None, thermo_interval=None,
-                n_modes=None, current_interval=None, checkpoint_interval=None,
+                n_max=None, current_interval=None, checkpoint_interval=None,
                 trajectory=None, trajectory_interval=None, output=None, overwrite=False,
                 flush_seconds=FLUSH_SECONDS, progress=False, K=1.0, alpha=HERTZ_ALPHA,
                 max_overlap=0.1):
@@ -132,8 +132,8 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
         Steps between bin-profile reports (default: about 200 reports per run).
     thermo_interval : int, optional
         Steps between thermodynamic reports (default ``interval``).
-    n_modes : int, optional
-        Stream the current densities j(k) for k = 2πn/L_x, n = 1 … n_modes (default: off).
+    n_max : int, optional
+        Stream the current densities j(k) for k = 2πn/L_x, n = 1 … n_max (default: off).
     current_interval : int, optional
         Steps between current-density reports (default ``interval``).
     checkpoint_interval : int, optional
@@ -180,7 +180,7 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
     parameters = dict(
         impact_speed=float(impact_speed), dt=float(dt), steps=steps, interval=interval,
         thermo_interval=_positive_int("thermo_interval", thermo_interval or interval),
-        n_modes=_positive_int("n_modes", n_modes),
+        n_max=_positive_int("n_max", n_max),
         current_interval=_positive_int("current_interval", current_interval or interval),
         checkpoint_interval=_positive_int("checkpoint_interval", checkpoint_interval),
         trajectory=None if trajectory is None else str(trajectory),
@@ -196,7 +196,7 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
     if output is not None and Path(output).exists() and not overwrite:
         raise FileExistsError(f"{output} exists; pass overwrite=True to replace it, or "
                               f"resume_run() it")
-    reporters = _Reporters(packing, parameters, output, bins)  # validates n_modes, bins
+    reporters = _Reporters(packing, parameters, output, bins)  # validates n_max, bins
     writer = (MemoryWriter() if output is None else
               RunWriter(output, packing, overwrite=overwrite, flush_seconds=flush_seconds))
     writer.write_parameters(parameters, _UNITS)
@@ -218,17 +218,17 @@ class _Reporters:
         self.bins = bins
         self.data = []  # (factory, stream) built once the writer exists
         self.p, self.packing, self.output = p, packing, output
-        if p["n_modes"] is not None:  # validate before any file exists
-            CurrentDensityReporter(None, p["current_interval"], packing.box[0], p["n_modes"],
+        if p["n_max"] is not None:  # validate before any file exists
+            CurrentDensityReporter(None, p["current_interval"], packing.box[0], p["n_max"],
                                    bin_width=p["bin_width"])
 
     def build(self, writer, *, trajectory=True):
         p, packing = self.p, self.packing
         self.thermo = ThermoReporter(writer, p["thermo_interval"], packing)
         data = [BinnedVelocityReporter(writer, p["interval"], self.bins), self.thermo]
-        if p["n_modes"] is not None:
+        if p["n_max"] is not None:
             data.append(CurrentDensityReporter(writer, p["current_interval"], packing.box[0],
-                                               p["n_modes"], bin_width=p["bin_width"]))
+                                               p["n_max"], bin_width=p["bin_width"]))
         extra = []
         if trajectory and p["trajectory"] is not None:
             extra.append(TrajectoryReporter(p["trajectory"], p["trajectory_interval"]))
