@@ -3,6 +3,7 @@
 ::
 
     openmm-granular impulse [options]   hit a packing with an impulse, write a run file
+    openmm-granular resume RUN          continue an interrupted run from its checkpoint
     openmm-granular platforms           list the OpenMM platforms that load here
     openmm-granular --version
 
@@ -33,7 +34,7 @@ from .impulse import DEFAULT_IMPACT_SPEED
 from .integrators import MIN_STEPS_PER_COLLISION, STEPS_PER_COLLISION
 from .lattices import ORIENTATIONS, chain, hexagonal
 from .reporters import DomainError
-from .run import run_impulse
+from .run import resume_run, run_impulse
 from .simulation import INTEGRATORS
 from .system import FIXED_PRECISION, PLATFORMS, PRECISIONS, available_platforms
 
@@ -143,12 +144,34 @@ def _parser():
     g.add_argument("--bin-width", type=_POSITIVE, default=1.0, metavar="W",
                    help="bin width along x in σ (default 1)")
     g.add_argument("--interval", type=_COUNT, metavar="K",
-                   help="time steps between reports (default: about 200 reports per run)")
+                   help="time steps between bin-profile reports (default: about 200 reports "
+                   "per run)")
+    g.add_argument("--thermo-interval", type=_COUNT, metavar="K",
+                   help="time steps between energy/stress reports (default: --interval)")
+    g.add_argument("--n-max", type=_COUNT, metavar="N",
+                   help="also stream the current densities j(k), k = 2πn/L_x, n = 1…N "
+                   "(default: off)")
+    g.add_argument("--current-interval", type=_COUNT, metavar="K",
+                   help="time steps between current-density reports (default: --interval)")
+    g.add_argument("--checkpoint-interval", type=_COUNT, metavar="K",
+                   help="time steps between checkpoints beside the run file, for "
+                   "'openmm-granular resume' (default: ten per run)")
+    g.add_argument("--trajectory", metavar="PATH",
+                   help="also write the full trajectory (mdtraj HDF5, synchronous velocities)")
     g.add_argument("--out", default="impulse.h5", metavar="PATH",
                    help="run file to write (default: impulse.h5)")
     g.add_argument("--overwrite", action="store_true", help="replace an existing run file")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(handler=_impulse)
+
+    p = commands.add_parser(
+        "resume", help="continue an interrupted run file from its last checkpoint",
+        description="Rebuild an interrupted run from the packing and parameters in its run "
+        "file, restore its last checkpoint (<RUN>.chk), drop the rows written after it and "
+        "continue the same file to the planned end.")
+    p.add_argument("run", metavar="RUN", help="run file written by 'openmm-granular impulse'")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(handler=_resume)
 
     p = commands.add_parser("platforms", help="list the OpenMM platforms that load here",
                             description="List the OpenMM platforms that loaded on this "
@@ -199,6 +222,9 @@ def _impulse(args):
                 packing, args.up, duration=args.time, steps=args.steps, dt=args.dt,
                 platform=args.platform, precision=args.precision, threads=args.threads,
                 integrator=args.integrator, bin_width=args.bin_width, interval=args.interval,
+                thermo_interval=args.thermo_interval, n_max=args.n_max,
+                current_interval=args.current_interval,
+                checkpoint_interval=args.checkpoint_interval, trajectory=args.trajectory,
                 output=out, overwrite=args.overwrite, progress=not args.no_progress)
     except ValueError as exc:  # PackingError, PlatformError and run_impulse's own checks
         return _fail(exc, EXIT_USAGE)
@@ -211,6 +237,19 @@ def _impulse(args):
     except KeyboardInterrupt:
         return _fail(f"interrupted; reports up to then are in {out}" if out.exists()
                      else "interrupted", 130)
+    print(run.summary())
+    return 0
+
+
+def _resume(args):
+    try:
+        run = resume_run(args.run, progress=not args.no_progress)
+    except (ValueError, FileNotFoundError) as exc:
+        return _fail(exc, EXIT_USAGE)
+    except (DomainError, openmm.OpenMMException) as exc:
+        return _fail(f"{exc} (reports up to the failure are in {args.run})", EXIT_FAILURE)
+    except KeyboardInterrupt:
+        return _fail(f"interrupted; reports up to then are in {args.run}", 130)
     print(run.summary())
     return 0
 

@@ -309,6 +309,8 @@ def resume_run(path, *, progress=False):
     ImpulseRun
     """
     path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"run file {path} does not exist")
     run = load_run(path)
     if run["attrs"].get("complete"):
         raise ValueError(f"{path} is a complete run; nothing to resume")

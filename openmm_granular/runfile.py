@@ -118,8 +118,9 @@ class RunWriter:
         save_packing(packing, self.file)
         self.file.create_group("parameters")
         self._rows: dict[str, int] = {}
+        self._buffer: dict[str, dict[str, list]] = {}
+        self._pending: dict[str, int] = {}
         self._last_flush = time.monotonic()
-        self._dirty = False
 
     @classmethod
     def reopen(cls, path, keep_rows, *, flush_seconds=FLUSH_SECONDS):
@@ -168,7 +169,8 @@ class RunWriter:
         self = cls.__new__(cls)
         self.path, self.file, self._rows = path, out, rows
         self.flush_seconds = float(flush_seconds)
-        self._last_flush, self._dirty = time.monotonic(), False
+        self._buffer, self._pending = {}, {}
+        self._last_flush = time.monotonic()
         return self
 
     def write_parameters(self, parameters, units=None):
@@ -210,32 +212,39 @@ class RunWriter:
         self.file.swmr_mode = True
 
     def append(self, stream, **columns):
-        """Append one row to every column of ``stream``; flush if ``flush_seconds`` passed."""
-        group = self.file[stream]
-        n = self._rows[stream]
+        """Queue one row of ``stream``; write and flush if ``flush_seconds`` have passed.
+
+        Rows are buffered in memory and written in blocks (one resize and one write per
+        column), so a report costs microseconds; at most ``flush_seconds`` of rows are
+        lost in a crash.
+        """
+        buffer = self._buffer.setdefault(stream, {})
         for name, value in columns.items():
-            data = group[name]
-            data.resize(n + 1, axis=0)
-            data[n] = value
-        self._rows[stream] = n + 1
-        self._dirty = True
+            buffer.setdefault(name, []).append(value)
+        self._pending[stream] = self._pending.get(stream, 0) + 1
         if time.monotonic() - self._last_flush >= self.flush_seconds:
             self.flush()
 
     def flush(self):
-        """Flush every stream's data, then the row counts that make the rows visible."""
-        if not self._dirty:
+        """Write the queued rows, flush them, then the row counts that make them visible."""
+        if not self._pending:
             return
-        for stream in self._rows:
-            for name, data in self.file[stream].items():
-                if name != _ROWS and data.attrs.get("kind") != "coordinate":
-                    data.flush()
-        for stream, n in self._rows.items():
+        for stream, k in self._pending.items():
+            group = self.file[stream]
+            n = self._rows[stream]
+            for name, values in self._buffer[stream].items():
+                data = group[name]
+                data.resize(n + k, axis=0)
+                data[n:n + k] = np.stack([np.asarray(v) for v in values])
+                data.flush()
+            self._rows[stream] = n + k
+        for stream in self._pending:
             rows = self.file[stream][_ROWS]
-            rows[()] = n
+            rows[()] = self._rows[stream]
             rows.flush()
+        self._buffer.clear()
+        self._pending.clear()
         self._last_flush = time.monotonic()
-        self._dirty = False
 
     def close(self):
         """Flush and close (safe to call twice)."""

@@ -124,3 +124,14 @@ def test_readme_python_example_runs(tmp_path, monkeypatch, capsys):
     out = capsys.readouterr().out
     assert "leading pulse at x =" in out and "nan" not in out
     assert (tmp_path / "run.h5").exists()
+
+
+def test_cli_resume_of_a_complete_or_missing_run_is_a_clear_error(tmp_path, capsys):
+    out = tmp_path / "r.h5"
+    assert main(["impulse", "--nx", "10", "--ny", "4", "--steps", "50", "--n-max", "3",
+                 "--platform", "Reference", "--no-progress", "--out", str(out)]) == 0
+    assert g.load_run(out)["currents"]["j"].shape == (51, 3, 2)
+    assert main(["resume", str(out), "--no-progress"]) == 2
+    assert "complete run" in capsys.readouterr().err
+    assert main(["resume", str(tmp_path / "none.h5")]) == 2
+    assert "does not exist" in capsys.readouterr().err
