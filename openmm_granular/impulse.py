@@ -108,14 +108,7 @@ class Bins:
         return sums.reshape((self.count,) + values.shape[1:])
 
     def average(self, x, values):
-        """Per-bin count and mean of ``values`` for particles at ``x``.
-
-        Parameters
-        ----------
-        x : ndarray, shape (n,)
-            Particle x positions, in σ.
-        values : ndarray, shape (n,) or (n, k)
-            Per-particle quantities.
+        """Per-bin count and mean of ``values`` for particles at ``x`` (arguments as :meth:`sum`).
 
         Returns
         -------
