@@ -13,6 +13,7 @@ from .contacts import find_contacts
 from .forces import hertz_energy, hertz_force, hertz_force_magnitude
 from .impulse import Bins, impulse_velocities
 from .integrators import VelocityVerletIntegrator, collision_time, default_timestep
+from .jamming import JammingError, jammed, open_x
 from .lattices import chain, hexagonal
 from .packing import Packing, PackingError, load_packing, save_packing
 from .reporters import (BinnedVelocityReporter, CheckpointReporter, CurrentDensityReporter,
@@ -23,7 +24,8 @@ from .simulation import make_simulation, read_state, set_velocities
 from .system import PlatformError, build_system, get_platform
 
 __all__ = [
-    "Packing", "PackingError", "hexagonal", "chain", "save_packing", "load_packing",
+    "Packing", "PackingError", "hexagonal", "chain", "jammed", "open_x", "JammingError",
+    "save_packing", "load_packing",
     "hertz_energy", "hertz_force_magnitude", "hertz_force", "build_system", "get_platform",
     "PlatformError", "VelocityVerletIntegrator", "collision_time", "default_timestep",
     "make_simulation", "read_state", "set_velocities", "Bins", "impulse_velocities",

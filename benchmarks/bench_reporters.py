@@ -1,0 +1,405 @@
+"""Time the streaming reporters of the hexagonal impulse against the bare OpenMM steps.
+
+What it measures
+----------------
+For each system size N, the hexagonal impulse (``hexagonal(nx, ny, orientation="layers",
+mass_disorder=0.1, seed=1)``, impact speed U_p = 0.01 on the leftmost bin through
+:func:`openmm_granular.impulse_velocities` and :func:`openmm_granular.set_velocities`, time
+step ``default_timestep(U_p, masses)``, ``integrator="verlet"``) is built as one
+``openmm.app.Simulation`` per configuration, all from the same packing, on the same
+platform with the same thread count:
+
+* ``none``: no reporters, ``simulation.step(steps)`` (case (a));
+* ``all``: the three streaming reporters at the intervals of the protocols (case (b)):
+  :class:`~openmm_granular.reporters.BinnedVelocityReporter` every 100 steps
+  (``Bins.covering(packing)``), :class:`~openmm_granular.reporters.ThermoReporter` every
+  100 steps and :class:`~openmm_granular.reporters.CurrentDensityReporter` every 20 steps
+  with n_max = 64 (``length = packing.box[0]``), writing into a real
+  :class:`~openmm_granular.runfile.RunWriter` in a temporary folder (default
+  ``flush_seconds``), then ``simulation.step(steps)``;
+* ``bins``, ``thermo``, ``currents``: each reporter alone, at the same interval, into its
+  own RunWriter (case (c); ``--no-alone`` skips them).
+
+Every configuration is warmed up by :data:`WARMUP_STEPS` steps (one full cycle of every
+reporter: first HDF5 chunks, first contact search, imports); then only
+``simulation.step(steps)`` calls are timed with :func:`time.perf_counter`.  The
+configurations of one N are timed round robin, ``repeats`` times each, so that all of
+them cover the same stretch of simulated time and a load spike on a shared machine hits
+all of them; the median is reported, in µs/step.  The overhead of a configuration is
+``t(config) / t(none) - 1``.  "ms/report" charges that extra time to the configuration's
+report events (``getState`` calls: in ``all`` the bins and thermo reports share the
+State, the synchronous read and the contact search of every 5th currents report); it is
+the cost of one report including its ``getState`` (an extra force and energy evaluation
+on OpenMM's side).
+
+Note that the reporters alone do not add up to ``all``: alone, ``bins`` and ``thermo``
+each pay their own ``getState``, State conversion and contact search.
+
+The numbers are wall-clock times on whatever machine runs the script, with whatever else
+it is running: compare them only within one run.  The load average before and after the
+run is printed with the table.
+
+Reduced units throughout: lengths in σ (grain diameter), masses in m (mean grain mass),
+energies in K (contact stiffness), time in τ = σ (m/K)^{1/2}; the benchmark's own output is
+in wall-clock time.
+
+Run
+---
+From the repository root, with the package installed::
+
+    python benchmarks/bench_reporters.py
+    python benchmarks/bench_reporters.py --steps 2000 --repeats 3 --json reporters.json
+    python benchmarks/bench_reporters.py --sizes 4000 64000 --large-steps 500 --no-alone \\
+        --threads 2
+
+``--steps`` (and ``--large-steps``, used for N >= ``--large-n``) must be multiples of 100,
+so that every timed call holds the same number of reports.  Sizes are rounded to a
+``layers`` lattice of nx × ny grains with nx ≈ 10 ny (4000 → 200 × 20,
+64000 → 800 × 80).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import openmm
+
+from openmm_granular.impulse import Bins, impulse_velocities
+from openmm_granular.integrators import default_timestep
+from openmm_granular.lattices import hexagonal
+from openmm_granular.reporters import (BinnedVelocityReporter, CurrentDensityReporter,
+                                       ThermoReporter)
+from openmm_granular.runfile import RunWriter, load_run
+from openmm_granular.simulation import make_simulation, set_velocities
+
+#: Impact speed U_p of the benchmark, in σ/τ.
+IMPACT_SPEED = 0.01
+
+#: Relative mass disorder ε of the benchmark packing.
+MASS_DISORDER = 0.1
+
+#: Report intervals of the protocols, in steps.
+INTERVALS = {"bins": 100, "thermo": 100, "currents": 20}
+
+#: Number of wavenumbers of the current densities, k_n = 2π n / L_x, n = 1 … N_MAX.
+N_MAX = 64
+
+#: Steps taken by every configuration before it is timed (a multiple of every interval).
+WARMUP_STEPS = 200
+
+#: Longest report interval: timed calls are multiples of it.
+PERIOD = max(INTERVALS.values())
+
+#: Row keys, in table order: no reporters, all three, then each alone.
+CASES = ("none", "all", "bins", "thermo", "currents")
+
+#: Reporters of each configuration.
+REPORTERS = {"none": (), "all": ("bins", "thermo", "currents"), "bins": ("bins",),
+             "thermo": ("thermo",), "currents": ("currents",)}
+
+
+def lattice_shape(n):
+    """Lattice size (nx, ny) with nx ≈ 10 ny and nx ny ≈ n.
+
+    Parameters
+    ----------
+    n : int
+        Requested number of grains.
+
+    Returns
+    -------
+    tuple of int
+        ``ny = round(sqrt(n / 10))`` (at least 3), ``nx = round(n / ny)`` (at least 2).
+    """
+    ny = max(3, int(round(math.sqrt(n / 10.0))))
+    nx = max(2, int(round(n / ny)))
+    return nx, ny
+
+
+def _threads_in_use(context):
+    """The CPU platform's thread count for a context, or None on other platforms."""
+    platform = context.getPlatform()
+    if platform.getName() != "CPU":
+        return None
+    return int(platform.getPropertyValue(context, "Threads"))
+
+
+def _n_max(packing):
+    """:data:`N_MAX`, or fewer for a box too short for it (k_n ≤ π/σ, the bins' Nyquist)."""
+    return min(N_MAX, int(np.floor(packing.box[0] / 2.0)))
+
+
+def _make_reporter(name, writer, packing, bins):
+    if name == "bins":
+        return BinnedVelocityReporter(writer, INTERVALS["bins"], bins)
+    if name == "thermo":
+        return ThermoReporter(writer, INTERVALS["thermo"], packing)
+    if name == "currents":
+        return CurrentDensityReporter(writer, INTERVALS["currents"], packing.box[0],
+                                      _n_max(packing))
+    raise ValueError(f"unknown reporter {name!r}")
+
+
+def _report_events(names, start, stop):
+    """Number of ``getState`` calls OpenMM makes for these reporters in (start, stop]."""
+    due = set()
+    for name in names:
+        interval = INTERVALS[name]
+        due.update(range((start // interval + 1) * interval, stop + 1, interval))
+    return len(due)
+
+
+class _Case:
+    """One configuration: its Simulation, its reporters and its RunWriter (if any)."""
+
+    def __init__(self, name, packing, v0, dt, bins, folder, platform, threads):
+        self.name = name
+        self.names = REPORTERS[name]
+        self.simulation = make_simulation(packing, dt=dt, platform=platform, threads=threads,
+                                          integrator="verlet")
+        set_velocities(self.simulation, v0)
+        self.writer = None
+        self.path = None
+        if self.names:
+            self.path = Path(folder) / f"N{packing.n}-{name}.h5"
+            self.writer = RunWriter(self.path, packing)  # default flush_seconds
+            reporters = [_make_reporter(r, self.writer, packing, bins) for r in self.names]
+            for reporter in reporters:
+                reporter.declare()
+            self.writer.start()
+            self.simulation.reporters.extend(reporters)
+        self.samples = []  # µs/step of each timed call
+        self.events = []  # getState calls in each timed call
+
+    def time_steps(self, steps):
+        start = self.simulation.currentStep
+        t0 = time.perf_counter()
+        self.simulation.step(steps)
+        seconds = time.perf_counter() - t0
+        self.samples.append(seconds / steps * 1e6)
+        self.events.append(_report_events(self.names, start, self.simulation.currentStep))
+
+    def finish(self):
+        """Check the run stayed finite, close the file and check its row counts."""
+        sim = self.simulation
+        x = sim.context.getState(getPositions=True).getPositions(asNumpy=True)._value
+        if not np.all(np.isfinite(x)):
+            raise RuntimeError(f"{self.name}: the run blew up (non-finite positions)")
+        if self.writer is None:
+            return
+        self.writer.close()
+        run = load_run(self.path)
+        for name in self.names:
+            expected = sim.currentStep // INTERVALS[name]
+            got = len(run[name]["step"])
+            if got != expected:
+                raise RuntimeError(f"{self.name}: stream {name} has {got} rows, "
+                                   f"expected {expected}")
+
+
+def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone=True):
+    """Time the reporter configurations of one system size.
+
+    Parameters
+    ----------
+    n : int
+        Requested number of grains (rounded by :func:`lattice_shape`).
+    steps : int
+        Steps per timed call (a multiple of :data:`PERIOD`).
+    repeats : int
+        Timed calls per configuration; the median is kept.
+    folder : str or Path
+        Where the run files are written.
+    platform : str
+        OpenMM platform name.
+    threads : int, optional
+        CPU threads; OpenMM's default when None.
+    alone : bool
+        Also time each reporter alone.
+
+    Returns
+    -------
+    dict
+        ``n``, ``nx``, ``ny``, ``dt`` (τ), ``steps``, ``threads``, ``bin_count``,
+        ``n_max`` (:data:`N_MAX`, less only for boxes shorter than 2 N_MAX σ) and, for
+        each configuration timed, ``<case>_us_per_step`` (median),
+        ``<case>_samples_us_per_step``, ``<case>_reports_per_call`` (``getState`` calls),
+        and for all but ``none`` ``<case>_overhead_percent`` and ``<case>_ms_per_report``.
+    """
+    nx, ny = lattice_shape(n)
+    packing = hexagonal(nx, ny, orientation="layers", mass_disorder=MASS_DISORDER, seed=1)
+    dt = default_timestep(IMPACT_SPEED, packing.masses)
+    bins = Bins.covering(packing)
+    v0 = impulse_velocities(packing, IMPACT_SPEED, bins=bins)
+    names = CASES if alone else CASES[:2]
+    cases = [_Case(c, packing, v0, dt, bins, folder, platform, threads) for c in names]
+    for case in cases:
+        case.simulation.step(WARMUP_STEPS)
+    for _ in range(repeats):
+        for case in cases:  # round robin: same simulated stretch, same load spikes
+            case.time_steps(steps)
+    for case in cases:
+        case.finish()
+
+    row = dict(n=int(packing.n), nx=nx, ny=ny, dt=float(dt), steps=steps,
+               threads=_threads_in_use(cases[0].simulation.context),
+               bin_count=int(bins.count), n_max=_n_max(packing))
+    for case in cases:
+        us = statistics.median(case.samples)
+        row[f"{case.name}_us_per_step"] = us
+        row[f"{case.name}_samples_us_per_step"] = case.samples
+        row[f"{case.name}_reports_per_call"] = case.events[0]
+    base = row["none_us_per_step"]
+    for case in cases[1:]:
+        us = row[f"{case.name}_us_per_step"]
+        row[f"{case.name}_overhead_percent"] = (us / base - 1.0) * 100.0
+        row[f"{case.name}_ms_per_report"] = ((us - base) * steps / case.events[0] / 1e3)
+    row["cases"] = list(names)
+    return row
+
+
+_LABELS = {"none": "(a) no reporters", "all": "(b) bins + thermo + currents",
+           "bins": "(c) bins alone", "thermo": "(c) thermo alone",
+           "currents": "(c) currents alone"}
+
+
+def markdown_table(rows):
+    """The benchmark rows as a Markdown table, one line per (N, configuration).
+
+    Parameters
+    ----------
+    rows : list of dict
+        As returned by :func:`bench_size`.
+
+    Returns
+    -------
+    str
+    """
+    lines = ["| N | steps/call | configuration | µs/step (median) | min–max µs/step "
+             "| overhead vs (a) | getState calls/call | ms/report |",
+             "|---:|---:|:---|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        for case in r["cases"]:
+            samples = r[f"{case}_samples_us_per_step"]
+            overhead = ("—" if case == "none"
+                        else f"{r[f'{case}_overhead_percent']:+.1f} %")
+            per_report = "—" if case == "none" else f"{r[f'{case}_ms_per_report']:.2f}"
+            lines.append(
+                f"| {r['n']} ({r['nx']}×{r['ny']}) | {r['steps']} | {_LABELS[case]} "
+                f"| {r[f'{case}_us_per_step']:.1f} "
+                f"| {min(samples):.1f}–{max(samples):.1f} | {overhead} "
+                f"| {r[f'{case}_reports_per_call']} | {per_report} |")
+    return "\n".join(lines)
+
+
+def parse_args(argv=None):
+    """Command-line options (see ``--help``)."""
+    parser = argparse.ArgumentParser(
+        description="Cost of the streaming reporters (bins, thermo, currents into a run "
+                    "file) of the hexagonal impulse, against bare simulation.step().")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[4000, 64000],
+                        help="numbers of grains N (default: 4000 64000)")
+    parser.add_argument("--steps", type=int, default=2000,
+                        help=f"steps per timed call, a multiple of {PERIOD} (default: 2000)")
+    parser.add_argument("--large-steps", type=int, default=None,
+                        help="steps per timed call for N >= --large-n (default: --steps)")
+    parser.add_argument("--large-n", type=int, default=20000,
+                        help="size from which --large-steps applies (default: 20000)")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="timed calls per configuration; the median is reported "
+                             "(default: 3)")
+    parser.add_argument("--no-alone", dest="alone", action="store_false",
+                        help="skip timing each reporter alone (case (c))")
+    parser.add_argument("--platform", default="CPU", help="OpenMM platform (default: CPU)")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="CPU threads (default: OpenMM's default)")
+    parser.add_argument("--tmpdir", default=None,
+                        help="parent folder of the temporary run files (default: the "
+                             "system's temporary folder)")
+    parser.add_argument("--json", metavar="PATH", default=None,
+                        help="also write the results as JSON to PATH")
+    args = parser.parse_args(argv)
+    if args.large_steps is None:
+        args.large_steps = args.steps
+    for name in ("steps", "large_steps"):
+        value = getattr(args, name)
+        if value < PERIOD or value % PERIOD:
+            parser.error(f"--{name.replace('_', '-')} must be a positive multiple of "
+                         f"{PERIOD} (the longest report interval)")
+    if args.repeats < 1:
+        parser.error("--repeats must be >= 1")
+    if any(n < 6 for n in args.sizes):
+        parser.error("--sizes must be >= 6 grains each")
+    return args
+
+
+def main(argv=None):
+    """Run the benchmark, print the table, optionally write JSON."""
+    args = parse_args(argv)
+    load_before = os.getloadavg()
+    rows = []
+    t_all = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="bench_reporters-", dir=args.tmpdir) as folder:
+        for n in args.sizes:
+            t0 = time.perf_counter()
+            steps = args.large_steps if n >= args.large_n else args.steps
+            rows.append(bench_size(n, steps=steps, repeats=args.repeats, folder=folder,
+                                   platform=args.platform, threads=args.threads,
+                                   alone=args.alone))
+            print(f"# N={rows[-1]['n']} done in {time.perf_counter() - t0:.1f} s",
+                  file=sys.stderr, flush=True)
+    load_after = os.getloadavg()
+    threads = rows[0]["threads"] if rows else args.threads
+    header = {
+        "platform": args.platform,
+        "threads": threads if threads is not None else "n/a",
+        "threads_requested": args.threads if args.threads is not None else "OpenMM default",
+        "cpu_count": os.cpu_count(),
+        "openmm_version": openmm.__version__,
+        "repeats": args.repeats,
+        "warmup_steps": WARMUP_STEPS,
+        "impact_speed": IMPACT_SPEED,
+        "mass_disorder": MASS_DISORDER,
+        "intervals": INTERVALS,
+        "n_max": N_MAX,
+        "load_average_before": list(load_before),
+        "load_average_after": list(load_after),
+        "wall_seconds": time.perf_counter() - t_all,
+    }
+    print(f"Platform: {header['platform']}; threads: {header['threads']} "
+          f"(requested: {header['threads_requested']}; {header['cpu_count']} CPUs); "
+          f"OpenMM {header['openmm_version']}; median of {args.repeats} timed calls, "
+          f"{WARMUP_STEPS} warm-up steps; reports: bins every {INTERVALS['bins']}, thermo "
+          f"every {INTERVALS['thermo']}, currents every {INTERVALS['currents']} steps "
+          f"(n_max = {N_MAX}), into RunWriter files.")
+    print()
+    print(markdown_table(rows))
+    print()
+    for r in rows:
+        if "all_overhead_percent" in r:
+            target = " (design target at N = 4000: < 10 %)" if r["n"] == 4000 else ""
+            print(f"Overhead (b)/(a) - 1 at N = {r['n']}: {r['all_overhead_percent']:.1f} %"
+                  f"{target}")
+    print()
+    print(f"Note: wall-clock times on a shared machine under its current load (load "
+          f"average {load_before[0]:.2f} before, {load_after[0]:.2f} after; "
+          f"{header['wall_seconds']:.0f} s in all); the numbers are only comparable "
+          f"within one run.")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump({**header, "rows": rows}, fh, indent=2)
+            fh.write("\n")
+    return rows
+
+
+if __name__ == "__main__":
+    main()

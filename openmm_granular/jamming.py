@@ -1,0 +1,496 @@
+"""Jammed amorphous packings at a target pressure: FIRE minimisation with pressure control.
+
+The standard model of jamming (O'Hern et al. 2003): a 50:50 bidisperse mixture of disks
+with diameter ratio 1.4 (mean diameter 1), the one-sided Hertz law of
+:mod:`openmm_granular.forces`, a periodic box.  From random positions, the energy is
+minimised with FIRE 2.0 (Guénolé et al. 2020) in double precision; the packing fraction φ
+is then adjusted (secant on P^{1/(α-1)}, which is linear in φ - φ_J near jamming, with a
+bisection safeguard), each time rescaling the box affinely and minimising again, until the
+virial pressure is within ``pressure_tolerance`` of the target and every grain's net force
+is below the force tolerance.
+
+Force tolerance: ``force_tolerance`` × P σ, with P σ the typical contact force of a
+packing at pressure P (in 2D, f ~ P σ).  The default 1e-6 leaves every net force a
+millionth of a contact force: at P = 1e-6 that is 1e-12 K/σ, far below the forces
+(~1e-6) and overlaps (~1e-4) the issue asks to resolve, and far above the double-precision
+floor (~1e-16 relative to a contact force times √(contacts)).
+
+The force loop is compiled with numba over a Verlet neighbour list from scipy's cKDTree
+(rebuilt when a grain has moved half the skin): measured here at N = 256 it is ~50× faster
+than the same loop in vectorised numpy (see ``benchmarks/bench_jamming.py``).
+
+Reduced units throughout: σ (mean diameter), m, K; pressure in K/σ² (2D).
+
+References
+----------
+C. S. O'Hern, L. E. Silbert, A. J. Liu, S. R. Nagel, Phys. Rev. E 68, 011306 (2003),
+doi:10.1103/PhysRevE.68.011306.
+E. Bitzek, P. Koskinen, F. Gähler, M. Moseler, P. Gumbsch, Phys. Rev. Lett. 97, 170201
+(2006), doi:10.1103/PhysRevLett.97.170201.
+J. Guénolé, W. G. Nöhring, A. Vaid, F. Houllé, Z. Xie, A. Prakash, E. Bitzek, Comput.
+Mater. Sci. 175, 109584 (2020), doi:10.1016/j.commatsci.2020.109584.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numba
+import numpy as np
+from scipy.spatial import cKDTree
+from tqdm.auto import tqdm
+
+from .contacts import find_contacts
+from .forces import HERTZ_ALPHA
+from .packing import Packing, PackingError, load_packing, save_packing
+
+__all__ = ["jammed", "rattlers", "open_x", "JammingError", "bidisperse_radii"]
+
+#: Default force tolerance, in units of the typical contact force P σ.
+FORCE_TOLERANCE = 1e-6
+
+#: Smallest reachable force tolerance in double precision (relative to P σ).
+MIN_FORCE_TOLERANCE = 1e-11
+
+#: FIRE 2.0 parameters (Guénolé et al. 2020, Table 1).
+FIRE = dict(n_delay=5, f_inc=1.1, f_dec=0.5, a_start=0.25, f_a=0.99, dt_max_factor=10.0,
+            dt_min_factor=0.02)
+
+
+class JammingError(RuntimeError):
+    """A preparation that did not converge; ``state`` holds its last packing and numbers."""
+
+    def __init__(self, message, state):
+        super().__init__(message)
+        self.state = state
+
+
+def bidisperse_radii(n, ratio=1.4, *, rng):
+    """Radii of a 50:50 bidisperse mixture with mean diameter 1, in random order.
+
+    Parameters
+    ----------
+    n : int
+        Number of grains (n//2 small, the rest large).
+    ratio : float
+        Diameter ratio large/small (> 1).
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Radii, in σ: small d = 2/(1 + ratio), large d = ratio · small.
+    """
+    small = 2.0 / (1.0 + ratio)
+    diameters = np.where(np.arange(n) < n // 2, small, ratio * small)
+    return 0.5 * rng.permutation(diameters)
+
+
+@numba.njit(cache=True)
+def _forces(x, radii, box, pi, pj, alpha, f):
+    """Hertz forces (K = 1) on every grain; returns energy, virial Σ r·f, contacts."""
+    f[:] = 0.0
+    energy = 0.0
+    virial = 0.0
+    contacts = 0
+    for p in range(pi.shape[0]):
+        i = pi[p]
+        j = pj[p]
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        dx -= box[0] * np.rint(dx / box[0])
+        dy -= box[1] * np.rint(dy / box[1])
+        s = radii[i] + radii[j]
+        r2 = dx * dx + dy * dy
+        if r2 < s * s:
+            r = np.sqrt(r2)
+            d = 1.0 - r / s
+            energy += d**alpha
+            mag = alpha / s * d ** (alpha - 1.0)
+            fx = mag * dx / r
+            fy = mag * dy / r
+            f[j, 0] += fx
+            f[j, 1] += fy
+            f[i, 0] -= fx
+            f[i, 1] -= fy
+            virial += mag * r
+            contacts += 1
+    return energy, virial, contacts
+
+
+@numba.njit(cache=True)
+def _fire(x, v, radii, box, pi, pj, alpha, ftol, state, x_ref, half_skin, max_steps,
+          n_delay, f_inc, f_dec, a_start, f_a, dt_max, dt_min):
+    """FIRE 2.0 (semi-implicit Euler, unit masses) until converged, out of skin or budget.
+
+    ``state`` = [dt, a, n_positive, steps_done] is carried between calls.  Returns 0 if
+    max |F| < ftol, 1 if the neighbour list must be rebuilt, 2 if ``max_steps`` ran out.
+    """
+    n = x.shape[0]
+    f = np.zeros_like(x)
+    _forces(x, radii, box, pi, pj, alpha, f)
+    dt, a, npos = state[0], state[1], state[2]
+    for step in range(max_steps):
+        fmax2 = 0.0
+        for i in range(n):
+            q = f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1]
+            if q > fmax2:
+                fmax2 = q
+        if fmax2 < ftol * ftol:
+            state[0], state[1], state[2] = dt, a, npos
+            state[3] += step
+            return 0
+        power = 0.0
+        for i in range(n):
+            power += f[i, 0] * v[i, 0] + f[i, 1] * v[i, 1]
+        if power > 0:
+            npos += 1
+            if npos > n_delay:
+                dt = min(dt * f_inc, dt_max)
+                a *= f_a
+        else:
+            npos = 0
+            dt = max(dt * f_dec, dt_min)
+            a = a_start
+            for i in range(n):
+                x[i, 0] -= 0.5 * dt * v[i, 0]
+                x[i, 1] -= 0.5 * dt * v[i, 1]
+                v[i, 0] = 0.0
+                v[i, 1] = 0.0
+        vnorm = 0.0
+        fnorm = 0.0
+        for i in range(n):
+            v[i, 0] += dt * f[i, 0]
+            v[i, 1] += dt * f[i, 1]
+            vnorm += v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1]
+            fnorm += f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1]
+        scale = a * np.sqrt(vnorm / fnorm) if fnorm > 0 else 0.0
+        moved = 0.0
+        for i in range(n):
+            v[i, 0] = (1.0 - a) * v[i, 0] + scale * f[i, 0]
+            v[i, 1] = (1.0 - a) * v[i, 1] + scale * f[i, 1]
+            x[i, 0] += dt * v[i, 0]
+            x[i, 1] += dt * v[i, 1]
+            dx = x[i, 0] - x_ref[i, 0]
+            dy = x[i, 1] - x_ref[i, 1]
+            if dx * dx + dy * dy > moved:
+                moved = dx * dx + dy * dy
+        _forces(x, radii, box, pi, pj, alpha, f)
+        if moved > half_skin * half_skin:
+            state[0], state[1], state[2] = dt, a, npos
+            state[3] += step + 1
+            return 1
+    state[0], state[1], state[2] = dt, a, npos
+    state[3] += max_steps
+    return 2
+
+
+@dataclass
+class _State:
+    """The packing being prepared."""
+
+    x: np.ndarray
+    radii: np.ndarray
+    box: np.ndarray
+    alpha: float
+    force_evaluations: int = 0
+
+    @property
+    def phi(self):
+        return float(np.pi * np.sum(self.radii**2) / np.prod(self.box))
+
+    def measure(self):
+        """Energy per grain, pressure, max net force, contacts (one force evaluation)."""
+        pi, pj = self._pairs(0.0)
+        f = np.zeros_like(self.x)
+        energy, virial, contacts = _forces(self.x, self.radii, self.box, pi, pj, self.alpha, f)
+        self.force_evaluations += 1
+        return dict(energy=energy / len(self.radii), pressure=virial / (2.0 * np.prod(self.box)),
+                    max_force=float(np.sqrt((f**2).sum(1)).max()), contacts=contacts)
+
+    def _pairs(self, skin):
+        y = np.mod(self.x, self.box)
+        y = np.where(y >= self.box, 0.0, y)
+        tree = cKDTree(y, boxsize=self.box)
+        pairs = tree.query_pairs(2.0 * self.radii.max() + skin, output_type="ndarray")
+        return pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
+
+    def rescale(self, phi):
+        """Change the packing fraction by an affine scaling of box and positions."""
+        s = np.sqrt(self.phi / phi)
+        self.x *= s
+        self.box = self.box * s
+
+    def minimise(self, ftol, max_steps):
+        """FIRE 2.0 to max |F| < ftol; returns True when converged."""
+        dt0 = 0.1 * _vibration_time(self)
+        state = np.array([dt0, FIRE["a_start"], 0.0, 0.0])
+        v = np.zeros_like(self.x)
+        skin = 0.1 * 2.0 * self.radii.min()
+        done = 0
+        while done < max_steps:
+            pi, pj = self._pairs(skin)
+            code = _fire(self.x, v, self.radii, self.box, pi, pj, self.alpha, ftol, state,
+                         self.x.copy(), 0.5 * skin, max_steps - done, FIRE["n_delay"],
+                         FIRE["f_inc"], FIRE["f_dec"], FIRE["a_start"], FIRE["f_a"],
+                         FIRE["dt_max_factor"] * dt0, FIRE["dt_min_factor"] * dt0)
+            done = int(state[3])
+            if code == 0:
+                break
+        self.force_evaluations += done
+        return code == 0
+
+
+def _vibration_time(state):
+    """1/ω of a contact at the packing's typical overlap (or 1e-4 σ if none)."""
+    m = state.measure()
+    strain = max((m["pressure"] / state.alpha) ** (1.0 / (state.alpha - 1.0)), 1e-4) if m["pressure"] > 0 else 1e-4
+    stiffness = state.alpha * (state.alpha - 1.0) * strain ** (state.alpha - 2.0)
+    return 1.0 / np.sqrt(stiffness)
+
+
+def rattlers(contacts, n, *, minimum=3):
+    """Grains with fewer than ``minimum`` contacts, removed iteratively.
+
+    Parameters
+    ----------
+    contacts : Contacts
+        Pairs with positive overlap.
+    n : int
+        Number of grains.
+    minimum : int
+        d + 1 = 3 in 2D.
+
+    Returns
+    -------
+    ndarray of bool, shape (n,)
+        True for rattlers.
+    """
+    touching = contacts.overlap > 0
+    i, j = contacts.i[touching], contacts.j[touching]
+    rattler = np.zeros(n, bool)
+    while True:
+        keep = ~rattler[i] & ~rattler[j]
+        z = np.bincount(i[keep], minlength=n) + np.bincount(j[keep], minlength=n)
+        new = ~rattler & (z < minimum)
+        if not new.any():
+            return rattler
+        rattler |= new
+
+
+def _check(n, pressure, ratio, alpha, aspect, force_tolerance, pressure_tolerance):
+    if int(n) != n or n < 2:
+        raise PackingError(f"n={n!r} must be an integer >= 2")
+    if not (np.isfinite(pressure) and pressure > 0):
+        raise PackingError(f"pressure={pressure!r} must be a finite pressure > 0 (in K/σ²)")
+    if not (np.isfinite(ratio) and ratio > 1):
+        raise PackingError(f"ratio={ratio!r} must be a diameter ratio > 1 (1.4 is standard)")
+    if not (np.isfinite(alpha) and alpha >= 2):
+        raise PackingError(f"alpha={alpha!r} must be >= 2 (5/2 Hertz, 2 harmonic)")
+    if not (np.isfinite(aspect) and aspect > 0):
+        raise PackingError(f"aspect={aspect!r} must be a box aspect ratio L_x/L_y > 0")
+    if not (np.isfinite(force_tolerance) and force_tolerance >= MIN_FORCE_TOLERANCE):
+        raise PackingError(
+            f"force_tolerance={force_tolerance!r} is unreachable in double precision; use "
+            f">= {MIN_FORCE_TOLERANCE:g} (in units of the contact force P σ)")
+    if not (np.isfinite(pressure_tolerance) and 0 < pressure_tolerance < 1):
+        raise PackingError(f"pressure_tolerance={pressure_tolerance!r} must be in (0, 1)")
+
+
+def _cache_path(cache, key):
+    digest = hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:12]
+    return Path(cache) / f"jammed-n{key['n']}-P{key['pressure']:.3g}-s{key['seed']}-{digest}.h5"
+
+
+def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,
+           force_tolerance=FORCE_TOLERANCE, pressure_tolerance=0.01, initial_phi=0.9,
+           max_iterations=60, max_steps=2_000_000, cache=None, progress=False):
+    """A jammed bidisperse packing in a periodic box at a target virial pressure.
+
+    Parameters
+    ----------
+    n : int
+        Number of grains (≥ 2).
+    pressure : float
+        Target virial pressure P, in K/σ² (e.g. 1e-6 marginal, 1e-1 compressed).
+    ratio : float
+        Diameter ratio of the 50:50 mixture (default 1.4); mean diameter 1.
+    alpha : float
+        Contact exponent (5/2 Hertz, 2 harmonic); K = 1.
+    aspect : float
+        Box aspect ratio L_x/L_y (impulse runs want long boxes, e.g. 10).
+    seed : int, optional
+        Seed of radii order and initial positions; drawn and recorded if None.
+    force_tolerance : float
+        Largest net force on any grain at the end, in units of P σ (default 1e-6).
+    pressure_tolerance : float
+        Largest |P/P_target - 1| accepted (default 0.01, inside the 2 % asked for).
+    initial_phi : float
+        Packing fraction of the random start (above jamming, default 0.9).
+    max_iterations : int
+        Pressure-control iterations before giving up.
+    max_steps : int
+        FIRE steps per minimisation before giving up.
+    cache : str or Path, optional
+        Folder of cached packings: reused when parameters and seed match.
+    progress : bool
+        Show φ, P and the max force as the preparation goes.
+
+    Returns
+    -------
+    Packing
+        ``kind="jammed"``; ``params`` holds φ, pressure, energy per grain, residual force,
+        contact number Z of the backbone, number of rattlers and force evaluations;
+        ``params["rattlers"]`` lists the rattler indices.
+
+    Raises
+    ------
+    JammingError
+        If it does not converge; ``exc.state`` holds the last packing and its numbers.
+    """
+    _check(n, pressure, ratio, alpha, aspect, force_tolerance, pressure_tolerance)
+    n = int(n)
+    if seed is None:
+        seed = int(np.random.SeedSequence().entropy % (2**63))
+    key = dict(n=n, pressure=float(pressure), ratio=float(ratio), alpha=float(alpha),
+               aspect=float(aspect), seed=int(seed), force_tolerance=float(force_tolerance),
+               pressure_tolerance=float(pressure_tolerance), initial_phi=float(initial_phi))
+    if cache is not None:
+        path = _cache_path(cache, key)
+        if path.exists():
+            return load_packing(path)
+    rng = np.random.default_rng(seed)
+    radii = bidisperse_radii(n, ratio, rng=rng)
+    area = np.pi * np.sum(radii**2) / initial_phi
+    box = np.array([np.sqrt(area * aspect), np.sqrt(area / aspect)])
+    state = _State(rng.random((n, 2)) * box, radii, box, float(alpha))
+    ftol = force_tolerance * pressure
+    exponent = 1.0 / (alpha - 1.0)  # P^{1/(α-1)} is linear in φ - φ_J
+    history = []
+    bar = tqdm(total=max_iterations, disable=None if progress else True, desc="jamming",
+               unit="iter")
+    try:
+        for iteration in range(max_iterations):
+            converged = state.minimise(ftol, max_steps)
+            m = state.measure()
+            phi = state.phi
+            history.append((phi, m["pressure"]))
+            bar.update(1)
+            bar.set_postfix(phi=f"{phi:.5f}", P=f"{m['pressure']:.3g}",
+                            Fmax=f"{m['max_force']:.2g}")
+            if not converged:
+                raise JammingError(
+                    f"FIRE did not reach max|F| < {ftol:.3g} in {max_steps} steps at φ = "
+                    f"{phi:.5f} (max|F| = {m['max_force']:.3g})", _summary(state, m, history))
+            error = m["pressure"] / pressure - 1.0
+            if abs(error) < pressure_tolerance:
+                packing = _packing(state, m, key, history)
+                if cache is not None:
+                    Path(cache).mkdir(parents=True, exist_ok=True)
+                    save_packing(packing, path)
+                return packing
+            state.rescale(_next_phi(history, pressure, exponent))
+        raise JammingError(
+            f"pressure control did not reach P = {pressure:g} ± {pressure_tolerance:.0%} in "
+            f"{max_iterations} iterations (last φ = {state.phi:.6f}, P = {m['pressure']:.4g})",
+            _summary(state, m, history))
+    finally:
+        bar.close()
+
+
+def _next_phi(history, target, exponent):
+    """The next packing fraction: secant on y = P^{1/(α-1)} ∝ φ - φ_J, kept in the bracket.
+
+    Parameters
+    ----------
+    history : list of (φ, P)
+        Every minimised state so far, the last one current.
+    target : float
+        Target pressure.
+    exponent : float
+        1/(α - 1).
+    """
+    y_t = target**exponent
+    points = [(phi, max(p, 0.0) ** exponent) for phi, p in history]
+    low = max((phi for phi, y in points if y < y_t), default=None)
+    high = min((phi for phi, y in points if y > y_t), default=None)
+    phi, y = points[-1]
+    jammed = [(q, w) for q, w in points if w > 0]
+    if len(jammed) >= 2 and jammed[-1][1] != jammed[-2][1]:
+        (p0, y0), (p1, y1) = jammed[-2], jammed[-1]
+        guess = p1 + (y_t - y1) * (p1 - p0) / (y1 - y0)
+    elif y > 0:  # one jammed point: extrapolate with O'Hern's φ_J ≈ 0.84 (or just below φ)
+        phi_j = min(0.84, phi - 1e-3)
+        guess = phi_j + (phi - phi_j) * y_t / y
+    else:  # unjammed: compress
+        guess = phi * 1.01
+    if low is not None and high is not None and not low < guess < high:
+        guess = 0.5 * (low + high)
+    elif low is not None and guess <= low:
+        guess = low + 0.5 * (phi - low) if phi > low else low * 1.005
+    elif high is not None and guess >= high:
+        guess = high - 0.5 * (high - phi) if phi < high else high * 0.995
+    return guess
+
+
+def _summary(state, m, history):
+    return dict(positions=state.x.copy(), radii=state.radii, box=state.box.copy(),
+                phi=state.phi, history=history, force_evaluations=state.force_evaluations, **m)
+
+
+def _packing(state, m, key, history):
+    x = np.mod(state.x, state.box)
+    x = np.where(x >= state.box, 0.0, x)
+    contacts = find_contacts(x, state.radii, state.box, (True, True))
+    rattler = rattlers(contacts, len(state.radii))
+    touching = (contacts.overlap > 0) & ~rattler[contacts.i] & ~rattler[contacts.j]
+    backbone = int((~rattler).sum())
+    z = 2.0 * touching.sum() / backbone if backbone else 0.0
+    params = dict(key, phi=state.phi, measured_pressure=m["pressure"],
+                  energy_per_grain=m["energy"], max_force=m["max_force"],
+                  contact_number=z, n_rattlers=int(rattler.sum()),
+                  rattlers=np.flatnonzero(rattler).tolist(),
+                  force_evaluations=int(state.force_evaluations),
+                  iterations=len(history), mean_overlap=float(contacts.overlap[touching].mean())
+                  if touching.any() else 0.0)
+    return Packing(x, state.radii, np.ones(len(state.radii)), state.box, (True, True),
+                   "jammed", params, key["seed"])
+
+
+def open_x(packing, *, room=(1.0, 10.0)):
+    """Cut a periodic packing open in x, for an impulse on its leftmost bin.
+
+    The grains keep their positions (unwrapped into one period); contacts across the
+    x boundary are cut, leaving two free surfaces, and the domain gets empty ``room`` (σ)
+    left and right.  Masses are kept.  A packing at pressure P then relaxes at its free
+    surfaces with forces ~P σ, slow against an impulse whose forces are
+    ~(U_p^{4/5})^{3/2} ≫ P; this is the geometry the protocols use for jammed packings
+    (the alternative, keeping the box periodic and stopping before the front wraps,
+    works with :func:`openmm_granular.run_impulse` unchanged).
+
+    Parameters
+    ----------
+    packing : Packing
+        Periodic in x.
+    room : tuple of float
+        Empty space left and right, in σ.
+
+    Returns
+    -------
+    Packing
+        Open in x, periodic in y; ``kind`` is kept, ``params["opened_x"] = True``.
+    """
+    if not packing.periodic[0]:
+        raise PackingError("open_x needs a packing periodic in x")
+    left, right = room
+    x = np.mod(packing.positions[:, 0], packing.box[0])
+    shift = left - (x - packing.radii).min()
+    positions = np.column_stack([x + shift, packing.positions[:, 1]])
+    lx = float((positions[:, 0] + packing.radii).max() + right)
+    return Packing(positions, packing.radii, packing.masses, [lx, packing.box[1]],
+                   (False, packing.periodic[1]), packing.kind,
+                   dict(packing.params, opened_x=True, room=[float(left), float(right)]),
+                   packing.seed)

@@ -1,0 +1,112 @@
+"""Jammed bidisperse packings at a target pressure (O'Hern et al. 2003 model, Hertz law)."""
+
+import numpy as np
+import pytest
+
+import openmm_granular as g
+from openmm_granular.jamming import JammingError, jammed, open_x, rattlers
+from openmm_granular.observables import stress_tensor
+
+N = 256
+PRESSURES = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("jammed")
+
+
+@pytest.fixture(scope="module")
+def ladder(cache):
+    """One seed at every pressure of the ladder."""
+    return {p: jammed(N, p, seed=1, cache=cache) for p in PRESSURES}
+
+
+def _net_forces(packing):
+    c = packing.contacts()
+    law = g.forces.ContactLaw(packing.radii, 1.0, 2.5, True)
+    _, f = law.pair_terms(c)
+    net = np.zeros((packing.n, 2))
+    np.add.at(net, c.j, f)
+    np.add.at(net, c.i, -f)
+    return c, f, net
+
+
+@pytest.mark.parametrize("pressure", [1e-2, 1e-4, 1e-6])
+def test_pressure_on_target_and_every_grain_in_force_balance(ladder, pressure):
+    p = ladder[pressure]
+    c, f, net = _net_forces(p)  # recomputed independently of the minimiser (numpy, cKDTree)
+    _, contact = stress_tensor(np.zeros((p.n, 2)), p.masses, c, f, np.prod(p.box))
+    assert 0.5 * np.trace(contact) == pytest.approx(pressure, rel=0.02)
+    tolerance = p.params["force_tolerance"] * pressure
+    backbone = ~np.isin(np.arange(p.n), p.params["rattlers"])
+    assert np.abs(net[backbone]).max() < tolerance
+    assert p.periodic == (True, True) and p.kind == "jammed"
+    # the overlaps are resolved: at P = 1e-6 they are ~1e-4 σ, forces ~1e-6
+    assert p.params["mean_overlap"] > 1e3 * tolerance
+
+
+def test_packing_fraction_at_marginal_pressure_is_near_jamming(ladder, cache):
+    phis = [ladder[1e-6].params["phi"]] + [jammed(N, 1e-6, seed=s, cache=cache).params["phi"]
+                                            for s in (2, 3)]
+    assert 0.83 < np.mean(phis) < 0.85, phis
+
+
+def _isostatic(p):
+    nb = p.n - p.params["n_rattlers"]
+    return 4.0 * (1.0 - 1.0 / nb)  # periodic box: N_c = d (N_b - 1)
+
+
+def test_contact_number_approaches_isostatic_as_a_power_of_pressure(ladder):
+    dz = np.array([ladder[p].params["contact_number"] - _isostatic(ladder[p]) for p in PRESSURES])
+    assert np.all(dz > 0) and np.all(np.diff(dz) < 0)
+    assert dz[-1] < 0.05  # Z → 4 as P → 0
+    slope = np.polyfit(np.log(PRESSURES), np.log(dz), 1)[0]
+    assert 0.25 < slope < 0.45, slope  # Hertz theory: (Z - Z_iso) ~ P^{1/3}
+
+
+def test_energy_scales_as_pressure_to_the_five_thirds(ladder):
+    e = [ladder[p].params["energy_per_grain"] for p in PRESSURES]
+    slope = np.polyfit(np.log(PRESSURES), np.log(e), 1)[0]
+    assert slope == pytest.approx(5 / 3, abs=0.05), slope
+
+
+def test_rattlers_are_removed_iteratively():
+    # a triangle with a dangling grain, and a chain of a grain touching only the dangler
+    pos = np.array([[0, 0], [0.95, 0], [0.475, 0.82], [0.475, 1.76], [0.475, 2.7]], float) + 3
+    p = g.Packing(pos, np.full(5, 0.5), np.ones(5), [10, 10], (False, False))
+    assert rattlers(p.contacts(), 5).tolist() == [True] * 5  # nobody keeps 3 contacts
+    assert rattlers(p.contacts(), 5, minimum=2).tolist() == [False, False, False, True, True]
+
+
+def test_cache_returns_the_same_packing(cache, ladder):
+    again = jammed(N, 1e-2, seed=1, cache=cache)
+    np.testing.assert_array_equal(again.positions, ladder[1e-2].positions)
+    assert len(list(cache.glob("*.h5"))) >= len(PRESSURES)
+
+
+def test_open_x_gives_an_impulse_geometry_that_runs(ladder):
+    p = open_x(jammed(64, 1e-3, seed=4, aspect=4.0))
+    assert p.periodic == (False, True) and p.params["opened_x"]
+    assert (p.positions[:, 0] - p.radii).min() == pytest.approx(1.0)
+    run = g.run_impulse(p, 0.01, steps=600, platform="Reference", max_overlap=0.1)
+    assert np.isfinite(run.energy_drift) and run.streams["bins"]["vx"][0][0] == pytest.approx(0.01)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(pressure=0.0), "pressure=0.0 must be a finite pressure > 0"),
+    (dict(pressure=float("nan")), "pressure=nan"),
+    (dict(n=1), "n=1 must be an integer >= 2"),
+    (dict(ratio=1.0), "ratio=1.0 must be a diameter ratio > 1"),
+    (dict(force_tolerance=1e-16), "force_tolerance=1e-16 is unreachable"),
+])
+def test_bad_input(kwargs, message):
+    args = dict(n=16, pressure=1e-3) | kwargs
+    with pytest.raises(g.PackingError, match=message):
+        jammed(args.pop("n"), args.pop("pressure"), **args)
+
+
+def test_failure_to_converge_raises_with_the_last_state():
+    with pytest.raises(JammingError, match="did not reach") as info:
+        jammed(64, 1e-6, seed=5, max_steps=50)
+    assert info.value.state["positions"].shape == (64, 2) and "pressure" in info.value.state
