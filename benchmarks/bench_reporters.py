@@ -33,7 +33,9 @@ the cost of one report including its ``getState`` (an extra force and energy eva
 on OpenMM's side).
 
 Note that the reporters alone do not add up to ``all``: alone, ``bins`` and ``thermo``
-each pay their own ``getState``, State conversion and contact search.
+each pay their own ``getState``, State conversion and contact search.  An overhead
+smaller than the spread of the timed calls (the min–max column) is noise, and so is a
+negative one.
 
 The numbers are wall-clock times on whatever machine runs the script, with whatever else
 it is running: compare them only within one run.  The load average before and after the

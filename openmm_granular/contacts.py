@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["Contacts", "find_contacts", "minimum_image"]
+__all__ = ["Contacts", "find_contacts", "minimum_image", "NeighborList"]
 
 
 @dataclass(frozen=True)
@@ -81,6 +81,33 @@ def minimum_image(delta, box, periodic):
     return delta
 
 
+def _candidate_pairs(positions, box, periodic, cutoff):
+    """All pairs closer than ``cutoff`` (cKDTree, minimum image along periodic axes)."""
+    # cKDTree only knows fully periodic or fully open boxes: fold periodic axes into
+    # [0, L) and give open axes a period so long that nothing can wrap within the cutoff.
+    shifted = positions - positions.min(axis=0)
+    boxsize = np.empty(2)
+    for axis in range(2):
+        if periodic[axis]:
+            boxsize[axis] = float(box[axis])
+            shifted[:, axis] = np.mod(positions[:, axis], boxsize[axis])
+        else:
+            boxsize[axis] = float(shifted[:, axis].max()) + 2.0 * cutoff + 1.0
+    # np.mod can return exactly L for tiny negative inputs; cKDTree wants [0, L).
+    shifted = np.where(shifted >= boxsize, 0.0, shifted)
+    tree = cKDTree(shifted, boxsize=boxsize, balanced_tree=False, compact_nodes=False)
+    pairs = tree.query_pairs(cutoff, output_type="ndarray")
+    return pairs[:, 0], pairs[:, 1]
+
+
+def _select(positions, radii, box, periodic, i, j, margin):
+    sep = minimum_image(positions[j] - positions[i], box, periodic)
+    dist = np.sqrt(np.einsum("ij,ij->i", sep, sep))
+    sig = radii[i] + radii[j]
+    keep = dist < sig + margin
+    return Contacts(i[keep], j[keep], dist[keep], sig[keep], sep[keep])
+
+
 def find_contacts(positions, radii, box, periodic, *, margin=0.0) -> Contacts:
     """Find every pair with r_ij < R_i + R_j + margin.
 
@@ -104,28 +131,49 @@ def find_contacts(positions, radii, box, periodic, *, margin=0.0) -> Contacts:
     """
     positions = np.asarray(positions, dtype=float)
     radii = np.asarray(radii, dtype=float)
-    n = positions.shape[0]
-    if n < 2:
+    if positions.shape[0] < 2:
         empty = np.zeros(0)
         return Contacts(np.zeros(0, int), np.zeros(0, int), empty, empty, np.zeros((0, 2)))
-    cutoff = 2.0 * float(radii.max()) + margin
-    # cKDTree only knows fully periodic or fully open boxes: fold periodic axes into
-    # [0, L) and give open axes a period so long that nothing can wrap within the cutoff.
-    shifted = positions - positions.min(axis=0)
-    boxsize = np.empty(2)
-    for axis in range(2):
-        if periodic[axis]:
-            boxsize[axis] = float(box[axis])
-            shifted[:, axis] = np.mod(positions[:, axis], boxsize[axis])
-        else:
-            boxsize[axis] = float(shifted[:, axis].max()) + 2.0 * cutoff + 1.0
-    # np.mod can return exactly L for tiny negative inputs; cKDTree wants [0, L).
-    shifted = np.where(shifted >= boxsize, 0.0, shifted)
-    tree = cKDTree(shifted, boxsize=boxsize)
-    pairs = tree.query_pairs(cutoff, output_type="ndarray")
-    i, j = pairs[:, 0], pairs[:, 1]
-    sep = minimum_image(positions[j] - positions[i], box, periodic)
-    dist = np.sqrt(np.einsum("ij,ij->i", sep, sep))
-    sig = radii[i] + radii[j]
-    keep = dist < sig + margin
-    return Contacts(i[keep], j[keep], dist[keep], sig[keep], sep[keep])
+    i, j = _candidate_pairs(positions, box, periodic, 2.0 * float(radii.max()) + margin)
+    return _select(positions, radii, box, periodic, i, j, margin)
+
+
+class NeighborList:
+    """Contacts of a moving packing, from candidate pairs kept between calls.
+
+    Candidates are all pairs within 2 max(R) + ``skin``; they are searched again only when
+    a grain has moved more than ``skin``/2 since the last search (or the box changed), so
+    every contact is always among them.
+
+    Parameters
+    ----------
+    radii : ndarray, shape (n,)
+        In σ.
+    periodic : tuple of bool
+        Which axes are periodic.
+    skin : float
+        Extra search distance, in σ (default 0.3).
+    """
+
+    def __init__(self, radii, periodic, *, skin=0.3):
+        self.radii = np.asarray(radii, float)
+        self.periodic = tuple(periodic)
+        self.skin = float(skin)
+        self._reference = None
+        self._box = None
+        self.searches = 0
+
+    def contacts(self, positions, box) -> Contacts:
+        """The pairs with r_ij < R_i + R_j at these positions (see :func:`find_contacts`)."""
+        positions = np.asarray(positions, float)
+        box = np.asarray(box, float)
+        stale = (self._reference is None or self._reference.shape != positions.shape
+                 or not np.array_equal(box, self._box)
+                 or np.einsum("ij,ij->i", d := positions - self._reference, d).max()
+                 > (0.5 * self.skin) ** 2)
+        if stale:
+            self._pairs = _candidate_pairs(positions, box, self.periodic,
+                                           2.0 * float(self.radii.max()) + self.skin)
+            self._reference, self._box = positions.copy(), box.copy()
+            self.searches += 1
+        return _select(positions, self.radii, box, self.periodic, *self._pairs, 0.0)

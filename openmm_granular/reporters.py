@@ -45,6 +45,7 @@ class _Periodic:
     """Shared reporter plumbing: report every ``interval`` steps."""
 
     stream = None
+    include = _INCLUDE
 
     def __init__(self, writer, interval):
         self.writer = writer
@@ -52,7 +53,7 @@ class _Periodic:
 
     def describeNextReport(self, simulation):
         steps = self.interval - simulation.currentStep % self.interval
-        return {"steps": steps, "periodic": None, "include": list(_INCLUDE)}
+        return {"steps": steps, "periodic": None, "include": list(self.include)}
 
     def columns(self):
         """``{column: (row shape, dtype, units)}`` of this reporter's stream."""
@@ -126,6 +127,8 @@ class CurrentDensityReporter(_Periodic):
     """
 
     stream = "currents"
+    #: no energy needed: synchronous velocities only need the forces
+    include = ["positions", "velocities", "forces"]
 
     def __init__(self, writer, interval, length, n_max, *, bin_width=1.0):
         super().__init__(writer, interval)

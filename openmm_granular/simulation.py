@@ -18,7 +18,7 @@ import numpy as np
 import openmm
 from openmm import app, unit
 
-from .contacts import find_contacts
+from .contacts import NeighborList
 from .forces import HERTZ_ALPHA, ContactLaw, contact_law
 from .integrators import VelocityVerletIntegrator, velocity_lag
 from .system import build_system, get_platform
@@ -55,6 +55,8 @@ class Snapshot:
         The context's box lengths in the plane, in σ (for open axes, OpenMM's padded box).
     law : ContactLaw
         The contact law of the System.
+    neighbors : NeighborList
+        The simulation's contact search, kept between snapshots.
     """
 
     step: int
@@ -68,6 +70,7 @@ class Snapshot:
     max_abs_z: float
     box: np.ndarray
     law: ContactLaw
+    neighbors: NeighborList
 
     @cached_property
     def pairs(self):
@@ -85,8 +88,7 @@ class Snapshot:
         force : ndarray, shape (n_pairs, 2)
             Force on j from i, in K/σ.
         """
-        periodic = (self.law.periodic, self.law.periodic)
-        contacts = find_contacts(self.positions, self.law.radii, self.box, periodic)
+        contacts = self.neighbors.contacts(self.positions, self.box)
         energy, force = self.law.pair_terms(contacts)
         return contacts, energy, force
 
@@ -112,6 +114,7 @@ class _Reader:
         self.inverse_mass = (1.0 / masses)[:, None]
         self.lag = velocity_lag(simulation.integrator)
         self.law = contact_law(system)
+        self.neighbors = NeighborList(self.law.radii, (self.law.periodic, self.law.periodic))
         self.last = (None, None)  # (state, snapshot): reporters due together share one read
 
 
@@ -159,14 +162,23 @@ def read_state(simulation, state=None) -> Snapshot:
         velocities=velocities,
         forces=np.array(forces[:, :2]),
         kinetic_energy=kinetic,
-        potential_energy=state.getPotentialEnergy().value_in_unit(unit.kilojoule_per_mole),
+        potential_energy=_potential_energy(state),
         masses=reader.masses,
         max_abs_z=max_abs_z,
         box=box,
         law=reader.law,
+        neighbors=reader.neighbors,
     )
     reader.last = (state, snapshot)
     return snapshot
+
+
+def _potential_energy(state):
+    """Potential energy in K, or NaN for a State fetched without energy."""
+    try:
+        return state.getPotentialEnergy().value_in_unit(unit.kilojoule_per_mole)
+    except openmm.OpenMMException:
+        return float("nan")
 
 
 def set_velocities(simulation, velocities):

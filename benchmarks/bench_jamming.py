@@ -1,0 +1,81 @@
+"""Wall time and force evaluations to prepare jammed packings, and the force-loop choice.
+
+Prepares ``jammed(n, P, seed=1)`` (50:50 bidisperse, ratio 1.4, Hertz, periodic square box,
+FIRE 2.0 + secant pressure control, force tolerance 1e-6 P σ) for each N and P, and
+prints wall time, FIRE force evaluations, pressure-control iterations, φ, measured P and
+the backbone contact number.  ``--loop`` also times one force evaluation of the numba loop
+against the same loop in vectorised numpy at each N (the measurement behind using numba).
+
+Numbers are wall-clock on a shared machine: compare only within one run.
+Reduced units: σ (mean diameter), K; pressure in K/σ².
+
+Usage::
+
+    python benchmarks/bench_jamming.py [--sizes 256 4000] [--pressures 1e-6 1e-1] [--loop]
+"""
+
+import argparse
+import time
+
+import numpy as np
+
+from openmm_granular.forces import ContactLaw
+from openmm_granular.jamming import _State, jammed
+
+
+def time_force_loops(n, repeats=50):
+    """µs per force evaluation: numba pair loop vs vectorised numpy, same pairs."""
+    p = jammed(n, 1e-2, seed=1)
+    state = _State(p.positions.copy(), p.radii, p.box.copy(), 2.5)
+    pi, pj = state._pairs(0.1)
+    from openmm_granular.jamming import _forces
+    f = np.zeros_like(state.x)
+    _forces(state.x, state.radii, state.box, pi, pj, 2.5, f)
+    t = time.perf_counter()
+    for _ in range(repeats):
+        _forces(state.x, state.radii, state.box, pi, pj, 2.5, f)
+    numba_us = (time.perf_counter() - t) / repeats * 1e6
+    law = ContactLaw(p.radii, 1.0, 2.5, True)
+    t = time.perf_counter()
+    for _ in range(repeats):
+        d = state.x[pj] - state.x[pi]
+        d -= state.box * np.rint(d / state.box)
+        r = np.sqrt((d**2).sum(1))
+        s = state.radii[pi] + state.radii[pj]
+        strain = np.maximum(0.0, 1 - r / s)
+        mag = 2.5 / s * strain**1.5
+        fv = d / r[:, None] * mag[:, None]
+        net = np.zeros_like(state.x)
+        np.add.at(net, pj, fv)
+        np.add.at(net, pi, -fv)
+    numpy_us = (time.perf_counter() - t) / repeats * 1e6
+    return numba_us, numpy_us
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[256, 4000])
+    parser.add_argument("--pressures", type=float, nargs="+", default=[1e-6, 1e-1])
+    parser.add_argument("--loop", action="store_true", help="also time the force loops")
+    args = parser.parse_args(argv)
+    jammed(16, 1e-2, seed=0)  # compile the numba kernels outside the timings
+    print("| N | P | wall (s) | force evaluations | iterations | φ | P measured | Z backbone |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for n in args.sizes:
+        for pressure in args.pressures:
+            t = time.perf_counter()
+            p = jammed(n, pressure, seed=1)
+            wall = time.perf_counter() - t
+            q = p.params
+            print(f"| {n} | {pressure:g} | {wall:.1f} | {q['force_evaluations']} | "
+                  f"{q['iterations']} | {q['phi']:.5f} | {q['measured_pressure']:.4g} | "
+                  f"{q['contact_number']:.4f} |", flush=True)
+    if args.loop:
+        print("\n| N | numba µs/eval | numpy µs/eval | ratio |\n|---:|---:|---:|---:|")
+        for n in args.sizes:
+            a, b = time_force_loops(n)
+            print(f"| {n} | {a:.1f} | {b:.1f} | {b / a:.0f} |")
+
+
+if __name__ == "__main__":
+    main()
