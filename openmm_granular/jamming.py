@@ -52,6 +52,9 @@ __all__ = ["jammed", "rattlers", "open_x", "JammingError", "bidisperse_radii"]
 #: Default force tolerance, in units of the typical contact force P σ.
 FORCE_TOLERANCE = 1e-6
 
+#: Force tolerance (units of P σ) of the minimisations that only steer φ towards the target.
+COARSE_FORCE_TOLERANCE = 1e-3
+
 #: Smallest reachable force tolerance in double precision (relative to P σ).
 MIN_FORCE_TOLERANCE = 1e-11
 
@@ -307,7 +310,7 @@ def _cache_path(cache, key):
 
 def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,
            force_tolerance=FORCE_TOLERANCE, pressure_tolerance=0.01, initial_phi=0.9,
-           max_iterations=60, max_steps=2_000_000, cache=None, progress=False):
+           max_iterations=100, max_steps=2_000_000, cache=None, progress=False):
     """A jammed bidisperse packing in a periodic box at a target virial pressure.
 
     Parameters
@@ -374,19 +377,24 @@ def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,
                unit="iter")
     try:
         for iteration in range(max_iterations):
-            converged = state.minimise(ftol, max_steps)
+            # NOTE: a coarse tolerance while the pressure is far from the target (it only
+            # steers φ), the full one once it is close; the final state always has the full
+            now = state.measure()["pressure"]
+            coarse = abs(now / pressure - 1.0) > 10 * pressure_tolerance
+            tol = max(ftol, COARSE_FORCE_TOLERANCE * max(pressure, now)) if coarse else ftol
+            converged = state.minimise(tol, max_steps)
             m = state.measure()
             phi = state.phi
-            history.append((phi, m["pressure"]))
+            history.append((phi, m["pressure"], tol == ftol))
             bar.update(1)
             bar.set_postfix(phi=f"{phi:.5f}", P=f"{m['pressure']:.3g}",
                             Fmax=f"{m['max_force']:.2g}")
             if not converged:
                 raise JammingError(
-                    f"FIRE did not reach max|F| < {ftol:.3g} in {max_steps} steps at φ = "
+                    f"FIRE did not reach max|F| < {tol:.3g} in {max_steps} steps at φ = "
                     f"{phi:.5f} (max|F| = {m['max_force']:.3g})", _summary(state, m, history))
             error = m["pressure"] / pressure - 1.0
-            if abs(error) < pressure_tolerance:
+            if abs(error) < pressure_tolerance and tol == ftol:
                 packing = _packing(state, m, key, history)
                 if cache is not None:
                     Path(cache).mkdir(parents=True, exist_ok=True)
@@ -406,22 +414,26 @@ def _next_phi(history, target, exponent):
 
     Parameters
     ----------
-    history : list of (φ, P)
-        Every minimised state so far, the last one current.
+    history : list of (φ, P, fully_converged)
+        Every minimised state so far, the last one current.  Only fully converged states
+        bound the bracket: a coarse minimum may still be relaxing, its P too high.
     target : float
         Target pressure.
     exponent : float
         1/(α - 1).
     """
     y_t = target**exponent
-    points = [(phi, max(p, 0.0) ** exponent) for phi, p in history]
-    low = max((phi for phi, y in points if y < y_t), default=None)
-    high = min((phi for phi, y in points if y > y_t), default=None)
+    points = [(phi, max(p, 0.0) ** exponent) for phi, p, _ in history]
+    fine = [pt for pt, (_, _, full) in zip(points, history) if full]
+    low = max((phi for phi, y in fine if y < y_t), default=None)
+    high = min((phi for phi, y in fine if y > y_t), default=None)
     phi, y = points[-1]
     jammed = [(q, w) for q, w in points if w > 0]
-    if len(jammed) >= 2 and jammed[-1][1] != jammed[-2][1]:
-        (p0, y0), (p1, y1) = jammed[-2], jammed[-1]
-        guess = p1 + (y_t - y1) * (p1 - p0) / (y1 - y0)
+    previous = next((pt for pt in reversed(jammed[:-1])
+                     if abs(pt[0] - phi) > 1e-12 and pt[1] != y), None) if y > 0 else None
+    if previous is not None:
+        p0, y0 = previous
+        guess = phi + (y_t - y) * (phi - p0) / (y - y0)
     elif y > 0:  # one jammed point: extrapolate with O'Hern's φ_J ≈ 0.84 (or just below φ)
         phi_j = min(0.84, phi - 1e-3)
         guess = phi_j + (phi - phi_j) * y_t / y
@@ -438,7 +450,7 @@ def _next_phi(history, target, exponent):
 
 def _summary(state, m, history):
     return dict(positions=state.x.copy(), radii=state.radii, box=state.box.copy(),
-                phi=state.phi, history=history, force_evaluations=state.force_evaluations, **m)
+                phi=state.phi, history=[(phi, p) for phi, p, _ in history], force_evaluations=state.force_evaluations, **m)
 
 
 def _packing(state, m, key, history):
