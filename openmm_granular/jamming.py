@@ -16,8 +16,10 @@ millionth of a contact force: at P = 1e-6 that is 1e-12 K/σ, far below the forc
 floor (~1e-16 relative to a contact force times √(contacts)).
 
 The force loop is compiled with numba over a Verlet neighbour list from scipy's cKDTree
-(rebuilt when a grain has moved half the skin): measured here at N = 256 it is ~50× faster
-than the same loop in vectorised numpy (see ``benchmarks/bench_jamming.py``).
+(rebuilt when a grain has moved half the skin): measured here (``benchmarks/
+bench_jamming.py --loop``) at 19 µs per force evaluation for N = 256 and 260 µs for
+N = 4000, against 213 and 2480 µs for the same pairs in vectorised numpy (11× and 9.5×).
+OpenMM would add a Context round trip per FIRE step.
 
 Reduced units throughout: σ (mean diameter), m, K; pressure in K/σ² (2D).
 
@@ -111,8 +113,16 @@ def _forces(x, radii, box, pi, pj, alpha, f):
         if r2 < s * s:
             r = np.sqrt(r2)
             d = 1.0 - r / s
-            energy += d**alpha
-            mag = alpha / s * d ** (alpha - 1.0)
+            if alpha == 2.5:  # d > 0 here: no derivative at contact to worry about
+                root = np.sqrt(d)
+                energy += d * d * root
+                mag = 2.5 / s * d * root
+            elif alpha == 2.0:
+                energy += d * d
+                mag = 2.0 / s * d
+            else:
+                energy += d**alpha
+                mag = alpha / s * d ** (alpha - 1.0)
             fx = mag * dx / r
             fy = mag * dy / r
             f[j, 0] += fx
