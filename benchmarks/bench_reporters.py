@@ -64,7 +64,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import statistics
 import sys
@@ -82,6 +81,9 @@ from openmm_granular.reporters import (BinnedVelocityReporter, CurrentDensityRep
                                        ThermoReporter)
 from openmm_granular.runfile import RunWriter, load_run
 from openmm_granular.simulation import make_simulation, set_velocities
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_steps import _threads_in_use, lattice_shape  # noqa: E402  (shared helpers)
 
 #: Impact speed U_p of the benchmark, in σ/τ.
 IMPACT_SPEED = 0.01
@@ -107,32 +109,6 @@ CASES = ("none", "all", "bins", "thermo", "currents")
 #: Reporters of each configuration.
 REPORTERS = {"none": (), "all": ("bins", "thermo", "currents"), "bins": ("bins",),
              "thermo": ("thermo",), "currents": ("currents",)}
-
-
-def lattice_shape(n):
-    """Lattice size (nx, ny) with nx ≈ 10 ny and nx ny ≈ n.
-
-    Parameters
-    ----------
-    n : int
-        Requested number of grains.
-
-    Returns
-    -------
-    tuple of int
-        ``ny = round(sqrt(n / 10))`` (at least 3), ``nx = round(n / ny)`` (at least 2).
-    """
-    ny = max(3, int(round(math.sqrt(n / 10.0))))
-    nx = max(2, int(round(n / ny)))
-    return nx, ny
-
-
-def _threads_in_use(context):
-    """The CPU platform's thread count for a context, or None on other platforms."""
-    platform = context.getPlatform()
-    if platform.getName() != "CPU":
-        return None
-    return int(platform.getPropertyValue(context, "Threads"))
 
 
 def _n_max(packing):
