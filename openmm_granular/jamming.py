@@ -54,8 +54,10 @@ __all__ = ["jammed", "rattlers", "open_x", "JammingError", "bidisperse_radii"]
 #: Default force tolerance, in units of the typical contact force P σ.
 FORCE_TOLERANCE = 1e-6
 
-#: Force tolerance (units of P σ) of the minimisations that only steer φ towards the target.
-COARSE_FORCE_TOLERANCE = 1e-3
+#: Force tolerance of the minimisations that only steer φ, in units of P σ with P the
+#: larger of the target and the state's own pressure: their pressure is then accurate to
+#: ~1e-4, plenty to choose the next φ.
+COARSE_FORCE_TOLERANCE = 1e-4
 
 #: Smallest reachable force tolerance in double precision (relative to P σ).
 MIN_FORCE_TOLERANCE = 1e-11
@@ -135,16 +137,18 @@ def _forces(x, radii, box, pi, pj, alpha, f):
 
 
 @numba.njit(cache=True)
-def _fire(x, v, radii, box, pi, pj, alpha, ftol, state, x_ref, half_skin, max_steps,
+def _fire(x, v, radii, box, pi, pj, alpha, ftol, frel, state, x_ref, half_skin, max_steps,
           n_delay, f_inc, f_dec, a_start, f_a, dt_max, dt_min):
     """FIRE 2.0 (semi-implicit Euler, unit masses) until converged, out of skin or budget.
 
-    ``state`` = [dt, a, n_positive, steps_done] is carried between calls.  Returns 0 if
-    max |F| < ftol, 1 if the neighbour list must be rebuilt, 2 if ``max_steps`` ran out.
+    Converged: max |F| < max(ftol, frel · P), P the current virial pressure.  ``state`` =
+    [dt, a, n_positive, steps_done] is carried between calls.  Returns 0 if converged,
+    1 if the neighbour list must be rebuilt, 2 if ``max_steps`` ran out.
     """
     n = x.shape[0]
     f = np.zeros_like(x)
-    _forces(x, radii, box, pi, pj, alpha, f)
+    area2 = 2.0 * box[0] * box[1]
+    virial = _forces(x, radii, box, pi, pj, alpha, f)[1]
     dt, a, npos = state[0], state[1], state[2]
     for step in range(max_steps):
         fmax2 = 0.0
@@ -152,7 +156,8 @@ def _fire(x, v, radii, box, pi, pj, alpha, ftol, state, x_ref, half_skin, max_st
             q = f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1]
             if q > fmax2:
                 fmax2 = q
-        if fmax2 < ftol * ftol:
+        tol = max(ftol, frel * virial / area2)
+        if fmax2 < tol * tol:
             state[0], state[1], state[2] = dt, a, npos
             state[3] += step
             return 0
@@ -191,7 +196,7 @@ def _fire(x, v, radii, box, pi, pj, alpha, ftol, state, x_ref, half_skin, max_st
             dy = x[i, 1] - x_ref[i, 1]
             if dx * dx + dy * dy > moved:
                 moved = dx * dx + dy * dy
-        _forces(x, radii, box, pi, pj, alpha, f)
+        virial = _forces(x, radii, box, pi, pj, alpha, f)[1]
         if moved > half_skin * half_skin:
             state[0], state[1], state[2] = dt, a, npos
             state[3] += step + 1
@@ -237,8 +242,8 @@ class _State:
         self.x *= s
         self.box = self.box * s
 
-    def minimise(self, ftol, max_steps):
-        """FIRE 2.0 to max |F| < ftol; returns True when converged."""
+    def minimise(self, ftol, max_steps, frel=0.0):
+        """FIRE 2.0 to max |F| < max(ftol, frel P); returns True when converged."""
         dt0 = 0.1 * _vibration_time(self)
         state = np.array([dt0, FIRE["a_start"], 0.0, 0.0])
         v = np.zeros_like(self.x)
@@ -246,7 +251,7 @@ class _State:
         done = 0
         while done < max_steps:
             pi, pj = self._pairs(skin)
-            code = _fire(self.x, v, self.radii, self.box, pi, pj, self.alpha, ftol, state,
+            code = _fire(self.x, v, self.radii, self.box, pi, pj, self.alpha, ftol, frel, state,
                          self.x.copy(), 0.5 * skin, max_steps - done, FIRE["n_delay"],
                          FIRE["f_inc"], FIRE["f_dec"], FIRE["a_start"], FIRE["f_a"],
                          FIRE["dt_max_factor"] * dt0, FIRE["dt_min_factor"] * dt0)
@@ -383,19 +388,20 @@ def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,
     ftol = force_tolerance * pressure
     exponent = 1.0 / (alpha - 1.0)  # P^{1/(α-1)} is linear in φ - φ_J
     history = []
+    above = None  # (x, box, φ, P) of the jammed state closest above the target
+    current = (initial_phi, np.inf)
     bar = tqdm(total=max_iterations, disable=None if progress else True, desc="jamming",
                unit="iter")
     try:
         for iteration in range(max_iterations):
-            # NOTE: a coarse tolerance while the pressure is far from the target (it only
-            # steers φ), the full one once it is close; the final state always has the full
-            now = state.measure()["pressure"]
-            coarse = abs(now / pressure - 1.0) > 10 * pressure_tolerance
-            tol = max(ftol, COARSE_FORCE_TOLERANCE * max(pressure, now)) if coarse else ftol
-            converged = state.minimise(tol, max_steps)
+            # NOTE: a coarser tolerance while the pressure is far from the target (those
+            # states only steer φ), the full one once it is close; the result has the full
+            close = bool(history) and abs(history[-1][1] / pressure - 1.0) < 10 * pressure_tolerance
+            tol = ftol if close else max(ftol, COARSE_FORCE_TOLERANCE * pressure)
+            converged = state.minimise(tol, max_steps, 0.0 if close else COARSE_FORCE_TOLERANCE)
             m = state.measure()
             phi = state.phi
-            history.append((phi, m["pressure"], tol == ftol))
+            history.append((phi, m["pressure"]))
             bar.update(1)
             bar.set_postfix(phi=f"{phi:.5f}", P=f"{m['pressure']:.3g}",
                             Fmax=f"{m['max_force']:.2g}")
@@ -410,7 +416,15 @@ def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,
                     Path(cache).mkdir(parents=True, exist_ok=True)
                     save_packing(packing, path)
                 return packing
-            state.rescale(_next_phi(history, pressure, exponent))
+            current = (phi, m["pressure"])
+            if m["pressure"] > pressure and (above is None or m["pressure"] < above[3]):
+                above = (state.x.copy(), state.box.copy(), phi, m["pressure"])
+            elif m["pressure"] < 0.5 * pressure and above is not None:
+                # far undershoot (often unjammed): go back to the closest jammed state above
+                # the target, so that φ keeps moving within one basin instead of re-jamming
+                state.x, state.box = above[0].copy(), above[1].copy()
+                current = above[2:]
+            state.rescale(_next_phi(history, pressure, exponent, current))
         raise JammingError(
             f"pressure control did not reach P = {pressure:g} ± {pressure_tolerance:.0%} in "
             f"{max_iterations} iterations (last φ = {state.phi:.6f}, P = {m['pressure']:.4g})",
@@ -419,48 +433,52 @@ def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,
         bar.close()
 
 
-def _next_phi(history, target, exponent):
-    """The next packing fraction: secant on y = P^{1/(α-1)} ∝ φ - φ_J, kept in the bracket.
+def _next_phi(history, target, exponent, current):
+    """The next packing fraction: a step along y = P^{1/(α-1)} ∝ φ - φ_J, in the bracket.
+
+    φ_J of the current basin is estimated by a secant through the current state and the
+    latest other jammed state (O'Hern's φ_J ≈ 0.84 until there is one); the step aims at
+    the target but changes y by at most a factor 5, so that a decompression rarely
+    crosses φ_J; the result is kept inside the bracket of states known to lie below and
+    above the target (bisection otherwise).
 
     Parameters
     ----------
-    history : list of (φ, P, fully_converged)
-        Every minimised state so far, the last one current.  Only fully converged states
-        bound the bracket: a coarse minimum may still be relaxing, its P too high.
+    history : list of (φ, P)
+        Every minimised state so far.
     target : float
         Target pressure.
     exponent : float
         1/(α - 1).
+    current : tuple
+        (φ, P) of the state the next one is scaled from.
     """
     y_t = target**exponent
-    points = [(phi, max(p, 0.0) ** exponent) for phi, p, _ in history]
-    fine = [pt for pt, (_, _, full) in zip(points, history) if full]
-    low = max((phi for phi, y in fine if y < y_t), default=None)
-    high = min((phi for phi, y in fine if y > y_t), default=None)
-    phi, y = points[-1]
-    jammed = [(q, w) for q, w in points if w > 0]
-    previous = next((pt for pt in reversed(jammed[:-1])
-                     if abs(pt[0] - phi) > 1e-12 and pt[1] != y), None) if y > 0 else None
-    if previous is not None:
-        p0, y0 = previous
-        guess = phi + (y_t - y) * (phi - p0) / (y - y0)
-    elif y > 0:  # one jammed point: extrapolate with O'Hern's φ_J ≈ 0.84 (or just below φ)
-        phi_j = min(0.84, phi - 1e-3)
-        guess = phi_j + (phi - phi_j) * y_t / y
-    else:  # unjammed: compress
+    points = [(phi, max(p, 0.0) ** exponent) for phi, p in history]
+    low = max((phi for phi, y in points if y < y_t), default=None)
+    high = min((phi for phi, y in points if y > y_t), default=None)
+    phi, y = current[0], max(current[1], 0.0) ** exponent
+    if y > 0:
+        previous = next((pt for pt in reversed(points)
+                         if pt[1] > 0 and abs(pt[0] - phi) > 1e-12 and pt[1] != y), None)
+        phi_j = (phi - y * (phi - previous[0]) / (y - previous[1]) if previous is not None
+                 else 0.84)
+        phi_j = min(phi_j, phi - 1e-6)
+        guess = phi_j + (phi - phi_j) * min(max(y_t / y, 0.2), 5.0)
+    else:  # unjammed and nothing jammed to go back to: compress
         guess = phi * 1.01
     if low is not None and high is not None and not low < guess < high:
         guess = 0.5 * (low + high)
     elif low is not None and guess <= low:
-        guess = low + 0.5 * (phi - low) if phi > low else low * 1.005
+        guess = 0.5 * (low + phi) if phi > low else low * 1.005
     elif high is not None and guess >= high:
-        guess = high - 0.5 * (high - phi) if phi < high else high * 0.995
+        guess = 0.5 * (high + phi) if phi < high else high * 0.995
     return guess
 
 
 def _summary(state, m, history):
     return dict(positions=state.x.copy(), radii=state.radii, box=state.box.copy(),
-                phi=state.phi, history=[(phi, p) for phi, p, _ in history], force_evaluations=state.force_evaluations, **m)
+                phi=state.phi, history=list(history), force_evaluations=state.force_evaluations, **m)
 
 
 def _packing(state, m, key, history):

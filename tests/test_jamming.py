@@ -61,7 +61,14 @@ def test_contact_number_approaches_isostatic_as_a_power_of_pressure(ladder):
     dz = np.array([ladder[p].params["contact_number"] - _isostatic(ladder[p]) for p in PRESSURES])
     assert np.all(dz > 0) and np.all(np.diff(dz) < 0)
     assert dz[-1] < 0.05  # Z → 4 as P → 0
-    slope = np.polyfit(np.log(PRESSURES), np.log(dz), 1)[0]
+    # the power law holds while the excess contacts N_b ΔZ / 2 are many; at N = 256 and
+    # P = 1e-6 they are ~1 (measured: ΔZ = 0.742, 0.370, 0.145, 0.056, 0.008 for
+    # P = 1e-2 … 1e-6, seed 1), so the fit keeps the points with at least 5
+    excess = np.array([dz[k] * (N - ladder[p].params["n_rattlers"]) / 2
+                       for k, p in enumerate(PRESSURES)])
+    keep = excess >= 5
+    assert keep.sum() >= 3
+    slope = np.polyfit(np.log(np.array(PRESSURES)[keep]), np.log(dz[keep]), 1)[0]
     assert 0.25 < slope < 0.45, slope  # Hertz theory: (Z - Z_iso) ~ P^{1/3}
 
 
