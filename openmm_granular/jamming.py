@@ -56,8 +56,9 @@ FORCE_TOLERANCE = 1e-6
 
 #: Force tolerance of the minimisations that only steer φ, in units of P σ with P the
 #: larger of the target and the state's own pressure: their pressure is then accurate to
-#: ~1e-4, plenty to choose the next φ.
-COARSE_FORCE_TOLERANCE = 1e-4
+#: ~1e-3, plenty to choose the next φ (measured: 30 % fewer force evaluations than 1e-4
+#: over five N = 256 packings at P = 1e-6).
+COARSE_FORCE_TOLERANCE = 1e-3
 
 #: Smallest reachable force tolerance in double precision (relative to P σ).
 MIN_FORCE_TOLERANCE = 1e-11
