@@ -62,7 +62,7 @@ def test_contact_number_approaches_isostatic_as_a_power_of_pressure(ladder):
     assert np.all(dz > 0) and np.all(np.diff(dz) < 0)
     assert dz[-1] < 0.05  # Z → 4 as P → 0
     # the power law holds while the excess contacts N_b ΔZ / 2 are many; at N = 256 and
-    # P = 1e-6 they are ~1 (measured: ΔZ = 0.742, 0.370, 0.145, 0.056, 0.008 for
+    # P = 1e-6 they are ~1 (measured: ΔZ = 0.742, 0.370, 0.177, 0.056, 0.008 for
     # P = 1e-2 … 1e-6, seed 1), so the fit keeps the points with at least 5
     excess = np.array([dz[k] * (N - ladder[p].params["n_rattlers"]) / 2
                        for k, p in enumerate(PRESSURES)])
