@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["nesterenko_speed", "nesterenko_width", "NESTERENKO_PREFACTOR"]
+__all__ = ["nesterenko_speed", "nesterenko_width", "NESTERENKO_PREFACTOR",
+           "transmitted_energy", "reflected_energy", "collision_model_energy",
+           "collision_model_rate"]
 
 #: V_s = NESTERENKO_PREFACTOR * v_m^{1/5} for V = K (δ/σ)^{5/2}, K = σ = m = 1.
 NESTERENKO_PREFACTOR = (16.0 / 25.0) ** 0.2 * (5.0 / 2.0) ** 0.4
@@ -49,3 +51,81 @@ def nesterenko_speed(max_velocity, *, K=1.0, mass=1.0):
 def nesterenko_width(*, diameter=1.0):
     """Full support of Nesterenko's solitary wave, π 5a/√10 ≈ 4.97 a, in σ."""
     return np.pi * 5.0 * diameter / np.sqrt(10.0)
+
+
+def transmitted_energy(ratio):
+    """Energy fraction a solitary wave carries across a mass interface, 4A/(1+A)².
+
+    The quasi-particle model of the paper's appendix: an elastic collision of solitary-wave
+    quasi-particles of effective masses ∝ the grain masses, A = m_2/m_1 (dimensionless).
+
+    Parameters
+    ----------
+    ratio : array_like
+        A = m_2/m_1 > 0.
+
+    Returns
+    -------
+    ndarray
+        T_E/T_0 = 4A/(1 + A)².
+    """
+    a = _positive_ratio(ratio)
+    return 4.0 * a / (1.0 + a) ** 2
+
+
+def reflected_energy(ratio):
+    """Energy fraction of the reflected wave in the same model, ((1 - A)/(1 + A))².
+
+    Equals 1 - :func:`transmitted_energy`; it is the sensitive part of the model (the
+    amplitude ratio U_1f/U_0 = (1 - A)/(1 + A)).
+    """
+    a = _positive_ratio(ratio)
+    return ((1.0 - a) / (1.0 + a)) ** 2
+
+
+def collision_model_energy(masses):
+    """⟨T_n⟩/T_0 along a realised mass sequence: the product of transmitted fractions.
+
+    Parameters
+    ----------
+    masses : array_like, shape (n + 1,) or (n_seeds, n + 1)
+        Grain masses along the path, in m.
+
+    Returns
+    -------
+    ndarray, shape (n + 1,) or (n_seeds, n + 1)
+        T_n/T_0 after n interfaces (T_0/T_0 = 1 first).
+    """
+    m = np.asarray(masses, float)
+    ratios = m[..., 1:] / m[..., :-1]
+    energy = np.cumprod(transmitted_energy(ratios), axis=-1)
+    ones = np.ones(m.shape[:-1] + (1,))
+    return np.concatenate([ones, energy], axis=-1)
+
+
+def collision_model_rate(mass_disorder):
+    """Small-disorder decay rate per grain of the collision model, ε_A²/4 with ε_A² = 2ε².
+
+    For independent masses m_i = 1 + ε ξ_i the neighbouring ratios A = m_{i+1}/m_i have
+    variance ε_A² ≈ 2ε² (to leading order), so ⟨T_n⟩/T_0 ≈ exp(-n ε_A²/4) =
+    exp(-n ε²/2).  The paper writes exp(-n ε²/4) with ε "the variance of the masses";
+    with ε read as the standard deviation of A itself the two agree.
+
+    Parameters
+    ----------
+    mass_disorder : array_like
+        ε, the standard deviation of the relative grain mass.
+
+    Returns
+    -------
+    ndarray
+        Rate per grain, dimensionless.
+    """
+    return 2.0 * np.asarray(mass_disorder, float) ** 2 / 4.0
+
+
+def _positive_ratio(ratio):
+    a = np.asarray(ratio, float)
+    if np.any(~np.isfinite(a)) or np.any(a <= 0):
+        raise ValueError(f"mass ratio A={ratio!r} must be finite and > 0")
+    return a
