@@ -4,6 +4,8 @@ import importlib.util
 import json
 from pathlib import Path
 
+import pytest
+
 PROTOCOLS = Path(__file__).resolve().parents[1] / "protocols"
 
 
@@ -23,3 +25,27 @@ def test_orientation_quick(tmp_path, capsys):
     # round-off grows transverse motion in "rows" (measured: ~50x more than in "layers")
     assert rows["max_vy"]["CPU"] > 10 * layers["max_vy"]["CPU"]
     assert rows["max_dvx"]["CPU"] > layers["max_dvx"]["CPU"]
+
+
+def test_chain_1d_quick_interface_check(tmp_path, capsys):
+    import math
+
+    assert _load("chain_1d").main(["--quick", "--out", str(tmp_path)]) == 0
+    record = json.loads((tmp_path / "chain_1d-quick.json").read_text())
+    assert (tmp_path / "chain_1d-quick_interface.png").stat().st_size > 10_000
+    for row in record["interface"]:
+        assert all(math.isfinite(v) for v in row.values())
+        # the leading transmitted wave against 4A/(1+A)² (measured: +0.6 % at A = 0.8, 1.25)
+        assert row["transmitted"] == pytest.approx(row["model_transmitted"], rel=0.05)
+        assert row["max_overlap"] < 0.1  # small-strain range
+
+
+def test_protocol_file_errors_name_the_key(tmp_path):
+    module = _load("chain_1d")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[interface]\nratios = [0.8]\nbeads = 'many'\n")
+    with pytest.raises(ValueError, match="key 'beads' must be int"):
+        module.load_parameters(bad)
+    bad.write_text("[interface]\nratio = [0.8]\n")
+    with pytest.raises(ValueError, match="unknown key 'ratio'"):
+        module.load_parameters(bad)
