@@ -216,7 +216,6 @@ class _Reporters:
     def __init__(self, packing, parameters, output, bins):
         p = parameters
         self.bins = bins
-        self.data = []  # (factory, stream) built once the writer exists
         self.p, self.packing, self.output = p, packing, output
         if p["n_max"] is not None:  # validate before any file exists
             CurrentDensityReporter(None, p["current_interval"], packing.box[0], p["n_max"],
