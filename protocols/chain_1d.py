@@ -8,7 +8,11 @@ window around the tracked leading pulse, median over the stated stretches of the
 and the energy left behind the interface at the end of the run (the reflected wave, plus
 the small trailing train of the initial impulse, which the uniform case A = 1 measures).
 
-The disordered-chain part of the appendix check (rate vs ε) is not in this script yet.
+Disordered chains: masses m_i = 1 + ε ξ_i; the ensemble-mean pulse energy ⟨T_n⟩ against
+the grains travelled n is fitted by exp(-rate n) over ``fit_range``, and compared with the
+collision model evaluated on the same realised masses (fitted the same way) and with its
+small-disorder form ε²/2 (= ε_A²/4, ε_A² = 2ε² the variance of neighbouring mass ratios);
+the exponent of rate against ε is fitted across ε.
 
 Output: a table on stdout, ``<out>/chain_1d.json`` (``chain_1d-quick.json``) with every
 number, and ``<out>/chain_1d_interface.png``.  Reduced units throughout: σ, m, K, τ.
@@ -29,33 +33,44 @@ from pathlib import Path
 import numpy as np
 
 import openmm_granular as g
+from openmm_granular.fits import fit_exponential, fit_power_law
 from openmm_granular.fronts import track_pulse
-from openmm_granular.theory import reflected_energy, transmitted_energy
+from openmm_granular.theory import (collision_model_energy, collision_model_rate,
+                                    reflected_energy, transmitted_energy)
 
 HERE = Path(__file__).resolve().parent
 
-#: Keys of the [interface] table and their types.
-KEYS = dict(ratios=list, beads=int, interface=int, impact_speed=float, duration=float,
-            interval=int, incident=list, transmitted=list, window=float, platform=str)
+#: Keys of each table and their types.
+KEYS = {
+    "interface": dict(ratios=list, beads=int, interface=int, impact_speed=float,
+                      duration=float, interval=int, incident=list, transmitted=list,
+                      window=float, platform=str),
+    "disorder": dict(epsilons=list, seeds=int, beads=int, impact_speed=float, interval=int,
+                     fit_range=list, platform=str),
+}
+
+#: The table of --quick overrides for each table.
+QUICK = {"interface": "quick", "disorder": "quick_disorder"}
 
 
-def load_parameters(path, *, quick=False):
-    """The ``[interface]`` table, updated by ``[quick]``, checked key by key."""
+def load_parameters(path, *, quick=False, table="interface"):
+    """One table of the parameter file, updated by its quick table, checked key by key."""
     with open(path, "rb") as f:
         config = tomllib.load(f)
-    p = dict(config.get("interface", {}))
+    p = dict(config.get(table, {}))
     if quick:
-        p.update(config.get("quick", {}))
+        p.update(config.get(QUICK[table], {}))
+    keys = KEYS[table]
     for key, value in p.items():
-        if key not in KEYS:
-            raise ValueError(f"{path}: unknown key {key!r} in [interface]; known: {sorted(KEYS)}")
-        if KEYS[key] is float and isinstance(value, int):
+        if key not in keys:
+            raise ValueError(f"{path}: unknown key {key!r} in [{table}]; known: {sorted(keys)}")
+        if keys[key] is float and isinstance(value, int):
             p[key] = value = float(value)
-        if not isinstance(value, KEYS[key]):
-            raise ValueError(f"{path}: key {key!r} must be {KEYS[key].__name__}, got {value!r}")
-    missing = set(KEYS) - set(p)
+        if not isinstance(value, keys[key]):
+            raise ValueError(f"{path}: key {key!r} must be {keys[key].__name__}, got {value!r}")
+    missing = set(keys) - set(p)
     if missing:
-        raise ValueError(f"{path}: missing keys {sorted(missing)} in [interface]")
+        raise ValueError(f"{path}: missing keys {sorted(missing)} in [{table}]")
     return p
 
 
@@ -87,6 +102,63 @@ def interface_run(ratio, p):
                 model_transmitted=float(transmitted_energy(ratio)),
                 model_reflected=float(reflected_energy(ratio)),
                 max_overlap=run.max_overlap, energy_drift=run.energy_drift)
+
+
+def disorder_run(eps, p):
+    """Ensemble-mean pulse energy against grains travelled, measured and modelled."""
+    lo, hi = p["fit_range"]
+    grid = np.arange(lo, hi + 1.0, 5.0)
+    measured, modelled, overlap = [], [], 0.0
+    for seed in range(p["seeds"]):
+        packing = g.chain(p["beads"], mass_disorder=eps, seed=seed, room=(1.0, 10.0))
+        duration = (hi + 20.0) / float(g.theory.nesterenko_speed(0.6 * p["impact_speed"]))
+        run = g.run_impulse(packing, p["impact_speed"], duration=duration,
+                            interval=p["interval"], platform=p["platform"])
+        overlap = max(overlap, run.max_overlap)
+        b = run.streams["bins"]
+        track = track_pulse(run.bins.centers, b["time"], b["vx"], kinetic=b["kinetic_bin"],
+                            potential=b["potential_bin"])
+        n = track.position - packing.positions[0, 0]
+        ok = np.isfinite(n) & np.isfinite(track.energy)
+        if n[ok].max() < hi:
+            raise RuntimeError(f"ε={eps}: the pulse reached {n[ok].max():.0f} < {hi} grains")
+        measured.append(np.interp(grid, n[ok], track.energy[ok]))
+        modelled.append(collision_model_energy(packing.masses)[grid.astype(int)])
+    per_seed = np.array([fit_exponential(grid, e).value for e in measured])
+    sem = float(per_seed.std(ddof=1) / np.sqrt(per_seed.size)) if per_seed.size > 1 else np.nan
+    measured, modelled = np.mean(measured, axis=0), np.mean(modelled, axis=0)
+    fit = fit_exponential(grid, measured)
+    model = fit_exponential(grid, modelled)
+    # the uncertainty: the larger of the fit's and the seed-to-seed standard error
+    error = float(np.nanmax([fit.error, sem]))
+    return dict(epsilon=eps, rate=fit.value, rate_error=error, rate_fit_error=fit.error,
+                rate_seed_sem=sem, seed_rates=per_seed.tolist(),
+                rate_over_eps2=fit.value / eps**2, rate_over_eps2_error=error / eps**2,
+                model_rate=model.value, small_disorder_rate=float(collision_model_rate(eps)),
+                ratio_to_model=fit.value / model.value, max_overlap=overlap,
+                grid=grid.tolist(), energy=(measured / measured[0]).tolist(),
+                model_energy=(modelled / modelled[0]).tolist())
+
+
+def plot_disorder(rows, path):
+    """⟨T_n⟩/T_n0 against n for each ε, with the collision model on the same masses."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for r in rows:
+        line, = ax.semilogy(r["grid"], r["energy"], "-", label=f"ε = {r['epsilon']:g}: "
+                            f"rate {r['rate']:.2e} ± {r['rate_error']:.1e}")
+        ax.semilogy(r["grid"], r["model_energy"], "--", color=line.get_color())
+    ax.set_xlabel("grains travelled n")
+    ax.set_ylabel(r"$\langle T_n\rangle / \langle T_{n_0}\rangle$")
+    ax.set_title("Disordered chains: measured (—), collision model (--)", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def plot(rows, path):
@@ -122,6 +194,7 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, default=Path("runs/chain_1d"))
     args = parser.parse_args(argv)
     p = load_parameters(args.config, quick=args.quick)
+    d = load_parameters(args.config, quick=args.quick, table="disorder")
     rows = [interface_run(a, p) for a in p["ratios"]]
     print(f"{'A':>6} {'T_E/T_0':>9} {'model':>9} {'rel.diff':>9} {'behind/T_0':>11} "
           f"{'model refl.':>11} {'max δ/σ':>8}")
@@ -129,14 +202,31 @@ def main(argv=None):
         print(f"{r['ratio']:>6.3f} {r['transmitted']:>9.5f} {r['model_transmitted']:>9.5f} "
               f"{r['transmitted'] / r['model_transmitted'] - 1:>+9.2%} {r['behind']:>11.5f} "
               f"{r['model_reflected']:>11.5f} {r['max_overlap']:>8.4f}")
+    disorder = [disorder_run(eps, d) for eps in d["epsilons"]]
+    eps = np.array([r["epsilon"] for r in disorder])
+    # 1/rate ∝ ε^{-r}: fit_power_law returns the growth exponent r of the rate
+    growth = fit_power_law(eps, 1.0 / np.array([r["rate"] for r in disorder]))
+    print(f"\n{'ε':>6} {'rate/grain':>11} {'± err':>9} {'rate/ε²':>8} {'model (same masses)':>20}"
+          f" {'ε²/2':>9} {'measured/model':>15}")
+    for r in disorder:
+        print(f"{r['epsilon']:>6.3f} {r['rate']:>11.3e} {r['rate_error']:>9.1e} "
+              f"{r['rate_over_eps2']:>8.4f} {r['model_rate']:>20.3e} "
+              f"{r['small_disorder_rate']:>9.2e} {r['ratio_to_model']:>15.3f}")
+    print(f"rate ∝ ε^{growth.value:.2f} ± {growth.error:.2f} (collision model: ε^2)")
     args.out.mkdir(parents=True, exist_ok=True)
     name = "chain_1d-quick" if args.quick else "chain_1d"
     plot(rows, args.out / f"{name}_interface.png")
+    plot_disorder(disorder, args.out / f"{name}_disorder.png")
     (args.out / f"{name}.json").write_text(json.dumps(dict(
-        protocol="chain_1d", quick=args.quick, parameters=p, version=g.__version__,
-        units=dict(incident="K", impact_speed="sigma/tau", duration="tau"),
-        interface=rows), indent=2) + "\n")
-    print(f"-> {args.out / name}.json, {args.out / name}_interface.png")
+        protocol="chain_1d", quick=args.quick, parameters=dict(interface=p, disorder=d),
+        version=g.__version__,
+        units=dict(incident="K", impact_speed="sigma/tau", duration="tau",
+                   rate="1/grain", epsilon="1"),
+        interface=rows, disorder=disorder,
+        rate_exponent=dict(value=growth.value, error=growth.error, model=2.0)),
+        indent=2) + "\n")
+    print(f"-> {args.out / name}.json, {args.out / name}_interface.png, "
+          f"{args.out / name}_disorder.png")
     return 0
 
 
