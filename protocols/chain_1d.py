@@ -110,7 +110,8 @@ def disorder_run(eps, p):
     grid = np.arange(lo, hi + 1.0, 5.0)
     measured, modelled, overlap = [], [], 0.0
     for seed in range(p["seeds"]):
-        packing = g.chain(p["beads"], mass_disorder=eps, seed=seed, room=(1.0, 10.0))
+        # room on the left too: waves reflected by the disorder kick the first beads back
+        packing = g.chain(p["beads"], mass_disorder=eps, seed=seed, room=(30.0, 10.0))
         duration = (hi + 20.0) / float(g.theory.nesterenko_speed(0.6 * p["impact_speed"]))
         run = g.run_impulse(packing, p["impact_speed"], duration=duration,
                             interval=p["interval"], platform=p["platform"])
