@@ -42,10 +42,9 @@ from pathlib import Path
 
 import numba
 import numpy as np
-from scipy.spatial import cKDTree
 from tqdm.auto import tqdm
 
-from .contacts import find_contacts
+from .contacts import _candidate_pairs, find_contacts
 from .forces import HERTZ_ALPHA
 from .packing import Packing, PackingError, load_packing, save_packing
 
@@ -231,11 +230,8 @@ class _State:
                     max_force=float(np.sqrt((f**2).sum(1)).max()), contacts=contacts)
 
     def _pairs(self, skin):
-        y = np.mod(self.x, self.box)
-        y = np.where(y >= self.box, 0.0, y)
-        tree = cKDTree(y, boxsize=self.box)
-        pairs = tree.query_pairs(2.0 * self.radii.max() + skin, output_type="ndarray")
-        return pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
+        i, j = _candidate_pairs(self.x, self.box, (True, True), 2.0 * self.radii.max() + skin)
+        return i.astype(np.int64), j.astype(np.int64)
 
     def rescale(self, phi):
         """Change the packing fraction by an affine scaling of box and positions."""
@@ -265,8 +261,8 @@ class _State:
 
 def _vibration_time(state):
     """1/ω of a contact at the packing's typical overlap (or 1e-4 σ if none)."""
-    m = state.measure()
-    strain = max((m["pressure"] / state.alpha) ** (1.0 / (state.alpha - 1.0)), 1e-4) if m["pressure"] > 0 else 1e-4
+    pressure = max(state.measure()["pressure"], 0.0)
+    strain = max((pressure / state.alpha) ** (1.0 / (state.alpha - 1.0)), 1e-4)
     stiffness = state.alpha * (state.alpha - 1.0) * strain ** (state.alpha - 2.0)
     return 1.0 / np.sqrt(stiffness)
 
