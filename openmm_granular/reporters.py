@@ -35,6 +35,12 @@ class DomainError(RuntimeError):
     """A grain left the open domain of its packing (its interactions would wrap)."""
 
 
+def _next_report(simulation, interval, include, periodic=None):
+    """The dict form of ``describeNextReport`` for a report every ``interval`` steps."""
+    return {"steps": interval - simulation.currentStep % interval, "periodic": periodic,
+            "include": list(include)}
+
+
 def _check_interval(interval):
     if int(interval) != interval or interval < 1:
         raise ValueError(f"interval={interval!r} must be an integer >= 1 (steps)")
@@ -52,8 +58,7 @@ class _Periodic:
         self.interval = _check_interval(interval)
 
     def describeNextReport(self, simulation):
-        steps = self.interval - simulation.currentStep % self.interval
-        return {"steps": steps, "periodic": None, "include": list(self.include)}
+        return _next_report(simulation, self.interval, self.include)
 
     def columns(self):
         """``{column: (row shape, dtype, units)}`` of this reporter's stream."""
@@ -262,8 +267,7 @@ class TrajectoryReporter:
         self._topology_written = False
 
     def describeNextReport(self, simulation):
-        steps = self.interval - simulation.currentStep % self.interval
-        return {"steps": steps, "periodic": False, "include": list(_INCLUDE)}
+        return _next_report(simulation, self.interval, _INCLUDE, periodic=False)
 
     def report(self, simulation, state):
         import mdtraj
@@ -309,8 +313,7 @@ class CheckpointReporter:
         self.writer = writer
 
     def describeNextReport(self, simulation):
-        steps = self.interval - simulation.currentStep % self.interval
-        return {"steps": steps, "periodic": None, "include": []}
+        return _next_report(simulation, self.interval, [])
 
     def report(self, simulation, state):
         self.writer.flush()
