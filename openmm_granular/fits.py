@@ -5,6 +5,10 @@ log y against log x), with the parameter covariance scaled by the residual varia
 (s² = RSS/(n − 2), σ_slope² = s²/Σ(u − ū)²), so the stated uncertainty reflects the
 scatter of the data about the law.  The fit range is explicit and reported with the result.
 
+Fit ranges are either given (``x_range``) or chosen by :func:`fit_regimes`, a documented
+and deterministic segmented regression: an exponential early regime, then a power-law late
+regime, split where the two fits together leave the least squared residual in log y.
+
 Units are those of the inputs (x in grains or σ, y in σ/τ or K).
 """
 
@@ -14,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Fit", "fit_exponential", "fit_power_law"]
+__all__ = ["Fit", "Regimes", "fit_exponential", "fit_power_law", "fit_regimes"]
 
 
 @dataclass(frozen=True)
@@ -24,7 +28,8 @@ class Fit:
     Attributes
     ----------
     kind : str
-        ``"exponential"`` (y = A e^{-rate x}) or ``"power"`` (y = A x^{-exponent}).
+        ``"exponential"`` (y = A e^{-rate x}), ``"power"`` (y = A x^{-exponent}) or
+        ``"growth"`` (y = A x^{exponent}).
     value : float
         The decay rate (per unit of x) or the exponent.
     error : float
@@ -35,6 +40,8 @@ class Fit:
         The (inclusive) range of x used.
     n_points : int
         Points inside the range.
+    residual : float
+        Sum of squared residuals in log y (the quantity :func:`fit_regimes` minimises).
     """
 
     kind: str
@@ -43,13 +50,22 @@ class Fit:
     prefactor: float
     x_range: tuple
     n_points: int
+    residual: float = 0.0
 
     def __call__(self, x):
         """The fitted law at x."""
         x = np.asarray(x, float)
         if self.kind == "exponential":
             return self.prefactor * np.exp(-self.value * x)
+        if self.kind == "growth":
+            return self.prefactor * x**self.value
         return self.prefactor * x ** (-self.value)
+
+    def as_dict(self):
+        """The fit as plain numbers (for JSON summaries)."""
+        return dict(kind=self.kind, value=self.value, error=self.error,
+                    prefactor=self.prefactor, x_range=list(self.x_range),
+                    n_points=self.n_points)
 
 
 def _select(x, y, x_range, *, positive_x):
@@ -78,8 +94,8 @@ def _line(u, w):
         raise ValueError("all x in the fit range are equal")
     slope = np.sum((u - um) * (w - wm)) / sxx
     intercept = wm - slope * um
-    residual = np.sum((w - slope * u - intercept) ** 2) / (u.size - 2)
-    return slope, intercept, float(np.sqrt(residual / sxx))
+    rss = float(np.sum((w - slope * u - intercept) ** 2))
+    return slope, intercept, float(np.sqrt(rss / (u.size - 2) / sxx)), rss
 
 
 def fit_exponential(x, y, *, x_range=None) -> Fit:
@@ -100,12 +116,13 @@ def fit_exponential(x, y, *, x_range=None) -> Fit:
         ``value`` is the rate per unit x.
     """
     u, w, rng = _select(x, y, x_range, positive_x=False)
-    slope, intercept, err = _line(u, np.log(w))
-    return Fit("exponential", -float(slope), err, float(np.exp(intercept)), rng, int(u.size))
+    slope, intercept, err, rss = _line(u, np.log(w))
+    return Fit("exponential", -float(slope), err, float(np.exp(intercept)), rng, int(u.size),
+               rss)
 
 
-def fit_power_law(x, y, *, x_range=None) -> Fit:
-    """Fit y = A x^{-r} by least squares on log y against log x.
+def fit_power_law(x, y, *, x_range=None, growth=False) -> Fit:
+    """Fit y = A x^{-r} (or y = A x^{β}) by least squares on log y against log x.
 
     Parameters
     ----------
@@ -115,12 +132,111 @@ def fit_power_law(x, y, *, x_range=None) -> Fit:
         E.g. the velocity jump at the front (> 0 in the range).
     x_range : tuple of float, optional
         Inclusive (x_min, x_max); default: all points.
+    growth : bool
+        Report the exponent β of y = A x^{β} (e.g. the front's arrival time against its
+        position, t_f ~ x_f^{11/10}) instead of the decay exponent r = -β.
 
     Returns
     -------
     Fit
-        ``value`` is the exponent r (positive for a decay).
+        ``value`` is the exponent r (positive for a decay), or β with ``growth=True``.
     """
     u, w, rng = _select(x, y, x_range, positive_x=True)
-    slope, intercept, err = _line(np.log(u), np.log(w))
-    return Fit("power", -float(slope), err, float(np.exp(intercept)), rng, int(u.size))
+    slope, intercept, err, rss = _line(np.log(u), np.log(w))
+    if growth:
+        return Fit("growth", float(slope), err, float(np.exp(intercept)), rng, int(u.size), rss)
+    return Fit("power", -float(slope), err, float(np.exp(intercept)), rng, int(u.size), rss)
+
+
+@dataclass(frozen=True)
+class Regimes:
+    """An exponential early regime, a power-law late regime, or both in turn.
+
+    Attributes
+    ----------
+    model : str
+        What the data select (see :func:`fit_regimes`): ``"both"``, ``"exponential"``
+        (no power-law regime identifiable) or ``"power"`` (no exponential regime, the
+        paper's strong-disorder and jammed cases).
+    exponential : Fit or None
+        The early (or only) exponential fit.
+    power : Fit or None
+        The late (or only) power-law fit.
+    crossover : float or None
+        The first x of the power-law regime when ``model == "both"``.
+    bic : dict
+        The Bayesian information criterion of each candidate model.
+    """
+
+    model: str
+    exponential: Fit | None
+    power: Fit | None
+    crossover: float | None
+    bic: dict
+
+    def as_dict(self):
+        """Plain numbers (for JSON summaries)."""
+        return dict(model=self.model, crossover=self.crossover, bic=self.bic,
+                    exponential=None if self.exponential is None else self.exponential.as_dict(),
+                    power=None if self.power is None else self.power.as_dict())
+
+
+def _bic(rss, n, k):
+    return float(n * np.log(max(rss, 1e-300) / n) + k * np.log(n))
+
+
+def fit_regimes(x, y, *, x_range=None, min_points=5) -> Regimes:
+    """Choose and fit the decay regimes of y(x) automatically: exponential, power law, or both.
+
+    Criterion (deterministic, documented):
+
+    1. Segmented regression: among all split points x_c at a data point (each side holding
+       at least ``min_points`` points), the one minimising RSS_exp([x_min, x_c)) +
+       RSS_pow([x_c, x_max]), the squared residuals in log y of :func:`fit_exponential`
+       before and :func:`fit_power_law` from x_c on.  Ties go to the earliest split.
+    2. Model choice by the Bayesian information criterion BIC = n ln(RSS/n) + k ln n among
+       a single exponential (k = 2), a single power law (k = 2) and the split (k = 5:
+       two lines and x_c).  The lowest BIC wins.
+
+    Residuals of neighbouring bins are correlated in a simulated profile, so the BIC
+    favours structure; the crossover and the chosen model are shown on every plot.
+
+    Parameters
+    ----------
+    x : array_like, shape (n,)
+        Distance travelled (> 0), e.g. in grains.
+    y : array_like, shape (n,)
+        Amplitude or energy (> 0).
+    x_range : tuple of float, optional
+        Restrict the fits to this inclusive range first.
+    min_points : int
+        Fewest points in each regime of a split (>= 3).
+
+    Returns
+    -------
+    Regimes
+    """
+    if int(min_points) != min_points or min_points < 3:
+        raise ValueError(f"min_points={min_points!r} must be an integer >= 3")
+    u, w, _ = _select(x, y, x_range, positive_x=True)
+    order = np.argsort(u, kind="stable")
+    u, w = u[order], w[order]
+    n = u.size
+    exponential = fit_exponential(u, w)
+    power = fit_power_law(u, w)
+    bic = dict(exponential=_bic(exponential.residual, n, 2), power=_bic(power.residual, n, 2))
+    best = None
+    for k in range(min_points, n - min_points + 1):
+        if u[k] == u[k - 1]:
+            continue
+        early, late = fit_exponential(u[:k], w[:k]), fit_power_law(u[k:], w[k:])
+        if best is None or early.residual + late.residual < best[0]:
+            best = (early.residual + late.residual, early, late, float(u[k]))
+    if best is not None:
+        bic["both"] = _bic(best[0], n, 5)
+    model = min(bic, key=bic.get)
+    if model == "both":
+        return Regimes("both", best[1], best[2], best[3], bic)
+    if model == "exponential":
+        return Regimes("exponential", exponential, None, None, bic)
+    return Regimes("power", None, power, None, bic)

@@ -9,7 +9,8 @@ import numpy as np
 
 __all__ = ["nesterenko_speed", "nesterenko_width", "NESTERENKO_PREFACTOR",
            "transmitted_energy", "reflected_energy", "collision_model_energy",
-           "collision_model_rate"]
+           "collision_model_rate", "ratio_variance", "shock_exponents", "SHOCK_DECAY_EXPONENT",
+           "SHOCK_TIME_EXPONENT"]
 
 #: V_s = NESTERENKO_PREFACTOR * v_m^{1/5} for V = K (δ/σ)^{5/2}, K = σ = m = 1.
 NESTERENKO_PREFACTOR = (16.0 / 25.0) ** 0.2 * (5.0 / 2.0) ** 0.4
@@ -119,9 +120,59 @@ def collision_model_rate(mass_disorder):
     Returns
     -------
     ndarray
-        Rate per grain, dimensionless.
+        Rate per grain of the energy, dimensionless.  The amplitude v_m decays at half
+        this rate, since a Nesterenko wave's energy is ∝ v_m² (its width does not depend
+        on v_m, its strain is ∝ v_m^{4/5} and its potential energy ∝ δ^{5/2} ∝ v_m²).
     """
     return 2.0 * np.asarray(mass_disorder, float) ** 2 / 4.0
+
+
+def ratio_variance(masses):
+    """ε_A², the variance of neighbouring mass ratios A = m_{i+1}/m_i along paths.
+
+    Parameters
+    ----------
+    masses : array_like, shape (n,) or (n_paths, n)
+        Grain masses along each path, in m.
+
+    Returns
+    -------
+    float
+        Var(A) over all neighbouring pairs of all paths; ≈ 2ε² for independent masses of
+        relative standard deviation ε (the convention every plot states).
+    """
+    m = np.asarray(masses, float)
+    return float(np.var(m[..., 1:] / m[..., :-1]))
+
+
+def shock_exponents(alpha=2.5):
+    """Exponents of the triangular shock's similarity solution, for V ∝ δ^α.
+
+    The long-wave strain obeys δ_t + δ^p δ_x = 0 with p = (α − 2)/2 (p = 1/4 for Hertz),
+    whose similarity solution δ ~ (x/t)^{1/p} gives a particle velocity φ ~ (x/t)^q,
+    q = 1/p + 1.  Energy conservation behind the front, ∫_0^{x_f} φ² dx ~ x_f^{2q+1}/t^{2q}
+    = const, gives t_f ~ x_f^β with β = (2q + 1)/(2q), and the jump at the front
+    φ(x_f, t_f) ~ x_f^{-r} with r = 1/2 for every α (paper, section "Power law
+    attenuation"; the similarity solution is Calvo's, 2012).
+
+    Parameters
+    ----------
+    alpha : float
+        Exponent of the contact potential (> 2); 5/2 for Hertz.
+
+    Returns
+    -------
+    beta, r : float
+        11/10 and 1/2 for α = 5/2.
+    """
+    if not (np.isfinite(alpha) and alpha > 2):
+        raise ValueError(f"alpha={alpha!r} must be > 2 (a nonlinear contact law)")
+    q = 2.0 / (alpha - 2.0) + 1.0
+    return (2.0 * q + 1.0) / (2.0 * q), 0.5
+
+
+#: t_f ~ x_f^{11/10} and the front jump ~ x_f^{-1/2} for the Hertz law.
+SHOCK_TIME_EXPONENT, SHOCK_DECAY_EXPONENT = shock_exponents(2.5)
 
 
 def _positive_ratio(ratio):

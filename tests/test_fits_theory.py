@@ -3,9 +3,11 @@
 import numpy as np
 import pytest
 
-from openmm_granular.fits import fit_exponential, fit_power_law
+from openmm_granular.ensemble import combined_error, ensemble_mean, mean_and_error, on_grid
+from openmm_granular.fits import fit_exponential, fit_power_law, fit_regimes
 from openmm_granular.theory import (collision_model_energy, collision_model_rate,
-                                    reflected_energy, transmitted_energy)
+                                    ratio_variance, reflected_energy, shock_exponents,
+                                    transmitted_energy)
 
 
 def test_exact_laws_are_recovered_exactly():
@@ -66,3 +68,85 @@ def test_collision_model_decay_matches_its_small_disorder_rate():
     fit = fit_exponential(np.arange(401), mean)
     # exp(-n ε_A²/4) with ε_A² ≈ 2ε² for independent masses
     assert fit.value == pytest.approx(collision_model_rate(eps), rel=0.05)
+
+
+def _two_regimes(x, crossover=60.0, rate=0.01):
+    """Exponential up to the crossover, then a power law x^{-1/2} continuing it smoothly."""
+    early = np.exp(-rate * x)
+    # match value and log-slope at the crossover: -rate = -r / x_c fixes the origin shift
+    r = 0.5
+    x_shift = r / rate - crossover
+    shifted = np.maximum(x + x_shift, crossover + x_shift)  # the late law only from x_c on
+    late = np.exp(-rate * crossover) * (shifted / (crossover + x_shift)) ** -r
+    return np.where(x < crossover, early, late), r
+
+
+def test_regimes_are_found_where_the_law_changes():
+    x = np.arange(1.0, 400.0)
+    y = np.where(x < 100, np.exp(-0.01 * x), np.exp(-1.0) * (x / 100) ** -2.0)
+    regimes = fit_regimes(x, y)
+    assert regimes.model == "both"
+    assert regimes.crossover == pytest.approx(100, abs=1)
+    assert regimes.exponential.value == pytest.approx(0.01, rel=1e-6)
+    assert regimes.power.value == pytest.approx(2.0, rel=1e-6)
+    assert regimes.exponential.x_range[1] < regimes.crossover == regimes.power.x_range[0]
+
+
+def test_regime_selection_with_noise_is_deterministic_and_honest():
+    rng = np.random.default_rng(3)
+    x = np.arange(5.0, 500.0, 2.0)
+    exp_only = 2.0 * np.exp(-0.004 * x) * np.exp(0.01 * rng.standard_normal(x.size))
+    power_only = 3.0 * x**-0.5 * np.exp(0.01 * rng.standard_normal(x.size))
+    # a single law is not split into two regimes
+    assert fit_regimes(x, exp_only).model == "exponential"
+    only = fit_regimes(x, power_only)
+    assert only.model == "power" and only.exponential is None
+    assert abs(only.power.value - 0.5) < 3 * only.power.error
+    # the same input gives the same answer
+    both, _ = _two_regimes(x, crossover=150.0, rate=0.005)
+    noisy = both * np.exp(0.005 * rng.standard_normal(x.size))
+    found = fit_regimes(x, noisy)
+    assert found == fit_regimes(x.copy(), noisy.copy())
+    assert found.model == "both" and 100 < found.crossover < 250
+
+
+def test_regime_errors():
+    with pytest.raises(ValueError, match="min_points"):
+        fit_regimes(np.arange(1.0, 20.0), np.ones(19), min_points=2)
+    with pytest.raises(ValueError, match="empty profile"):
+        fit_regimes([], [])
+
+
+def test_growth_exponent_of_the_front():
+    x = np.arange(10.0, 300.0)
+    fit = fit_power_law(x, 7.0 * x**1.1, growth=True)
+    assert fit.kind == "growth" and fit.value == pytest.approx(1.1)
+    np.testing.assert_allclose(fit(x), 7.0 * x**1.1)
+
+
+def test_shock_exponents_of_the_similarity_solution():
+    beta, r = shock_exponents(2.5)
+    assert (beta, r) == pytest.approx((11 / 10, 1 / 2))
+    assert shock_exponents(3.0) == pytest.approx((7 / 6, 0.5))  # q = 3: t ~ x^{7/6}
+    with pytest.raises(ValueError, match="alpha"):
+        shock_exponents(2.0)
+
+
+def test_ratio_variance_is_twice_the_mass_variance():
+    rng = np.random.default_rng(1)
+    masses = 1.0 + 0.05 * rng.standard_normal((50, 2000))
+    assert ratio_variance(masses) == pytest.approx(2 * 0.05**2, rel=0.05)
+
+
+def test_ensemble_mean_and_errors():
+    curves = np.array([[1.0, 2.0, np.nan], [3.0, 4.0, 5.0]])
+    m = ensemble_mean(curves)
+    np.testing.assert_allclose(m.mean, [2.0, 3.0, 5.0])
+    np.testing.assert_allclose(m.error[:2], [1.0, 1.0])  # s = √2, /√2
+    assert np.isnan(m.error[2]) and list(m.count) == [2, 2, 1]
+    assert mean_and_error([1.0, 3.0]) == pytest.approx((2.0, 1.0))
+    np.testing.assert_allclose(on_grid([3.0, 1.0, 2.0], [30.0, 10.0, 20.0], [0.5, 1.5, 2.5, 4]),
+                               [np.nan, 15.0, 25.0, np.nan])
+    assert combined_error(0.1, np.nan) == 0.1 and combined_error(0.1, 0.3) == 0.3
+    with pytest.raises(ValueError, match="no finite values"):
+        mean_and_error([np.nan])
