@@ -61,6 +61,9 @@ class Profile:
         Grain spacing along x used for n, in σ.
     skip : tuple of float
         Grains left out at the start and the end (:data:`DEFAULT_SKIP`).
+    span : float
+        Grains travelled at the packing's last grain (NaN if unknown: then the end is
+        the last bin with an amplitude).
     """
 
     distance: np.ndarray
@@ -73,18 +76,28 @@ class Profile:
     time: np.ndarray
     spacing: float
     skip: tuple
+    span: float = float("nan")
 
     @property
     def usable(self):
-        """Bins inside the fit domain: past the formation, before the far end, finite."""
+        """Bins inside the fit domain.
+
+        From ``skip[0]`` grains on, up to ``skip[1]`` grains before whichever comes first:
+        the packing's last grain (beyond it, grains flying off would pass for a pulse) or
+        the leading edge at the last report (bins ahead of it never saw the pulse, only
+        its tail), and only bins with a finite, positive amplitude.
+        """
         lo, hi = self.skip
-        end = np.nanmax(np.where(np.isfinite(self.amplitude), self.distance, np.nan))
+        ends = [self.span, self.front_distance[-1] if self.front_distance.size else np.nan]
+        ends = [e for e in ends if np.isfinite(e)]
+        end = min(ends) if ends else np.nanmax(
+            np.where(np.isfinite(self.amplitude), self.distance, np.nan))
         return ((self.distance >= lo) & (self.distance <= end - hi)
                 & np.isfinite(self.amplitude) & (self.amplitude > 0))
 
 
 def profile(x, time, vx, *, kinetic=None, potential=None, spacing=1.0, front_level=None,
-            skip=DEFAULT_SKIP, window=3.0):
+            skip=DEFAULT_SKIP, window=3.0, last_grain=None):
     """Measure the leading disturbance of one run.
 
     Parameters
@@ -107,6 +120,8 @@ def profile(x, time, vx, *, kinetic=None, potential=None, spacing=1.0, front_lev
         Grains left out of the fits at the start and at the end.
     window : float
         Half-width of the pulse-energy window, in σ.
+    last_grain : float, optional
+        x of the packing's last grain, in σ: the far end, from which ``skip[1]`` counts.
 
     Returns
     -------
@@ -127,7 +142,8 @@ def profile(x, time, vx, *, kinetic=None, potential=None, spacing=1.0, front_lev
                    pulse_distance=(pulse.position - x0) / spacing, pulse_energy=pulse.energy,
                    front_distance=(front - x0) / spacing, front_jump=jump,
                    time=np.asarray(time, float), spacing=float(spacing),
-                   skip=(float(skip[0]), float(skip[1])))
+                   skip=(float(skip[0]), float(skip[1])),
+                   span=float("nan") if last_grain is None else (last_grain - x0) / spacing)
 
 
 def profile_of_run(run, *, spacing=1.0, **options):
@@ -144,10 +160,11 @@ def profile_of_run(run, *, spacing=1.0, **options):
         Passed to :func:`profile`.
     """
     if isinstance(run, dict):
-        b, p = run["bins"], run["parameters"]
+        b, p, packing = run["bins"], run["parameters"], run["packing"]
         centers = Bins(p["bin_origin"], p["bin_width"], int(p["bin_count"])).centers
     else:
-        b, centers = run.streams["bins"], run.bins.centers
+        b, centers, packing = run.streams["bins"], run.bins.centers, run.packing
+    options.setdefault("last_grain", float(packing.positions[:, 0].max()))
     return profile(centers, b["time"], b["vx"], kinetic=b["kinetic_bin"],
                    potential=b["potential_bin"], spacing=spacing, **options)
 

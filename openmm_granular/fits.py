@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Fit", "Regimes", "fit_exponential", "fit_power_law", "fit_regimes"]
+__all__ = ["Fit", "Regimes", "fit_exponential", "fit_power_law", "fit_regimes",
+           "effective_samples"]
 
 
 @dataclass(frozen=True)
@@ -181,8 +182,42 @@ class Regimes:
                     power=None if self.power is None else self.power.as_dict())
 
 
-def _bic(rss, n, k):
-    return float(n * np.log(max(rss, 1e-300) / n) + k * np.log(n))
+def _bic(rss, n, k, n_eff=None):
+    """BIC of a least-squares fit; with ``n_eff`` the likelihood counts n_eff samples."""
+    n_eff = n if n_eff is None else n_eff
+    return float(n_eff * np.log(max(rss, 1e-300) / n) + k * np.log(n_eff))
+
+
+def effective_samples(residuals):
+    """n (1 - ρ)/(1 + ρ): independent samples in n residuals of lag-1 autocorrelation ρ > 0.
+
+    The AR(1) estimate; ρ ≤ 0 gives n.  Neighbouring bins of a simulated profile are
+    correlated (the pulse spans several grains), so a criterion counting every bin as
+    independent would read noise as structure.
+    """
+    r = np.asarray(residuals, float)
+    r = r - r.mean()
+    denominator = float(np.sum(r * r))
+    rho = float(np.sum(r[1:] * r[:-1]) / denominator) if denominator > 0 else 0.0
+    rho = min(max(rho, 0.0), 0.99)
+    return max(r.size * (1.0 - rho) / (1.0 + rho), 5.0)
+
+
+def _broken_line(u, w, xc):
+    """Continuous exponential-then-power law in log y: least squares for a given crossover.
+
+    ln y = a - b min(x, x_c) - r max(0, ln x - ln x_c): linear in (a, b, r) for fixed x_c.
+    Returns the coefficients, their covariance (residual variance s² = RSS/(n - 4), four
+    parameters with x_c) and the RSS.
+    """
+    design = np.column_stack([np.ones_like(u), -np.minimum(u, xc),
+                              -np.maximum(0.0, np.log(u) - np.log(xc))])
+    coef, _, rank, _ = np.linalg.lstsq(design, w, rcond=None)
+    rss = float(np.sum((w - design @ coef) ** 2))
+    if rank < 3:
+        return coef, np.full((3, 3), np.inf), rss
+    s2 = rss / max(u.size - 4, 1)
+    return coef, s2 * np.linalg.inv(design.T @ design), rss
 
 
 def fit_regimes(x, y, *, x_range=None, min_points=5) -> Regimes:
@@ -190,16 +225,22 @@ def fit_regimes(x, y, *, x_range=None, min_points=5) -> Regimes:
 
     Criterion (deterministic, documented):
 
-    1. Segmented regression: among all split points x_c at a data point (each side holding
-       at least ``min_points`` points), the one minimising RSS_exp([x_min, x_c)) +
-       RSS_pow([x_c, x_max]), the squared residuals in log y of :func:`fit_exponential`
-       before and :func:`fit_power_law` from x_c on.  Ties go to the earliest split.
-    2. Model choice by the Bayesian information criterion BIC = n ln(RSS/n) + k ln n among
-       a single exponential (k = 2), a single power law (k = 2) and the split (k = 5:
-       two lines and x_c).  The lowest BIC wins.
+    1. Continuous segmented regression: for every crossover x_c at a data point (with at
+       least ``min_points`` points on each side), the least-squares fit of
+       ln y = a - b min(x, x_c) - r max(0, ln x - ln x_c), an exponential e^{-b x} up to
+       x_c continued by a power law x^{-r} from x_c on, the two meeting at x_c; the x_c
+       with the smallest squared residual in ln y wins (ties: the earliest).  Continuity
+       keeps a step or a single outlier from passing for a change of law.
+    2. Model choice by the Bayesian information criterion
+       BIC = n_eff ln(RSS/n) + k ln n_eff among a single exponential (k = 2), a single
+       power law (k = 2) and the broken law (k = 4: a, b, r, x_c); the lowest BIC wins.
+       Neighbouring bins are correlated, so the likelihood counts n_eff = n (1-ρ)/(1+ρ)
+       independent samples (:func:`effective_samples`), ρ the lag-1 autocorrelation of
+       the broken law's residuals (the same n_eff for the three models).
 
-    Residuals of neighbouring bins are correlated in a simulated profile, so the BIC
-    favours structure; the crossover and the chosen model are shown on every plot.
+    The stated errors (residual-based) are lower bounds for correlated data: ensemble
+    studies quote the seed-to-seed scatter too.  The chosen model and crossover are
+    shown on every plot.
 
     Parameters
     ----------
@@ -220,23 +261,38 @@ def fit_regimes(x, y, *, x_range=None, min_points=5) -> Regimes:
         raise ValueError(f"min_points={min_points!r} must be an integer >= 3")
     u, w, _ = _select(x, y, x_range, positive_x=True)
     order = np.argsort(u, kind="stable")
-    u, w = u[order], w[order]
+    u, w = u[order], np.log(w[order])
     n = u.size
-    exponential = fit_exponential(u, w)
-    power = fit_power_law(u, w)
-    bic = dict(exponential=_bic(exponential.residual, n, 2), power=_bic(power.residual, n, 2))
+    exponential = fit_exponential(u, np.exp(w))
+    power = fit_power_law(u, np.exp(w))
     best = None
     for k in range(min_points, n - min_points + 1):
         if u[k] == u[k - 1]:
             continue
-        early, late = fit_exponential(u[:k], w[:k]), fit_power_law(u[k:], w[k:])
-        if best is None or early.residual + late.residual < best[0]:
-            best = (early.residual + late.residual, early, late, float(u[k]))
+        coef, cov, rss = _broken_line(u, w, u[k])
+        if best is None or rss < best[0]:
+            best = (rss, k, coef, cov)
+    if best is None:
+        n_eff = effective_samples(w - np.log(exponential(u)))
+    else:
+        rss, k, (a, b, r), _ = best
+        xc = u[k]
+        n_eff = effective_samples(w - (a - b * np.minimum(u, xc)
+                                       - r * np.maximum(0.0, np.log(u / xc))))
+    bic = dict(exponential=_bic(exponential.residual, n, 2, n_eff),
+               power=_bic(power.residual, n, 2, n_eff))
     if best is not None:
-        bic["both"] = _bic(best[0], n, 5)
+        bic["both"] = _bic(best[0], n, 4, n_eff)
     model = min(bic, key=bic.get)
-    if model == "both":
-        return Regimes("both", best[1], best[2], best[3], bic)
     if model == "exponential":
         return Regimes("exponential", exponential, None, None, bic)
-    return Regimes("power", None, power, None, bic)
+    if model == "power":
+        return Regimes("power", None, power, None, bic)
+    rss, k, (a, b, r), cov = best
+    xc = float(u[k])
+    err = np.sqrt(np.diag(cov))
+    early = Fit("exponential", float(b), float(err[1]), float(np.exp(a)),
+                (float(u[0]), float(u[k - 1])), k, rss)
+    late = Fit("power", float(r), float(err[2]), float(np.exp(a - b * xc) * xc**r),
+               (xc, float(u[-1])), n - k, rss)
+    return Regimes("both", early, late, xc, bic)

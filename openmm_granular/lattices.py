@@ -12,7 +12,8 @@ import numpy as np
 
 from .packing import Packing, PackingError
 
-__all__ = ["hexagonal", "chain", "draw_masses", "LAYER_SPACING", "ORIENTATIONS"]
+__all__ = ["hexagonal", "chain", "draw_masses", "lanes", "grain_spacing", "LAYER_SPACING",
+           "ORIENTATIONS"]
 
 #: Distance between neighbouring close-packed rows of touching unit disks, √3/2 σ.
 LAYER_SPACING = np.sqrt(3.0) / 2.0
@@ -183,6 +184,40 @@ def hexagonal(nx, ny, *, orientation="layers", mass_disorder=0.0,
                   room=[left, right])
     return Packing(np.column_stack([x, y]), np.full(nx * ny, 0.5), masses,
                    np.array([lx, ly]), (bool(periodic_x), True), "hexagonal", params, seed)
+
+
+def lanes(packing):
+    """Grain indices along each lane of a hexagonal lattice: chains of touching grains along x.
+
+    A lane is the path a planar wave's quasi-particle takes, one grain per layer (per
+    column), each in contact with the next: a zigzag (y = j, j + 1/2, j, ...) in
+    ``"layers"``, a straight close-packed row in ``"rows"``.
+
+    Parameters
+    ----------
+    packing : Packing
+        Made by :func:`hexagonal` (``kind="hexagonal"``).
+
+    Returns
+    -------
+    ndarray of int, shape (n_lanes, n_along)
+        ``packing.masses[lanes(p)]`` are the masses along each lane.
+    """
+    if packing.kind != "hexagonal":
+        raise PackingError(f"lanes() needs a hexagonal packing, got kind={packing.kind!r}")
+    nx, ny = packing.params["nx"], packing.params["ny"]
+    return np.arange(nx * ny).reshape(nx, ny).T
+
+
+def grain_spacing(packing):
+    """Distance between successive grains (layers) along x, in σ.
+
+    √3/2 for a ``"layers"`` hexagonal lattice, 1 for ``"rows"``, chains and jammed
+    packings (their mean diameter).
+    """
+    if packing.kind == "hexagonal" and packing.params.get("orientation") == "layers":
+        return float(LAYER_SPACING)
+    return 1.0
 
 
 def chain(n, *, mass_disorder=0.0, mass_distribution="normal", seed=None, room=(1.0, 10.0)):

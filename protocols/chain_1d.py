@@ -24,15 +24,15 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
 import openmm_granular as g
+from openmm_granular.figures import pyplot, save
+from openmm_granular import protocol
+from openmm_granular.ensemble import combined_error, mean_and_error
 from openmm_granular.fits import fit_exponential, fit_power_law
 from openmm_granular.fronts import track_pulse
 from openmm_granular.theory import (collision_model_energy, collision_model_rate,
@@ -55,23 +55,8 @@ QUICK = {"interface": "quick", "disorder": "quick_disorder"}
 
 def load_parameters(path, *, quick=False, table="interface"):
     """One table of the parameter file, updated by its quick table, checked key by key."""
-    with open(path, "rb") as f:
-        config = tomllib.load(f)
-    p = dict(config.get(table, {}))
-    if quick:
-        p.update(config.get(QUICK[table], {}))
-    keys = KEYS[table]
-    for key, value in p.items():
-        if key not in keys:
-            raise ValueError(f"{path}: unknown key {key!r} in [{table}]; known: {sorted(keys)}")
-        if keys[key] is float and isinstance(value, int):
-            p[key] = value = float(value)
-        if not isinstance(value, keys[key]):
-            raise ValueError(f"{path}: key {key!r} must be {keys[key].__name__}, got {value!r}")
-    missing = set(keys) - set(p)
-    if missing:
-        raise ValueError(f"{path}: missing keys {sorted(missing)} in [{table}]")
-    return p
+    return protocol.load_parameters(path, KEYS[table], table=table, quick=quick,
+                                    quick_table=QUICK[table])
 
 
 def interface_run(ratio, p):
@@ -126,12 +111,12 @@ def disorder_run(eps, p):
         measured.append(np.interp(grid, n[ok], track.energy[ok]))
         modelled.append(collision_model_energy(packing.masses)[grid.astype(int)])
     per_seed = np.array([fit_exponential(grid, e).value for e in measured])
-    sem = float(per_seed.std(ddof=1) / np.sqrt(per_seed.size)) if per_seed.size > 1 else np.nan
+    sem = mean_and_error(per_seed)[1]
     measured, modelled = np.mean(measured, axis=0), np.mean(modelled, axis=0)
     fit = fit_exponential(grid, measured)
     model = fit_exponential(grid, modelled)
     # the uncertainty: the larger of the fit's and the seed-to-seed standard error
-    error = float(np.nanmax([fit.error, sem]))
+    error = combined_error(fit.error, sem)
     return dict(epsilon=eps, rate=fit.value, rate_error=error, rate_fit_error=fit.error,
                 rate_seed_sem=sem, seed_rates=per_seed.tolist(),
                 rate_over_eps2=fit.value / eps**2, rate_over_eps2_error=error / eps**2,
@@ -143,10 +128,7 @@ def disorder_run(eps, p):
 
 def plot_disorder(rows, path):
     """⟨T_n⟩/T_n0 against n for each ε, with the collision model on the same masses."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(5.5, 4))
     for r in rows:
@@ -157,17 +139,12 @@ def plot_disorder(rows, path):
     ax.set_ylabel(r"$\langle T_n\rangle / \langle T_{n_0}\rangle$")
     ax.set_title("Disordered chains: measured (—), collision model (--)", fontsize=10)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save(fig, path)
 
 
 def plot(rows, path):
     """Transmitted and left-behind energy against A, with the model curves."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     a = np.array([r["ratio"] for r in rows])
     grid = np.linspace(min(a.min(), 0.75), max(a.max(), 1.3), 200)
@@ -182,18 +159,13 @@ def plot(rows, path):
     bottom.set_ylabel("energy / T_0")
     bottom.legend()
     fig.suptitle("Solitary wave across one mass interface (1D Hertz chain)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save(fig, path)
 
 
 def main(argv=None):
     """Run the interface check; print the table, write the JSON and the figure."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="two ratios (~10 s)")
-    parser.add_argument("--config", type=Path, default=HERE / "chain_1d.toml")
-    parser.add_argument("--out", type=Path, default=Path("runs/chain_1d"))
-    args = parser.parse_args(argv)
+    args = protocol.parser(__doc__, HERE / "chain_1d.toml", "runs/chain_1d",
+                           quick_help="two ratios, three ε, two seeds (~1 min)").parse_args(argv)
     p = load_parameters(args.config, quick=args.quick)
     d = load_parameters(args.config, quick=args.quick, table="disorder")
     rows = [interface_run(a, p) for a in p["ratios"]]
@@ -215,17 +187,16 @@ def main(argv=None):
               f"{r['small_disorder_rate']:>9.2e} {r['ratio_to_model']:>15.3f}")
     print(f"rate ∝ ε^{growth.value:.2f} ± {growth.error:.2f} (collision model: ε^2)")
     args.out.mkdir(parents=True, exist_ok=True)
-    name = "chain_1d-quick" if args.quick else "chain_1d"
+    name = protocol.output_name("chain_1d", args.quick)
     plot(rows, args.out / f"{name}_interface.png")
     plot_disorder(disorder, args.out / f"{name}_disorder.png")
-    (args.out / f"{name}.json").write_text(json.dumps(dict(
+    protocol.write_summary(args.out / f"{name}.json", dict(
         protocol="chain_1d", quick=args.quick, parameters=dict(interface=p, disorder=d),
         version=g.__version__,
         units=dict(incident="K", impact_speed="sigma/tau", duration="tau",
                    rate="1/grain", epsilon="1"),
         interface=rows, disorder=disorder,
-        rate_exponent=dict(value=growth.value, error=growth.error, model=2.0)),
-        indent=2) + "\n")
+        rate_exponent=dict(value=growth.value, error=growth.error, model=2.0)))
     print(f"-> {args.out / name}.json, {args.out / name}_interface.png, "
           f"{args.out / name}_disorder.png")
     return 0

@@ -27,30 +27,27 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
-import tomllib
 from pathlib import Path
 
 import numpy as np
 import openmm
 
 import openmm_granular
-from openmm_granular import hexagonal, run_impulse
+from openmm_granular import hexagonal, protocol, run_impulse
 from openmm_granular.lattices import ORIENTATIONS
 
 HERE = Path(__file__).resolve().parent
 
 
+#: Keys of the ``[run]`` table and their types.
+KEYS = dict(nx=int, ny=int, impact_speed=float, dt=float, steps=int, interval=int,
+            platforms=list, threads=int)
+
+
 def load_parameters(path, *, quick=False):
-    """The ``[run]`` table of a TOML file, updated by ``[quick]`` if ``quick``."""
-    with open(path, "rb") as f:
-        config = tomllib.load(f)
-    parameters = dict(config["run"])
-    if quick:
-        parameters.update(config.get("quick", {}))
-    return parameters
+    """The ``[run]`` table of a TOML file, updated by ``[quick]`` if ``quick``, checked."""
+    return protocol.load_parameters(path, KEYS, table="run", quick=quick)
 
 
 def compare(orientation, p):
@@ -99,13 +96,8 @@ def main(argv=None):
     argv : list of str, optional
         Command-line arguments (default ``sys.argv[1:]``).
     """
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true",
-                        help="apply the [quick] table: a smaller, shorter run (~10 s)")
-    parser.add_argument("--config", type=Path, default=HERE / "orientation.toml",
-                        help="parameter file (default: orientation.toml beside this script)")
-    parser.add_argument("--out", type=Path, default=Path("runs/orientation"),
-                        help="output folder (default: runs/orientation)")
+    parser = protocol.parser(__doc__, HERE / "orientation.toml", "runs/orientation",
+                             quick_help="apply the [quick] table: a smaller, shorter run (~10 s)")
     args = parser.parse_args(argv)
     p = load_parameters(args.config, quick=args.quick)
     if len(p["platforms"]) < 2:
@@ -130,13 +122,13 @@ def main(argv=None):
                   f"{r['wall'][name]:>9.1f}")
 
     args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / ("orientation-quick.json" if args.quick else "orientation.json")
+    path = args.out / f"{protocol.output_name('orientation', args.quick)}.json"
     record = dict(protocol="orientation", quick=args.quick, parameters=p,
                   units=dict(impact_speed="sigma/tau", dt="tau", t_max_dvx="tau",
                              max_dvx="U_p", max_vy="U_p", wall="s"),
                   version=openmm_granular.__version__, openmm_version=openmm.__version__,
                   results=results)
-    path.write_text(json.dumps(record, indent=2) + "\n")
+    protocol.write_summary(path, record)
     print(f"-> {path}")
     return 0
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from openmm_granular.ensemble import combined_error, ensemble_mean, mean_and_error, on_grid
-from openmm_granular.fits import fit_exponential, fit_power_law, fit_regimes
+from openmm_granular.fits import effective_samples, fit_exponential, fit_power_law, fit_regimes
 from openmm_granular.theory import (collision_model_energy, collision_model_rate,
                                     ratio_variance, reflected_energy, shock_exponents,
                                     transmitted_energy)
@@ -150,3 +150,20 @@ def test_ensemble_mean_and_errors():
     assert combined_error(0.1, np.nan) == 0.1 and combined_error(0.1, 0.3) == 0.3
     with pytest.raises(ValueError, match="no finite values"):
         mean_and_error([np.nan])
+
+
+def test_correlated_noise_is_not_read_as_a_change_of_law():
+    """Neighbouring bins are correlated; the criterion counts effective samples."""
+    rng = np.random.default_rng(11)
+    x = np.arange(10.0, 300.0)
+    chosen = []
+    for _ in range(20):
+        noise = np.zeros(x.size)
+        for i in range(1, x.size):  # AR(1), ρ = 0.8, like a pulse a few bins wide
+            noise[i] = 0.8 * noise[i - 1] + 0.01 * rng.standard_normal()
+        chosen.append(fit_regimes(x, np.exp(-0.002 * x + noise)).model)
+    assert chosen.count("exponential") >= 17
+    white = rng.standard_normal(1000)
+    assert effective_samples(white) == pytest.approx(1000, rel=0.1)
+    ar = np.convolve(white, np.ones(10), "same")  # a 10-bin moving sum
+    assert effective_samples(ar) < 300

@@ -1,0 +1,226 @@
+"""The paper's Fig. 2: a solitary wave attenuating in hexagonal and jammed packings.
+
+Three protocols share this code (``protocols/fig2a.py``, ``fig2b.py``, ``fig2c.py``, each
+with its parameter file):
+
+- ``fig2a``: hexagonal lattices with weak Gaussian mass disorder ε (standard deviation of
+  the relative mass), both orientations ("layers" perpendicular to the impact, "rows"
+  along it);
+- ``fig2b``: the same with strong disorder (masses drawn from the normal law truncated to
+  [0.1, 1.9] m, since ε ≳ 0.25 draws negative masses);
+- ``fig2c``: jammed bidisperse packings at P ≈ 1e-6, cut open in x.
+
+For each case (ε and orientation, or the jammed packing) the impulse U_p hits the leftmost
+bin of every seed's packing; :func:`~openmm_granular.study.run_case` measures the leading
+disturbance, averages over seeds, and fits the exponential and power-law regimes
+(automatic ranges unless the parameter file gives them) and t_f ~ n^β.  The outputs:
+
+- ``<out>/runs/<case>-seed<k>.h5``: every run file (reused when complete, so a killed
+  protocol resumes);
+- ``<out>/<name>.json``: every fitted number with its uncertainty, the paper's value and
+  the theory's, the verdicts, the largest overlap δ/σ (the impact strength in the paper's
+  dimensionless terms) and the energy drift;
+- ``<out>/<name>_waterfall.png``: v_x(n)/U_p snapshots for one seed of each case;
+- ``<out>/<name>_decay.png``: the amplitude against n, log-lin and log-log, with the fits
+  over their ranges, the crossover, the collision model's rate and the paper's n^{-1/2}.
+
+Reduced units throughout: σ, m, K, τ; n in grains travelled.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import protocol
+from .figures import amplitude_decay, legend_text, pyplot, save, waterfall
+from .jamming import jammed, open_x
+from .lattices import ORIENTATIONS, hexagonal
+from .run import crossing_time
+from .runfile import load_run
+from .study import PAPER, Case, run_case
+
+__all__ = ["HEXAGONAL_KEYS", "JAMMED_KEYS", "hexagonal_cases", "jammed_cases", "run_protocol",
+           "main"]
+
+_COMMON = dict(seeds=int, impact_speed=float, duration_factor=float, interval=int,
+               platform=str, room=list, exponential_range=list, power_range=list, skip=list)
+
+#: Keys (and types) of the ``[run]`` table of fig2a / fig2b.
+HEXAGONAL_KEYS = dict(_COMMON, epsilons=list, orientations=list, nx=int, ny=int,
+                      mass_distribution=str)
+
+#: Keys (and types) of the ``[run]`` table of fig2c.
+JAMMED_KEYS = dict(_COMMON, n=int, pressure=float, aspect=float, cache=str)
+
+
+def _check(p, path):
+    """Values (not just types) of a ``[run]`` table; errors name the key and the range."""
+    def bad(key, allowed):
+        raise ValueError(f"{path}: key {key!r} = {p[key]!r} must be {allowed}")
+
+    for key in ("exponential_range", "power_range"):
+        r = p[key]
+        if r and (len(r) != 2 or not all(isinstance(v, (int, float)) for v in r)
+                  or not 0 <= r[0] < r[1]):
+            bad(key, "[] (automatic) or [n_min, n_max] grains with 0 <= n_min < n_max")
+    for key in ("room", "skip"):
+        if len(p[key]) != 2 or not all(isinstance(v, (int, float)) and v >= 0 for v in p[key]):
+            bad(key, "two numbers >= 0 (σ for room, grains for skip)")
+    if p["seeds"] < 1:
+        bad("seeds", "an integer >= 1")
+    if not 0 < p["impact_speed"] <= 0.1:
+        bad("impact_speed", "in (0, 0.1] σ/τ (the small-strain range: overlaps well below 0.1 σ)")
+    if not p["duration_factor"] > 0:
+        bad("duration_factor", "> 0 (a multiple of the crossing time)")
+    if "epsilons" in p:
+        if not p["epsilons"] or not all(isinstance(e, (int, float)) and e >= 0
+                                        for e in p["epsilons"]):
+            bad("epsilons", "a non-empty list of mass disorders ε >= 0")
+        if not p["orientations"] or not set(p["orientations"]) <= set(ORIENTATIONS):
+            bad("orientations", f"a non-empty list drawn from {list(ORIENTATIONS)}")
+    elif not 0 < p["pressure"] < 1:
+        bad("pressure", "in (0, 1) K/σ² (1e-6: the marginal packing of Fig. 2c)")
+    return p
+
+
+def load(path, *, quick=False, jammed_packing=False):
+    """The checked ``[run]`` table of a fig2 parameter file (``[quick]`` applied if asked)."""
+    keys = JAMMED_KEYS if jammed_packing else HEXAGONAL_KEYS
+    return _check(protocol.load_parameters(path, keys, table="run", quick=quick), path)
+
+
+def _ranges(p):
+    return dict(exponential_range=tuple(p["exponential_range"]) or None,
+                power_range=tuple(p["power_range"]) or None, skip=tuple(p["skip"]))
+
+
+def hexagonal_cases(p):
+    """One :class:`~openmm_granular.study.Case` per (ε, orientation) of a ``[run]`` table."""
+    cases = []
+    for orientation in p["orientations"]:
+        for eps in p["epsilons"]:
+            def make(seed, eps=eps, orientation=orientation):
+                return hexagonal(p["nx"], p["ny"], orientation=orientation, mass_disorder=eps,
+                                 mass_distribution=p["mass_distribution"], seed=seed,
+                                 room=tuple(p["room"]))
+            duration = p["duration_factor"] * crossing_time(make(0), p["impact_speed"])
+            cases.append(Case(f"{orientation}-eps{eps:g}", make, p["impact_speed"],
+                              tuple(range(p["seeds"])), duration=duration,
+                              interval=p["interval"], platform=p["platform"],
+                              parameters=dict(epsilon=eps, orientation=orientation,
+                                              nx=p["nx"], ny=p["ny"],
+                                              mass_distribution=p["mass_distribution"])))
+    return cases
+
+
+def jammed_cases(p, cache):
+    """The single jammed case of a fig2c ``[run]`` table (packings cached in ``cache``)."""
+    def make(seed):
+        packing = jammed(p["n"], p["pressure"], aspect=p["aspect"], seed=seed, cache=cache)
+        return open_x(packing, room=tuple(p["room"]))
+
+    first = make(0)
+    duration = p["duration_factor"] * crossing_time(first, p["impact_speed"])
+    return [Case(f"jammed-P{p['pressure']:g}", make, p["impact_speed"],
+                 tuple(range(p["seeds"])), duration=duration, interval=p["interval"],
+                 platform=p["platform"],
+                 parameters=dict(pressure=p["pressure"], phi=first.params.get("phi"),
+                                 n=first.n, aspect=p["aspect"]))]
+
+
+def _figures(name, cases, summaries, out):
+    plt = pyplot()
+    fig, axes = plt.subplots(len(cases), 1, figsize=(7, 2.6 * len(cases)), squeeze=False)
+    for ax, case, s in zip(axes[:, 0], cases, summaries):
+        run = load_run(out / "runs" / f"{case.label}-seed{case.seeds[0]}.h5", streams=["bins"])
+        b, par = run["bins"], run["parameters"]
+        x = par["bin_origin"] + par["bin_width"] * (np.arange(par["bin_count"]) + 0.5)
+        spacing = par["bin_width"]
+        waterfall(ax, (x - x[0]) / spacing, b["time"], b["vx"], case.impact_speed)
+        ax.set_title(f"{case.label}, seed {case.seeds[0]}: max δ/σ = {s['max_overlap']:.3f}",
+                     fontsize=9)
+    save(fig, out / f"{name}_waterfall.png")
+
+    fig, axes = plt.subplots(len(cases), 2, figsize=(10, 3.2 * len(cases)), squeeze=False)
+    for row, s in zip(axes, summaries):
+        amplitude_decay(row[0], row[1], s)
+        row[0].set_title(legend_text(s), fontsize=7, loc="left")
+        row[1].set_title("— mean ± s.e.  -- fits  red: paper n^{-1/2}  green: collision "
+                         "model ε_A²/8 (amplitude)", fontsize=7)
+    save(fig, out / f"{name}_decay.png")
+
+
+def _print(summaries):
+    head = (f"{'case':<18} {'model':<12} {'n_c':>6} {'exp. rate':>10} {'± err':>8} "
+            f"{'model ε_A²/8':>12} {'r':>6} {'± err':>6} {'β':>6} {'± err':>6} "
+            f"{'max δ/σ':>8} {'|dE/E|':>8}")
+    print(head)
+    print("-" * len(head))
+    for s in summaries:
+        f, e = s["fits"], s["energy"] or {}
+        def val(k):
+            return ("-", "-") if f[k] is None else (f"{f[k]['value']:.3g}", f"{f[k]['error']:.2g}")
+        theory = f"{e['small_disorder_rate'] / 2:.3g}" if "small_disorder_rate" in e else "-"
+        crossover = "-" if s["crossover"] is None else f"{s['crossover']:.0f}"
+        print(f"{s['label']:<18} {s['model']:<12} {crossover:>6} {val('exponential')[0]:>10} "
+              f"{val('exponential')[1]:>8} {theory:>12} {val('power')[0]:>6} "
+              f"{val('power')[1]:>6} {val('shock_time')[0]:>6} {val('shock_time')[1]:>6} "
+              f"{s['max_overlap']:>8.4f} {s['energy_drift']:>8.1e}")
+
+
+def run_protocol(name, cases, p, out, *, quick=False, progress=False):
+    """Run every case, write the JSON summary and the figures, print the table.
+
+    Parameters
+    ----------
+    name : str
+        Protocol name (``"fig2a"``, ...): the stem of the output files.
+    cases : list of Case
+    p : dict
+        The checked ``[run]`` table (recorded in the summary).
+    out : Path
+        Output folder.
+    quick : bool
+        Recorded, and appended to the file stem.
+    progress : bool
+        Progress bars for the runs.
+
+    Returns
+    -------
+    dict
+        The summary written to ``<out>/<name>.json``.
+    """
+    stem = protocol.output_name(name, quick)
+    out.mkdir(parents=True, exist_ok=True)
+    summaries = [run_case(case, out / "runs", progress=progress, **_ranges(p))[0]
+                 for case in cases]
+    _print(summaries)
+    _figures(stem, cases, summaries, out)
+    record = dict(protocol=name, quick=quick, parameters=p, paper=PAPER,
+                  units=dict(impact_speed="sigma/tau", amplitude="U_p", grid="grains",
+                             arrival="tau", rate="1/grain", max_overlap="sigma"),
+                  conventions=dict(
+                      epsilon="standard deviation of the relative grain mass",
+                      ratio_variance="ε_A², variance of neighbouring mass ratios along "
+                                     "the lanes (≈ 2ε²); collision-model energy rate ε_A²/4, "
+                                     "amplitude rate ε_A²/8 (T ∝ v_m²)",
+                      errors="larger of the fit's residual error and the seed-to-seed "
+                             "standard error",
+                      shock_time="t_f from the impact at t = 0, n from the first bin"),
+                  cases=summaries)
+    from . import __version__
+
+    record["version"] = __version__
+    path = protocol.write_summary(out / f"{stem}.json", record)
+    print(f"-> {path}, {out / stem}_waterfall.png, {out / stem}_decay.png")
+    return record
+
+
+def main(name, doc, config, argv=None, *, jammed_packing=False):
+    """The command line of a fig2 protocol script."""
+    args = protocol.parser(doc, config, f"runs/{name}").parse_args(argv)
+    p = load(args.config, quick=args.quick, jammed_packing=jammed_packing)
+    # the jammed packings' cache: relative paths are inside the output folder
+    cases = (jammed_cases(p, args.out / p["cache"]) if jammed_packing else hexagonal_cases(p))
+    run_protocol(name, cases, p, args.out, quick=args.quick)
+    return 0

@@ -1,0 +1,280 @@
+"""Decay studies: one packing recipe, hit over many seeds, measured and fitted as an ensemble.
+
+A :class:`Case` is a packing recipe (a function of the seed: a mass-disorder realisation
+or a jammed packing) and an impact speed.  :func:`run_case` runs it once per seed, each run
+writing its own run file (reused when already complete, so an interrupted study resumes),
+measures the leading disturbance of every run
+(:func:`~openmm_granular.attenuation.profile_of_run`), averages the amplitude and the
+solitary-wave energy over the seeds on a common grid of grains travelled, and fits:
+
+- the amplitude: exponential and power-law regimes (:func:`~openmm_granular.attenuation.analyse`:
+  automatic ranges unless given), and the front's arrival time t_f ~ n^β over the
+  power-law range;
+- the energy T_n/T_0: an exponential rate over the exponential range (or the whole usable
+  range when no exponential regime is identified), beside the quasi-particle collision
+  model evaluated on the same realised masses along the lattice's lanes
+  (:func:`~openmm_granular.lattices.lanes`) and fitted over the same range.
+
+Every fitted number carries the larger of its fit error and the seed-to-seed standard
+error (:func:`~openmm_granular.ensemble.combined_error`).  The summary is a plain dict
+(JSON-ready) with the measured values, the paper's and the theory's, side by side.
+
+Reduced units throughout: σ, m, K, τ; distances n in grains.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .attenuation import DEFAULT_SKIP, analyse, profile_of_run
+from .ensemble import combined_error, ensemble_mean, mean_and_error, on_grid
+from .fits import fit_exponential, fit_power_law
+from .lattices import grain_spacing, lanes
+from .run import run_impulse
+from .runfile import load_run
+from .theory import (SHOCK_DECAY_EXPONENT, SHOCK_TIME_EXPONENT, collision_model_energy,
+                     ratio_variance)
+
+__all__ = ["Case", "run_case", "PAPER", "verdict"]
+
+#: The paper's numbers for the decay laws (Fig. 2 and its text).
+PAPER = dict(
+    power_exponent=dict(value=0.5, text="leading edge decays as x^{-r}, r ≈ 0.5, "
+                        "independent of the disorder (Fig. 2a-c, red lines)"),
+    shock_time_exponent=dict(value=SHOCK_TIME_EXPONENT,
+                             text="t_f ~ x_f^{11/10} (similarity solution, energy conservation)"),
+    energy_rate=dict(text="<T_n>/T_0 ~ exp(-n ε²/4), ε the 'variance' of the masses "
+                     "(inset of Fig. 2a); here ε_A²/4 with ε_A² the variance of "
+                     "neighbouring mass ratios, ≈ 2ε² for our ε = standard deviation"),
+)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One packing recipe hit at one impact speed, over several seeds.
+
+    Attributes
+    ----------
+    label : str
+        Names the run files ``<label>-seed<k>.h5``.
+    make : callable
+        ``make(seed) -> Packing`` (open in x, with room for grains kicked back).
+    impact_speed : float
+        U_p, in σ/τ.
+    seeds : tuple of int
+    duration : float, optional
+        Simulated time per run, in τ (default: the run's own, 0.8 × crossing time).
+    interval : int, optional
+        Steps between bin reports.
+    platform : str
+    parameters : dict
+        Extra numbers to record in the summary (ε, orientation, N, ...).
+    """
+
+    label: str
+    make: Callable
+    impact_speed: float
+    seeds: tuple
+    duration: float | None = None
+    interval: int | None = None
+    platform: str = "CPU"
+    parameters: dict = field(default_factory=dict)
+
+
+def _run_or_load(case, seed, packing, out, progress):
+    """The seed's run file, reused when complete, else (re)run."""
+    path = Path(out) / f"{case.label}-seed{seed}.h5"
+    if path.exists():
+        try:
+            data = load_run(path)
+            if data["attrs"].get("complete"):
+                return data
+        except (OSError, ValueError, KeyError):
+            pass
+    spacing = grain_spacing(packing)
+    bins = _bins(packing, spacing)
+    run = run_impulse(packing, case.impact_speed, duration=case.duration,
+                      interval=case.interval, platform=case.platform, bins=bins,
+                      output=path, overwrite=True, progress=progress)
+    return load_run(run.path)
+
+
+def _bins(packing, spacing):
+    """Bins one grain spacing wide, centred on the layers (no aliasing of 1 or 2 layers)."""
+    from .impulse import Bins
+
+    return Bins.covering(packing, spacing, origin=float(packing.positions[:, 0].min())
+                         - 0.5 * spacing)
+
+
+def verdict(measured, error, expected, *, sigmas=2.0, tolerance=0.0):
+    """``"agrees"`` if |measured - expected| <= max(sigmas·error, tolerance), else ``"disagrees"``.
+
+    ``"inconclusive"`` when there is no finite measurement or uncertainty.
+    """
+    if measured is None or not np.isfinite(measured) or not np.isfinite(error):
+        return "inconclusive"
+    return ("agrees" if abs(measured - expected) <= max(sigmas * error, tolerance)
+            else "disagrees")
+
+
+def _seed_fits(distance, curves, fit, x_range, **options):
+    """The same law fitted to each seed in the same range (NaN where it cannot be)."""
+    values = []
+    for y in curves:
+        try:
+            values.append(fit(distance, y, x_range=x_range, **options).value)
+        except ValueError:
+            values.append(np.nan)
+    return values
+
+
+def _fit_record(fit, per_seed):
+    if fit is None:
+        return None
+    sem = mean_and_error(per_seed)[1] if np.isfinite(per_seed).sum() else np.nan
+    return dict(fit.as_dict(), fit_error=fit.error, seed_error=sem,
+                error=combined_error(fit.error, sem), per_seed=[float(v) for v in per_seed])
+
+
+def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAULT_SKIP,
+             progress=False):
+    """Run a case over its seeds, average, fit, and summarise.
+
+    Parameters
+    ----------
+    case : Case
+    out : str or Path
+        Folder for the run files.
+    exponential_range, power_range : tuple of float, optional
+        Fit ranges of the amplitude, in grains travelled; default: chosen automatically
+        (:func:`~openmm_granular.fits.fit_regimes` on the ensemble mean).
+    skip : tuple of float
+        Grains left out at the start and at the far end.
+    progress : bool
+        Progress bars for the runs.
+
+    Returns
+    -------
+    summary : dict
+        JSON-ready: parameters, run health (largest overlap, energy drift), the mean
+        curves, the fits with their errors, and the paper's and theory's values.
+    profiles : list of Profile
+        One per seed (for figures).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    profiles, packings, health = [], [], []
+    for seed in case.seeds:
+        packing = case.make(seed)
+        data = _run_or_load(case, seed, packing, out, progress)
+        thermo = data["thermo"]
+        health.append((float(np.max(thermo["max_overlap"])),
+                       float(np.max(np.abs(thermo["drift"]))), data["parameters"]))
+        profiles.append(profile_of_run(data, spacing=grain_spacing(packing), skip=skip))
+        packings.append(packing)
+    # a common grid: the first seed's bins (the same lattice for every seed of a hexagonal
+    # case; jammed packings differ in length, hence the interpolation)
+    first = profiles[0]
+    grid = first.distance[first.usable]
+    amplitudes = np.array([on_grid(p.distance[p.usable], p.amplitude[p.usable], grid)
+                           for p in profiles])
+    arrivals = np.array([on_grid(p.distance[p.usable], p.arrival[p.usable], grid)
+                         for p in profiles])
+    keep = np.all(np.isfinite(amplitudes), axis=0)
+    if keep.sum() < 10:
+        raise RuntimeError(f"case {case.label!r}: fewer than 10 bins where every seed has an "
+                           f"amplitude; run longer or skip less")
+    grid, amplitudes, arrivals = grid[keep], amplitudes[:, keep], arrivals[:, keep]
+    amplitude = ensemble_mean(amplitudes)
+    arrival = ensemble_mean(arrivals)
+    result = analyse(grid, amplitude.mean, arrival.mean, exponential_range=exponential_range,
+                     power_range=power_range)
+    fits = dict(
+        exponential=_fit_record(result.exponential, [] if result.exponential is None else
+                                _seed_fits(grid, amplitudes, fit_exponential,
+                                           result.exponential.x_range)),
+        power=_fit_record(result.power, [] if result.power is None else
+                          _seed_fits(grid, amplitudes, fit_power_law, result.power.x_range)),
+        shock_time=_fit_record(result.shock_time, [] if result.shock_time is None else
+                               _seed_fits(grid, arrivals, fit_power_law,
+                                          result.shock_time.x_range, growth=True)),
+    )
+    energy = _energy(case, profiles, packings, grid, result)
+    u = case.impact_speed
+    summary = dict(
+        label=case.label, parameters=dict(case.parameters, impact_speed=u,
+                                          seeds=list(case.seeds), n=packings[0].n,
+                                          dt=health[0][2]["dt"], steps=health[0][2]["steps"],
+                                          platform=health[0][2]["platform"],
+                                          precision=health[0][2]["precision"]),
+        mass_std=float(np.mean([p.masses.std() for p in packings])),
+        max_overlap=max(h[0] for h in health), energy_drift=max(h[1] for h in health),
+        model=result.regimes.model, crossover=result.regimes.crossover,
+        automatic_ranges=result.automatic, bic=result.regimes.bic,
+        grid=grid.tolist(), amplitude=(amplitude.mean / u).tolist(),
+        amplitude_error=(amplitude.error / u).tolist(), arrival=arrival.mean.tolist(),
+        fits=fits, energy=energy,
+        paper=dict(power_exponent=PAPER["power_exponent"]["value"],
+                   shock_time_exponent=PAPER["shock_time_exponent"]["value"]),
+        theory=dict(power_exponent=SHOCK_DECAY_EXPONENT, shock_time_exponent=SHOCK_TIME_EXPONENT),
+    )
+    summary["verdicts"] = _verdicts(summary)
+    return summary, profiles
+
+
+def _energy(case, profiles, packings, grid, result):
+    """Mean pulse energy T_n/T_0 on the grid, its fitted rate, and the collision model's."""
+    curves = np.array([on_grid(p.pulse_distance, p.pulse_energy, grid) for p in profiles])
+    if not np.all(np.isfinite(curves[:, 0])):
+        return None
+    curves = curves / curves[:, :1]
+    mean = ensemble_mean(curves)
+    rng = (result.exponential.x_range if result.exponential is not None
+           else (float(grid[0]), float(grid[-1])))
+    record = dict(grid=grid.tolist(), mean=mean.mean.tolist(), error=mean.error.tolist(),
+                  fit_range=list(rng))
+    try:
+        fit = fit_exponential(grid, mean.mean, x_range=rng)
+    except ValueError:
+        return record
+    record["rate"] = _fit_record(fit, _seed_fits(grid, curves, fit_exponential, rng))
+    if packings[0].kind == "hexagonal":
+        # the model along every lane of every seed, on the same grid of grains travelled
+        paths = np.concatenate([p.masses[lanes(p)] for p in packings])
+        model = collision_model_energy(paths).mean(axis=0)
+        n0 = int(round(grid[0]))
+        along = np.arange(model.size)
+        curve = np.interp(grid, along, model) / model[n0]
+        eps_a2 = ratio_variance(paths)
+        model_fit = fit_exponential(grid, curve, x_range=rng)
+        record.update(model=curve.tolist(), model_rate=model_fit.value,
+                      ratio_variance=eps_a2, small_disorder_rate=eps_a2 / 4.0,
+                      ratio_to_model=fit.value / model_fit.value if model_fit.value > 0
+                      else float("nan"))
+    return record
+
+
+def _verdicts(summary):
+    """Each claim of the paper checked against what this case measured."""
+    fits, out = summary["fits"], {}
+    if fits["power"] is not None:
+        out["power_exponent"] = verdict(fits["power"]["value"], fits["power"]["error"],
+                                        summary["paper"]["power_exponent"])
+    else:
+        out["power_exponent"] = "inconclusive (no power-law regime identified)"
+    if fits["shock_time"] is not None:
+        out["shock_time_exponent"] = verdict(fits["shock_time"]["value"],
+                                             fits["shock_time"]["error"],
+                                             summary["paper"]["shock_time_exponent"])
+    else:
+        out["shock_time_exponent"] = "inconclusive (no power-law regime identified)"
+    energy = summary["energy"] or {}
+    if "rate" in energy and "small_disorder_rate" in energy:
+        out["energy_rate_vs_collision_model"] = verdict(
+            energy["rate"]["value"], energy["rate"]["error"], energy["small_disorder_rate"])
+    return out
