@@ -23,7 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fits import Fit, Regimes, fit_exponential, fit_power_law, fit_regimes
+from .fits import (Fit, Regimes, fit_arrival_times, fit_exponential, fit_power_law,
+                   fit_regimes)
 from .fronts import arrivals, track_front, track_pulse
 from .impulse import Bins
 
@@ -184,7 +185,8 @@ class Attenuation:
     power : Fit or None
         Amplitude ∝ n^{-r} in the late regime: ``value`` is r (None if not identifiable).
     shock_time : Fit or None
-        Arrival time t_f ∝ n^{β} over the power-law range: ``value`` is β.
+        Arrival time t_f = t_0 + A n^{β} over the power-law range, t_0 free
+        (:func:`~openmm_granular.fits.fit_arrival_times`): ``value`` is β.
     automatic : bool
         True if the ranges were chosen by :func:`~openmm_granular.fits.fit_regimes`.
     """
@@ -240,5 +242,5 @@ def analyse(distance, amplitude, arrival=None, *, exponential_range=None, power_
                           power.x_range[0] if model == "both" else None, {})
     shock = None
     if regimes.power is not None and arrival is not None:
-        shock = fit_power_law(distance, arrival, x_range=regimes.power.x_range, growth=True)
+        shock = fit_arrival_times(distance, arrival, x_range=regimes.power.x_range)
     return Attenuation(regimes, regimes.exponential, regimes.power, shock, automatic)

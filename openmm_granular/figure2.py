@@ -145,14 +145,14 @@ def _figures(name, cases, summaries, out):
     for row, s in zip(axes, summaries):
         amplitude_decay(row[0], row[1], s)
         row[0].set_title(legend_text(s), fontsize=7, loc="left")
-        row[1].set_title("— mean ± s.e.  -- fits  red: paper n^{-1/2}  green: collision "
-                         "model ε_A²/8 (amplitude)", fontsize=7)
+        row[1].set_title("— mean ± s.e.  -- fits  red: paper n^{-1/2}\ngreen: collision model "
+                         "on the same masses (amplitude rate = energy rate / 2)", fontsize=7)
     save(fig, out / f"{name}_decay.png")
 
 
 def _print(summaries):
     head = (f"{'case':<18} {'model':<12} {'n_c':>6} {'exp. rate':>10} {'± err':>8} "
-            f"{'model ε_A²/8':>12} {'r':>6} {'± err':>6} {'β':>6} {'± err':>6} "
+            f"{'model/2':>12} {'r':>6} {'± err':>6} {'β':>6} {'± err':>6} "
             f"{'max δ/σ':>8} {'|dE/E|':>8}")
     print(head)
     print("-" * len(head))
@@ -160,7 +160,7 @@ def _print(summaries):
         f, e = s["fits"], s["energy"] or {}
         def val(k):
             return ("-", "-") if f[k] is None else (f"{f[k]['value']:.3g}", f"{f[k]['error']:.2g}")
-        theory = f"{e['small_disorder_rate'] / 2:.3g}" if "small_disorder_rate" in e else "-"
+        theory = f"{e['model_rate'] / 2:.3g}" if "model_rate" in e else "-"
         crossover = "-" if s["crossover"] is None else f"{s['crossover']:.0f}"
         print(f"{s['label']:<18} {s['model']:<12} {crossover:>6} {val('exponential')[0]:>10} "
               f"{val('exponential')[1]:>8} {theory:>12} {val('power')[0]:>6} "

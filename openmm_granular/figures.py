@@ -82,9 +82,10 @@ def amplitude_decay(ax_lin, ax_log, summary, *, label=None, color="C0"):
     """Amplitude against n, log-lin and log-log, with the fits and the reference lines.
 
     Draws the ensemble mean (± standard error), the exponential fit over its range with
-    the collision model's amplitude rate (half the energy rate ε_A²/4, anchored at the
-    start of that range), the fitted power law over its range, the paper's n^{-1/2}
-    anchored at the start of the power-law range, and the crossover.
+    the collision model's amplitude rate on the same masses (half its energy rate, since
+    T ∝ v_m²; anchored at the start of that range), the fitted power law over its range,
+    the paper's n^{-1/2} anchored at the start of the power-law range, and the crossover.
+    The y range is the data's: a reference line does not rescale the plot.
     """
     grid = np.asarray(summary["grid"])
     a = np.asarray(summary["amplitude"])
@@ -98,11 +99,11 @@ def amplitude_decay(ax_lin, ax_log, summary, *, label=None, color="C0"):
             e = dict(fits["exponential"], prefactor=fits["exponential"]["prefactor"] / 1.0)
             _range_line(ax, _scaled(e, summary), grid, color="k", ls="--", lw=1)
             energy = summary.get("energy") or {}
-            if "small_disorder_rate" in energy:
+            if "model_rate" in energy:
                 lo = e["x_range"][0]
                 n = grid[grid >= lo]
                 start = np.interp(lo, grid, a)
-                ax.plot(n, start * np.exp(-0.5 * energy["small_disorder_rate"] * (n - lo)),
+                ax.plot(n, start * np.exp(-0.5 * energy["model_rate"] * (n - lo)),
                         color="g", ls=":", lw=1.2)
         if fits["power"] is not None:
             p = _scaled(fits["power"], summary)
@@ -112,6 +113,9 @@ def amplitude_decay(ax_lin, ax_log, summary, *, label=None, color="C0"):
             ax.plot(n, np.interp(lo, grid, a) * (n / lo) ** -0.5, color="r", lw=1.2)
         if summary.get("crossover") is not None:
             ax.axvline(summary["crossover"], color="0.6", lw=0.8, ls="-.")
+        finite = a[np.isfinite(a) & (a > 0)]
+        if finite.size:
+            ax.set_ylim(finite.min() / 1.3, finite.max() * 1.3)
     ax_lin.set_yscale("log")
     ax_log.set_xscale("log")
     ax_log.set_yscale("log")

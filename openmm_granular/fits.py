@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["Fit", "Regimes", "fit_exponential", "fit_power_law", "fit_regimes",
-           "effective_samples"]
+           "fit_arrival_times", "effective_samples"]
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,10 @@ class Fit:
         Points inside the range.
     residual : float
         Sum of squared residuals in log y (the quantity :func:`fit_regimes` minimises).
+    offset : float
+        y_0 of y = y_0 + A x^{β} (:func:`fit_arrival_times`; 0 otherwise).
+    offset_error : float
+        Its uncertainty.
     """
 
     kind: str
@@ -52,6 +56,8 @@ class Fit:
     x_range: tuple
     n_points: int
     residual: float = 0.0
+    offset: float = 0.0
+    offset_error: float = 0.0
 
     def __call__(self, x):
         """The fitted law at x."""
@@ -59,14 +65,14 @@ class Fit:
         if self.kind == "exponential":
             return self.prefactor * np.exp(-self.value * x)
         if self.kind == "growth":
-            return self.prefactor * x**self.value
+            return self.offset + self.prefactor * x**self.value
         return self.prefactor * x ** (-self.value)
 
     def as_dict(self):
         """The fit as plain numbers (for JSON summaries)."""
         return dict(kind=self.kind, value=self.value, error=self.error,
                     prefactor=self.prefactor, x_range=list(self.x_range),
-                    n_points=self.n_points)
+                    n_points=self.n_points, offset=self.offset, offset_error=self.offset_error)
 
 
 def _select(x, y, x_range, *, positive_x):
@@ -147,6 +153,52 @@ def fit_power_law(x, y, *, x_range=None, growth=False) -> Fit:
     if growth:
         return Fit("growth", float(slope), err, float(np.exp(intercept)), rng, int(u.size), rss)
     return Fit("power", -float(slope), err, float(np.exp(intercept)), rng, int(u.size), rss)
+
+
+def fit_arrival_times(x, t, *, x_range=None) -> Fit:
+    """Fit arrival times t = t_0 + A x^{β} with the time origin t_0 free (scipy curve_fit).
+
+    A log-log fit of t against x assumes the law starts at x = 0, t = 0; a pulse that
+    forms at some distance, or runs at its own speed before the law sets in, shifts the
+    origin and biases β (a front at constant speed seen from t_0 = -9.5 τ over
+    x = 50…200 reads β ≈ 1.10, the shock's value).  Freeing t_0 removes that bias.
+
+    Parameters
+    ----------
+    x : array_like, shape (n,)
+        Position of the front, e.g. grains travelled (> 0).
+    t : array_like, shape (n,)
+        Its arrival time there, in τ.
+    x_range : tuple of float, optional
+        Inclusive fit range; default all points.
+
+    Returns
+    -------
+    Fit
+        ``kind="growth"``, ``value`` β with its error, ``offset`` t_0 (τ).
+    """
+    from scipy.optimize import curve_fit
+
+    u, w, rng = _select(x, t, x_range, positive_x=True)
+    if u.size < 4:
+        raise ValueError(f"x_range={x_range!r} holds {u.size} points; t_0 + A x^β needs >= 4")
+    guess = fit_power_law(u, w, growth=True)
+    scale = float(np.max(u))
+
+    def law(v, t0, a, beta):
+        return t0 + a * (v / scale) ** beta
+
+    p0 = (0.0, guess.prefactor * scale**guess.value, guess.value)
+    try:
+        coef, cov = curve_fit(law, u, w, p0=p0, bounds=([-np.inf, 0, 0.2], [np.inf, np.inf, 5.0]),
+                              maxfev=20000)
+    except RuntimeError as exc:  # no convergence: say so rather than return a guess
+        raise ValueError(f"arrival-time fit did not converge over {rng}: {exc}") from None
+    t0, a, beta = (float(c) for c in coef)
+    err = np.sqrt(np.diag(cov))
+    rss = float(np.sum((w - law(u, *coef)) ** 2))
+    return Fit("growth", beta, float(err[2]), a / scale**beta, rng, int(u.size), rss,
+               offset=t0, offset_error=float(err[0]))
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ import numpy as np
 
 from .attenuation import DEFAULT_SKIP, analyse, profile_of_run
 from .ensemble import combined_error, ensemble_mean, mean_and_error, on_grid
-from .fits import fit_exponential, fit_power_law
+from .fits import fit_arrival_times, fit_exponential, fit_power_law
 from .lattices import grain_spacing, lanes
 from .run import run_impulse
 from .runfile import load_run
@@ -85,13 +85,25 @@ class Case:
     parameters: dict = field(default_factory=dict)
 
 
+def _matches(data, case, packing):
+    """Whether a stored run is this case's run for this packing (else it is redone)."""
+    p, stored = data["parameters"], data["packing"]
+    duration = p["steps"] * p["dt"]
+    return (bool(data["attrs"].get("complete"))
+            and p["impact_speed"] == case.impact_speed and p["platform"] == case.platform
+            and (case.interval is None or p["interval"] == case.interval)
+            and (case.duration is None or abs(duration - case.duration) <= p["dt"])
+            and stored.n == packing.n and np.array_equal(stored.masses, packing.masses)
+            and np.array_equal(stored.positions, packing.positions))
+
+
 def _run_or_load(case, seed, packing, out, progress):
-    """The seed's run file, reused when complete, else (re)run."""
+    """The seed's run file, reused when complete and made with the same parameters."""
     path = Path(out) / f"{case.label}-seed{seed}.h5"
     if path.exists():
         try:
             data = load_run(path)
-            if data["attrs"].get("complete"):
+            if _matches(data, case, packing):
                 return data
         except (OSError, ValueError, KeyError):
             pass
@@ -201,8 +213,8 @@ def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAUL
         power=_fit_record(result.power, [] if result.power is None else
                           _seed_fits(grid, amplitudes, fit_power_law, result.power.x_range)),
         shock_time=_fit_record(result.shock_time, [] if result.shock_time is None else
-                               _seed_fits(grid, arrivals, fit_power_law,
-                                          result.shock_time.x_range, growth=True)),
+                               _seed_fits(grid, arrivals, fit_arrival_times,
+                                          result.shock_time.x_range)),
     )
     energy = _energy(case, profiles, packings, grid, result)
     u = case.impact_speed
@@ -221,7 +233,11 @@ def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAUL
         fits=fits, energy=energy,
         paper=dict(power_exponent=PAPER["power_exponent"]["value"],
                    shock_time_exponent=PAPER["shock_time_exponent"]["value"]),
-        theory=dict(power_exponent=SHOCK_DECAY_EXPONENT, shock_time_exponent=SHOCK_TIME_EXPONENT),
+        theory=dict(power_exponent=SHOCK_DECAY_EXPONENT, shock_time_exponent=SHOCK_TIME_EXPONENT,
+                    # a front whose speed follows its amplitude as V ∝ v^{1/5} (Nesterenko)
+                    # and whose amplitude decays as n^{-r} arrives at t ∝ n^{1 + r/5}
+                    shock_time_from_measured_r=None if fits["power"] is None
+                    else 1.0 + fits["power"]["value"] / 5.0),
     )
     summary["verdicts"] = _verdicts(summary)
     return summary, profiles
