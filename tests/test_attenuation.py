@@ -112,7 +112,8 @@ def test_strong_disorder_study_decays_faster_than_its_own_noise(strong_disorder)
     assert e["model_rate"] > 0 and math.isfinite(e["ratio_to_model"])
     paths = np.concatenate([p.masses[lanes(p)] for p in (case.make(0), case.make(1))])
     assert e["ratio_variance"] == pytest.approx(ratio_variance(paths), rel=1e-12)
-    assert 0.1 < e["ratio_variance"] < 2 * 0.4**2  # truncation narrows the mass law
+    # at strong disorder ε_A² ≈ 2ε² fails: ratios m_{i+1}/m_i of light grains are large
+    assert e["ratio_variance"] > 2 * s["mass_std"] ** 2
     assert set(s["verdicts"]) >= {"power_exponent", "shock_time_exponent"}
 
 
