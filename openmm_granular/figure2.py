@@ -1,11 +1,13 @@
 """The paper's Fig. 2: a solitary wave attenuating in hexagonal and jammed packings.
 
-Three protocols share this code (``protocols/fig2a.py``, ``fig2b.py``, ``fig2c.py``, each
-with its parameter file):
+Four protocols share this code (``protocols/fig2a.py``, ``fig2a_inset.py``, ``fig2b.py``,
+``fig2c.py``, each with its parameter file):
 
 - ``fig2a``: hexagonal lattices with weak Gaussian mass disorder ε (standard deviation of
   the relative mass), both orientations ("layers" perpendicular to the impact, "rows"
   along it);
+- ``fig2a_inset``: the solitary-wave energy ⟨T_n⟩/T_0 against n for several weak ε, and
+  its decay rate against ε², beside the collision model (:func:`run_inset`);
 - ``fig2b``: the same with strong disorder (masses drawn from the normal law truncated to
   [0.1, 1.9] m, since ε ≳ 0.25 draws negative masses);
 - ``fig2c``: jammed bidisperse packings at P ≈ 1e-6, cut open in x.
@@ -40,7 +42,7 @@ from .runfile import load_run
 from .study import PAPER, Case, run_case
 
 __all__ = ["HEXAGONAL_KEYS", "JAMMED_KEYS", "hexagonal_cases", "jammed_cases", "run_protocol",
-           "main"]
+           "run_inset", "main"]
 
 _COMMON = dict(seeds=int, impact_speed=float, duration_factor=float, interval=int,
                platform=str, room=list, exponential_range=list, power_range=list, skip=list)
@@ -216,11 +218,112 @@ def run_protocol(name, cases, p, out, *, quick=False, progress=False):
     return record
 
 
-def main(name, doc, config, argv=None, *, jammed_packing=False):
+def run_inset(name, cases, p, out, *, quick=False, progress=False):
+    """Fig. 2a inset: ⟨T_n⟩/T_0 against n for several ε, and the energy rate against ε².
+
+    For each case the seeds' pulse energies are averaged (:func:`run_case`) and fitted by
+    an exponential over the amplitude's exponential regime (the whole usable range when
+    no other regime is found); beside each, the collision model on the same realised
+    masses along the lanes, fitted the same way, and its small-disorder rate ε_A²/4 with
+    ε_A² the realised variance of neighbouring mass ratios.  Across ε, the exponent of
+    rate ∝ ε^γ is fitted per orientation (the model: γ = 2).
+
+    Returns
+    -------
+    dict
+        The summary written to ``<out>/<name>.json``.
+    """
+    from .fits import fit_power_law
+
+    stem = protocol.output_name(name, quick)
+    out.mkdir(parents=True, exist_ok=True)
+    summaries = [run_case(case, out / "runs", progress=progress, **_ranges(p))[0]
+                 for case in cases]
+    rows, growth = [], {}
+    for s in summaries:
+        e = s["energy"] or {}
+        rate = e.get("rate") or {}
+        rows.append(dict(label=s["label"], orientation=s["parameters"]["orientation"],
+                         epsilon=s["parameters"]["epsilon"], mass_std=s["mass_std"],
+                         rate=rate.get("value"), rate_error=rate.get("error"),
+                         model_rate=e.get("model_rate"),
+                         ratio_variance=e.get("ratio_variance"),
+                         small_disorder_rate=e.get("small_disorder_rate"),
+                         paper_rate=s["parameters"]["epsilon"] ** 2 / 4,
+                         ratio_to_model=e.get("ratio_to_model"),
+                         fit_range=e.get("fit_range"), max_overlap=s["max_overlap"],
+                         energy_drift=s["energy_drift"]))
+    for orientation in p["orientations"]:
+        mine = [r for r in rows if r["orientation"] == orientation and r["rate"]
+                and r["rate"] > 0 and r["epsilon"] > 0]
+        if len(mine) >= 3:
+            # 1/rate ∝ ε^{-γ}: the decay exponent of 1/rate is the growth exponent γ
+            fit = fit_power_law([r["epsilon"] for r in mine], [1 / r["rate"] for r in mine])
+            growth[orientation] = dict(value=fit.value, error=fit.error, model=2.0)
+        else:
+            growth[orientation] = None
+    print(f"{'case':<18} {'ε':>6} {'rate/grain':>11} {'± err':>9} {'model (same m)':>15} "
+          f"{'ε_A²/4':>9} {'paper ε²/4':>11} {'measured/model':>15}")
+    for r in rows:
+        def f(v, spec):
+            return "-" if v is None else format(v, spec)
+        print(f"{r['label']:<18} {r['epsilon']:>6.3f} {f(r['rate'], '11.3e')} "
+              f"{f(r['rate_error'], '9.1e')} {f(r['model_rate'], '15.3e')} "
+              f"{f(r['small_disorder_rate'], '9.2e')} {r['paper_rate']:>11.2e} "
+              f"{f(r['ratio_to_model'], '15.3f')}")
+    for orientation, g_ in growth.items():
+        if g_:
+            print(f"{orientation}: rate ∝ ε^{g_['value']:.2f} ± {g_['error']:.2f} (model: ε^2)")
+    _inset_figure(out / f"{stem}.png", summaries, rows, p["orientations"])
+    from . import __version__
+
+    record = dict(protocol=name, quick=quick, version=__version__, parameters=p,
+                  paper=PAPER["energy_rate"],
+                  conventions=dict(epsilon="standard deviation of the relative grain mass",
+                                   paper_rate="ε²/4 with the paper's ε read as our ε",
+                                   small_disorder_rate="ε_A²/4, ε_A² the realised variance "
+                                                       "of neighbouring mass ratios (≈ 2ε²)",
+                                   errors="larger of fit and seed-to-seed errors"),
+                  units=dict(rate="1/grain", grid="grains"), rows=rows,
+                  rate_exponent=growth, cases=summaries)
+    path = protocol.write_summary(out / f"{stem}.json", record)
+    print(f"-> {path}, {out / stem}.png")
+    return record
+
+
+def _inset_figure(path, summaries, rows, orientations):
+    plt = pyplot()
+    from .figures import energy_decay
+
+    fig, axes = plt.subplots(len(orientations), 2, figsize=(10, 3.6 * len(orientations)),
+                             squeeze=False)
+    for (left, right), orientation in zip(axes, orientations):
+        mine = [s for s in summaries if s["parameters"]["orientation"] == orientation]
+        for k, s in enumerate(mine):
+            energy_decay(left, s, color=f"C{k}", label=f"ε = {s['parameters']['epsilon']:g}")
+        left.legend(fontsize=7)
+        left.set_title(f"{orientation}: measured (—, ± s.e.), collision model on the same "
+                       f"masses (--)", fontsize=8)
+        r = [q for q in rows if q["orientation"] == orientation and q["rate"] is not None]
+        eps2 = np.array([q["epsilon"] ** 2 for q in r])
+        right.errorbar(eps2, [q["rate"] for q in r], yerr=[q["rate_error"] or 0 for q in r],
+                       fmt="o", color="k", label="measured")
+        right.plot(eps2, [q["model_rate"] for q in r], "s", mfc="none", color="g",
+                   label="collision model, same masses")
+        grid = np.linspace(0, eps2.max() * 1.1 if eps2.size else 0.01, 50)
+        right.plot(grid, grid / 2, "g--", lw=1, label="ε_A²/4 with ε_A² = 2ε²")
+        right.plot(grid, grid / 4, "r-", lw=1, label="paper: ε²/4")
+        right.set_xlabel("ε² (ε: standard deviation of the relative mass)")
+        right.set_ylabel("energy decay rate per grain")
+        right.legend(fontsize=7)
+    save(fig, path)
+
+
+def main(name, doc, config, argv=None, *, jammed_packing=False, inset=False):
     """The command line of a fig2 protocol script."""
     args = protocol.parser(doc, config, f"runs/{name}").parse_args(argv)
     p = load(args.config, quick=args.quick, jammed_packing=jammed_packing)
     # the jammed packings' cache: relative paths are inside the output folder
     cases = (jammed_cases(p, args.out / p["cache"]) if jammed_packing else hexagonal_cases(p))
-    run_protocol(name, cases, p, args.out, quick=args.quick)
+    (run_inset if inset else run_protocol)(name, cases, p, args.out, quick=args.quick)
     return 0
