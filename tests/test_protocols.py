@@ -70,3 +70,93 @@ def test_chain_1d_quick_disordered_chains(chain_1d_quick):
     # the rate grows roughly as ε² at weak disorder (measured here: ε^2.29; the collision
     # model on the same masses decays ~3x faster, a finding the JSON reports)
     assert 1.7 < record["rate_exponent"]["value"] < 2.7
+
+
+def _finite_fit(fit):
+    import math
+
+    return (fit is not None and math.isfinite(fit["value"]) and math.isfinite(fit["error"])
+            and fit["error"] > 0)
+
+
+def _check_fig2(out, stem, labels):
+    """Every file a Fig. 2 protocol promises, and finite fitted numbers with errors."""
+    record = json.loads((out / f"{stem}.json").read_text())
+    for suffix in ("_waterfall.png", "_decay.png"):
+        assert (out / f"{stem}{suffix}").stat().st_size > 10_000
+    assert [c["label"] for c in record["cases"]] == labels
+    for case in record["cases"]:
+        seeds = case["parameters"]["seeds"]
+        for seed in seeds:
+            assert (out / "runs" / f"{case['label']}-seed{seed}.h5").exists()
+        assert case["max_overlap"] < 0.1  # small-strain range, stated as δ/σ
+        assert case["energy_drift"] < 1e-3
+        fits = case["fits"]
+        # at least one decay law is identified, each with a finite value and uncertainty
+        assert case["model"] in ("exponential", "power", "both")
+        for law in {"exponential": ["exponential"], "power": ["power", "shock_time"],
+                    "both": ["exponential", "power", "shock_time"]}[case["model"]]:
+            assert _finite_fit(fits[law]), (case["label"], law)
+            assert len(fits[law]["per_seed"]) == len(seeds)
+        assert case["paper"]["power_exponent"] == 0.5
+        assert case["theory"]["shock_time_exponent"] == pytest.approx(1.1)
+        assert set(case["verdicts"]) >= {"power_exponent", "shock_time_exponent"}
+    return record
+
+
+def test_fig2a_quick(tmp_path, capsys):
+    assert _load("fig2a").main(["--quick", "--out", str(tmp_path)]) == 0
+    assert "layers-eps0.1" in capsys.readouterr().out
+    record = _check_fig2(tmp_path, "fig2a-quick", ["layers-eps0.1", "rows-eps0.1"])
+    for case in record["cases"]:
+        energy = case["energy"]
+        # the collision model on the same masses is reported beside the measured rate
+        assert _finite_fit(energy["rate"]) and energy["model_rate"] > 0
+        assert energy["ratio_variance"] == pytest.approx(2 * 0.1**2, rel=0.3)
+
+
+def test_fig2c_quick(tmp_path):
+    assert _load("fig2c").main(["--quick", "--out", str(tmp_path)]) == 0
+    record = _check_fig2(tmp_path, "fig2c-quick", ["jammed-P1e-06"])
+    case = record["cases"][0]
+    assert 0.8 < case["parameters"]["phi"] < 0.87  # a marginal packing near φ_J
+    assert len(list((tmp_path / "packings").glob("*.h5"))) == 2  # cached for the next run
+
+
+@pytest.mark.slow
+def test_fig2b_quick(tmp_path):
+    assert _load("fig2b").main(["--quick", "--out", str(tmp_path)]) == 0
+    _check_fig2(tmp_path, "fig2b-quick", ["layers-eps0.4", "rows-eps0.4"])
+
+
+@pytest.mark.slow
+def test_fig2a_inset_quick(tmp_path):
+    import math
+
+    assert _load("fig2a_inset").main(["--quick", "--out", str(tmp_path)]) == 0
+    record = json.loads((tmp_path / "fig2a_inset-quick.json").read_text())
+    assert (tmp_path / "fig2a_inset-quick.png").stat().st_size > 10_000
+    for row in record["rows"]:
+        assert math.isfinite(row["rate"]) and row["rate_error"] > 0 and row["model_rate"] > 0
+    for orientation in ("layers", "rows"):
+        assert 1.7 < record["rate_exponent"][orientation]["value"] < 2.7  # ~ε² (measured 2.3)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("epsilons = 'weak'", "key 'epsilons' must be list"),
+    ("epsilon = [0.1]", "unknown key 'epsilon'"),
+    ("orientations = ['diagonal']", "key 'orientations'"),
+    ("exponential_range = [50, 10]", "key 'exponential_range'"),
+    ("impact_speed = 0.5", "key 'impact_speed' = 0.5 must be in \\(0, 0.1\\]"),
+    ("seeds = 0", "key 'seeds'"),
+])
+def test_fig2_parameter_errors_name_the_key(tmp_path, text, message):
+    from openmm_granular import figure2
+
+    base = (PROTOCOLS / "fig2a.toml").read_text().split("[quick]")[0]
+    key = text.split(" = ")[0]
+    lines = [ln for ln in base.splitlines() if not ln.startswith(key + " ")]
+    bad = tmp_path / "bad.toml"
+    bad.write_text("\n".join(lines).replace("[run]", f"[run]\n{text}") + "\n")
+    with pytest.raises(ValueError, match=message):
+        figure2.load(bad)
