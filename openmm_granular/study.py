@@ -215,6 +215,7 @@ def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAUL
         shock_time=_fit_record(result.shock_time, [] if result.shock_time is None else
                                _seed_fits(grid, arrivals, fit_arrival_times,
                                           result.shock_time.x_range)),
+        front_jump=None if result.power is None else _front_jump(profiles, result.power.x_range),
     )
     energy = _energy(case, profiles, packings, grid, result)
     u = case.impact_speed
@@ -241,6 +242,26 @@ def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAUL
     )
     summary["verdicts"] = _verdicts(summary)
     return summary, profiles
+
+
+def _front_jump(profiles, x_range):
+    """Cross-check of r: the jump at the leading edge against the edge's position, per seed.
+
+    The edge is where v_x first exceeds 2 % of the run's largest v_x, the jump the
+    largest v_x within 5 bins behind it (:func:`~openmm_granular.fronts.track_front`),
+    both at every report: a measurement independent of the bin-by-bin maxima.
+    """
+    values = []
+    for p in profiles:
+        try:
+            values.append(fit_power_law(p.front_distance, p.front_jump, x_range=x_range).value)
+        except ValueError:
+            values.append(np.nan)
+    if not np.isfinite(values).any():
+        return None
+    mean, error = mean_and_error(values)
+    return dict(value=mean, error=error, per_seed=[float(v) for v in values],
+                x_range=list(x_range))
 
 
 def _energy(case, profiles, packings, grid, result):
