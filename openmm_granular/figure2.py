@@ -170,6 +170,14 @@ def _print(summaries):
               f"{s['max_overlap']:>8.4f} {s['energy_drift']:>8.1e}")
 
 
+def _run_cases(name, cases, p, out, quick, progress):
+    """The output stem and every case's study summary (run files under ``out/runs``)."""
+    out.mkdir(parents=True, exist_ok=True)
+    summaries = [run_case(case, out / "runs", progress=progress, **_ranges(p))[0]
+                 for case in cases]
+    return protocol.output_name(name, quick), summaries
+
+
 def run_protocol(name, cases, p, out, *, quick=False, progress=False):
     """Run every case, write the JSON summary and the figures, print the table.
 
@@ -192,10 +200,7 @@ def run_protocol(name, cases, p, out, *, quick=False, progress=False):
     dict
         The summary written to ``<out>/<name>.json``.
     """
-    stem = protocol.output_name(name, quick)
-    out.mkdir(parents=True, exist_ok=True)
-    summaries = [run_case(case, out / "runs", progress=progress, **_ranges(p))[0]
-                 for case in cases]
+    stem, summaries = _run_cases(name, cases, p, out, quick, progress)
     _print(summaries)
     _figures(stem, cases, summaries, out)
     record = dict(protocol=name, quick=quick, parameters=p, paper=PAPER,
@@ -208,7 +213,7 @@ def run_protocol(name, cases, p, out, *, quick=False, progress=False):
                                      "amplitude rate ε_A²/8 (T ∝ v_m²)",
                       errors="larger of the fit's residual error and the seed-to-seed "
                              "standard error",
-                      shock_time="t_f from the impact at t = 0, n from the first bin"),
+                      shock_time="t_f = t_0 + A n^β, t_0 free; n from the first bin"),
                   cases=summaries)
     from . import __version__
 
@@ -235,10 +240,7 @@ def run_inset(name, cases, p, out, *, quick=False, progress=False):
     """
     from .fits import fit_power_law
 
-    stem = protocol.output_name(name, quick)
-    out.mkdir(parents=True, exist_ok=True)
-    summaries = [run_case(case, out / "runs", progress=progress, **_ranges(p))[0]
-                 for case in cases]
+    stem, summaries = _run_cases(name, cases, p, out, quick, progress)
     rows, growth = [], {}
     for s in summaries:
         e = s["energy"] or {}

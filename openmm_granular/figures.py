@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["pyplot", "waterfall", "amplitude_decay", "energy_decay", "save"]
+__all__ = ["pyplot", "waterfall", "amplitude_decay", "energy_decay", "legend_text", "save"]
 
 
 def pyplot():
@@ -132,14 +132,16 @@ def _scaled(fit, summary):
 def legend_text(summary):
     """One line per fitted law, with its error and the paper's or model's value."""
     f, lines = summary["fits"], [f"{summary['label']}: model '{summary['model']}'"]
+    verdicts = summary.get("verdicts", {})
     if f["exponential"] is not None:
         lines.append(f"  exp. rate {f['exponential']['value']:.2e} ± "
                      f"{f['exponential']['error']:.1e} /grain")
     if f["power"] is not None:
-        lines.append(f"  r = {f['power']['value']:.2f} ± {f['power']['error']:.2f} (paper 0.5)")
+        lines.append(f"  r = {f['power']['value']:.2f} ± {f['power']['error']:.2f} (paper 0.5: "
+                     f"{verdicts.get('power_exponent', '?')})")
     if f["shock_time"] is not None:
         lines.append(f"  β = {f['shock_time']['value']:.3f} ± {f['shock_time']['error']:.3f}"
-                     f" (theory 1.1)")
+                     f" (theory 1.1: {verdicts.get('shock_time_exponent', '?')})")
     return "\n".join(lines)
 
 
