@@ -185,8 +185,12 @@ class Attenuation:
     power : Fit or None
         Amplitude ∝ n^{-r} in the late regime: ``value`` is r (None if not identifiable).
     shock_time : Fit or None
-        Arrival time t_f = t_0 + A n^{β} over the power-law range, t_0 free
-        (:func:`~openmm_granular.fits.fit_arrival_times`): ``value`` is β.
+        Arrival time t_f = A n^{β} over the power-law range, the origin at the impact
+        (n = 0, t = 0) as in the paper's similarity solution: ``value`` is β.
+    shock_time_free_origin : Fit or None
+        The same with t_0 free, t_f = t_0 + A n^{β}
+        (:func:`~openmm_granular.fits.fit_arrival_times`); it removes the bias of a
+        delayed origin but is ill-conditioned over short ranges (None if it fails).
     automatic : bool
         True if the ranges were chosen by :func:`~openmm_granular.fits.fit_regimes`.
     """
@@ -196,6 +200,7 @@ class Attenuation:
     power: Fit | None
     shock_time: Fit | None
     automatic: bool
+    shock_time_free_origin: Fit | None = None
 
     def as_dict(self):
         """Plain numbers (for JSON summaries)."""
@@ -203,7 +208,9 @@ class Attenuation:
                     automatic=self.automatic, bic=self.regimes.bic,
                     exponential=None if self.exponential is None else self.exponential.as_dict(),
                     power=None if self.power is None else self.power.as_dict(),
-                    shock_time=None if self.shock_time is None else self.shock_time.as_dict())
+                    shock_time=None if self.shock_time is None else self.shock_time.as_dict(),
+                    shock_time_free_origin=None if self.shock_time_free_origin is None
+                    else self.shock_time_free_origin.as_dict())
 
 
 def analyse(distance, amplitude, arrival=None, *, exponential_range=None, power_range=None,
@@ -240,7 +247,11 @@ def analyse(distance, amplitude, arrival=None, *, exponential_range=None, power_
         model = "both" if exponential and power else ("power" if power else "exponential")
         regimes = Regimes(model, exponential, power,
                           power.x_range[0] if model == "both" else None, {})
-    shock = None
+    shock = free = None
     if regimes.power is not None and arrival is not None:
-        shock = fit_arrival_times(distance, arrival, x_range=regimes.power.x_range)
-    return Attenuation(regimes, regimes.exponential, regimes.power, shock, automatic)
+        shock = fit_power_law(distance, arrival, x_range=regimes.power.x_range, growth=True)
+        try:
+            free = fit_arrival_times(distance, arrival, x_range=regimes.power.x_range)
+        except ValueError:
+            free = None
+    return Attenuation(regimes, regimes.exponential, regimes.power, shock, automatic, free)

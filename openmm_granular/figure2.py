@@ -213,7 +213,8 @@ def run_protocol(name, cases, p, out, *, quick=False, progress=False):
                                      "amplitude rate ε_A²/8 (T ∝ v_m²)",
                       errors="larger of the fit's residual error and the seed-to-seed "
                              "standard error",
-                      shock_time="t_f = t_0 + A n^β, t_0 free; n from the first bin"),
+                      shock_time="t_f = A n^β from the impact (n = 0 at the first bin, "
+                                 "t = 0); shock_time_free_origin: t_f = t_0 + A n^β"),
                   cases=summaries)
     from . import __version__
 

@@ -142,6 +142,9 @@ def legend_text(summary):
     if f["shock_time"] is not None:
         lines.append(f"  β = {f['shock_time']['value']:.3f} ± {f['shock_time']['error']:.3f}"
                      f" (theory 1.1: {verdicts.get('shock_time_exponent', '?')})")
+    free = f.get("shock_time_free_origin")
+    if free is not None:
+        lines.append(f"  β (t_0 free) = {free['value']:.3f} ± {free['error']:.3f}")
     return "\n".join(lines)
 
 

@@ -195,6 +195,9 @@ def fit_arrival_times(x, t, *, x_range=None) -> Fit:
     except RuntimeError as exc:  # no convergence: say so rather than return a guess
         raise ValueError(f"arrival-time fit did not converge over {rng}: {exc}") from None
     t0, a, beta = (float(c) for c in coef)
+    if not 0.2 + 1e-6 < beta < 5.0 - 1e-6:
+        raise ValueError(f"arrival-time fit over {rng} ran to the bound β = {beta:.3g}: "
+                         f"t_0, A and β are not separately determined by this range")
     err = np.sqrt(np.diag(cov))
     rss = float(np.sum((w - law(u, *coef)) ** 2))
     return Fit("growth", beta, float(err[2]), a / scale**beta, rng, int(u.size), rss,

@@ -39,7 +39,7 @@ from .runfile import load_run
 from .theory import (SHOCK_DECAY_EXPONENT, SHOCK_TIME_EXPONENT, collision_model_energy,
                      ratio_variance)
 
-__all__ = ["Case", "run_case", "PAPER", "verdict"]
+__all__ = ["Case", "run_case", "PAPER", "RESOLUTION", "verdict"]
 
 #: The paper's numbers for the decay laws (Fig. 2 and its text).
 PAPER = dict(
@@ -123,15 +123,38 @@ def _bins(packing, spacing):
                          - 0.5 * spacing)
 
 
-def verdict(measured, error, expected, *, sigmas=2.0, tolerance=0.0):
-    """``"agrees"`` if |measured - expected| <= max(sigmas·error, tolerance), else ``"disagrees"``.
+def verdict(measured, error, expected, *, sigmas=2.0, tolerance=0.0, resolution=np.inf):
+    """Compare a measurement with an expected value.
 
-    ``"inconclusive"`` when there is no finite measurement or uncertainty.
+    Parameters
+    ----------
+    measured, error : float
+        The value and its one-standard-deviation uncertainty.
+    expected : float
+    sigmas : float
+        ``"agrees"`` if |measured - expected| <= max(sigmas·error, tolerance).
+    tolerance : float
+        An absolute agreement band (e.g. a known systematic error).
+    resolution : float
+        ``"inconclusive"`` if sigmas·error exceeds it: a test that cannot tell the
+        expected value from its rivals (r = 0.5 from 0.3 or 0.7, say) decides nothing.
+
+    Returns
+    -------
+    str
+        ``"agrees"``, ``"disagrees"`` or ``"inconclusive"`` (also for a missing value).
     """
     if measured is None or not np.isfinite(measured) or not np.isfinite(error):
         return "inconclusive"
+    if sigmas * error > resolution:
+        return "inconclusive"
     return ("agrees" if abs(measured - expected) <= max(sigmas * error, tolerance)
             else "disagrees")
+
+
+#: Uncertainties (2σ) beyond which a claim is not tested: r against 0.3 or 0.7, β against
+#: 1 (a front at constant speed), an energy rate to within half its value.
+RESOLUTION = dict(power_exponent=0.2, shock_time_exponent=0.1, energy_rate=0.5)
 
 
 def _seed_fits(distance, curves, fit, x_range, **options):
@@ -213,8 +236,12 @@ def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAUL
         power=_fit_record(result.power, [] if result.power is None else
                           _seed_fits(grid, amplitudes, fit_power_law, result.power.x_range)),
         shock_time=_fit_record(result.shock_time, [] if result.shock_time is None else
-                               _seed_fits(grid, arrivals, fit_arrival_times,
-                                          result.shock_time.x_range)),
+                               _seed_fits(grid, arrivals, fit_power_law,
+                                          result.shock_time.x_range, growth=True)),
+        shock_time_free_origin=_fit_record(
+            result.shock_time_free_origin, [] if result.shock_time_free_origin is None else
+            _seed_fits(grid, arrivals, fit_arrival_times,
+                       result.shock_time_free_origin.x_range)),
         front_jump=None if result.power is None else _front_jump(profiles, result.power.x_range),
     )
     energy = _energy(case, profiles, packings, grid, result)
@@ -301,17 +328,20 @@ def _verdicts(summary):
     fits, out = summary["fits"], {}
     if fits["power"] is not None:
         out["power_exponent"] = verdict(fits["power"]["value"], fits["power"]["error"],
-                                        summary["paper"]["power_exponent"])
+                                        summary["paper"]["power_exponent"],
+                                        resolution=RESOLUTION["power_exponent"])
     else:
         out["power_exponent"] = "inconclusive (no power-law regime identified)"
     if fits["shock_time"] is not None:
         out["shock_time_exponent"] = verdict(fits["shock_time"]["value"],
                                              fits["shock_time"]["error"],
-                                             summary["paper"]["shock_time_exponent"])
+                                             summary["paper"]["shock_time_exponent"],
+                                             resolution=RESOLUTION["shock_time_exponent"])
     else:
         out["shock_time_exponent"] = "inconclusive (no power-law regime identified)"
     energy = summary["energy"] or {}
-    if "rate" in energy and "small_disorder_rate" in energy:
+    if "rate" in energy and "model_rate" in energy:
         out["energy_rate_vs_collision_model"] = verdict(
-            energy["rate"]["value"], energy["rate"]["error"], energy["small_disorder_rate"])
+            energy["rate"]["value"], energy["rate"]["error"], energy["model_rate"],
+            resolution=RESOLUTION["energy_rate"] * energy["model_rate"])
     return out

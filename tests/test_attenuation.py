@@ -48,10 +48,12 @@ def test_given_ranges_are_used_and_shock_scaling_fitted():
     a = analyse(p.distance[u], p.amplitude[u], p.arrival[u], power_range=(50.0, 200.0))
     assert not a.automatic and a.regimes.model == "power" and a.exponential is None
     assert a.power.x_range == (50.0, 200.0)
-    # constant speed: t = n - 9.5 is β = 1 with the origin t_0 free (a log-log fit of t
-    # against n would read 1.10 here, the shock's value, from the offset alone)
-    assert a.shock_time.value == pytest.approx(1.0, abs=0.01)
-    assert a.shock_time.offset == pytest.approx(-9.5, abs=0.2)
+    # constant speed, t = n - 9.5: with the origin at the impact (the paper's similarity
+    # convention) the delayed start alone reads β ≈ 1.10, the shock's value; with t_0
+    # free the fit finds β = 1 and the delay
+    assert a.shock_time.value == pytest.approx(1.10, abs=0.02)
+    assert a.shock_time_free_origin.value == pytest.approx(1.0, abs=0.01)
+    assert a.shock_time_free_origin.offset == pytest.approx(-9.5, abs=0.2)
 
 
 def test_profile_errors():
@@ -79,6 +81,7 @@ def test_verdict_both_ways():
     assert verdict(0.62, 0.03, 0.5) == "disagrees"
     assert verdict(float("nan"), 0.03, 0.5) == "inconclusive"
     assert verdict(0.62, 0.03, 0.5, tolerance=0.2) == "agrees"
+    assert verdict(0.34, 0.27, 0.5, resolution=0.2) == "inconclusive"  # cannot tell 0.3 from 0.5
 
 
 @pytest.fixture(scope="module")
