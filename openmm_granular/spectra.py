@@ -1,0 +1,231 @@
+"""Current correlations, power spectra and their peaks: the fluctuating state's modes (Fig. 3).
+
+Input: the ``currents`` stream, j_α(k, t) = N^{-1/2} Σ_i v_iα exp(i k x_i) with k along x
+(:class:`~openmm_granular.reporters.CurrentDensityReporter`).  In 2D with k along x the
+longitudinal current is j_x and the transverse current is j_y alone: there is one
+transverse direction, so no factor 1/2 from averaging two of them as 3D codes do.
+
+- :func:`autocorrelation`: C(k, t) = ⟨j*(k, t_0) j(k, t_0 + t)⟩ averaged over time origins,
+  by FFT (Wiener–Khinchin, zero-padded to avoid wrap-around), O(T log T).
+- :func:`power_spectrum`: P(k, ω) by Welch's method (scipy.signal.welch): Hann-windowed
+  segments overlapping by half, two-sided (j is complex), density scaling, so that
+  ∫ P dω / 2π = ⟨|j|²⟩; frequency resolution Δω = 2π/(segment · Δt), stated in the result.
+- :func:`fit_peak`: a Lorentzian A/(1 + ((ω - ω_0)/Γ)²) + B around the peak, ω_0 and the
+  half-width at half maximum Γ (the inverse lifetime) with uncertainties (scipy curve_fit,
+  least squares in log P, where the estimate's noise is the same at the peak and in the
+  wings).
+
+Reduced units: k in 1/σ, t in τ, ω in 1/τ, j in σ/τ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["longitudinal", "transverse", "autocorrelation", "Spectrum", "power_spectrum",
+           "Peak", "fit_peak"]
+
+
+def longitudinal(j):
+    """j_l(k, t) = j_x: the current along k (k along x), shape (..., n_k)."""
+    return np.asarray(j)[..., 0]
+
+
+def transverse(j):
+    """j_t(k, t) = j_y: the one transverse current in 2D (no average over two directions)."""
+    return np.asarray(j)[..., 1]
+
+
+def autocorrelation(series, max_lag=None):
+    """⟨x*(t_0) x(t_0 + t)⟩ over all time origins t_0, for lags t = 0 … max_lag, by FFT.
+
+    Parameters
+    ----------
+    series : array_like, shape (n_t, ...)
+        Equally spaced in time along axis 0 (e.g. j_l(k, t) with shape (n_t, n_k)).
+    max_lag : int, optional
+        Largest lag in reports (default n_t // 2: beyond it few origins remain).
+
+    Returns
+    -------
+    ndarray, shape (max_lag + 1, ...)
+        The unbiased estimate: the sum over the n_t - t origins divided by n_t - t.
+    """
+    x = np.asarray(series)
+    n = x.shape[0]
+    max_lag = n // 2 if max_lag is None else int(max_lag)
+    if n < 2:
+        raise ValueError(f"a series of {n} reports has no correlation to compute")
+    if not 0 <= max_lag < n:
+        raise ValueError(f"max_lag={max_lag} must be in [0, {n - 1}] reports")
+    size = 1 << int(np.ceil(np.log2(2 * n)))  # ≥ 2n: no circular wrap-around
+    f = np.fft.fft(x, n=size, axis=0)
+    full = np.fft.ifft(np.conj(f) * f, axis=0)[: max_lag + 1]
+    counts = (n - np.arange(max_lag + 1)).reshape((-1,) + (1,) * (x.ndim - 1))
+    out = full / counts
+    return out if np.iscomplexobj(x) else out.real
+
+
+@dataclass(frozen=True)
+class Spectrum:
+    """A power spectral density P(ω) (one per k along the last axis).
+
+    Attributes
+    ----------
+    omega : ndarray, shape (n_ω,)
+        Angular frequencies, in 1/τ, increasing (negative and positive).
+    power : ndarray, shape (n_ω, ...)
+        P(ω), in (σ/τ)² τ: ∫ P dω/2π = ⟨|x|²⟩.
+    resolution : float
+        Δω = 2π/(segment Δt), in 1/τ.
+    segments : int
+        Number of (half-overlapping) segments averaged.
+    window : str
+    """
+
+    omega: np.ndarray
+    power: np.ndarray
+    resolution: float
+    segments: int
+    window: str
+
+    def folded(self):
+        """(ω ≥ 0, (P(ω) + P(-ω))/2): both propagation directions together."""
+        positive = self.omega >= 0
+        w = self.omega[positive]
+        mirror = np.interp(-w, self.omega, np.arange(self.omega.size))
+        idx = np.rint(mirror).astype(int)
+        return w, 0.5 * (self.power[positive] + self.power[idx])
+
+
+def power_spectrum(series, dt, *, segment=None, window="hann"):
+    """P(ω) of an equally spaced (complex) series by Welch's method.
+
+    Parameters
+    ----------
+    series : array_like, shape (n_t, ...)
+        Along axis 0 in time.
+    dt : float
+        Time between reports, in τ.
+    segment : int, optional
+        Reports per segment (default: n_t // 8, at least 16): longer segments resolve
+        narrower peaks (Δω = 2π/(segment dt)), more segments average the noise.
+    window : str
+        A scipy.signal window name (default Hann).
+
+    Returns
+    -------
+    Spectrum
+    """
+    from scipy.signal import welch
+
+    x = np.asarray(series)
+    n = x.shape[0]
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt={dt!r} must be the time between reports, > 0 (in τ)")
+    segment = max(16, n // 8) if segment is None else int(segment)
+    if segment > n:
+        raise ValueError(f"segment={segment} reports is longer than the series ({n} reports)")
+    if segment < 4:
+        raise ValueError(f"segment={segment} must be at least 4 reports")
+    freq, p = welch(x.astype(complex), fs=1.0 / dt, window=window, nperseg=segment,
+                    noverlap=segment // 2, detrend=False, return_onesided=False,
+                    scaling="density", axis=0)
+    order = np.argsort(freq)
+    # welch's density is per unit f; per unit ω/2π it is the same number
+    segments = 1 + (n - segment) // (segment - segment // 2)
+    return Spectrum(2 * np.pi * freq[order], p[order], 2 * np.pi / (segment * dt), segments,
+                    window)
+
+
+@dataclass(frozen=True)
+class Peak:
+    """A Lorentzian peak A/(1 + ((ω - ω_0)/Γ)²) + B.
+
+    Attributes
+    ----------
+    omega : float
+        ω_0, in 1/τ.
+    omega_error : float
+    half_width : float
+        Γ, the half-width at half maximum (inverse lifetime), in 1/τ.
+    half_width_error : float
+    height : float
+        A.
+    background : float
+        B.
+    resolved : bool
+        Whether Γ exceeds the spectrum's resolution (otherwise Γ is an upper bound).
+    """
+
+    omega: float
+    omega_error: float
+    half_width: float
+    half_width_error: float
+    height: float
+    background: float
+    resolved: bool
+
+
+def _lorentzian(w, a, w0, gamma, b):
+    return a / (1.0 + ((w - w0) / gamma) ** 2) + b
+
+
+def fit_peak(omega, power, *, window=None, resolution=None):
+    """Fit a Lorentzian to the highest peak of P(ω) (at ω > 0 unless told otherwise).
+
+    Parameters
+    ----------
+    omega : array_like, shape (n,)
+        Frequencies, in 1/τ (e.g. :meth:`Spectrum.folded`).
+    power : array_like, shape (n,)
+    window : tuple of float, optional
+        (ω_min, ω_max) to search and fit in; default: all ω > 0 (a peak at ω = 0 is a
+        diffusive, non-propagating mode, which this function does not fit).
+    resolution : float, optional
+        Δω of the spectrum, to flag unresolved peaks.
+
+    Returns
+    -------
+    Peak
+
+    Raises
+    ------
+    ValueError
+        If the range is empty or the fit does not converge.
+    """
+    from scipy.optimize import curve_fit
+
+    w = np.asarray(omega, float)
+    p = np.asarray(power, float)
+    lo, hi = (np.nextafter(0, 1), np.inf) if window is None else window
+    keep = (w >= lo) & (w <= hi) & np.isfinite(p)
+    if keep.sum() < 5:
+        raise ValueError(f"window={window!r} holds {int(keep.sum())} frequencies; a peak fit "
+                         f"needs >= 5")
+    w, p = w[keep], p[keep]
+    k = int(np.argmax(p))
+    half = p[k] / 2
+    above = np.flatnonzero(p > half)
+    guess_gamma = max(0.5 * (w[above].max() - w[above].min()), np.min(np.diff(w)))
+    p0 = (p[k] - np.min(p), w[k], guess_gamma, max(np.min(p), 1e-12 * p[k]))
+    if np.any(p <= 0):
+        raise ValueError("power must be > 0 in the fit window (the fit is made in log P)")
+
+    def log_model(v, a, w0, gamma, b):
+        return np.log(_lorentzian(v, a, w0, gamma, b))
+
+    try:
+        # in log P: a Welch estimate's noise is multiplicative (χ² with 2 × segments
+        # degrees of freedom), so equal weights in log P weigh the peak and the wings alike
+        coef, cov = curve_fit(log_model, w, np.log(p), p0=p0, maxfev=20000,
+                              bounds=([0, w.min(), 1e-12, 0], [np.inf, w.max(), np.inf,
+                                                               np.inf]))
+    except RuntimeError as exc:
+        raise ValueError(f"Lorentzian fit did not converge in {window!r}: {exc}") from None
+    err = np.sqrt(np.diag(cov))
+    resolved = True if resolution is None else bool(coef[2] > resolution)
+    return Peak(float(coef[1]), float(err[1]), float(abs(coef[2])), float(err[2]),
+                float(coef[0]), float(coef[3]), resolved)

@@ -1,0 +1,81 @@
+"""Current correlations and spectra on synthetic series with known answers."""
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from openmm_granular.spectra import (autocorrelation, fit_peak, longitudinal, power_spectrum,
+                                     transverse)
+
+
+def _oscillator(rng, omega, gamma, n, dt):
+    """A stochastically driven damped oscillator z' = (iω_0 - Γ) z + noise (complex AR(1)).
+
+    Its spectrum is a Lorentzian at ω_0 with half-width Γ (for Γ dt, |ω - ω_0| dt ≪ 1).
+    """
+    a = np.exp((1j * omega - gamma) * dt)
+    noise = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+    return lfilter([1.0], [1.0, -a], noise)
+
+
+def test_fft_autocorrelation_equals_the_direct_time_origin_average():
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((60, 3)) + 1j * rng.standard_normal((60, 3))
+    lags = 20
+    direct = np.array([np.mean(np.conj(x[: 60 - t]) * x[t:], axis=0) for t in range(lags + 1)])
+    np.testing.assert_allclose(autocorrelation(x, lags), direct, rtol=1e-12, atol=1e-12)
+    real = x.real[:, 0]
+    assert np.isrealobj(autocorrelation(real, 5))
+    with pytest.raises(ValueError, match="max_lag=60"):
+        autocorrelation(x, 60)
+    with pytest.raises(ValueError, match="1 reports"):
+        autocorrelation(x[:1])
+
+
+def test_two_damped_oscillators_are_recovered_within_two_per_cent():
+    rng = np.random.default_rng(7)
+    # the relative error of Γ is ~ (Γ T)^{-1/2}: T = 4e5 τ makes it < 1 % here
+    dt, n = 0.1, 2**22
+    modes = [(1.0, 0.05), (5.0, 0.1)]  # far apart: one's tail is not the other's background
+    z = sum(_oscillator(rng, w, g, n, dt) for w, g in modes)
+    spectrum = power_spectrum(z, dt, segment=16384)  # Δω ≈ Γ/13: window broadening < 1 %
+    assert spectrum.resolution == pytest.approx(2 * np.pi / (16384 * dt))
+    for (w0, g0), window in zip(modes, [(0.5, 1.5), (4.0, 6.0)]):
+        peak = fit_peak(spectrum.omega, spectrum.power, window=window,
+                        resolution=spectrum.resolution)
+        assert peak.omega == pytest.approx(w0, rel=0.02)
+        assert peak.half_width == pytest.approx(g0, rel=0.02)
+        assert abs(peak.half_width - g0) < 3 * peak.half_width_error
+        assert peak.resolved
+
+
+def test_spectrum_normalisation_and_folding():
+    rng = np.random.default_rng(1)
+    dt = 0.05
+    z = _oscillator(rng, -3.0, 0.2, 2**16, dt)  # a wave running the other way: ω < 0
+    s = power_spectrum(z, dt)
+    # ∫ P dω / 2π = ⟨|z|²⟩ (Parseval, density scaling)
+    assert np.trapezoid(s.power, s.omega) / (2 * np.pi) == pytest.approx(
+        np.mean(np.abs(z) ** 2), rel=0.05)  # windowed segments weigh samples unevenly
+    assert s.omega[np.argmax(s.power)] == pytest.approx(-3.0, abs=0.1)
+    w, folded = s.folded()
+    assert np.all(w >= 0) and w[np.argmax(folded)] == pytest.approx(3.0, abs=0.1)
+
+
+def test_in_2d_the_transverse_current_is_j_y_alone():
+    j = np.zeros((4, 3, 2), complex)
+    j[..., 0], j[..., 1] = 1.0 + 2.0j, 3.0 - 1.0j
+    np.testing.assert_array_equal(longitudinal(j), j[..., 0])
+    # one transverse direction in 2D: no (j_y + j_z)/2 average, no factor 1/2
+    np.testing.assert_array_equal(transverse(j), j[..., 1])
+    c = autocorrelation(transverse(j), 1)
+    np.testing.assert_allclose(c, np.abs(3.0 - 1.0j) ** 2)
+
+
+def test_spectrum_errors():
+    with pytest.raises(ValueError, match="segment=100 reports is longer"):
+        power_spectrum(np.zeros(50), 0.1, segment=100)
+    with pytest.raises(ValueError, match="dt=0"):
+        power_spectrum(np.zeros(50), 0.0)
+    with pytest.raises(ValueError, match="holds 0 frequencies"):
+        fit_peak(np.linspace(0, 1, 10), np.ones(10), window=(5.0, 6.0))
