@@ -101,7 +101,8 @@ def _check_room(room):
 
 
 def hexagonal(nx, ny, *, orientation="layers", mass_disorder=0.0,
-              mass_distribution="normal", seed=None, periodic_x=False, room=(1.0, 10.0)):
+              mass_distribution="normal", seed=None, periodic_x=False, room=(1.0, 10.0),
+              compression=0.0):
     """A triangular lattice of touching unit disks, periodic in y, open (or periodic) in x.
 
     Parameters
@@ -130,6 +131,10 @@ def hexagonal(nx, ny, *, orientation="layers", mass_disorder=0.0,
     room : tuple of float
         Open x only: empty space (σ) left of the lattice and right of it; the right room
         lets the far end expand when the wave arrives.
+    compression : float
+        δ_0, the overlap of every contact, in σ (0 ≤ δ_0 < 0.2; default 0: zero pressure).
+        The lattice spacing becomes 1 − δ_0 (positions and box scaled, diameters kept at
+        1 σ).  Needs ``periodic_x``: an open, compressed lattice would explode.
 
     Returns
     -------
@@ -177,13 +182,20 @@ def hexagonal(nx, ny, *, orientation="layers", mass_disorder=0.0,
     else:
         x = x - x.min() + left + 0.5
         lx = float(x.max() + 0.5 + right)
+    if not (np.isfinite(compression) and 0 <= compression < 0.2):
+        raise PackingError(f"compression={compression!r} must be an overlap δ_0 in [0, 0.2) σ")
+    if compression and not periodic_x:
+        raise PackingError("compression > 0 needs periodic_x=True (an open compressed "
+                           "lattice would explode at its free ends)")
+    scale = 1.0 - compression
     seed = _resolve_seed(seed, mass_disorder)
     masses = draw_masses(nx * ny, mass_disorder, distribution=mass_distribution, seed=seed)
     params = dict(nx=nx, ny=ny, orientation=orientation, mass_disorder=float(mass_disorder),
                   mass_distribution=mass_distribution, periodic_x=bool(periodic_x),
-                  room=[left, right])
-    return Packing(np.column_stack([x, y]), np.full(nx * ny, 0.5), masses,
-                   np.array([lx, ly]), (bool(periodic_x), True), "hexagonal", params, seed)
+                  room=[left, right], compression=float(compression))
+    return Packing(scale * np.column_stack([x, y]), np.full(nx * ny, 0.5), masses,
+                   scale * np.array([lx, ly]), (bool(periodic_x), True), "hexagonal", params,
+                   seed)
 
 
 def lanes(packing):
@@ -216,7 +228,7 @@ def grain_spacing(packing):
     packings (their mean diameter).
     """
     if packing.kind == "hexagonal" and packing.params.get("orientation") == "layers":
-        return float(LAYER_SPACING)
+        return float(LAYER_SPACING) * (1.0 - packing.params.get("compression", 0.0))
     return 1.0
 
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["longitudinal", "transverse", "autocorrelation", "Spectrum", "power_spectrum",
-           "Peak", "fit_peak"]
+           "Peak", "fit_peak", "Dispersion", "dispersion"]
 
 
 def longitudinal(j):
@@ -182,8 +182,9 @@ def fit_peak(omega, power, *, window=None, resolution=None):
         Frequencies, in 1/τ (e.g. :meth:`Spectrum.folded`).
     power : array_like, shape (n,)
     window : tuple of float, optional
-        (ω_min, ω_max) to search and fit in; default: all ω > 0 (a peak at ω = 0 is a
-        diffusive, non-propagating mode, which this function does not fit).
+        (ω_min, ω_max) to search and fit in.  Default: the highest point at ω > 0 (a
+        peak at ω = 0 is a diffusive, non-propagating mode, which this function does not
+        fit) and ±6 of its half-widths at half maximum around it (at least ±5 bins).
     resolution : float, optional
         Δω of the spectrum, to flag unresolved peaks.
 
@@ -206,6 +207,18 @@ def fit_peak(omega, power, *, window=None, resolution=None):
         raise ValueError(f"window={window!r} holds {int(keep.sum())} frequencies; a peak fit "
                          f"needs >= 5")
     w, p = w[keep], p[keep]
+    if window is None:  # narrow to the highest peak: the far wings would dominate log P
+        top = int(np.argmax(p))
+        lo_i = hi_i = top
+        while lo_i > 0 and p[lo_i] > p[top] / 2:
+            lo_i -= 1
+        while hi_i < p.size - 1 and p[hi_i] > p[top] / 2:
+            hi_i += 1
+        reach = max(6 * (hi_i - lo_i) // 2, 5)
+        near = slice(max(0, top - reach), min(p.size, top + reach + 1))
+        w, p = w[near], p[near]
+        if w.size < 5:
+            raise ValueError("the highest peak sits at the edge of the spectrum; give window")
     k = int(np.argmax(p))
     half = p[k] / 2
     above = np.flatnonzero(p > half)
@@ -229,3 +242,73 @@ def fit_peak(omega, power, *, window=None, resolution=None):
     resolved = True if resolution is None else bool(coef[2] > resolution)
     return Peak(float(coef[1]), float(err[1]), float(abs(coef[2])), float(err[2]),
                 float(coef[0]), float(coef[3]), resolved)
+
+
+@dataclass(frozen=True)
+class Dispersion:
+    """Peak frequency and half-width of P(k, ω) at each k.
+
+    Attributes
+    ----------
+    k : ndarray, shape (n_k,)
+        In 1/σ.
+    omega, omega_error : ndarray, shape (n_k,)
+        Peak frequency ω_0(k) and its uncertainty, in 1/τ (NaN where no peak was fitted).
+    half_width, half_width_error : ndarray, shape (n_k,)
+        Γ(k), in 1/τ.
+    propagating : ndarray of bool, shape (n_k,)
+        A peak at ω_0 > 0 narrower than its frequency (ω_0 > 2Γ) and above the
+        resolution: a propagating mode.  False for a diffusive (ω = 0) or overdamped one.
+    resolution : float
+        Δω of the spectra, in 1/τ.
+    """
+
+    k: np.ndarray
+    omega: np.ndarray
+    omega_error: np.ndarray
+    half_width: np.ndarray
+    half_width_error: np.ndarray
+    propagating: np.ndarray
+    resolution: float
+
+
+def dispersion(k, series, dt, *, segment=None, window="hann"):
+    """Fit the peak of the folded spectrum (ω ≥ 0, both directions) at every k.
+
+    Parameters
+    ----------
+    k : array_like, shape (n_k,)
+        Wavenumbers, in 1/σ.
+    series : array_like, shape (n_t, n_k)
+        j_l or j_t against time (e.g. :func:`longitudinal` of the ``currents`` stream).
+    dt : float
+        Time between reports, in τ.
+    segment : int, optional
+        Reports per Welch segment (see :func:`power_spectrum`).
+    window : str
+        The Welch window.
+
+    Returns
+    -------
+    Dispersion
+    """
+    k = np.asarray(k, float)
+    x = np.asarray(series)
+    if x.ndim != 2 or x.shape[1] != k.size:
+        raise ValueError(f"series must have shape (n_t, {k.size}) for {k.size} wavenumbers, "
+                         f"got {x.shape}")
+    spectrum = power_spectrum(x, dt, segment=segment, window=window)
+    w, p = spectrum.folded()
+    out = {name: np.full(k.size, np.nan) for name in ("omega", "omega_error", "half_width",
+                                                      "half_width_error")}
+    propagating = np.zeros(k.size, bool)
+    for i in range(k.size):
+        try:
+            peak = fit_peak(w, p[:, i], resolution=spectrum.resolution)
+        except ValueError:
+            continue
+        out["omega"][i], out["omega_error"][i] = peak.omega, peak.omega_error
+        out["half_width"][i], out["half_width_error"][i] = peak.half_width, peak.half_width_error
+        propagating[i] = peak.omega > max(2 * peak.half_width, spectrum.resolution)
+    return Dispersion(k, out["omega"], out["omega_error"], out["half_width"],
+                      out["half_width_error"], propagating, spectrum.resolution)

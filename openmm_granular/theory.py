@@ -9,7 +9,7 @@ import numpy as np
 
 __all__ = ["nesterenko_speed", "nesterenko_width", "NESTERENKO_PREFACTOR",
            "transmitted_energy", "reflected_energy", "collision_model_energy",
-           "collision_model_rate", "ratio_variance", "shock_exponents", "SHOCK_DECAY_EXPONENT",
+           "collision_model_rate", "ratio_variance", "lattice_frequencies", "shock_exponents", "SHOCK_DECAY_EXPONENT",
            "SHOCK_TIME_EXPONENT"]
 
 #: V_s = NESTERENKO_PREFACTOR * v_m^{1/5} for V = K (δ/σ)^{5/2}, K = σ = m = 1.
@@ -173,6 +173,62 @@ def shock_exponents(alpha=2.5):
 
 #: t_f ~ x_f^{11/10} and the front jump ~ x_f^{-1/2} for the Hertz law.
 SHOCK_TIME_EXPONENT, SHOCK_DECAY_EXPONENT = shock_exponents(2.5)
+
+
+def lattice_frequencies(k, *, compression, orientation="layers", K=1.0, alpha=2.5, mass=1.0):
+    """Harmonic phonons of a compressed triangular lattice, k along x: ω_L(k) and ω_T(k).
+
+    Nearest neighbours at distance a = σ − δ_0 interact by φ(r) = V(σ − r), V(δ) =
+    K (δ/σ)^α.  Expanding to second order about the compressed lattice gives, per bond b,
+    the force-constant tensor Φ_b = φ''(a) b̂b̂ + (φ'(a)/a)(I − b̂b̂): the bond stiffness
+    κ = φ''(a) = V''(δ_0) = α(α−1) K δ_0^{α−2}/σ^α along the bond, and the stress
+    (tension) term φ'(a)/a = −V'(δ_0)/a = −α K δ_0^{α−1}/(σ^α a) across it, negative in
+    compression.  The dynamical matrix of the Bravais lattice is
+
+        m D(k) = Σ_{b = 1}^{6} (1 − cos k·b) Φ_b,
+
+    and for k along x (a mirror line of both orientations) its eigenvectors are x̂ and
+    ŷ: ω_L² = D_xx, ω_T² = D_yy.  Long waves (Σ_b cos⁴θ_b = 9/4, Σ_b cos²θ_b sin²θ_b =
+    3/4, the same for both orientations: the triangular lattice is isotropic) give ω = c k
+    with c_L² = a²(9κ + 3t)/(8m) and c_T² = a²(3κ + 9t)/(8m), t = φ'(a)/a: the stress
+    term lowers c_T² by a fraction 3|t|/κ ≈ 3δ_0/((α−1) a), 2 % at δ_0 = 0.01.
+
+    Parameters
+    ----------
+    k : array_like
+        Wavenumbers along x, in 1/σ.
+    compression : float
+        δ_0 > 0, the overlap of every contact, in σ.
+    orientation : {"layers", "rows"}
+        ``"layers"``: bonds at 30° + 60° j (close-packed rows along y); ``"rows"``: at 60° j.
+    K, alpha, mass
+        Contact law V = K (δ/σ)^α and grain mass (reduced units: K, 1, m).
+
+    Returns
+    -------
+    omega_l, omega_t : ndarray
+        In 1/τ (NaN where ω² < 0: a mechanically unstable mode).
+    """
+    if not (np.isfinite(compression) and 0 < compression < 1):
+        raise ValueError(f"compression={compression!r} must be an overlap δ_0 in (0, 1) σ")
+    if orientation not in ("layers", "rows"):
+        raise ValueError(f"orientation={orientation!r} must be 'layers' or 'rows'")
+    k = np.asarray(k, float)
+    a = 1.0 - compression
+    kappa = alpha * (alpha - 1.0) * K * compression ** (alpha - 2.0)
+    tension = -alpha * K * compression ** (alpha - 1.0) / a
+    start = np.pi / 6 if orientation == "layers" else 0.0
+    dxx = np.zeros_like(k)
+    dyy = np.zeros_like(k)
+    for j in range(6):
+        theta = start + j * np.pi / 3
+        c, s_ = np.cos(theta), np.sin(theta)
+        weight = 1.0 - np.cos(k * a * c)
+        dxx += weight * (kappa * c * c + tension * s_ * s_)
+        dyy += weight * (kappa * s_ * s_ + tension * c * c)
+    with np.errstate(invalid="ignore"):
+        return (np.where(dxx >= 0, np.sqrt(dxx / mass), np.nan),
+                np.where(dyy >= 0, np.sqrt(dyy / mass), np.nan))
 
 
 def _positive_ratio(ratio):

@@ -155,3 +155,19 @@ def test_collision_time_matches_direct_integration():
         if x < 0:
             break
     assert t == pytest.approx(t_c, rel=1e-3)
+
+
+def test_compressed_lattice_overlaps_every_contact_by_delta0():
+    import openmm_granular as g
+    from openmm_granular.contacts import find_contacts
+    from openmm_granular.lattices import LAYER_SPACING, grain_spacing
+
+    p = g.hexagonal(10, 6, periodic_x=True, compression=0.02)
+    contacts = find_contacts(p.positions, p.radii, p.box, p.periodic)
+    assert len(contacts.overlap) == 3 * p.n  # six neighbours each, every one compressed
+    np.testing.assert_allclose(contacts.overlap, 0.02, atol=1e-12)
+    assert grain_spacing(p) == pytest.approx(LAYER_SPACING * 0.98)
+    with pytest.raises(g.PackingError, match="periodic_x"):
+        g.hexagonal(10, 6, compression=0.02)
+    with pytest.raises(g.PackingError, match="compression"):
+        g.hexagonal(10, 6, periodic_x=True, compression=0.3)

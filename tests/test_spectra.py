@@ -79,3 +79,39 @@ def test_spectrum_errors():
         power_spectrum(np.zeros(50), 0.0)
     with pytest.raises(ValueError, match="holds 0 frequencies"):
         fit_peak(np.linspace(0, 1, 10), np.ones(10), window=(5.0, 6.0))
+
+
+@pytest.mark.parametrize("orientation", ["layers", pytest.param("rows", marks=pytest.mark.slow)])
+def test_compressed_lattice_phonons_match_lattice_dynamics(orientation):
+    """Low-energy thermal motion of a compressed lattice: the harmonic dispersion (~15 s).
+
+    δ_0 = 0.01, velocities 2e-5 σ/τ (displacements ~2 % of δ_0: harmonic), 4000 τ of
+    currents at the four lowest k along x; measured: within 1.2 % of the nearest-neighbour
+    lattice dynamics (stress term included) on both branches and orientations.
+    """
+    import openmm_granular as g
+    from openmm_granular.reporters import CurrentDensityReporter
+    from openmm_granular.runfile import MemoryWriter
+    from openmm_granular.spectra import dispersion
+    from openmm_granular.theory import lattice_frequencies
+
+    compression = 0.01
+    p = g.hexagonal(40 if orientation == "layers" else 36, 8, orientation=orientation,
+                    periodic_x=True, compression=compression)
+    simulation = g.make_simulation(p, dt=0.05, platform="CPU")
+    rng = np.random.default_rng(0)
+    v = 2e-5 * rng.standard_normal((p.n, 2))
+    g.set_velocities(simulation, v - v.mean(axis=0))
+    writer = MemoryWriter()
+    reporter = CurrentDensityReporter(writer, 20, p.box[0], 4)  # a report every 1 τ
+    reporter.declare()
+    writer.start()
+    simulation.reporters.append(reporter)
+    simulation.step(80_000)
+    j = writer.arrays()["currents"]["j"]
+    for current, branch in ((longitudinal(j), 0), (transverse(j), 1)):
+        measured = dispersion(reporter.k, current, 1.0, segment=j.shape[0] // 2)
+        theory = lattice_frequencies(reporter.k, compression=compression,
+                                     orientation=orientation)[branch]
+        assert measured.propagating.all()
+        np.testing.assert_allclose(measured.omega, theory, rtol=0.02)
