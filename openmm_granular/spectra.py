@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["longitudinal", "transverse", "autocorrelation", "Spectrum", "power_spectrum",
-           "Peak", "fit_peak", "Dispersion", "dispersion"]
+           "Peak", "fit_peak", "Dispersion", "dispersion", "sound_speed"]
 
 
 def longitudinal(j):
@@ -312,3 +312,48 @@ def dispersion(k, series, dt, *, segment=None, window="hann"):
         propagating[i] = peak.omega > max(2 * peak.half_width, spectrum.resolution)
     return Dispersion(k, out["omega"], out["omega_error"], out["half_width"],
                       out["half_width_error"], propagating, spectrum.resolution)
+
+
+def sound_speed(result, *, k_max=None, min_points=2):
+    """Slope c of ω = c k through the origin over the propagating peaks with k ≤ k_max.
+
+    Weighted least squares (weights 1/σ_ω²); the uncertainty is the larger of the
+    weighted one and the scatter-based one (so a poor straight line is not hidden by
+    small per-peak errors).
+
+    Parameters
+    ----------
+    result : Dispersion
+    k_max : float, optional
+        The end of the linear regime, in 1/σ (default: all k).
+    min_points : int
+        Fewest propagating peaks needed.
+
+    Returns
+    -------
+    c, error : float
+        In σ/τ.
+
+    Raises
+    ------
+    ValueError
+        If fewer than ``min_points`` propagating peaks lie below k_max: there is no
+        sound to measure (e.g. the transverse modes of the fluctuating state).
+    """
+    k_max = np.inf if k_max is None else k_max
+    use = result.propagating & (result.k <= k_max) & np.isfinite(result.omega)
+    if use.sum() < min_points:
+        raise ValueError(f"{int(use.sum())} propagating peaks at k <= {k_max:g}/σ; no sound "
+                         f"speed without at least {min_points}")
+    k, w = result.k[use], result.omega[use]
+    sigma = np.where(result.omega_error[use] > 0, result.omega_error[use], np.nan)
+    weights = 1.0 / np.nan_to_num(sigma, nan=np.nanmax(sigma) if np.isfinite(sigma).any()
+                                  else 1.0) ** 2
+    c = float(np.sum(weights * k * w) / np.sum(weights * k * k))
+    weighted = float(1.0 / np.sqrt(np.sum(weights * k * k)))
+    if k.size > 1:
+        s2 = np.sum(weights * (w - c * k) ** 2) / (k.size - 1)
+        scatter = float(np.sqrt(s2 / np.sum(weights * k * k)))
+    else:
+        scatter = 0.0
+    return c, max(weighted, scatter)

@@ -72,6 +72,15 @@ def test_in_2d_the_transverse_current_is_j_y_alone():
     np.testing.assert_allclose(c, np.abs(3.0 - 1.0j) ** 2)
 
 
+def test_no_sound_speed_without_propagating_peaks():
+    from openmm_granular.spectra import Dispersion, sound_speed
+
+    none = Dispersion(np.array([0.1, 0.2]), np.array([0.0, 0.0]), np.ones(2), np.ones(2),
+                      np.ones(2), np.array([False, False]), 0.01)
+    with pytest.raises(ValueError, match="0 propagating peaks"):
+        sound_speed(none)
+
+
 def test_spectrum_errors():
     with pytest.raises(ValueError, match="segment=100 reports is longer"):
         power_spectrum(np.zeros(50), 0.1, segment=100)
@@ -92,7 +101,7 @@ def test_compressed_lattice_phonons_match_lattice_dynamics(orientation):
     import openmm_granular as g
     from openmm_granular.reporters import CurrentDensityReporter
     from openmm_granular.runfile import MemoryWriter
-    from openmm_granular.spectra import dispersion
+    from openmm_granular.spectra import dispersion, sound_speed
     from openmm_granular.theory import lattice_frequencies
 
     compression = 0.01
@@ -115,3 +124,7 @@ def test_compressed_lattice_phonons_match_lattice_dynamics(orientation):
                                      orientation=orientation)[branch]
         assert measured.propagating.all()
         np.testing.assert_allclose(measured.omega, theory, rtol=0.02)
+        if branch == 0:  # the long-wave speed a (9κ + 3t)^{1/2} / √8 from the lowest two k
+            c, error = sound_speed(measured, k_max=reporter.k[1])
+            assert c == pytest.approx(float(theory[0] / reporter.k[0]), rel=0.02)
+            assert error > 0
