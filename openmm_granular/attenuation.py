@@ -32,8 +32,9 @@ __all__ = ["Profile", "Attenuation", "profile", "profile_of_run", "analyse",
            "DEFAULT_SKIP"]
 
 #: Grains left out of the fits at each end: the impulse needs ~10 grains to form the
-#: solitary wave, and the free far end reflects it (the last grains fly off at ~2 v_m).
-DEFAULT_SKIP = (10.0, 10.0)
+#: solitary wave, and the free far end reflects it (the last grains fly off at ~2 v_m;
+#: measured at N = 4000, the amplitude rises over the last ~15 grains).
+DEFAULT_SKIP = (10.0, 20.0)
 
 
 @dataclass(frozen=True)

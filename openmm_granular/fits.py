@@ -275,13 +275,16 @@ def _broken_line(u, w, xc):
     return coef, s2 * np.linalg.inv(design.T @ design), rss
 
 
-def fit_regimes(x, y, *, x_range=None, min_points=5) -> Regimes:
+def fit_regimes(x, y, *, x_range=None, min_points=5, min_ratio=1.5,
+                min_evidence=10.0) -> Regimes:
     """Choose and fit the decay regimes of y(x) automatically: exponential, power law, or both.
 
     Criterion (deterministic, documented):
 
     1. Continuous segmented regression: for every crossover x_c at a data point (with at
-       least ``min_points`` points on each side), the least-squares fit of
+       least ``min_points`` points on each side, and x_max/x_c >= ``min_ratio``: a power
+       law over less than that range is indistinguishable from any other smooth decay),
+       the least-squares fit of
        ln y = a - b min(x, x_c) - r max(0, ln x - ln x_c), an exponential e^{-b x} up to
        x_c continued by a power law x^{-r} from x_c on, the two meeting at x_c; the x_c
        with the smallest squared residual in ln y wins (ties: the earliest).  Continuity
@@ -291,7 +294,10 @@ def fit_regimes(x, y, *, x_range=None, min_points=5) -> Regimes:
        power law (k = 2) and the broken law (k = 4: a, b, r, x_c); the lowest BIC wins.
        Neighbouring bins are correlated, so the likelihood counts n_eff = n (1-ρ)/(1+ρ)
        independent samples (:func:`effective_samples`), ρ the lag-1 autocorrelation of
-       the broken law's residuals (the same n_eff for the three models).
+       the broken law's residuals (the same n_eff for the three models).  The broken law
+       must beat the better single law by ΔBIC >= ``min_evidence`` (default 10, "very
+       strong" evidence on the scale of Kass & Raftery, J. Am. Stat. Assoc. 90, 773
+       (1995)); otherwise the single law stands.
 
     The stated errors (residual-based) are lower bounds for correlated data: ensemble
     studies quote the seed-to-seed scatter too.  The chosen model and crossover are
@@ -307,6 +313,10 @@ def fit_regimes(x, y, *, x_range=None, min_points=5) -> Regimes:
         Restrict the fits to this inclusive range first.
     min_points : int
         Fewest points in each regime of a split (>= 3).
+    min_ratio : float
+        Smallest x_max/x_c of a late power-law regime (> 1).
+    min_evidence : float
+        ΔBIC by which two regimes must beat one (>= 0).
 
     Returns
     -------
@@ -314,6 +324,8 @@ def fit_regimes(x, y, *, x_range=None, min_points=5) -> Regimes:
     """
     if int(min_points) != min_points or min_points < 3:
         raise ValueError(f"min_points={min_points!r} must be an integer >= 3")
+    if not (np.isfinite(min_ratio) and min_ratio > 1):
+        raise ValueError(f"min_ratio={min_ratio!r} must be > 1 (x_max / x_c of the power law)")
     u, w, _ = _select(x, y, x_range, positive_x=True)
     order = np.argsort(u, kind="stable")
     u, w = u[order], np.log(w[order])
@@ -322,7 +334,7 @@ def fit_regimes(x, y, *, x_range=None, min_points=5) -> Regimes:
     power = fit_power_law(u, np.exp(w))
     best = None
     for k in range(min_points, n - min_points + 1):
-        if u[k] == u[k - 1]:
+        if u[k] == u[k - 1] or u[-1] < min_ratio * u[k]:
             continue
         coef, cov, rss = _broken_line(u, w, u[k])
         if best is None or rss < best[0]:
@@ -338,7 +350,9 @@ def fit_regimes(x, y, *, x_range=None, min_points=5) -> Regimes:
                power=_bic(power.residual, n, 2, n_eff))
     if best is not None:
         bic["both"] = _bic(best[0], n, 4, n_eff)
-    model = min(bic, key=bic.get)
+    single = min(("exponential", "power"), key=bic.get)
+    model = ("both" if "both" in bic and bic["both"] <= bic[single] - min_evidence
+             else single)
     if model == "exponential":
         return Regimes("exponential", exponential, None, None, bic)
     if model == "power":
