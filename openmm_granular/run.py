@@ -14,6 +14,7 @@ import h5py
 import numpy as np
 from tqdm.auto import tqdm
 
+from .fluid import remove_drift as _remove_drift
 from .forces import HERTZ_ALPHA
 from .impulse import DEFAULT_IMPACT_SPEED, Bins, impulse_velocities
 from .integrators import check_timestep, default_timestep
@@ -104,7 +105,7 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
                 n_max=None, current_interval=None, checkpoint_interval=None,
                 trajectory=None, trajectory_interval=None, output=None, overwrite=False,
                 flush_seconds=FLUSH_SECONDS, progress=False, K=1.0, alpha=HERTZ_ALPHA,
-                max_overlap=0.1):
+                max_overlap=0.1, remove_drift=False):
     """Hit the leftmost bin of a packing at speed U_p and integrate, streaming the results.
 
     Parameters
@@ -154,6 +155,10 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
         Show a tqdm progress bar (quiet when stderr is not a terminal).
     K, alpha, max_overlap
         Contact law and accepted initial overlap.
+    remove_drift : bool
+        Boost the initial velocities to the centre-of-mass frame (periodic x only): the
+        impulse's net momentum then does not drift the whole packing
+        (:func:`openmm_granular.fluid.remove_drift`).
 
     Returns
     -------
@@ -162,6 +167,11 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
     # everything is validated before the first step and before any file is created
     bins = bins or Bins.covering(packing, bin_width)
     v0 = impulse_velocities(packing, impact_speed, bins=bins)
+    if remove_drift:
+        if not packing.periodic[0]:
+            raise ValueError("remove_drift=True needs a packing periodic in x: with an open "
+                             "end the impulse's momentum is carried off, not a drift")
+        v0 = _remove_drift(v0, packing.masses)
     dt = default_timestep(impact_speed, packing.masses, K=K, alpha=alpha) if dt is None else dt
     check_timestep(dt, impact_speed, packing.masses, K=K, alpha=alpha)
     if steps is None:
@@ -187,6 +197,7 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
         trajectory_interval=_positive_int("trajectory_interval", trajectory_interval or interval),
         platform=platform, precision=platform_precision(platform, properties), threads=threads,
         integrator=integrator, K=float(K), alpha=float(alpha), max_overlap=float(max_overlap),
+        remove_drift=bool(remove_drift),
         bin_width=float(bins.width), bin_origin=float(bins.origin), bin_count=int(bins.count),
         flush_seconds=float(flush_seconds))
     simulation = make_simulation(packing, dt=dt, platform=platform, precision=precision,

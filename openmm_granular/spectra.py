@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["longitudinal", "transverse", "autocorrelation", "Spectrum", "power_spectrum",
-           "Peak", "fit_peak", "Dispersion", "dispersion", "sound_speed"]
+           "Peak", "fit_peak", "Dispersion", "dispersion", "sound_speed",
+           "half_width_exponent", "HALF_WIDTH_EXPONENTS"]
 
 
 def longitudinal(j):
@@ -357,3 +358,39 @@ def sound_speed(result, *, k_max=None, min_points=2):
     else:
         scatter = 0.0
     return c, max(weighted, scatter)
+
+
+#: Half-width exponents Γ ∝ k^z to compare with: 1D mode coupling (the paper's 5/3) and
+#: nonlinear fluctuating hydrodynamics, KPZ class (van Beijeren 2012; Spohn 2014: 3/2).
+HALF_WIDTH_EXPONENTS = {"mode coupling 5/3": 5.0 / 3.0, "KPZ 3/2": 1.5}
+
+
+def half_width_exponent(result, *, k_range=None):
+    """Fit Γ(k) ∝ k^z over the propagating peaks and say which reference exponent it favours.
+
+    Parameters
+    ----------
+    result : Dispersion
+    k_range : tuple of float, optional
+        Inclusive (k_min, k_max) in 1/σ; default all propagating peaks.
+
+    Returns
+    -------
+    fit : Fit
+        ``kind="growth"``, ``value`` z with its error.
+    comparison : dict
+        For each of :data:`HALF_WIDTH_EXPONENTS`: the distance (z - z_ref)/σ_z in standard
+        deviations; ``"favoured"``: the reference closer to z, ``"by"``: the ratio of
+        the two distances (how many times closer).
+    """
+    from .fits import fit_power_law
+
+    use = result.propagating & np.isfinite(result.half_width) & (result.half_width > 0)
+    fit = fit_power_law(result.k[use], result.half_width[use], x_range=k_range, growth=True)
+    distance = {name: (fit.value - z) / fit.error if fit.error > 0 else np.inf
+                for name, z in HALF_WIDTH_EXPONENTS.items()}
+    ordered = sorted(distance, key=lambda name: abs(distance[name]))
+    closer, farther = ordered
+    comparison = dict(sigmas=distance, favoured=closer,
+                      by=abs(distance[farther]) / max(abs(distance[closer]), 1e-300))
+    return fit, comparison

@@ -128,3 +128,16 @@ def test_compressed_lattice_phonons_match_lattice_dynamics(orientation):
             c, error = sound_speed(measured, k_max=reporter.k[1])
             assert c == pytest.approx(float(theory[0] / reporter.k[0]), rel=0.02)
             assert error > 0
+
+
+def test_half_width_exponent_says_which_reference_it_favours():
+    from openmm_granular.spectra import Dispersion, half_width_exponent
+
+    k = np.linspace(0.1, 1.0, 10)
+    rng = np.random.default_rng(2)
+    gamma = 0.3 * k**1.5 * np.exp(0.01 * rng.standard_normal(k.size))
+    d = Dispersion(k, 2 * k, 0.01 * k, gamma, 0.01 * gamma, np.ones(k.size, bool), 0.001)
+    fit, comparison = half_width_exponent(d)
+    assert fit.value == pytest.approx(1.5, abs=0.03)
+    assert comparison["favoured"] == "KPZ 3/2" and comparison["by"] > 3
+    assert abs(comparison["sigmas"]["KPZ 3/2"]) < 3

@@ -1,0 +1,124 @@
+"""The fluctuating state left behind by the solitary wave: when it starts, and its averages.
+
+- :func:`remove_drift`: the impulse gives the packing net momentum M V; in a periodic box
+  the dynamics is Galilean invariant, so subtracting the centre-of-mass velocity V from
+  every grain (a boost) changes nothing but the frame.  The package's choice, used
+  everywhere the fluctuating state is measured: boost at the start of the run
+  (``run_impulse(..., remove_drift=True)``), so that temperatures, stresses and currents
+  are those of the fluctuations.  Subtracting V at analysis time instead is equivalent
+  for velocities; it is not for positions, which drift by V t.
+- :func:`disintegration_time`: when the leading pulse is no longer distinguishable from
+  the background (criterion in its docstring).
+- :func:`block_average`: a time average with the standard error of block means, for
+  correlated series (pressure, granular temperature).
+
+Reduced units: σ, m, K, τ.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["remove_drift", "disintegration_time", "block_average", "pulse_contrast"]
+
+
+def remove_drift(velocities, masses):
+    """Velocities in the centre-of-mass frame: v_i - Σ m_j v_j / Σ m_j.
+
+    Parameters
+    ----------
+    velocities : array_like, shape (n, 2)
+        In σ/τ.
+    masses : array_like, shape (n,)
+        In m.
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+    """
+    v = np.asarray(velocities, float)
+    m = np.asarray(masses, float)
+    return v - (m[:, None] * v).sum(axis=0) / m.sum()
+
+
+def pulse_contrast(vx):
+    """max_bins |v_x| / rms_bins v_x at each report: ~√n_bins for one pulse, ~3 for noise.
+
+    Parameters
+    ----------
+    vx : array_like, shape (n_t, n_bins)
+        Bin-averaged v_x in the centre-of-mass frame, σ/τ (NaN bins ignored).
+    """
+    v = np.asarray(vx, float)
+    rms = np.sqrt(np.nanmean(v**2, axis=1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.nanmax(np.abs(v), axis=1) / rms
+
+
+def disintegration_time(time, vx, *, factor=1.5):
+    """The first report from which the leading pulse stays indistinguishable from noise.
+
+    Criterion: the contrast max|v_x|/rms(v_x) over the bins (:func:`pulse_contrast`)
+    stays below ``factor`` × √(2 ln n_bins), the typical largest of n_bins independent
+    Gaussian values in units of their rms, at that report and every later one.  A
+    solitary wave a few bins wide has contrast ~√n_bins; a fluctuating state ~√(2 ln n_bins).
+
+    Parameters
+    ----------
+    time : array_like, shape (n_t,)
+        In τ.
+    vx : array_like, shape (n_t, n_bins)
+        Bin-averaged v_x in the centre-of-mass frame, in σ/τ.
+    factor : float
+        Margin above the Gaussian maximum (> 1).
+
+    Returns
+    -------
+    float
+        The time, in τ.
+
+    Raises
+    ------
+    ValueError
+        If the pulse is still distinguishable at the last report: run longer.
+    """
+    if not (np.isfinite(factor) and factor > 1):
+        raise ValueError(f"factor={factor!r} must be > 1")
+    v = np.asarray(vx, float)
+    time = np.asarray(time, float)
+    if v.ndim != 2 or v.shape[0] != time.size or v.shape[1] < 4:
+        raise ValueError(f"vx must have shape ({time.size}, n_bins >= 4), got {v.shape}")
+    threshold = factor * np.sqrt(2.0 * np.log(v.shape[1]))
+    above = np.flatnonzero(~(pulse_contrast(v) < threshold))  # NaN counts as a pulse
+    if above.size == 0:
+        return float(time[0])
+    if above[-1] == time.size - 1:
+        raise ValueError(f"the leading pulse is still distinguishable at t = {time[-1]:.4g} τ "
+                         f"(contrast >= {threshold:.3g}); run longer")
+    return float(time[above[-1] + 1])
+
+
+def block_average(series, *, blocks=10):
+    """Mean of a correlated time series and its standard error from block means.
+
+    Parameters
+    ----------
+    series : array_like, shape (n_t,) or (n_t, ...)
+        Equally spaced in time along axis 0.
+    blocks : int
+        Number of equal blocks (>= 2); each should be longer than the correlation time.
+
+    Returns
+    -------
+    mean, error : ndarray or float
+    """
+    x = np.asarray(series, float)
+    if int(blocks) != blocks or blocks < 2:
+        raise ValueError(f"blocks={blocks!r} must be an integer >= 2")
+    if x.shape[0] < blocks:
+        raise ValueError(f"a series of {x.shape[0]} reports cannot make {blocks} blocks")
+    size = x.shape[0] // blocks
+    means = x[: size * blocks].reshape((blocks, size) + x.shape[1:]).mean(axis=1)
+    mean = x.mean(axis=0)
+    error = means.std(axis=0, ddof=1) / np.sqrt(blocks)
+    return mean, error

@@ -1,0 +1,56 @@
+"""The fluctuating state: drift removal, the disintegration criterion, block averages."""
+
+import numpy as np
+import pytest
+
+import openmm_granular as g
+from openmm_granular.fluid import block_average, disintegration_time, pulse_contrast, remove_drift
+
+
+def test_impulse_in_a_periodic_box_without_drift():
+    p = g.hexagonal(20, 4, mass_disorder=0.2, seed=3, periodic_x=True)
+    run = g.run_impulse(p, 0.01, steps=2000, interval=100, platform="CPU", remove_drift=True)
+    momentum = run.streams["thermo"]["momentum"]
+    # the boost leaves no net momentum (float32 forces on CPU: ~1e-7 of the impulse's)
+    assert np.abs(momentum).max() < 1e-5 * 0.01 * p.masses.sum()
+    assert run.parameters["remove_drift"] is True
+    v = remove_drift(np.array([[1.0, 0.0], [0.0, 0.0]]), np.array([1.0, 3.0]))
+    np.testing.assert_allclose(v, [[0.75, 0.0], [-0.25, 0.0]])
+    with pytest.raises(ValueError, match="periodic in x"):
+        g.run_impulse(g.hexagonal(20, 4), 0.01, steps=10, remove_drift=True)
+
+
+def test_disintegration_is_when_the_pulse_sinks_into_the_noise():
+    rng = np.random.default_rng(0)
+    n_t, n_bins = 200, 100
+    time = np.arange(n_t, dtype=float)
+    noise = 0.01 * rng.standard_normal((n_t, n_bins))
+    pulse = np.zeros((n_t, n_bins))
+    amplitude = np.exp(-time / 20.0)  # a pulse decaying into a noise of rms 0.01
+    pulse[np.arange(n_t), (time % n_bins).astype(int)] = amplitude
+    vx = pulse + noise
+    t = disintegration_time(time, vx)
+    threshold = 1.5 * np.sqrt(2 * np.log(n_bins))
+    assert np.all(pulse_contrast(vx)[time >= t] < threshold)
+    # the pulse sinks below ~4.6 noise rms near t = 20 ln(100/4.6) ≈ 62
+    assert 40 < t < 80
+    with pytest.raises(ValueError, match="still distinguishable"):
+        disintegration_time(time[:30], vx[:30])
+
+
+def test_block_average_error_matches_the_scatter_of_means():
+    rng = np.random.default_rng(5)
+    means, errors = [], []
+    for _ in range(200):
+        x = np.zeros(4000)
+        for i in range(1, x.size):  # correlated: AR(1), ρ = 0.9, mean 0
+            x[i] = 0.9 * x[i - 1] + rng.standard_normal()
+        m, e = block_average(3.0 + x, blocks=10)
+        means.append(m)
+        errors.append(e)
+    means = np.array(means)
+    assert means.mean() == pytest.approx(3.0, abs=0.05)
+    # the block error is the real scatter of the mean (naive σ/√n would be 4.4× too small)
+    assert np.mean(errors) == pytest.approx(means.std(), rel=0.15)
+    with pytest.raises(ValueError, match="blocks"):
+        block_average(np.ones(5), blocks=10)
