@@ -56,8 +56,8 @@ def waterfall(ax, distance, time, vx, impact_speed, *, count=8, offset=0.35):
     for k, t in enumerate(picks):
         ax.plot(distance, np.nan_to_num(vx[t]) / impact_speed + k * offset, lw=0.8,
                 color="C0")
-        ax.text(distance[-1], k * offset + 0.03, f"t = {time[t]:.0f} τ", ha="right",
-                fontsize=7)
+        ax.text(0.01, k * offset + 0.05, f"t = {time[t]:.0f} τ", ha="left", fontsize=7,
+                transform=ax.get_yaxis_transform())  # x in axes fraction, y in data
     ax.set_xlabel("grains travelled n")
     ax.set_ylabel(r"$v_x / U_p$ (offset per snapshot)")
 
@@ -142,6 +142,11 @@ def legend_text(summary):
     if f["shock_time"] is not None:
         lines.append(f"  β = {f['shock_time']['value']:.3f} ± {f['shock_time']['error']:.3f}"
                      f" (theory 1.1: {verdicts.get('shock_time_exponent', '?')})")
+    energy = summary.get("energy") or {}
+    if "ratio_variance" in energy and "epsilon" in summary["parameters"]:
+        eps = summary["parameters"]["epsilon"]
+        lines.append(f"  ε = {eps:g} (s.d. of m); ε_A² = {energy['ratio_variance']:.3g} "
+                     f"(var. of m_(i+1)/m_i; 2ε² = {2 * eps**2:.3g})")
     free = f.get("shock_time_free_origin")
     if free is not None:
         lines.append(f"  β (t_0 free) = {free['value']:.3f} ± {free['error']:.3f}")
