@@ -258,8 +258,11 @@ class Dispersion:
     half_width, half_width_error : ndarray, shape (n_k,)
         Γ(k), in 1/τ.
     propagating : ndarray of bool, shape (n_k,)
-        A peak at ω_0 > 0 narrower than its frequency (ω_0 > 2Γ) and above the
-        resolution: a propagating mode.  False for a diffusive (ω = 0) or overdamped one.
+        A propagating mode: a peak at ω_0 > 2 Δω, narrower than its frequency
+        (ω_0 > 2Γ), standing above the spectrum at ω = 0 (P(0) < P(ω_0)/2: a sound
+        mode's current spectrum vanishes at ω = 0, a diffusive mode's peaks there).
+    resolved : ndarray of bool, shape (n_k,)
+        Γ larger than the resolution Δω (otherwise Γ is an upper bound).
     resolution : float
         Δω of the spectra, in 1/τ.
     """
@@ -271,6 +274,7 @@ class Dispersion:
     half_width_error: np.ndarray
     propagating: np.ndarray
     resolution: float
+    resolved: np.ndarray | None = None
 
 
 def dispersion(k, series, dt, *, segment=None, window="hann"):
@@ -303,6 +307,7 @@ def dispersion(k, series, dt, *, segment=None, window="hann"):
     out = {name: np.full(k.size, np.nan) for name in ("omega", "omega_error", "half_width",
                                                       "half_width_error")}
     propagating = np.zeros(k.size, bool)
+    resolved = np.zeros(k.size, bool)
     for i in range(k.size):
         try:
             peak = fit_peak(w, p[:, i], resolution=spectrum.resolution)
@@ -310,9 +315,12 @@ def dispersion(k, series, dt, *, segment=None, window="hann"):
             continue
         out["omega"][i], out["omega_error"][i] = peak.omega, peak.omega_error
         out["half_width"][i], out["half_width_error"][i] = peak.half_width, peak.half_width_error
-        propagating[i] = peak.omega > max(2 * peak.half_width, spectrum.resolution)
+        at_peak = np.interp(peak.omega, w, p[:, i])
+        propagating[i] = (peak.omega > max(2 * peak.half_width, 2 * spectrum.resolution)
+                          and p[0, i] < 0.5 * at_peak)
+        resolved[i] = peak.resolved
     return Dispersion(k, out["omega"], out["omega_error"], out["half_width"],
-                      out["half_width_error"], propagating, spectrum.resolution)
+                      out["half_width_error"], propagating, spectrum.resolution, resolved)
 
 
 def sound_speed(result, *, k_max=None, min_points=2):
@@ -386,6 +394,11 @@ def half_width_exponent(result, *, k_range=None):
     from .fits import fit_power_law
 
     use = result.propagating & np.isfinite(result.half_width) & (result.half_width > 0)
+    if result.resolved is not None:  # an unresolved width is only an upper bound
+        use &= result.resolved
+    if use.sum() < 3:
+        raise ValueError(f"{int(use.sum())} propagating peaks with resolved widths; a "
+                         f"half-width exponent needs >= 3 (no propagating mode: no Γ(k) law)")
     fit = fit_power_law(result.k[use], result.half_width[use], x_range=k_range, growth=True)
     distance = {name: (fit.value - z) / fit.error if fit.error > 0 else np.inf
                 for name, z in HALF_WIDTH_EXPONENTS.items()}

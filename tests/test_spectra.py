@@ -79,6 +79,10 @@ def test_no_sound_speed_without_propagating_peaks():
                       np.ones(2), np.array([False, False]), 0.01)
     with pytest.raises(ValueError, match="0 propagating peaks"):
         sound_speed(none)
+    from openmm_granular.spectra import half_width_exponent
+
+    with pytest.raises(ValueError, match="0 propagating peaks with resolved widths"):
+        half_width_exponent(none)
 
 
 def test_spectrum_errors():
