@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["remove_drift", "disintegration_time", "block_average", "pulse_contrast"]
+__all__ = ["remove_drift", "disintegration_time", "block_average", "pulse_contrast", "analyse"]
 
 
 def remove_drift(velocities, masses):
@@ -122,3 +122,70 @@ def block_average(series, *, blocks=10):
     mean = x.mean(axis=0)
     error = means.std(axis=0, ddof=1) / np.sqrt(blocks)
     return mean, error
+
+
+def analyse(run, *, t_start=None, segment=None, k_max=None, blocks=10):
+    """The fluctuating state of one run: when it starts, its pressure, temperature and modes.
+
+    Parameters
+    ----------
+    run : ImpulseRun or dict
+        A run in a periodic box with the ``bins``, ``thermo`` and ``currents`` streams
+        (``run_impulse(..., n_max=..., remove_drift=True)``), or its loaded file.
+    t_start : float, optional
+        Start of the record, in τ; default :func:`disintegration_time`.
+    segment : int, optional
+        Reports per Welch segment of the current spectra (default: an eighth of the
+        record).
+    k_max : float, optional
+        End of the linear (sound) regime, in 1/σ; default: the lowest quarter of k.
+    blocks : int
+        Blocks for the time averages' errors.
+
+    Returns
+    -------
+    dict
+        ``t_start`` (τ), ``pressure`` and ``temperature`` (mean, error; K/σ² and K per
+        grain: the mean kinetic energy per grain, m⟨v²⟩/2, in 2D equal to k_B T),
+        ``longitudinal`` and ``transverse``: the :class:`~openmm_granular.spectra.
+        Dispersion`, the sound speed (c, error) or the reason there is none, and the
+        half-width exponent fit or the reason there is none.
+    """
+    from .spectra import (dispersion, half_width_exponent, longitudinal, sound_speed,
+                          transverse)
+
+    streams = run if isinstance(run, dict) else run.streams
+    for name in ("bins", "thermo", "currents"):
+        if name not in streams:
+            raise ValueError(f"the run has no {name!r} stream; run it with "
+                             f"n_max=... (currents) in a periodic box")
+    b, thermo, currents = streams["bins"], streams["thermo"], streams["currents"]
+    if t_start is None:
+        t_start = disintegration_time(b["time"], b["vx"])
+    n = len(streams["packing"].masses) if isinstance(run, dict) else run.packing.n
+    keep = thermo["time"] >= t_start
+    if keep.sum() < blocks:
+        raise ValueError(f"t_start={t_start:.4g} τ leaves {int(keep.sum())} thermo reports; "
+                         f"need >= {blocks}")
+    out = dict(t_start=float(t_start),
+               pressure=block_average(thermo["pressure"][keep], blocks=blocks),
+               temperature=block_average(thermo["kinetic"][keep] / n, blocks=blocks))
+    on = currents["time"] >= t_start
+    j, k = currents["j"][on], currents["k"]
+    dt = float(np.mean(np.diff(currents["time"])))
+    k_max = k[max(1, k.size // 4) - 1] if k_max is None else k_max
+    for name, part in (("longitudinal", longitudinal(j)), ("transverse", transverse(j))):
+        d = dispersion(k, part, dt, segment=segment)
+        entry = dict(dispersion=d)
+        try:
+            entry["sound_speed"] = sound_speed(d, k_max=k_max)
+        except ValueError as exc:
+            entry["sound_speed"] = None
+            entry["no_sound"] = str(exc)
+        try:
+            entry["half_width"] = half_width_exponent(d)
+        except ValueError as exc:
+            entry["half_width"] = None
+            entry["no_half_width"] = str(exc)
+        out[name] = entry
+    return out

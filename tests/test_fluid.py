@@ -54,3 +54,26 @@ def test_block_average_error_matches_the_scatter_of_means():
     assert np.mean(errors) == pytest.approx(means.std(), rel=0.15)
     with pytest.raises(ValueError, match="blocks"):
         block_average(np.ones(5), blocks=10)
+
+
+def test_analysis_of_a_short_fluctuating_run():
+    p = g.hexagonal(24, 4, mass_disorder=0.3, mass_distribution="truncated", seed=1,
+                    periodic_x=True)
+    u = 0.02
+    run = g.run_impulse(p, u, duration=1000.0, interval=100, n_max=4, current_interval=20,
+                        platform="CPU", remove_drift=True)
+    from openmm_granular.fluid import analyse
+
+    result = analyse(run, t_start=300.0, segment=256)
+    injected = run.streams["thermo"]["total"][0]
+    pressure, error = result["pressure"]
+    assert pressure > 0 and 0 < error < pressure  # a zero-pressure packing now pushes back
+    temperature, _ = result["temperature"]
+    assert 0 < temperature < injected / p.n  # part of the energy is potential
+    for branch in ("longitudinal", "transverse"):
+        d = result[branch]["dispersion"]
+        assert d.k.size == 4 and d.resolution > 0
+        # either a sound speed or the reason there is none
+        assert result[branch]["sound_speed"] is not None or "no_sound" in result[branch]
+    with pytest.raises(ValueError, match="no 'currents' stream"):
+        analyse(g.run_impulse(p, u, steps=200, platform="CPU", remove_drift=True))
