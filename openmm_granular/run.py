@@ -21,7 +21,7 @@ from .integrators import check_timestep, default_timestep
 from .reporters import (BinnedVelocityReporter, CheckpointReporter, CurrentDensityReporter,
                         ThermoReporter, TrajectoryReporter)
 from .runfile import FLUSH_SECONDS, MemoryWriter, RunWriter, load_run
-from .simulation import make_simulation, set_velocities
+from .simulation import make_simulation, read_state, set_velocities
 from .system import get_platform, platform_precision
 from .theory import nesterenko_speed
 
@@ -46,6 +46,10 @@ class ImpulseRun:
     path : str or None
         The run file, if one was written.
     wall_seconds : float
+    final : dict
+        ``positions`` (σ), ``velocities`` (σ/τ, synchronous), ``time`` (τ), ``step`` of
+        the last step (float64; also in the run file's ``/final`` group): where a
+        follow-up experiment, e.g. a step strain, starts.
     """
 
     packing: object
@@ -54,6 +58,7 @@ class ImpulseRun:
     path: str | None = None
     wall_seconds: float = 0.0
     bins: Bins | None = field(default=None, repr=False)
+    final: dict | None = field(default=None, repr=False)
 
     @property
     def max_overlap(self) -> float:
@@ -281,6 +286,9 @@ def _execute(simulation, writer, reporters, packing, parameters, progress, *,
                                 dE=f"{thermo.last_drift:.1e}",
                                 overlap=f"{thermo.max_overlap:.3g}")
         wall = _time.perf_counter() - start
+        snap = read_state(simulation)
+        final = dict(positions=snap.positions, velocities=snap.velocities,
+                     time=float(snap.time), step=int(simulation.currentStep))
     finally:
         writer.close()
         for reporter in getattr(reporters, "all", []):
@@ -290,13 +298,21 @@ def _execute(simulation, writer, reporters, packing, parameters, progress, *,
     if output is None:
         streams = writer.arrays()
     else:
-        with h5py.File(output, "r+") as f:  # closed cleanly: mark it complete
+        with h5py.File(output, "r+") as f:  # closed cleanly: the last state, then complete
+            group = f.require_group("final")
+            for name in ("positions", "velocities"):
+                if name in group:
+                    del group[name]
+                group.create_dataset(name, data=final[name])
+                group[name].attrs["units"] = "sigma" if name == "positions" else "sigma/tau"
+            group.attrs["time"], group.attrs["step"] = final["time"], final["step"]
             f.attrs["complete"] = True
         checkpoint_path(output).unlink(missing_ok=True)
         run = load_run(output)
         streams = {k: v for k, v in run.items() if k not in ("packing", "parameters", "attrs")}
+    streams.pop("final", None)
     return ImpulseRun(packing, parameters, streams, None if output is None else str(output),
-                      wall, reporters.bins)
+                      wall, reporters.bins, final)
 
 
 def resume_run(path, *, progress=False):

@@ -281,15 +281,21 @@ def load_run(path, *, streams=None):
     -------
     dict
         ``{"packing": Packing, "parameters": dict, "attrs": dict,
-        <stream>: {column: ndarray}}``, each stream cut to its complete rows.
+        <stream>: {column: ndarray}}``, each stream cut to its complete rows; and
+        ``"final"``: the last state (positions, velocities, time, step) of a complete run.
     """
     with h5py.File(path, "r", libver="latest", swmr=True) as f:
         if f.attrs.get("format") != RUN_FORMAT:
             raise ValueError(f"{path} is not an {RUN_FORMAT} file")
         out = {"packing": load_packing(f), "attrs": dict(f.attrs),
                "parameters": {k: _decode(v) for k, v in f["parameters"].attrs.items()}}
+        if "final" in f:
+            g = f["final"]
+            out["final"] = dict(positions=g["positions"][()], velocities=g["velocities"][()],
+                                time=float(g.attrs["time"]), step=int(g.attrs["step"]))
         for name, group in f.items():
-            if name in ("packing", "parameters") or (streams is not None and name not in streams):
+            if (name in ("packing", "parameters", "final")
+                    or (streams is not None and name not in streams)):
                 continue
             n = int(group[_ROWS][()])
             out[name] = {col: (data[()] if data.attrs.get("kind") == "coordinate" else data[:n])

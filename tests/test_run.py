@@ -135,3 +135,18 @@ def test_cli_resume_of_a_complete_or_missing_run_is_a_clear_error(tmp_path, caps
     assert "complete run" in capsys.readouterr().err
     assert main(["resume", str(tmp_path / "none.h5")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_the_last_state_is_kept_for_follow_up_experiments(tmp_path):
+    p = g.hexagonal(20, 4)
+    path = tmp_path / "run.h5"
+    run = g.run_impulse(p, 0.01, steps=300, interval=100, platform="Reference", output=path)
+    data = g.load_run(path)
+    assert data["final"]["step"] == 300 == run.final["step"]
+    np.testing.assert_array_equal(data["final"]["positions"], run.final["positions"])
+    np.testing.assert_array_equal(data["final"]["velocities"], run.final["velocities"])
+    # the last bins row is the same instant
+    assert data["bins"]["step"][-1] == 300
+    assert "final" not in run.streams
+    memory = g.run_impulse(p, 0.01, steps=300, interval=100, platform="Reference")
+    np.testing.assert_allclose(memory.final["positions"], run.final["positions"])
