@@ -52,7 +52,8 @@ HEXAGONAL_KEYS = dict(_COMMON, epsilons=list, orientations=list, nx=int, ny=int,
                       mass_distribution=str)
 
 #: Keys (and types) of the ``[run]`` table of fig2c.
-JAMMED_KEYS = dict(_COMMON, n=int, pressure=float, aspect=float, cache=str)
+JAMMED_KEYS = dict(_COMMON, n=int, pressure=float, aspect=float, cache=str,
+                   force_tolerance=float)
 
 
 def _check(p, path):
@@ -82,6 +83,8 @@ def _check(p, path):
             bad("orientations", f"a non-empty list drawn from {list(ORIENTATIONS)}")
     elif not 0 < p["pressure"] < 1:
         bad("pressure", "in (0, 1) K/σ² (1e-6: the marginal packing of Fig. 2c)")
+    elif not 0 < p["force_tolerance"] < 1:
+        bad("force_tolerance", "in (0, 1), in units of P σ")
     return p
 
 
@@ -118,7 +121,8 @@ def hexagonal_cases(p):
 def jammed_cases(p, cache):
     """The single jammed case of a fig2c ``[run]`` table (packings cached in ``cache``)."""
     def make(seed):
-        packing = jammed(p["n"], p["pressure"], aspect=p["aspect"], seed=seed, cache=cache)
+        packing = jammed(p["n"], p["pressure"], aspect=p["aspect"], seed=seed, cache=cache,
+                         force_tolerance=p["force_tolerance"])
         return open_x(packing, room=tuple(p["room"]))
 
     first = make(0)

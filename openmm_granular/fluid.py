@@ -55,13 +55,14 @@ def pulse_contrast(vx):
         return np.nanmax(np.abs(v), axis=1) / rms
 
 
-def disintegration_time(time, vx, *, factor=1.5):
+def disintegration_time(time, vx, *, factor=1.5, window=10):
     """The first report from which the leading pulse stays indistinguishable from noise.
 
-    Criterion: the contrast max|v_x|/rms(v_x) over the bins (:func:`pulse_contrast`)
-    stays below ``factor`` × √(2 ln n_bins), the typical largest of n_bins independent
-    Gaussian values in units of their rms, at that report and every later one.  A
-    solitary wave a few bins wide has contrast ~√n_bins; a fluctuating state ~√(2 ln n_bins).
+    Criterion: the contrast max|v_x|/rms(v_x) over the bins (:func:`pulse_contrast`),
+    as a running median over ``window`` reports (a pulse persists, a noise spike does
+    not), stays below ``factor`` × √(2 ln n_bins), the typical largest of n_bins
+    independent Gaussian values in units of their rms, from that report on.  A solitary
+    wave a few bins wide has contrast ~√n_bins; a fluctuating state ~√(2 ln n_bins).
 
     Parameters
     ----------
@@ -71,6 +72,8 @@ def disintegration_time(time, vx, *, factor=1.5):
         Bin-averaged v_x in the centre-of-mass frame, in σ/τ.
     factor : float
         Margin above the Gaussian maximum (> 1).
+    window : int
+        Reports in the running median (>= 1).
 
     Returns
     -------
@@ -88,8 +91,15 @@ def disintegration_time(time, vx, *, factor=1.5):
     time = np.asarray(time, float)
     if v.ndim != 2 or v.shape[0] != time.size or v.shape[1] < 4:
         raise ValueError(f"vx must have shape ({time.size}, n_bins >= 4), got {v.shape}")
+    if int(window) != window or window < 1:
+        raise ValueError(f"window={window!r} must be a number of reports >= 1")
     threshold = factor * np.sqrt(2.0 * np.log(v.shape[1]))
-    above = np.flatnonzero(~(pulse_contrast(v) < threshold))  # NaN counts as a pulse
+    contrast = np.nan_to_num(pulse_contrast(v), nan=np.inf)  # NaN counts as a pulse
+    if window > 1 and contrast.size >= window:
+        from scipy.ndimage import median_filter
+
+        contrast = median_filter(contrast, size=window, mode="nearest")
+    above = np.flatnonzero(~(contrast < threshold))
     if above.size == 0:
         return float(time[0])
     if above[-1] == time.size - 1:

@@ -122,6 +122,10 @@ class StepStrain:
     gamma : float
     modulus, error : float
         G and its one-standard-deviation uncertainty, in K/σ².
+    affine : float
+        The instantaneous jump -(σ_xy(first report after) - σ_xy(last before))/γ, K/σ²:
+        the affine (Born) modulus before any non-affine relaxation; G < G_affine, and
+        a G falling with γ marks plastic rearrangements (leave the linear regime).
     """
 
     time: np.ndarray
@@ -130,6 +134,7 @@ class StepStrain:
     gamma: float
     modulus: float
     error: float
+    affine: float = float("nan")
 
 
 def step_strain(simulation, packing, gamma, *, before, after, interval, law=None,
@@ -198,5 +203,6 @@ def step_strain(simulation, packing, gamma, *, before, after, interval, law=None
     mean1, err1 = block_average(s1[keep], blocks=blocks)
     modulus = -(mean1 - mean0) / gamma
     error = float(np.hypot(err0, err1) / abs(gamma))
+    affine = -(s1[0] - s0[-1]) / gamma
     return StepStrain(np.concatenate([t0, t1]), np.concatenate([s0, s1]), strain_time,
-                      gamma, float(modulus), error)
+                      gamma, float(modulus), error, float(affine))

@@ -4,7 +4,7 @@ The paper: in a jammed bidisperse packing at vanishing pressure (mean overlap δ
 the impulse still forms a solitary wave, but like strong mass disorder a triangular shock
 soon forms and its leading edge decays as x^{-1/2}.  Here the packings come from
 :func:`openmm_granular.jamming.jammed` (50:50 mixture, diameter ratio 1.4, unit masses,
-FIRE to a force balance of 1e-6 P σ, cached in ``<out>/<cache>``), cut open in x for the
+FIRE to a force balance of 1e-4 P σ, cached in ``<out>/<cache>``), cut open in x for the
 impact; the protocol measures the regimes the data select and reports what it finds (see
 :mod:`openmm_granular.figure2` for the outputs).
 

@@ -31,7 +31,11 @@ def test_disintegration_is_when_the_pulse_sinks_into_the_noise():
     vx = pulse + noise
     t = disintegration_time(time, vx)
     threshold = 1.5 * np.sqrt(2 * np.log(n_bins))
-    assert np.all(pulse_contrast(vx)[time >= t] < threshold)
+    from scipy.ndimage import median_filter
+
+    # the running median over 10 reports stays below; single noise spikes may not
+    median = median_filter(pulse_contrast(vx), size=10, mode="nearest")
+    assert np.all(median[time >= t] < threshold) and median[time < t][-1] >= threshold
     # the pulse sinks below ~4.6 noise rms near t = 20 ln(100/4.6) ≈ 62
     assert 40 < t < 80
     with pytest.raises(ValueError, match="still distinguishable"):

@@ -160,3 +160,35 @@ def test_fig2_parameter_errors_name_the_key(tmp_path, text, message):
     bad.write_text("\n".join(lines).replace("[run]", f"[run]\n{text}") + "\n")
     with pytest.raises(ValueError, match=message):
         figure2.load(bad)
+
+
+def test_fig3_impact_speed_injects_the_asked_energy():
+    import openmm_granular as g
+    from openmm_granular.figure3 import impact_speed_for, injected_energy
+
+    p = g.hexagonal(20, 4, mass_disorder=0.2, seed=1, periodic_x=True)
+    bins = g.Bins.covering(p, 1.0)
+    u = impact_speed_for(p, 0.37, bins)
+    assert injected_energy(p, u, bins) == pytest.approx(0.37, rel=1e-12)
+    with pytest.raises(ValueError, match="energy"):
+        impact_speed_for(p, 0.0, bins)
+
+
+@pytest.mark.slow
+def test_fluid_state_quick(tmp_path):
+    import math
+
+    assert _load("fluid_state").main(["--quick", "--out", str(tmp_path)]) == 0
+    record = json.loads((tmp_path / "fluid_state-quick.json").read_text())
+    assert (tmp_path / "fluid_state-quick.png").stat().st_size > 10_000
+    assert record["E_PC"] > 0 and len(record["fragile"]) == 3
+    for state in record["fragile"] + [record["compressed"]]:
+        assert state["pressure"][0] > 0 and state["pressure"][1] > 0
+        assert math.isfinite(state["shear_modulus"][0]) and state["shear_modulus"][1] > 0
+    g_solid, error = record["compressed_at_rest"]["shear_modulus"]
+    assert g_solid > 5 * error  # the compressed solid keeps a modulus
+    measured = record["measured"]
+    assert set(measured) >= {"pressure_exponent", "transverse", "shear_modulus"}
+    # the fig3 panels reuse the study's run files
+    assert _load("fig3b").main(["--quick", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "fig3b-quick.png").stat().st_size > 10_000

@@ -1,0 +1,345 @@
+"""The paper's Fig. 3: the fluctuating state left by the solitary wave, as a fluid.
+
+One study serves four protocols (``protocols/fig3a.py``, ``fig3b.py``, ``fig3c.py``,
+``fluid_state.py``), which share the parameter file ``protocols/fig3.toml`` and the run
+files under ``<out>/runs`` (reused when complete, so the four reuse one another's runs):
+
+1. Two jammed packings of the same N, seed and box shape (periodic): the fragile one at
+   P ≈ 1e-6 and the compressed one at P ≈ 1e-1, whose potential energy is E_PC.
+2. The paper chose its impact so that the injected energy E_SW equals E_PC: U_p follows
+   from E_SW = ½ M_0 U_p² (1 - M_0/M) (:func:`impact_speed_for`: the impulse on the grains
+   of bin 0, mass M_0, then boosted to the centre-of-mass frame), for E_SW = f E_PC with
+   each factor f of the parameter file (f = 1: the paper's choice).  In K = σ = m = 1 the
+   resulting U_p is of order 1 and the first collisions overlap grains by a sizeable
+   fraction of a diameter; the largest overlap is reported.
+3. Each run: the impulse, drift removed, in the periodic box; the fluctuating state from
+   the disintegration time on (:func:`~openmm_granular.fluid.disintegration_time`);
+   pressure and granular temperature (block averages), the current spectra and their
+   peaks (:func:`~openmm_granular.fluid.analyse`), and a step strain from the last
+   state (:func:`~openmm_granular.shear.step_strain`).  The compressed packing gets the
+   same treatment with the f = 1 energy, and a step strain as prepared (at rest): the
+   compressed solid's static modulus, the reference for "zero".  The strain must stay in
+   the linear regime: on the N = 256 compressed packing (no damping) G falls from 0.10
+   at γ = 1e-3 to ~0 at γ >= 5e-3 (plastic rearrangements; the affine jump stays 0.31);
+   every state records its affine modulus beside G.
+
+Outputs: ``<out>/<name>.json`` (every number, its error, the paper's claim and the
+verdict) and ``<out>/<name>.png``: fig3a the map of P_l(k, ω); fig3b the dispersion of
+both states and c_L against E_SW; fig3c the half-width Γ_L(k) with the 5/3 and 3/2
+lines; fluid_state the pressure against E_SW and the shear moduli.
+
+Reduced units throughout: σ, m, K, τ; energies in K, pressures and moduli in K/σ².
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from . import protocol
+from .figures import pyplot, save
+from .fits import fit_power_law
+from .fluid import analyse, remove_drift
+from .impulse import Bins, impulse_velocities
+from .integrators import default_timestep
+from .jamming import jammed
+from .run import run_impulse
+from .runfile import load_run
+from .shear import step_strain
+from .simulation import make_simulation, set_velocities
+from .spectra import HALF_WIDTH_EXPONENTS, longitudinal, power_spectrum
+from .study import verdict
+
+__all__ = ["KEYS", "injected_energy", "impact_speed_for", "study", "main"]
+
+#: Keys (and types) of the ``[run]`` table of ``fig3.toml``.
+KEYS = dict(n=int, aspect=float, fragile_pressure=float, compressed_pressure=float, seed=int,
+            energy_factors=list, duration=float, timestep_divisor=float, interval=int,
+            current_interval=int, n_max=int, segment=int, k_max=float, platform=str,
+            cache=str, shear_strain=float, shear_steps=int, max_overlap=float)
+
+#: The paper's claims about the fluctuating state, and the theory's numbers.
+CLAIMS = dict(
+    pressure_exponent="a finite pressure that scales with the injected energy (exponent "
+                      "fitted here, not assumed)",
+    sound_exponent="c ∝ E_SW^{1/10} for the fluctuating state (Fig. 3b inset; a compressed "
+                   "packing's c ∝ E_PC^{1/5} instead)",
+    transverse="transverse modes do not propagate in the fluctuating state",
+    half_width="half-width ~ k^{1.5} measured (5/3 from 1D mode coupling; KPZ 3/2)",
+    shear_modulus="zero shear modulus of the fluctuating state",
+)
+
+
+def injected_energy(packing, impact_speed, bins):
+    """E_SW: the kinetic energy of the impulse after the boost to the centre-of-mass frame, K."""
+    v = remove_drift(impulse_velocities(packing, impact_speed, bins=bins), packing.masses)
+    return float(0.5 * np.sum(packing.masses[:, None] * v**2))
+
+
+def impact_speed_for(packing, energy, bins):
+    """U_p that injects ``energy`` (K) into bin 0: E = ½ M_0 U_p² (1 - M_0/M)."""
+    hit = bins.index(packing.positions[:, 0]) == 0
+    m0, m = float(packing.masses[hit].sum()), float(packing.masses.sum())
+    if not energy > 0:
+        raise ValueError(f"energy={energy!r} must be > 0 (in K)")
+    return float(np.sqrt(2.0 * energy / (m0 * (1.0 - m0 / m))))
+
+
+def _wrapped(packing, positions):
+    """The packing with its grains at ``positions``, folded into the periodic box."""
+    return replace(packing, positions=np.mod(positions, packing.box))
+
+
+def _run(label, packing, speed, p, out):
+    """One fluctuating-state run (reused when complete with the same parameters)."""
+    path = out / "runs" / f"{label}.h5"
+    dt = default_timestep(speed, packing.masses) * 300.0 / p["timestep_divisor"]
+    steps = int(np.ceil(p["duration"] / dt))
+    if path.exists():
+        try:
+            data = load_run(path)
+            q = data["parameters"]
+            if (data["attrs"].get("complete") and q["impact_speed"] == speed
+                    and q["steps"] == steps and q["n_max"] == p["n_max"]
+                    and np.array_equal(data["packing"].positions, packing.positions)):
+                return data
+        except (OSError, ValueError, KeyError):
+            pass
+    path.parent.mkdir(parents=True, exist_ok=True)
+    run = run_impulse(packing, speed, steps=steps, dt=dt, interval=p["interval"],
+                      n_max=p["n_max"], current_interval=p["current_interval"],
+                      platform=p["platform"], remove_drift=True, output=path, overwrite=True,
+                      max_overlap=p["max_overlap"])
+    return load_run(run.path)
+
+
+def _shear(packing, velocities, dt, p):
+    """Step strain from a state (positions in ``packing``): G of that state."""
+    simulation = make_simulation(packing, dt=dt, platform=p["platform"], max_overlap=1.0)
+    set_velocities(simulation, velocities)
+    steps = p["shear_steps"]
+    return step_strain(simulation, packing, p["shear_strain"], before=steps, after=steps,
+                       interval=max(1, steps // 200), settle=steps // 5)
+
+
+def _state(label, packing, energy, bins, p, out):
+    """Run, analyse and shear one state; a JSON-ready record and the analysis."""
+    speed = impact_speed_for(packing, energy, bins)
+    data = _run(label, packing, speed, p, out)
+    result = analyse(data, segment=p["segment"], k_max=p["k_max"])
+    shear = _shear(_wrapped(data["packing"], data["final"]["positions"]),
+                   data["final"]["velocities"], data["parameters"]["dt"], p)
+    thermo = data["thermo"]
+    record = dict(label=label, impact_speed=speed, injected_energy=energy,
+                  max_overlap=float(np.max(thermo["max_overlap"])),
+                  energy_drift=float(np.max(np.abs(thermo["drift"]))),
+                  dt=data["parameters"]["dt"], t_start=result["t_start"],
+                  pressure=list(result["pressure"]), temperature=list(result["temperature"]),
+                  shear_modulus=[shear.modulus, shear.error], shear_strain=shear.gamma,
+                  affine_modulus=shear.affine)
+    for branch in ("longitudinal", "transverse"):
+        r, d = result[branch], result[branch]["dispersion"]
+        record[branch] = dict(
+            k=d.k, omega=d.omega, omega_error=d.omega_error, half_width=d.half_width,
+            half_width_error=d.half_width_error, propagating=d.propagating,
+            resolution=d.resolution,
+            sound_speed=None if r["sound_speed"] is None else list(r["sound_speed"]),
+            no_sound=r.get("no_sound"),
+            half_width_exponent=None if r["half_width"] is None else dict(
+                r["half_width"][0].as_dict(), comparison=r["half_width"][1]),
+            no_half_width=r.get("no_half_width"))
+    return record, data, result
+
+
+def study(p, out):
+    """Every state of the Fig. 3 study; the summary dict (see the module docstring)."""
+    cache = out / p["cache"]
+    fragile = jammed(p["n"], p["fragile_pressure"], aspect=p["aspect"], seed=p["seed"],
+                     cache=cache)
+    compressed = jammed(p["n"], p["compressed_pressure"], aspect=p["aspect"], seed=p["seed"],
+                        cache=cache)
+    e_pc = float(compressed.params["energy_per_grain"] * compressed.n)
+    bins = Bins.covering(fragile, 1.0)
+    states, analyses = [], {}
+    for f in p["energy_factors"]:
+        record, data, result = _state(f"fragile-f{f:g}", fragile, f * e_pc, bins, p, out)
+        record["energy_factor"] = f
+        states.append(record)
+        analyses[record["label"]] = (data, result)
+    record, data, result = _state("compressed-f1", compressed, e_pc,
+                                  Bins.covering(compressed, 1.0), p, out)
+    record["energy_factor"] = 1.0
+    analyses[record["label"]] = (data, result)
+    # the compressed solid as prepared (at rest, in force balance): its static modulus
+    solid = _shear(compressed, np.zeros((compressed.n, 2)), data["parameters"]["dt"], p)
+    summary = dict(parameters=p, E_PC=e_pc, phi_fragile=fragile.params["phi"],
+                   phi_compressed=compressed.params["phi"], fragile=states,
+                   compressed=record, compressed_at_rest=dict(
+                       shear_modulus=[solid.modulus, solid.error], shear_strain=solid.gamma,
+                       affine_modulus=solid.affine),
+                   claims=CLAIMS)
+    summary["measured"] = _claims(summary)
+    return summary, analyses
+
+
+def _claims(s):
+    """The paper's claims against this study's numbers, each with a verdict."""
+    states = s["fragile"]
+    energy = np.array([r["injected_energy"] for r in states])
+    out = {}
+    pressure = np.array([r["pressure"][0] for r in states])
+    if len(states) >= 3 and np.all(pressure > 0):
+        fit = fit_power_law(energy, pressure, growth=True)
+        out["pressure_exponent"] = dict(value=fit.value, error=fit.error, paper=None,
+                                        verdict="reported (the paper gives no exponent)")
+    speeds = [(r["injected_energy"], r["longitudinal"]["sound_speed"]) for r in states]
+    speeds = [(e, c) for e, c in speeds if c is not None]
+    if len(speeds) >= 3:
+        fit = fit_power_law([e for e, _ in speeds], [c[0] for _, c in speeds], growth=True)
+        out["sound_exponent"] = dict(value=fit.value, error=fit.error, paper=0.1,
+                                     verdict=verdict(fit.value, fit.error, 0.1,
+                                                     resolution=0.1))
+    ref = _reference(states)
+    propagating = int(np.sum(ref["transverse"]["propagating"]))
+    out["transverse"] = dict(propagating_peaks=propagating, of=len(ref["transverse"]["k"]),
+                             verdict="agrees" if propagating == 0 else "disagrees")
+    z = ref["longitudinal"]["half_width_exponent"]
+    out["half_width"] = (None if z is None else dict(
+        value=z["value"], error=z["error"], paper=1.5, references=HALF_WIDTH_EXPONENTS,
+        favoured=z["comparison"]["favoured"],
+        verdict=verdict(z["value"], z["error"], 1.5, resolution=0.3)))
+    g_fluid, g_err = ref["shear_modulus"]
+    g_solid, s_err = s["compressed_at_rest"]["shear_modulus"]
+    out["shear_modulus"] = dict(fluid=[g_fluid, g_err], compressed_at_rest=[g_solid, s_err],
+                                compressed_heated=s["compressed"]["shear_modulus"],
+                                verdict=verdict(g_fluid, g_err, 0.0,
+                                                resolution=0.5 * abs(g_solid)))
+    return out
+
+
+def _reference(states):
+    """The paper's state: E_SW = E_PC (f = 1), else the last factor."""
+    return next((r for r in states if r["energy_factor"] == 1.0), states[-1])
+
+
+def _figure(name, summary, analyses, path):
+    plt = pyplot()
+    states = summary["fragile"]
+    main = _reference(states)
+    if name == "fig3a":
+        data, result = analyses[main["label"]]
+        cu = data["currents"]
+        on = cu["time"] >= main["t_start"]
+        spectrum = power_spectrum(longitudinal(cu["j"][on]), float(np.mean(np.diff(
+            cu["time"]))), segment=summary["parameters"]["segment"])
+        w, power = spectrum.folded()
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        top = w <= 2.5 * np.nanmax(main["longitudinal"]["omega"])
+        mesh = ax.pcolormesh(cu["k"], w[top], np.log10(power[top]), shading="nearest")
+        fig.colorbar(mesh, label=r"$\log_{10} P_l(k,\omega)$")
+        ax.plot(cu["k"], main["longitudinal"]["omega"], "w.", label="fitted peaks")
+        ax.set_xlabel(r"$k$ (1/σ)")
+        ax.set_ylabel(r"$\omega$ (1/τ)")
+        ax.set_title(f"fluctuating state, E_SW = E_PC = {summary['E_PC']:.3g} K, U_p = "
+                     f"{main['impact_speed']:.3g}; Δω = {spectrum.resolution:.2g}", fontsize=8)
+        ax.legend(fontsize=7)
+    elif name == "fig3b":
+        fig, (ax, inset) = plt.subplots(1, 2, figsize=(10, 4))
+        for r, marker in ((main, "o"), (summary["compressed"], "s")):
+            for branch, color in (("longitudinal", "r"), ("transverse", "b")):
+                b = r[branch]
+                prop = np.asarray(b["propagating"], bool)
+                k, w = np.asarray(b["k"]), np.asarray(b["omega"])
+                ax.plot(k[prop], w[prop], marker, color=color, mfc=color if marker == "s"
+                        else "none", label=f"{r['label']} {branch}")
+        ax.set_xlabel(r"$k$ (1/σ)")
+        ax.set_ylabel(r"peak $\omega$ (1/τ)")
+        ax.set_title("dispersion (propagating peaks only)", fontsize=9)
+        ax.legend(fontsize=7)
+        pts = [(r["injected_energy"], r["longitudinal"]["sound_speed"]) for r in states
+               if r["longitudinal"]["sound_speed"] is not None]
+        if pts:
+            e = np.array([q[0] for q in pts])
+            c = np.array([q[1] for q in pts])
+            inset.errorbar(e, c[:, 0], yerr=c[:, 1], fmt="ko", label="measured c_L")
+            inset.plot(e, c[0, 0] * (e / e[0]) ** 0.1, "r-", label="E^{1/10} (paper)")
+            m = summary["measured"].get("sound_exponent")
+            if m:
+                inset.set_title(f"c ∝ E^{m['value']:.3f} ± {m['error']:.3f}: {m['verdict']}",
+                                fontsize=9)
+            inset.set_xscale("log")
+            inset.set_yscale("log")
+            inset.set_xlabel("injected energy E_SW (K)")
+            inset.set_ylabel("sound speed c_L (σ/τ)")
+            inset.legend(fontsize=7)
+    elif name == "fig3c":
+        fig, ax = plt.subplots(figsize=(5.5, 4))
+        b = main["longitudinal"]
+        k, gam, err = (np.asarray(b[q]) for q in ("k", "half_width", "half_width_error"))
+        prop = np.asarray(b["propagating"], bool)
+        ax.errorbar(k[prop], gam[prop], yerr=err[prop], fmt="ko", label="measured Γ_L")
+        z = b["half_width_exponent"]
+        if z is not None and prop.any():
+            k0, g0 = k[prop][0], gam[prop][0]
+            for (label, zz), style in zip(HALF_WIDTH_EXPONENTS.items(), ("r-", "b--")):
+                ax.plot(k[prop], g0 * (k[prop] / k0) ** zz, style, label=label)
+            ax.set_title(f"Γ ∝ k^{z['value']:.2f} ± {z['error']:.2f} (favours "
+                         f"{z['comparison']['favoured']})", fontsize=9)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(r"$k$ (1/σ)")
+        ax.set_ylabel(r"half-width $\Gamma_l$ (1/τ)")
+        ax.legend(fontsize=7)
+    else:
+        fig, (ax, bar) = plt.subplots(1, 2, figsize=(10, 4))
+        e = np.array([r["injected_energy"] for r in states])
+        pr = np.array([r["pressure"] for r in states])
+        ax.errorbar(e, pr[:, 0], yerr=pr[:, 1], fmt="ko", label="fluctuating state")
+        m = summary["measured"].get("pressure_exponent")
+        if m:
+            ax.plot(e, pr[0, 0] * (e / e[0]) ** m["value"], "k--",
+                    label=f"fit: P ∝ E^{m['value']:.2f} ± {m['error']:.2f}")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("injected energy E_SW (K)")
+        ax.set_ylabel("pressure (K/σ²)")
+        ax.legend(fontsize=7)
+        g = [main["shear_modulus"], summary["compressed"]["shear_modulus"],
+             summary["compressed_at_rest"]["shear_modulus"]]
+        bar.bar([0, 1, 2], [q[0] for q in g], yerr=[q[1] for q in g],
+                color=["C0", "C1", "C2"])
+        bar.set_xticks([0, 1, 2], ["fluctuating\n(P ≈ 1e-6 packing)",
+                                   "compressed,\nsame E_SW", "compressed\nat rest"])
+        bar.axhline(0, color="k", lw=0.8)
+        bar.set_ylabel("shear modulus G (K/σ²)")
+        bar.set_title(f"G_fluid: {summary['measured']['shear_modulus']['verdict']} with 0",
+                      fontsize=9)
+    save(fig, path)
+
+
+def main(name, doc, config, argv=None):
+    """The command line of a Fig. 3 protocol script (they share one study)."""
+    args = protocol.parser(doc, config, "runs/fig3").parse_args(argv)
+    p = protocol.load_parameters(args.config, KEYS, table="run", quick=args.quick)
+    if not p["energy_factors"] or not all(isinstance(f, (int, float)) and f > 0
+                                          for f in p["energy_factors"]):
+        raise ValueError(f"{args.config}: key 'energy_factors' = {p['energy_factors']!r} must "
+                         f"be a non-empty list of numbers > 0 (multiples of E_PC)")
+    if not p["timestep_divisor"] >= 10:
+        raise ValueError(f"{args.config}: key 'timestep_divisor' = {p['timestep_divisor']!r} "
+                         f"must be >= 10 (dt = t_c / divisor at U_p)")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary, analyses = study(p, out)
+    stem = protocol.output_name(name, args.quick)
+    _figure(name, summary, analyses, out / f"{stem}.png")
+    from . import __version__
+
+    summary.update(protocol=name, quick=args.quick, version=__version__)
+    protocol.write_summary(out / f"{stem}.json", summary)
+    for key, value in summary["measured"].items():
+        print(f"{key:>18}: {value}")
+    print(f"-> {out / stem}.json, {out / stem}.png")
+    return 0
