@@ -1,17 +1,7 @@
 """The fluctuating state as a fluid: its pressure against E_SW, and its shear modulus.
 
-The four Fig. 3 protocols (fig3a, fig3b, fig3c, fluid_state) share one study, its
-parameter file ``fig3.toml`` and its run files (``<out>/runs``, reused when complete):
-jammed packings at P ≈ 1e-6 and 1e-1, an impulse that injects E_SW = f E_PC into the
-fragile one (f = 1: the paper's choice, E_PC the compressed packing's potential energy),
-the fluctuating state after the wave has disintegrated, its spectra, pressure and shear
-modulus (:mod:`openmm_granular.figure3`).  Each protocol draws its own panel and writes
-the study's JSON summary with every claim, number, error and verdict.
-
-``--quick`` applies the ``[quick]`` table (a few minutes on 2 cores, the same code path).
-Reduced units: σ, m, K, τ.
-
-Usage::
+Shares ``fig3.toml`` and the run files with the other Fig. 3 protocols; the study and its
+outputs are described in :mod:`openmm_granular.figure3`.  Usage::
 
     python protocols/fluid_state.py [--quick] [--config FILE] [--out runs/fig3]
 """
