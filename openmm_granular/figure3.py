@@ -58,7 +58,8 @@ __all__ = ["KEYS", "injected_energy", "impact_speed_for", "study", "main"]
 KEYS = dict(n=int, aspect=float, fragile_pressure=float, compressed_pressure=float, seed=int,
             energy_factors=list, duration=float, timestep_divisor=float, interval=int,
             current_interval=int, n_max=int, segment=int, k_max=float, platform=str,
-            cache=str, shear_strain=float, shear_steps=int, max_overlap=float)
+            cache=str, shear_strain=float, shear_steps=int, max_overlap=float,
+            force_tolerance=float)
 
 #: The paper's claims about the fluctuating state, and the theory's numbers.
 CLAIMS = dict(
@@ -157,9 +158,9 @@ def study(p, out):
     """Every state of the Fig. 3 study; the summary dict (see the module docstring)."""
     cache = out / p["cache"]
     fragile = jammed(p["n"], p["fragile_pressure"], aspect=p["aspect"], seed=p["seed"],
-                     cache=cache)
+                     cache=cache, force_tolerance=p["force_tolerance"])
     compressed = jammed(p["n"], p["compressed_pressure"], aspect=p["aspect"], seed=p["seed"],
-                        cache=cache)
+                        cache=cache, force_tolerance=p["force_tolerance"])
     e_pc = float(compressed.params["energy_per_grain"] * compressed.n)
     bins = Bins.covering(fragile, 1.0)
     states, analyses = [], {}

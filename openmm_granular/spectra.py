@@ -24,9 +24,37 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["longitudinal", "transverse", "autocorrelation", "Spectrum", "power_spectrum",
+__all__ = ["select_k", "longitudinal", "transverse", "autocorrelation", "Spectrum", "power_spectrum",
            "Peak", "fit_peak", "Dispersion", "dispersion", "sound_speed",
            "half_width_exponent", "HALF_WIDTH_EXPONENTS"]
+
+
+def select_k(k, j, wanted, *, rtol=1e-9):
+    """The currents at the wavenumbers ``wanted``, which the stream must hold.
+
+    Parameters
+    ----------
+    k : array_like, shape (n_k,)
+        The stream's wavenumbers, in 1/σ.
+    j : array_like, shape (n_t, n_k, 2)
+        The ``currents`` stream's ``j``.
+    wanted : array_like
+        Wavenumbers to keep, in 1/σ.
+
+    Returns
+    -------
+    k, j : the selected wavenumbers and currents.
+    """
+    k = np.asarray(k, float)
+    wanted = np.atleast_1d(np.asarray(wanted, float))
+    index = []
+    for q in wanted:
+        hit = np.flatnonzero(np.isclose(k, q, rtol=rtol, atol=0))
+        if hit.size == 0:
+            raise ValueError(f"k = {q:.6g}/σ is not in the stream, which holds k = 2πn/L_x "
+                             f"= {k[0]:.6g} … {k[-1]:.6g}/σ in steps of {k[0]:.6g}")
+        index.append(int(hit[0]))
+    return k[index], np.asarray(j)[:, index]
 
 
 def longitudinal(j):

@@ -85,6 +85,18 @@ def test_no_sound_speed_without_propagating_peaks():
         half_width_exponent(none)
 
 
+def test_selecting_wavenumbers_the_stream_holds():
+    from openmm_granular.spectra import select_k
+
+    k = 2 * np.pi * np.arange(1, 5) / 20.0
+    j = np.arange(3 * 4 * 2).reshape(3, 4, 2).astype(complex)
+    kk, jj = select_k(k, j, [k[2], k[0]])
+    np.testing.assert_array_equal(kk, [k[2], k[0]])
+    np.testing.assert_array_equal(jj, j[:, [2, 0]])
+    with pytest.raises(ValueError, match="k = 0.5/σ is not in the stream"):
+        select_k(k, j, 0.5)
+
+
 def test_spectrum_errors():
     with pytest.raises(ValueError, match="segment=100 reports is longer"):
         power_spectrum(np.zeros(50), 0.1, segment=100)
