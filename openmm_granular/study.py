@@ -16,7 +16,9 @@ solitary-wave energy over the seeds on a common grid of grains travelled, and fi
   (:func:`~openmm_granular.lattices.lanes`) and fitted over the same range.
 
 Every fitted number carries the larger of its fit error and the seed-to-seed standard
-error (:func:`~openmm_granular.ensemble.combined_error`).  The summary is a plain dict
+error (:func:`~openmm_granular.ensemble.combined_error`), added in quadrature to a
+systematic error from the fit range (the largest change when either end of the range
+moves in by a fifth of it).  The summary is a plain dict
 (JSON-ready) with the measured values, the paper's and the theory's, side by side.
 
 Reduced units throughout: σ, m, K, τ; distances n in grains.
@@ -168,12 +170,39 @@ def _seed_fits(distance, curves, fit, x_range, **options):
     return values
 
 
-def _fit_record(fit, per_seed):
+def _range_error(x, y, fit, fitter, **options):
+    """Systematic error of a fit from its range: refit with each end moved in by a fifth.
+
+    A fifth of the range (of its logarithmic width for power laws); the error is the
+    largest change of the fitted value (0 if no shortened range can be fitted).
+    """
+    if fit is None:
+        return float("nan")
+    lo, hi = fit.x_range
+    if fit.kind == "exponential":
+        w = 0.2 * (hi - lo)
+        ranges = [(lo + w, hi), (lo, hi - w)]
+    else:
+        f = (hi / lo) ** 0.2
+        ranges = [(lo * f, hi), (lo, hi / f)]
+    changes = []
+    for r in ranges:
+        try:
+            changes.append(abs(fitter(x, y, x_range=r, **options).value - fit.value))
+        except ValueError:
+            continue
+    return float(max(changes)) if changes else 0.0
+
+
+def _fit_record(fit, per_seed, range_error=float("nan")):
     if fit is None:
         return None
     sem = mean_and_error(per_seed)[1] if np.isfinite(per_seed).sum() else np.nan
-    return dict(fit.as_dict(), fit_error=fit.error, seed_error=sem,
-                error=combined_error(fit.error, sem), per_seed=[float(v) for v in per_seed])
+    statistical = combined_error(fit.error, sem)
+    error = (statistical if not np.isfinite(range_error)
+             else float(np.hypot(statistical, range_error)))
+    return dict(fit.as_dict(), fit_error=fit.error, seed_error=sem, range_error=range_error,
+                error=error, per_seed=[float(v) for v in per_seed])
 
 
 def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAULT_SKIP,
@@ -229,15 +258,21 @@ def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAUL
     arrival = ensemble_mean(arrivals)
     result = analyse(grid, amplitude.mean, arrival.mean, exponential_range=exponential_range,
                      power_range=power_range)
+    mean_a, mean_t = amplitude.mean, arrival.mean
     fits = dict(
         exponential=_fit_record(result.exponential, [] if result.exponential is None else
                                 _seed_fits(grid, amplitudes, fit_exponential,
-                                           result.exponential.x_range)),
+                                           result.exponential.x_range),
+                                _range_error(grid, mean_a, result.exponential,
+                                             fit_exponential)),
         power=_fit_record(result.power, [] if result.power is None else
-                          _seed_fits(grid, amplitudes, fit_power_law, result.power.x_range)),
+                          _seed_fits(grid, amplitudes, fit_power_law, result.power.x_range),
+                          _range_error(grid, mean_a, result.power, fit_power_law)),
         shock_time=_fit_record(result.shock_time, [] if result.shock_time is None else
                                _seed_fits(grid, arrivals, fit_power_law,
-                                          result.shock_time.x_range, growth=True)),
+                                          result.shock_time.x_range, growth=True),
+                               _range_error(grid, mean_t, result.shock_time, fit_power_law,
+                                            growth=True)),
         shock_time_free_origin=_fit_record(
             result.shock_time_free_origin, [] if result.shock_time_free_origin is None else
             _seed_fits(grid, arrivals, fit_arrival_times,
