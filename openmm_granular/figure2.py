@@ -138,12 +138,13 @@ def _figures(name, cases, summaries, out):
     plt = pyplot()
     fig, axes = plt.subplots(len(cases), 1, figsize=(7, 2.6 * len(cases)), squeeze=False)
     for ax, case, s in zip(axes[:, 0], cases, summaries):
-        run = load_run(out / "runs" / f"{case.label}-seed{case.seeds[0]}.h5", streams=["bins"])
+        first = s["parameters"]["seeds"][0]  # the first seed that could be prepared
+        run = load_run(out / "runs" / f"{case.label}-seed{first}.h5", streams=["bins"])
         b, par = run["bins"], run["parameters"]
         x = par["bin_origin"] + par["bin_width"] * (np.arange(par["bin_count"]) + 0.5)
         spacing = par["bin_width"]
         waterfall(ax, (x - x[0]) / spacing, b["time"], b["vx"], case.impact_speed)
-        ax.set_title(f"{case.label}, seed {case.seeds[0]}: max δ/σ = {s['max_overlap']:.3f}",
+        ax.set_title(f"{case.label}, seed {first}: max δ/σ = {s['max_overlap']:.3f}",
                      fontsize=9)
     save(fig, out / f"{name}_waterfall.png")
 

@@ -26,6 +26,7 @@ Reduced units throughout: σ, m, K, τ; distances n in grains.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -35,6 +36,7 @@ import numpy as np
 from .attenuation import DEFAULT_SKIP, analyse, profile_of_run
 from .ensemble import combined_error, ensemble_mean, mean_and_error, on_grid
 from .fits import fit_arrival_times, fit_exponential, fit_power_law
+from .jamming import JammingError
 from .lattices import grain_spacing, lanes
 from .run import run_impulse
 from .runfile import load_run
@@ -225,22 +227,33 @@ def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAUL
     Returns
     -------
     summary : dict
-        JSON-ready: parameters, run health (largest overlap, energy drift), the mean
-        curves, the fits with their errors, and the paper's and theory's values.
+        JSON-ready: parameters (``seeds``: those used), ``failed_seeds`` (a packing that
+        could not be prepared, e.g. a jamming that did not converge, is left out with a
+        warning and its message recorded), run health (largest overlap, energy drift),
+        the mean curves, the fits with their errors, and the paper's and theory's values.
     profiles : list of Profile
         One per seed (for figures).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     profiles, packings, health = [], [], []
+    failed, used = {}, []
     for seed in case.seeds:
-        packing = case.make(seed)
+        try:
+            packing = case.make(seed)
+        except JammingError as exc:  # one unprepared packing does not sink the study
+            warnings.warn(f"case {case.label!r}: seed {seed} left out: {exc}", stacklevel=2)
+            failed[seed] = str(exc)
+            continue
+        used.append(seed)
         data = _run_or_load(case, seed, packing, out, progress)
         thermo = data["thermo"]
         health.append((float(np.max(thermo["max_overlap"])),
                        float(np.max(np.abs(thermo["drift"]))), data["parameters"]))
         profiles.append(profile_of_run(data, spacing=grain_spacing(packing), skip=skip))
         packings.append(packing)
+    if not used:
+        raise RuntimeError(f"case {case.label!r}: no seed could be prepared: {failed}")
     # a common grid: the first seed's bins (the same lattice for every seed of a hexagonal
     # case; jammed packings differ in length, hence the interpolation)
     first = profiles[0]
@@ -282,11 +295,11 @@ def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAUL
     energy = _energy(case, profiles, packings, grid, result)
     u = case.impact_speed
     summary = dict(
-        label=case.label, parameters=dict(case.parameters, impact_speed=u,
-                                          seeds=list(case.seeds), n=packings[0].n,
-                                          dt=health[0][2]["dt"], steps=health[0][2]["steps"],
-                                          platform=health[0][2]["platform"],
-                                          precision=health[0][2]["precision"]),
+        label=case.label, failed_seeds=failed,
+        parameters=dict(case.parameters, impact_speed=u, seeds=used, n=packings[0].n,
+                        dt=health[0][2]["dt"], steps=health[0][2]["steps"],
+                        platform=health[0][2]["platform"],
+                        precision=health[0][2]["precision"]),
         mass_std=float(np.mean([p.masses.std() for p in packings])),
         max_overlap=max(h[0] for h in health), energy_drift=max(h[1] for h in health),
         model=result.regimes.model, crossover=result.regimes.crossover,

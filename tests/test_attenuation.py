@@ -133,3 +133,22 @@ def test_study_reuses_complete_runs_and_redoes_changed_ones(strong_disorder):
     longer = dataclasses.replace(case, seeds=(0,), duration=case.duration + 5.0)
     run_case(longer, out)
     assert files[0].stat().st_mtime_ns != stamps[0]  # a different duration is a new run
+
+
+def test_a_seed_whose_packing_cannot_be_prepared_is_left_out_and_recorded(tmp_path):
+    from openmm_granular.jamming import JammingError
+
+    def make(seed):
+        if seed == 1:
+            raise JammingError("FIRE did not converge (a test)", None)
+        return g.hexagonal(60, 3, mass_disorder=0.1, seed=seed, room=(30.0, 20.0))
+
+    case = Case("flaky", make, 0.01, (0, 1), duration=g.run.crossing_time(make(0), 0.01),
+                interval=100, platform="CPU")
+    with pytest.warns(UserWarning, match="seed 1 left out"):
+        summary, profiles = run_case(case, tmp_path)
+    assert summary["parameters"]["seeds"] == [0] and len(profiles) == 1
+    assert "did not converge" in summary["failed_seeds"][1]
+    always = Case("never", lambda seed: make(1), 0.01, (1,), platform="CPU")
+    with pytest.raises(RuntimeError, match="no seed could be prepared"), pytest.warns(UserWarning):
+        run_case(always, tmp_path)
