@@ -63,14 +63,13 @@ def waterfall(ax, distance, time, vx, impact_speed, *, count=8, offset=0.35):
 
 
 def _range_line(ax, fit, grid, **style):
-    lo, hi = fit.x_range if hasattr(fit, "x_range") else fit["x_range"]
+    """A fit record (``Fit.as_dict``) drawn over its own range only."""
+    lo, hi = fit["x_range"]
     n = grid[(grid >= lo) & (grid <= hi)]
     ax.plot(n, _evaluate(fit, n), **style)
 
 
 def _evaluate(fit, n):
-    if callable(fit):
-        return fit(n)
     if fit["kind"] == "exponential":
         return fit["prefactor"] * np.exp(-fit["value"] * n)
     if fit["kind"] == "growth":
@@ -96,7 +95,7 @@ def amplitude_decay(ax_lin, ax_log, summary, *, label=None, color="C0"):
         ax.plot(grid, a, "-", color=color, lw=1.2, label=label)
         ax.fill_between(grid, a - err, a + err, color=color, alpha=0.25, lw=0)
         if fits["exponential"] is not None:
-            e = dict(fits["exponential"], prefactor=fits["exponential"]["prefactor"] / 1.0)
+            e = fits["exponential"]
             _range_line(ax, _scaled(e, summary), grid, color="k", ls="--", lw=1)
             energy = summary.get("energy") or {}
             if "model_rate" in energy:
