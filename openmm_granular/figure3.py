@@ -59,7 +59,7 @@ KEYS = dict(n=int, aspect=float, fragile_pressure=float, compressed_pressure=flo
             energy_factors=list, duration=float, timestep_divisor=float, interval=int,
             current_interval=int, n_max=int, segment=int, k_max=float, platform=str,
             cache=str, shear_strain=float, shear_steps=int, max_overlap=float,
-            force_tolerance=float)
+            fragile_force_tolerance=float)
 
 #: The paper's claims about the fluctuating state, and the theory's numbers.
 CLAIMS = dict(
@@ -158,9 +158,11 @@ def study(p, out):
     """Every state of the Fig. 3 study; the summary dict (see the module docstring)."""
     cache = out / p["cache"]
     fragile = jammed(p["n"], p["fragile_pressure"], aspect=p["aspect"], seed=p["seed"],
-                     cache=cache, force_tolerance=p["force_tolerance"])
+                     cache=cache, force_tolerance=p["fragile_force_tolerance"])
+    # the compressed packing keeps the default 1e-6 P σ: its modulus at rest is measured
+    # from stress changes γG ~ 1e-4, which residual forces of 1e-4 P σ would drown
     compressed = jammed(p["n"], p["compressed_pressure"], aspect=p["aspect"], seed=p["seed"],
-                        cache=cache, force_tolerance=p["force_tolerance"])
+                        cache=cache)
     e_pc = float(compressed.params["energy_per_grain"] * compressed.n)
     bins = Bins.covering(fragile, 1.0)
     states, analyses = [], {}

@@ -123,9 +123,10 @@ class StepStrain:
     modulus, error : float
         G and its one-standard-deviation uncertainty, in K/σ².
     affine : float
-        The instantaneous jump -(σ_xy(first report after) - σ_xy(last before))/γ, K/σ²:
-        the affine (Born) modulus before any non-affine relaxation; G < G_affine, and
-        a G falling with γ marks plastic rearrangements (leave the linear regime).
+        The instantaneous jump -(σ_xy(just after the step) - σ_xy(last report before))/γ,
+        K/σ²: the affine response before any non-affine relaxation (the last report
+        before is up to ``interval`` steps earlier, so in a hot state it carries that
+        much noise); a G far below it, or falling with γ, marks rearrangements.
     """
 
     time: np.ndarray
@@ -197,12 +198,15 @@ def step_strain(simulation, packing, gamma, *, before, after, interval, law=None
     strain_time = float(t0[-1]) if t0.size else 0.0
     context.setPeriodicBoxVectors(a, openmm.Vec3(gamma * box[1], box[1], 0.0), c)
     context.setPositions(x)
+    # the affine response: the sheared configuration at the instant of the step
+    now = read_state(simulation)
+    affine = -(shear_stress(now.positions, now.velocities, packing.masses, packing.radii, box,
+                            gamma, law) - s0[-1]) / gamma
     t1, s1 = record(after, gamma)
     keep = t1 > strain_time + settle * simulation.integrator.getStepSize()._value
     mean0, err0 = block_average(s0, blocks=blocks)
     mean1, err1 = block_average(s1[keep], blocks=blocks)
     modulus = -(mean1 - mean0) / gamma
     error = float(np.hypot(err0, err1) / abs(gamma))
-    affine = -(s1[0] - s0[-1]) / gamma
     return StepStrain(np.concatenate([t0, t1]), np.concatenate([s0, s1]), strain_time,
                       gamma, float(modulus), error, float(affine))
