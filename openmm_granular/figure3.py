@@ -45,7 +45,7 @@ from .fluid import analyse, remove_drift
 from .impulse import Bins, impulse_velocities
 from .integrators import default_timestep
 from .jamming import jammed
-from .run import run_impulse
+from .run import complete_run, run_impulse
 from .runfile import load_run
 from .shear import step_strain
 from .simulation import make_simulation, set_velocities
@@ -98,16 +98,11 @@ def _run(label, packing, speed, p, out):
     path = out / "runs" / f"{label}.h5"
     dt = default_timestep(speed, packing.masses) * 300.0 / p["timestep_divisor"]
     steps = int(np.ceil(p["duration"] / dt))
-    if path.exists():
-        try:
-            data = load_run(path)
-            q = data["parameters"]
-            if (data["attrs"].get("complete") and q["impact_speed"] == speed
-                    and q["steps"] == steps and q["n_max"] == p["n_max"]
-                    and np.array_equal(data["packing"].positions, packing.positions)):
-                return data
-        except (OSError, ValueError, KeyError):
-            pass
+    data = complete_run(path, packing, impact_speed=float(speed), steps=steps, dt=float(dt),
+                        n_max=p["n_max"], current_interval=p["current_interval"],
+                        platform=p["platform"], remove_drift=True)
+    if data is not None:
+        return data
     path.parent.mkdir(parents=True, exist_ok=True)
     run = run_impulse(packing, speed, steps=steps, dt=dt, interval=p["interval"],
                       n_max=p["n_max"], current_interval=p["current_interval"],

@@ -90,6 +90,46 @@ def crossing_time(packing, impact_speed):
     return span / float(nesterenko_speed(impact_speed))
 
 
+def complete_run(path, packing, **parameters):
+    """A run file to reuse: complete, of this packing, made with these parameters; else None.
+
+    Parameters
+    ----------
+    path : str or Path
+        The run file (absent, unreadable or incomplete: None).
+    packing : Packing
+        Must equal the stored one (positions, radii, masses).
+    **parameters
+        Run parameters (as :func:`run_impulse` records them) that must match; floats to
+        a relative 1e-12.
+
+    Returns
+    -------
+    dict or None
+        :func:`~openmm_granular.runfile.load_run` of the file.
+    """
+    path = Path(path)
+    if not path.exists():
+        return None
+    try:
+        data = load_run(path)
+    except (OSError, ValueError, KeyError):
+        return None
+    stored, q = data["packing"], data["parameters"]
+    if not (data["attrs"].get("complete") and stored.n == packing.n
+            and all(np.array_equal(getattr(stored, a), getattr(packing, a))
+                    for a in ("positions", "radii", "masses"))):
+        return None
+    for key, value in parameters.items():
+        have = q.get(key)
+        if isinstance(value, float) and isinstance(have, (int, float)):
+            if not np.isclose(have, value, rtol=1e-12, atol=0):
+                return None
+        elif have != value:
+            return None
+    return data
+
+
 def checkpoint_path(output):
     """The checkpoint file beside a run file: ``<output>.chk``."""
     output = Path(output)

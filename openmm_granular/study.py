@@ -38,7 +38,8 @@ from .ensemble import combined_error, ensemble_mean, mean_and_error, on_grid
 from .fits import fit_arrival_times, fit_exponential, fit_power_law
 from .jamming import JammingError
 from .lattices import grain_spacing, lanes
-from .run import run_impulse
+from .integrators import default_timestep
+from .run import complete_run, run_impulse
 from .runfile import load_run
 from .theory import (SHOCK_DECAY_EXPONENT, SHOCK_TIME_EXPONENT, collision_model_energy,
                      ratio_variance)
@@ -89,30 +90,20 @@ class Case:
     parameters: dict = field(default_factory=dict)
 
 
-def _matches(data, case, packing):
-    """Whether a stored run is this case's run for this packing (else it is redone)."""
-    p, stored = data["parameters"], data["packing"]
-    duration = p["steps"] * p["dt"]
-    return (bool(data["attrs"].get("complete"))
-            and p["impact_speed"] == case.impact_speed and p["platform"] == case.platform
-            and (case.interval is None or p["interval"] == case.interval)
-            and (case.duration is None or abs(duration - case.duration) <= p["dt"])
-            and stored.n == packing.n and np.array_equal(stored.masses, packing.masses)
-            and np.array_equal(stored.positions, packing.positions))
-
-
 def _run_or_load(case, seed, packing, out, progress):
     """The seed's run file, reused when complete and made with the same parameters."""
     path = Path(out) / f"{case.label}-seed{seed}.h5"
-    if path.exists():
-        try:
-            data = load_run(path)
-            if _matches(data, case, packing):
-                return data
-        except (OSError, ValueError, KeyError):
-            pass
-    spacing = grain_spacing(packing)
-    bins = _bins(packing, spacing)
+    bins = _bins(packing, grain_spacing(packing))
+    dt = default_timestep(case.impact_speed, packing.masses)
+    expected = dict(impact_speed=float(case.impact_speed), platform=case.platform,
+                    dt=float(dt), bin_width=float(bins.width))
+    if case.interval is not None:
+        expected["interval"] = case.interval
+    if case.duration is not None:
+        expected["steps"] = int(np.ceil(case.duration / dt))
+    data = complete_run(path, packing, **expected)
+    if data is not None:
+        return data
     run = run_impulse(packing, case.impact_speed, duration=case.duration,
                       interval=case.interval, platform=case.platform, bins=bins,
                       output=path, overwrite=True, progress=progress)
