@@ -15,24 +15,30 @@ files under ``<out>/runs`` (reused when complete, so the four reuse one another'
 3. Each run: the impulse, drift removed, in the periodic box; the fluctuating state from
    the disintegration time on (:func:`~openmm_granular.fluid.disintegration_time`);
    pressure and granular temperature (block averages), the current spectra and their
-   peaks (:func:`~openmm_granular.fluid.analyse`), and a step strain from the last
-   state (:func:`~openmm_granular.shear.step_strain`).  The compressed packing gets the
-   same treatment with the f = 1 energy, and a step strain as prepared (at rest): the
-   compressed solid's static modulus, the reference for "zero".  The strain must stay in
-   the linear regime: on the N = 256 compressed packing (no damping) G falls from 0.10
-   at γ = 1e-3 to ~0 at γ >= 5e-3 (plastic rearrangements; the affine jump stays 0.31);
-   every state records its affine modulus beside G.
+   peaks (:func:`~openmm_granular.fluid.analyse`), and a square-wave strain from the
+   last state (:func:`~openmm_granular.shear.square_strain`: the strain switched
+   0, γ, 0, … ``shear_cycles`` times, ``shear_half_period`` τ at each; a lock-in version
+   of the step strain, since one step's jump γG drowns in a hot state's σ_xy noise: on
+   the N = 256 quick state one step of γ = 1e-3 gave G = 0.09 ± 0.24).  The compressed
+   packing gets the same treatment with the f = 1 energy, and a square wave as prepared
+   (at rest, γ = ``rest_shear_strain``): the compressed solid's static modulus, the
+   reference for "zero".  That strain must stay in the linear regime: on the N = 256
+   compressed packing (no damping) one step's G falls from 0.10 at γ = 1e-3 to ~0 at
+   γ >= 5e-3 (plastic rearrangements; the affine jump stays 0.31).  Every state records
+   its affine modulus and its stress relaxation modulus G(t) beside G: a solid's G(t)
+   settles at G, a fluid's decays to 0.
 
 Outputs: ``<out>/<name>.json`` (every number, its error, the paper's claim and the
 verdict) and ``<out>/<name>.png``: fig3a the map of P_l(k, ω); fig3b the dispersion of
 both states and c_L against E_SW; fig3c the half-width Γ_L(k) with the 5/3 and 3/2
-lines; fluid_state the pressure against E_SW and the shear moduli.
+lines; fluid_state the pressure against E_SW, the shear moduli and G(t).
 
 Reduced units throughout: σ, m, K, τ; energies in K, pressures and moduli in K/σ².
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import replace
 from pathlib import Path
 
@@ -47,7 +53,7 @@ from .integrators import default_timestep
 from .jamming import jammed
 from .run import complete_run, run_impulse
 from .runfile import load_run
-from .shear import step_strain
+from .shear import load_square_strain, save_square_strain, square_strain
 from .simulation import make_simulation, set_velocities
 from .spectra import HALF_WIDTH_EXPONENTS, longitudinal, power_spectrum
 from .study import verdict
@@ -58,7 +64,8 @@ __all__ = ["KEYS", "injected_energy", "impact_speed_for", "study", "main"]
 KEYS = dict(n=int, aspect=float, fragile_pressure=float, compressed_pressure=float, seed=int,
             energy_factors=list, duration=float, timestep_divisor=float, interval=int,
             current_interval=int, n_max=int, segment=int, k_max=float, platform=str,
-            cache=str, shear_strain=float, shear_steps=int, max_overlap=float,
+            cache=str, shear_strain=float, rest_shear_strain=float, shear_half_period=float,
+            shear_cycles=int, shear_interval=int, max_overlap=float,
             fragile_force_tolerance=float)
 
 #: The paper's claims about the fluctuating state, and the theory's numbers.
@@ -111,13 +118,36 @@ def _run(label, packing, speed, p, out):
     return load_run(run.path)
 
 
-def _shear(packing, velocities, dt, p):
-    """Step strain from a state (positions in ``packing``): G of that state."""
-    simulation = make_simulation(packing, dt=dt, platform=p["platform"], max_overlap=1.0)
-    set_velocities(simulation, velocities)
-    steps = p["shear_steps"]
-    return step_strain(simulation, packing, p["shear_strain"], before=steps, after=steps,
-                       interval=max(1, steps // 200), settle=steps // 5)
+def _shear(path, packing, velocities, dt, p, gamma):
+    """Square-wave strain from a state (positions in ``packing``): G of that state and G(t).
+
+    Saved to ``path`` and reused when made from the same state with the same parameters
+    (the four Fig. 3 protocols share it).
+    """
+    interval = p["shear_interval"]
+    half = interval * max(2, int(round(p["shear_half_period"] / (dt * interval))))
+    velocities = np.asarray(velocities, float)
+    state = hashlib.sha1(b"".join(np.ascontiguousarray(q, float).tobytes() for q in (
+        packing.positions, velocities, packing.masses, packing.radii))).hexdigest()
+    key = dict(state=state, gamma=float(gamma), half_period=half, cycles=p["shear_cycles"],
+               interval=interval, dt=float(dt), platform=p["platform"])
+    result = load_square_strain(path, **key)
+    if result is None:
+        simulation = make_simulation(packing, dt=dt, platform=p["platform"], max_overlap=1.0)
+        set_velocities(simulation, velocities)
+        result = square_strain(simulation, packing, gamma, half_period=half,
+                               cycles=p["shear_cycles"], interval=interval, settle=half // 5)
+        save_square_strain(result, path, **key)
+    return result
+
+
+def _shear_record(shear):
+    """The JSON-ready numbers of a square-wave strain."""
+    return dict(shear_modulus=[shear.modulus, shear.error], shear_strain=shear.gamma,
+                affine_modulus=shear.affine, shear_half_period=shear.half_period,
+                shear_switches=shear.switches,
+                relaxation=dict(time=shear.relaxation_time, modulus=shear.relaxation,
+                                error=shear.relaxation_error))
 
 
 def _state(label, packing, energy, bins, p, out):
@@ -125,16 +155,16 @@ def _state(label, packing, energy, bins, p, out):
     speed = impact_speed_for(packing, energy, bins)
     data = _run(label, packing, speed, p, out)
     result = analyse(data, segment=p["segment"], k_max=p["k_max"])
-    shear = _shear(_wrapped(data["packing"], data["final"]["positions"]),
-                   data["final"]["velocities"], data["parameters"]["dt"], p)
+    shear = _shear(out / "runs" / f"{label}-shear.h5",
+                   _wrapped(data["packing"], data["final"]["positions"]),
+                   data["final"]["velocities"], data["parameters"]["dt"], p, p["shear_strain"])
     thermo = data["thermo"]
     record = dict(label=label, impact_speed=speed, injected_energy=energy,
                   max_overlap=float(np.max(thermo["max_overlap"])),
                   energy_drift=float(np.max(np.abs(thermo["drift"]))),
                   dt=data["parameters"]["dt"], t_start=result["t_start"],
                   pressure=list(result["pressure"]), temperature=list(result["temperature"]),
-                  shear_modulus=[shear.modulus, shear.error], shear_strain=shear.gamma,
-                  affine_modulus=shear.affine)
+                  **_shear_record(shear))
     for branch in ("longitudinal", "transverse"):
         r, d = result[branch], result[branch]["dispersion"]
         record[branch] = dict(
@@ -171,12 +201,12 @@ def study(p, out):
     record["energy_factor"] = 1.0
     analyses[record["label"]] = (data, result)
     # the compressed solid as prepared (at rest, in force balance): its static modulus
-    solid = _shear(compressed, np.zeros((compressed.n, 2)), data["parameters"]["dt"], p)
+    solid = _shear(out / "runs" / "compressed-rest-shear.h5", compressed,
+                   np.zeros((compressed.n, 2)), data["parameters"]["dt"], p,
+                   p["rest_shear_strain"])
     summary = dict(parameters=p, E_PC=e_pc, phi_fragile=fragile.params["phi"],
                    phi_compressed=compressed.params["phi"], fragile=states,
-                   compressed=record, compressed_at_rest=dict(
-                       shear_modulus=[solid.modulus, solid.error], shear_strain=solid.gamma,
-                       affine_modulus=solid.affine),
+                   compressed=record, compressed_at_rest=_shear_record(solid),
                    claims=CLAIMS)
     summary["measured"] = _claims(summary)
     return summary, analyses
@@ -291,7 +321,7 @@ def _figure(name, summary, analyses, path):
         ax.set_ylabel(r"half-width $\Gamma_l$ (1/τ)")
         ax.legend(fontsize=7)
     else:
-        fig, (ax, bar) = plt.subplots(1, 2, figsize=(10, 4))
+        fig, (ax, bar, relax) = plt.subplots(1, 3, figsize=(15, 4))
         e = np.array([r["injected_energy"] for r in states])
         pr = np.array([r["pressure"] for r in states])
         ax.errorbar(e, pr[:, 0], yerr=pr[:, 1], fmt="ko", label="fluctuating state")
@@ -301,6 +331,7 @@ def _figure(name, summary, analyses, path):
                     label=f"fit: P ∝ E^{m['value']:.2f} ± {m['error']:.2f}")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.xaxis.set_minor_formatter(plt.NullFormatter())  # minor labels collide
         ax.set_xlabel("injected energy E_SW (K)")
         ax.set_ylabel("pressure (K/σ²)")
         ax.legend(fontsize=7)
@@ -314,6 +345,20 @@ def _figure(name, summary, analyses, path):
         bar.set_ylabel("shear modulus G (K/σ²)")
         bar.set_title(f"G_fluid: {summary['measured']['shear_modulus']['verdict']} with 0",
                       fontsize=9)
+        for r, color, label in ((main, "C0", "fluctuating"),
+                                (summary["compressed"], "C1", "compressed, same E_SW"),
+                                (summary["compressed_at_rest"], "C2", "compressed at rest")):
+            q = r["relaxation"]
+            t, gt, err = (np.asarray(q[key], float) for key in ("time", "modulus", "error"))
+            relax.plot(t, gt, color=color, label=f"{label} (γ = {r['shear_strain']:g})")
+            relax.fill_between(t, gt - err, gt + err, color=color, alpha=0.25, lw=0)
+        relax.axhline(0, color="k", lw=0.8)
+        relax.set_xscale("log")
+        relax.set_xlabel("time since the strain switched (τ)")
+        relax.set_ylabel(r"$G(t) = -\langle\Delta\sigma_{xy}(t)\rangle/\Delta\gamma$ (K/σ²)")
+        relax.set_title(f"stress relaxation, mean of {main['shear_switches']} switches "
+                        f"(band: ±1 s.e.)", fontsize=9)
+        relax.legend(fontsize=7)
     save(fig, path)
 
 

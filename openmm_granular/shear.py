@@ -22,7 +22,8 @@ Reduced units: σ, m, K, τ; stresses and G in K/σ².
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from pathlib import Path
 
 import numpy as np
 
@@ -31,7 +32,8 @@ from .fluid import block_average
 from .observables import stress_tensor
 from .simulation import read_state
 
-__all__ = ["check_shear", "sheared_contacts", "shear_stress", "StepStrain", "step_strain"]
+__all__ = ["check_shear", "sheared_contacts", "shear_stress", "StepStrain", "step_strain",
+           "SquareStrain", "square_strain", "save_square_strain", "load_square_strain"]
 
 
 def check_shear(box, gamma):
@@ -138,6 +140,51 @@ class StepStrain:
     affine: float = float("nan")
 
 
+def _recorder(simulation, packing, law, interval):
+    """A function ``record(steps, gamma)``: σ_xy every ``interval`` steps while it runs."""
+    def record(steps, gamma):
+        times, values = [], []
+        for _ in range(steps // interval):
+            simulation.step(interval)
+            s = read_state(simulation)
+            times.append(s.time)
+            values.append(shear_stress(s.positions, s.velocities, packing.masses,
+                                       packing.radii, packing.box, gamma, law))
+        return np.array(times), np.array(values)
+
+    return record
+
+
+def _shear_box(simulation, packing, old, new):
+    """Take the context from shear ``old`` to ``new``: box tilted, positions mapped affinely.
+
+    x → x + (new - old) y maps every periodic image of the old box onto the same image of
+    the new one, so OpenMM's unwrapped positions can be mapped as they are.
+    """
+    import openmm
+
+    context = simulation.context
+    state = context.getState(getPositions=True)
+    a, _, c = state.getPeriodicBoxVectors(asNumpy=True)
+    x = state.getPositions(asNumpy=True).value_in_unit(openmm.unit.nanometer).copy()
+    x[:, 0] += (new - old) * x[:, 1]
+    ly = float(packing.box[1])
+    context.setPeriodicBoxVectors(a, openmm.Vec3(new * ly, ly, 0.0), c)
+    context.setPositions(x)
+
+
+def _check_steps(**steps):
+    for name, value in steps.items():
+        if int(value) != value or value < 1:
+            raise ValueError(f"{name}={value!r} must be a number of steps >= 1")
+
+
+def _check_box(packing, gamma):
+    if not all(packing.periodic):
+        raise ValueError("a strain through the box needs a packing periodic in x and y")
+    return check_shear(packing.box, gamma)
+
+
 def step_strain(simulation, packing, gamma, *, before, after, interval, law=None,
                 settle=0, blocks=5):
     """Record σ_xy, shear the box by γ, record again; G from the jump.
@@ -145,7 +192,8 @@ def step_strain(simulation, packing, gamma, *, before, after, interval, law=None
     Parameters
     ----------
     simulation : openmm.app.Simulation
-        Of ``packing`` (fully periodic), at any state (e.g. the fluctuating state).
+        Of ``packing`` (fully periodic, unsheared), at any state (e.g. the fluctuating
+        state).
     packing : Packing
     gamma : float
         The step strain (small: 1e-3…1e-2).
@@ -164,40 +212,18 @@ def step_strain(simulation, packing, gamma, *, before, after, interval, law=None
     -------
     StepStrain
     """
-    import openmm
-
     from .forces import contact_law
 
-    if not all(packing.periodic):
-        raise ValueError("a step strain through the box needs a packing periodic in x and y")
-    gamma = check_shear(packing.box, gamma)
-    for name, value in (("before", before), ("after", after), ("interval", interval)):
-        if int(value) != value or value < 1:
-            raise ValueError(f"{name}={value!r} must be a number of steps >= 1")
+    gamma = _check_box(packing, gamma)
+    _check_steps(before=before, after=after, interval=interval)
     if settle >= after:
         raise ValueError(f"settle={settle} must be shorter than after={after} steps")
     law = law or contact_law(simulation.system)
     box = packing.box
-
-    def record(steps, shear):
-        times, values = [], []
-        for _ in range(steps // interval):
-            simulation.step(interval)
-            s = read_state(simulation)
-            times.append(s.time)
-            values.append(shear_stress(s.positions, s.velocities, packing.masses,
-                                       packing.radii, box, shear, law))
-        return np.array(times), np.array(values)
-
+    record = _recorder(simulation, packing, law, interval)
     t0, s0 = record(before, 0.0)
-    context = simulation.context
-    state = context.getState(getPositions=True)
-    a, b, c = state.getPeriodicBoxVectors(asNumpy=True)
-    x = state.getPositions(asNumpy=True).value_in_unit(openmm.unit.nanometer).copy()
-    x[:, 0] += gamma * x[:, 1]
     strain_time = float(t0[-1]) if t0.size else 0.0
-    context.setPeriodicBoxVectors(a, openmm.Vec3(gamma * box[1], box[1], 0.0), c)
-    context.setPositions(x)
+    _shear_box(simulation, packing, 0.0, gamma)
     # the affine response: the sheared configuration at the instant of the step
     now = read_state(simulation)
     affine = -(shear_stress(now.positions, now.velocities, packing.masses, packing.radii, box,
@@ -210,3 +236,168 @@ def step_strain(simulation, packing, gamma, *, before, after, interval, law=None
     error = float(np.hypot(err0, err1) / abs(gamma))
     return StepStrain(np.concatenate([t0, t1]), np.concatenate([s0, s1]), strain_time,
                       gamma, float(modulus), error, float(affine))
+
+
+@dataclass(frozen=True)
+class SquareStrain:
+    """A square-wave (lock-in) strain measurement: the strain switched 0, γ, 0, γ, …, 0.
+
+    Attributes
+    ----------
+    time, stress, strain : ndarray
+        Every report: time (τ), σ_xy (K/σ², positive in compression) and the strain then.
+    gamma : float
+    half_period : float
+        τ spent at each strain.
+    modulus, error : float
+        G at this switching period and its one-standard-deviation uncertainty, K/σ².
+    relaxation_time, relaxation : ndarray
+        The stress relaxation modulus G(t) = -⟨Δσ_xy(t)⟩/Δγ, averaged over every switch
+        (time since the switch, τ; modulus, K/σ²): for a solid it settles at G, for a
+        fluid it decays to 0 within its Maxwell time.
+    relaxation_error : ndarray
+        Its standard error over the switches.
+    affine : float
+        G(t) at the first report after a switch (K/σ²).
+    switches : int
+    """
+
+    time: np.ndarray
+    stress: np.ndarray
+    strain: np.ndarray
+    gamma: float
+    half_period: float
+    modulus: float
+    error: float
+    relaxation_time: np.ndarray
+    relaxation: np.ndarray
+    relaxation_error: np.ndarray
+    affine: float
+    switches: int
+
+
+def square_strain(simulation, packing, gamma, *, half_period, cycles, interval, settle=0,
+                  law=None):
+    """G by a square-wave strain: a lock-in version of the step strain.
+
+    A fluctuating state's σ_xy noise can swamp the jump γG of one step.  Here the strain
+    is switched 0 → γ → 0 → … ``cycles`` times (2 ``cycles`` + 1 half-periods, starting
+    and ending at 0), and the mean σ_xy of each half-period (its first ``settle`` steps
+    left out) is fitted by least squares as
+
+        h_i = a + b t_i - G γ s_i,      s_i = 1 when strained, 0 when not,
+
+    so a slow drift of the state (it heats by ½ G_∞ γ² V at every switch) drops out.  The
+    half-period means are taken as independent (each half-period must be longer than the
+    stress correlation time); the error of G is the least-squares standard error with the
+    residual scatter.  G is the modulus at the switching period: a solid's static modulus
+    when the half-period exceeds its transients, 0 for a fluid whose Maxwell time is
+    shorter than the half-period.
+
+    Parameters
+    ----------
+    simulation : openmm.app.Simulation
+        Of ``packing`` (fully periodic, unsheared), at any state.
+    packing : Packing
+    gamma : float
+        Strain amplitude, within OpenMM's reduced box form (:func:`check_shear`).
+    half_period : int
+        Steps at each strain (a multiple of ``interval``).
+    cycles : int
+        Strained half-periods (>= 2).
+    interval : int
+        Steps between stress reports.
+    settle : int
+        Steps after each switch left out of the half-period means.
+    law : ContactLaw, optional
+        Default: read from the simulation's system.
+
+    Returns
+    -------
+    SquareStrain
+    """
+    from .forces import contact_law
+
+    gamma = _check_box(packing, gamma)
+    _check_steps(half_period=half_period, interval=interval)
+    if int(cycles) != cycles or cycles < 2:
+        raise ValueError(f"cycles={cycles!r} must be an integer >= 2")
+    if half_period % interval:
+        raise ValueError(f"half_period={half_period} must be a multiple of interval={interval}")
+    if not 0 <= settle < half_period - interval:
+        raise ValueError(f"settle={settle} must be in [0, half_period - interval = "
+                         f"{half_period - interval}) steps")
+    law = law or contact_law(simulation.system)
+    record = _recorder(simulation, packing, law, interval)
+    dt = simulation.integrator.getStepSize()._value
+    strains = [gamma * (i % 2) for i in range(2 * int(cycles) + 1)]
+    times, stresses = [], []
+    previous = 0.0
+    for strain in strains:
+        if strain != previous:
+            _shear_box(simulation, packing, previous, strain)
+            previous = strain
+        t, s = record(half_period, strain)
+        times.append(t)
+        stresses.append(s)
+    times, stresses = np.array(times), np.array(stresses)  # (halves, reports)
+    keep = (np.arange(1, times.shape[1] + 1) * interval) > settle
+    means = stresses[:, keep].mean(axis=1)
+    s = np.array(strains) / gamma
+    design = np.column_stack([np.ones_like(s), times.mean(axis=1), s])
+    coef, *_ = np.linalg.lstsq(design, means, rcond=None)
+    residual = means - design @ coef
+    dof = len(means) - design.shape[1]
+    covariance = np.linalg.inv(design.T @ design) * (residual @ residual) / max(dof, 1)
+    modulus = -coef[2] / gamma
+    error = float(np.sqrt(covariance[2, 2]) / abs(gamma))
+    # G(t) after each switch: the change from the mean of the half-period before
+    signs = np.diff(s)  # +1 switching on, -1 off
+    response = -(stresses[1:] - means[:-1, None]) / (signs[:, None] * gamma)
+    since = (np.arange(1, times.shape[1] + 1) * interval) * dt
+    relaxation = response.mean(axis=0)
+    spread = response.std(axis=0, ddof=1) / np.sqrt(len(response))
+    return SquareStrain(times.ravel(), stresses.ravel(), np.repeat(strains, times.shape[1]),
+                        gamma, half_period * dt, float(modulus), error, since, relaxation,
+                        spread, float(relaxation[0]), len(response))
+
+
+def save_square_strain(result, path, **attrs):
+    """Write a :class:`SquareStrain` to HDF5 (arrays as datasets, scalars and ``attrs`` as
+    attributes); written to a temporary file and renamed, so a kill leaves no half file."""
+    import os
+
+    import h5py
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(path.name + ".partial")
+    with h5py.File(partial, "w") as f:
+        for field in fields(result):
+            value = getattr(result, field.name)
+            if isinstance(value, np.ndarray):
+                f.create_dataset(field.name, data=value)
+            else:
+                f.attrs[field.name] = value
+        for key, value in attrs.items():
+            f.attrs[f"key_{key}"] = value
+    os.replace(partial, path)
+    return path
+
+
+def load_square_strain(path, **attrs):
+    """A :class:`SquareStrain` saved by :func:`save_square_strain` with these ``attrs``;
+    None when the file is absent or was made with other ones."""
+    import h5py
+
+    path = Path(path)
+    if not path.exists():
+        return None
+    with h5py.File(path, "r") as f:
+        for key, value in attrs.items():
+            have = f.attrs.get(f"key_{key}")
+            if have is None or not np.array_equal(have, value):
+                return None
+        values = {field.name: (f[field.name][()] if field.name in f
+                               else f.attrs[field.name].item()) for field in fields(SquareStrain)}
+    return SquareStrain(**values)

@@ -185,6 +185,8 @@ def test_fluid_state_quick(tmp_path):
     for state in record["fragile"] + [record["compressed"]]:
         assert state["pressure"][0] > 0 and state["pressure"][1] > 0
         assert math.isfinite(state["shear_modulus"][0]) and state["shear_modulus"][1] > 0
+        relaxation = state["relaxation"]
+        assert len(relaxation["time"]) == len(relaxation["modulus"]) > 10
     g_solid, error = record["compressed_at_rest"]["shear_modulus"]
     assert g_solid > 5 * error  # the compressed solid keeps a modulus
     measured = record["measured"]

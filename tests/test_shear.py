@@ -5,7 +5,8 @@ import pytest
 
 import openmm_granular as g
 from openmm_granular.jamming import jammed
-from openmm_granular.shear import sheared_contacts, step_strain
+from openmm_granular.shear import (load_square_strain, save_square_strain, sheared_contacts,
+                                  square_strain, step_strain)
 from openmm_granular.theory import lattice_frequencies
 
 
@@ -46,14 +47,7 @@ def test_jammed_solid_keeps_a_shear_modulus_and_a_gas_does_not():
                     settle=1000)
     assert G.modulus > 5 * G.error > 0  # measured 0.173 ± 0.003 K/σ²
 
-    # a dilute gas (φ ≈ 0.4): a lattice spread to 1.5 σ spacing, then stirred
-    lattice = g.hexagonal(16, 12, periodic_x=True)
-    gas = g.Packing(1.5 * lattice.positions, lattice.radii, lattice.masses,
-                    1.5 * lattice.box, (True, True), "gas")
-    simulation = g.make_simulation(gas, dt=0.01, platform="CPU")
-    v = 0.01 * rng.standard_normal((gas.n, 2))
-    g.set_velocities(simulation, v - v.mean(axis=0))
-    simulation.step(20000)
+    gas, simulation = _stirred_gas(rng)
     G = step_strain(simulation, gas, 0.01, before=20000, after=20000, interval=100,
                     settle=2000)
     assert G.error > 0 and abs(G.modulus) < 3 * G.error
@@ -68,3 +62,61 @@ def test_step_strain_errors():
     with pytest.raises(ValueError, match="periodic in x and y"):
         step_strain(g.make_simulation(open_packing, dt=0.01), open_packing, 0.01, before=10,
                     after=10, interval=5)
+
+
+def _stirred_gas(rng, temperature_speed=0.01):
+    """A dilute gas (φ ≈ 0.4): a lattice spread to 1.5 σ spacing, then stirred."""
+    lattice = g.hexagonal(16, 12, periodic_x=True)
+    gas = g.Packing(1.5 * lattice.positions, lattice.radii, lattice.masses,
+                    1.5 * lattice.box, (True, True), "gas")
+    simulation = g.make_simulation(gas, dt=0.01, platform="CPU")
+    v = temperature_speed * rng.standard_normal((gas.n, 2))
+    g.set_velocities(simulation, v - v.mean(axis=0))
+    simulation.step(5000)
+    return gas, simulation
+
+
+def test_square_wave_strain_tells_a_solid_from_a_gas():
+    """The lock-in strain: G > 0 for the jammed solid, 0 for the gas, G(t) reported."""
+    rng = np.random.default_rng(1)
+    solid = jammed(256, 0.1, seed=2)
+    simulation = g.make_simulation(solid, dt=0.01, platform="CPU", max_overlap=0.2)
+    v = 1e-3 * rng.standard_normal((solid.n, 2))
+    g.set_velocities(simulation, v - v.mean(axis=0))
+    G = square_strain(simulation, solid, 1e-3, half_period=1000, cycles=3, interval=50,
+                      settle=200)
+    assert G.switches == 6 and G.relaxation.shape == G.relaxation_time.shape == (20,)
+    assert G.time.shape == G.stress.shape == G.strain.shape == (7 * 20,)
+    np.testing.assert_allclose(np.unique(G.strain), [0.0, 1e-3])
+    assert G.modulus > 5 * G.error > 0
+    assert G.affine > 0  # the instantaneous response of a solid resists the shear
+
+    gas, simulation = _stirred_gas(rng)
+    G = square_strain(simulation, gas, 0.01, half_period=1000, cycles=6, interval=50,
+                      settle=200)
+    assert G.error > 0 and abs(G.modulus) < 3 * G.error
+
+
+def test_square_wave_strain_errors():
+    p = g.hexagonal(10, 6, periodic_x=True, compression=0.01)
+    simulation = g.make_simulation(p, dt=0.05, platform="Reference")
+    with pytest.raises(ValueError, match="reduced form"):
+        square_strain(simulation, p, 1.0, half_period=10, cycles=2, interval=5)
+    with pytest.raises(ValueError, match="cycles"):
+        square_strain(simulation, p, 1e-3, half_period=10, cycles=1, interval=5)
+    with pytest.raises(ValueError, match="multiple of interval"):
+        square_strain(simulation, p, 1e-3, half_period=12, cycles=2, interval=5)
+    with pytest.raises(ValueError, match="settle"):
+        square_strain(simulation, p, 1e-3, half_period=10, cycles=2, interval=5, settle=8)
+
+
+def test_square_wave_strain_file_round_trip(tmp_path):
+    p = g.hexagonal(10, 6, periodic_x=True, compression=0.01)
+    simulation = g.make_simulation(p, dt=0.05, platform="Reference")
+    result = square_strain(simulation, p, 1e-3, half_period=10, cycles=2, interval=5)
+    path = save_square_strain(result, tmp_path / "s.h5", state="abc", gamma=1e-3)
+    again = load_square_strain(path, state="abc", gamma=1e-3)
+    assert again.modulus == result.modulus and again.switches == result.switches == 4
+    np.testing.assert_array_equal(again.relaxation, result.relaxation)
+    assert load_square_strain(path, state="abd", gamma=1e-3) is None
+    assert load_square_strain(tmp_path / "absent.h5", state="abc") is None
