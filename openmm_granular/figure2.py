@@ -333,5 +333,6 @@ def main(name, doc, config, argv=None, *, jammed_packing=False, inset=False):
     p = load(args.config, quick=args.quick, jammed_packing=jammed_packing)
     # the jammed packings' cache: relative paths are inside the output folder
     cases = (jammed_cases(p, args.out / p["cache"]) if jammed_packing else hexagonal_cases(p))
-    (run_inset if inset else run_protocol)(name, cases, p, args.out, quick=args.quick)
+    (run_inset if inset else run_protocol)(name, cases, p, args.out, quick=args.quick,
+                                           progress=True)
     return 0

@@ -109,12 +109,14 @@ def _run(label, packing, speed, p, out):
                         n_max=p["n_max"], current_interval=p["current_interval"],
                         platform=p["platform"], remove_drift=True)
     if data is not None:
+        protocol.say(f"{label}: reusing {path}")
         return data
     path.parent.mkdir(parents=True, exist_ok=True)
+    protocol.say(f"{label}: impulse U_p = {speed:.4g}, {steps} steps of dt = {dt:.4g} τ")
     run = run_impulse(packing, speed, steps=steps, dt=dt, interval=p["interval"],
                       n_max=p["n_max"], current_interval=p["current_interval"],
                       platform=p["platform"], remove_drift=True, output=path, overwrite=True,
-                      max_overlap=p["max_overlap"])
+                      max_overlap=p["max_overlap"], progress=True)
     return load_run(run.path)
 
 
@@ -133,6 +135,8 @@ def _shear(path, packing, velocities, dt, p, gamma):
                interval=interval, dt=float(dt), platform=p["platform"])
     result = load_square_strain(path, **key)
     if result is None:
+        protocol.say(f"{path.stem}: square-wave strain γ = {gamma:g}, "
+                     f"{2 * p['shear_cycles'] + 1} × {half} steps")
         simulation = make_simulation(packing, dt=dt, platform=p["platform"], max_overlap=1.0)
         set_velocities(simulation, velocities)
         result = square_strain(simulation, packing, gamma, half_period=half,
@@ -182,12 +186,14 @@ def _state(label, packing, energy, bins, p, out):
 def study(p, out):
     """Every state of the Fig. 3 study; the summary dict (see the module docstring)."""
     cache = out / p["cache"]
+    protocol.say(f"jamming N = {p['n']} at P = {p['fragile_pressure']:g} and "
+                 f"{p['compressed_pressure']:g} (cached in {cache})")
     fragile = jammed(p["n"], p["fragile_pressure"], aspect=p["aspect"], seed=p["seed"],
-                     cache=cache, force_tolerance=p["fragile_force_tolerance"])
+                     cache=cache, force_tolerance=p["fragile_force_tolerance"], progress=True)
     # the compressed packing keeps the default 1e-6 P σ: its modulus at rest is measured
     # from stress changes γG ~ 1e-4, which residual forces of 1e-4 P σ would drown
     compressed = jammed(p["n"], p["compressed_pressure"], aspect=p["aspect"], seed=p["seed"],
-                        cache=cache)
+                        cache=cache, progress=True)
     e_pc = float(compressed.params["energy_per_grain"] * compressed.n)
     bins = Bins.covering(fragile, 1.0)
     states, analyses = [], {}

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["load_parameters", "parser", "write_summary", "output_name"]
+__all__ = ["load_parameters", "parser", "write_summary", "output_name", "say"]
 
 
 def load_parameters(path, keys, *, table, quick=False, quick_table="quick"):
@@ -67,6 +67,14 @@ def parser(doc, config, out, *, quick_help="smaller sizes and fewer seeds, same 
     p.add_argument("--config", type=Path, default=config, help="parameter file (TOML)")
     p.add_argument("--out", type=Path, default=Path(out), help="output folder")
     return p
+
+
+def say(message):
+    """A progress line on stderr, with the wall-clock time (protocols run for hours)."""
+    import sys
+    import time
+
+    print(f"[{time.strftime('%H:%M:%S')}] {message}", file=sys.stderr, flush=True)
 
 
 def output_name(protocol, quick):

@@ -12,6 +12,12 @@ parts both included, the averages over time with block errors
 (:func:`~openmm_granular.fluid.block_average`).  A solid keeps a finite G; a fluid's
 stress relaxes back and G is consistent with 0.
 
+In a hot state one step's jump γG drowns in the σ_xy noise (N = 256 fluctuating state,
+γ = 1e-3: G = 0.09 ± 0.24).  :func:`square_strain` switches the strain 0, γ, 0, … many
+times and fits the half-period means (a lock-in at the switching period; N = 256, γ =
+1e-2, 40 cycles: error 0.01), and averages the response to every switch into the stress
+relaxation modulus G(t): for a solid it settles at G, for a fluid it decays to 0.
+
 The contacts of the sheared box are found in sheared coordinates (s, y) = (x - γ y, y),
 where the box is rectangular: a pair closer than r_c in real space is closer than
 r_c (1 + |γ|) along each sheared axis, so a cKDTree search with that (∞-norm) radius finds
@@ -28,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from .contacts import Contacts
+from .fits import effective_samples
 from .fluid import block_average
 from .observables import stress_tensor
 from .simulation import read_state
@@ -288,9 +295,10 @@ def square_strain(simulation, packing, gamma, *, half_period, cycles, interval, 
         h_i = a + b t_i - G γ s_i,      s_i = 1 when strained, 0 when not,
 
     so a slow drift of the state (it heats by ½ G_∞ γ² V at every switch) drops out.  The
-    half-period means are taken as independent (each half-period must be longer than the
-    stress correlation time); the error of G is the least-squares standard error with the
-    residual scatter.  G is the modulus at the switching period: a solid's static modulus
+    error of G is the least-squares standard error with the residual scatter, inflated by
+    √(n/n_eff) for the lag-1 autocorrelation of the residuals
+    (:func:`~openmm_granular.fits.effective_samples`: half-periods shorter than the
+    slowest stress fluctuations leave neighbouring means correlated).  G is the modulus at the switching period: a solid's static modulus
     when the half-period exceeds its transients, 0 for a fluid whose Maxwell time is
     shorter than the half-period.
 
@@ -350,7 +358,9 @@ def square_strain(simulation, packing, gamma, *, half_period, cycles, interval, 
     dof = len(means) - design.shape[1]
     covariance = np.linalg.inv(design.T @ design) * (residual @ residual) / max(dof, 1)
     modulus = -coef[2] / gamma
-    error = float(np.sqrt(covariance[2, 2]) / abs(gamma))
+    # half-period means still correlated (slow modes): the AR(1) inflation of the error
+    inflation = np.sqrt(len(residual) / effective_samples(residual))
+    error = float(inflation * np.sqrt(covariance[2, 2]) / abs(gamma))
     # G(t) after each switch: the change from the mean of the half-period before
     signs = np.diff(s)  # +1 switching on, -1 off
     response = -(stresses[1:] - means[:-1, None]) / (signs[:, None] * gamma)
