@@ -5,6 +5,9 @@
     openmm-granular impulse [options]   hit a packing with an impulse, write a run file
     openmm-granular resume RUN          continue an interrupted run from its checkpoint
     openmm-granular platforms           list the OpenMM platforms that load here
+    openmm-granular reproduce [options] every protocol of the paper, then the report
+    openmm-granular report DIR          rebuild the report from DIR without rerunning
+    openmm-granular render RUN          pictures (and an animation) of a run's grains
     openmm-granular --version
 
 User errors (a bad value, an unavailable platform, a time step beyond the stability
@@ -177,6 +180,50 @@ def _parser():
                             description="List the OpenMM platforms that loaded on this "
                             "machine, fastest first, with the precisions they compute in.")
     p.set_defaults(handler=_platforms)
+
+    p = commands.add_parser(
+        "reproduce", help="run every protocol of the paper and write the report",
+        description="Run the paper's protocols (Fig. 2a, its inset, 2b, 2c, the 1D appendix "
+        "checks, Fig. 3a-c, the fluid state, and snapshots of the grains) into DIR, skipping "
+        "those already complete there, then write DIR/report.md and DIR/report.html: each "
+        "claim of the paper beside our measurement. --quick (the default): about 15 min on "
+        "2 cores; --full: the paper's sizes, for a GPU or a cluster.")
+    size = p.add_mutually_exclusive_group()
+    size.add_argument("--quick", dest="quick", action="store_true", default=True,
+                      help="smaller systems, fewer seeds, same code (default)")
+    size.add_argument("--full", dest="quick", action="store_false",
+                      help="the paper's sizes (N = 4000, long records)")
+    p.add_argument("--out", default="reproduction", metavar="DIR",
+                   help="output folder (default: reproduction)")
+    p.add_argument("--platform", default=None, metavar="NAME",
+                   help="OpenMM platform for every protocol (default: each parameter file's)")
+    p.add_argument("--workers", type=_checked(int, lambda v: v >= 1, ">= 1"), default=1,
+                   metavar="N", help="protocol groups run at once, in separate processes")
+    p.add_argument("--only", default=None, metavar="LIST",
+                   help="comma-separated protocols, e.g. fig2a,fig3b (default: all)")
+    p.set_defaults(handler=_reproduce)
+
+    p = commands.add_parser(
+        "report", help="rebuild the report from a reproduction folder, without rerunning",
+        description="Read the protocol summaries (JSON) under DIR and write DIR/report.md "
+        "and DIR/report.html.")
+    p.add_argument("folder", metavar="DIR", help="a folder written by 'reproduce'")
+    p.set_defaults(handler=_report)
+
+    p = commands.add_parser(
+        "render", help="pictures of the grains of a run (and an animation)",
+        description="Draw a run's grains as disks coloured by |v|/U_p at three moments, "
+        "from the run's mdtraj trajectory (a run made with --trajectory).")
+    p.add_argument("run", metavar="RUN", help="run file with a trajectory")
+    p.add_argument("--out", default=None, metavar="PNG",
+                   help="the picture (default: RUN with _snapshots.png)")
+    p.add_argument("--fractions", default="0.15,0.5,1",
+                   type=_checked(lambda t: [float(x) for x in t.split(",")],
+                                 lambda v: all(0 <= x <= 1 for x in v), "in [0, 1]"),
+                   help="moments as fractions of the recorded time (default 0.15,0.5,1)")
+    p.add_argument("--animate", default=None, metavar="MOVIE",
+                   help="also write every frame to MOVIE (.gif, or .mp4 with ffmpeg)")
+    p.set_defaults(handler=_render)
     return parser
 
 
@@ -263,6 +310,52 @@ def _platforms(args):
     missing = [n for n in PLATFORMS if n not in names]
     if missing:
         print(f"not available here: {', '.join(missing)}")
+    return 0
+
+
+def _reproduce(args):
+    from .reproduce import print_claims, reproduce
+
+    try:
+        result = reproduce(args.out, quick=args.quick, only=args.only, platform=args.platform,
+                           workers=args.workers)
+    except (ValueError, FileNotFoundError) as exc:
+        return _fail(exc, EXIT_USAGE)
+    except RuntimeError as exc:
+        return _fail(f"{exc}; finished protocols are kept in {args.out}", EXIT_FAILURE)
+    except KeyboardInterrupt:
+        return _fail(f"interrupted; finished protocols are kept in {args.out} (rerun to "
+                     f"resume)", 130)
+    print_claims(result["claims"])
+    print(f"-> {result['markdown']}, {result['html']}")
+    return 0
+
+
+def _report(args):
+    from .reproduce import print_claims
+    from .report import write_report
+
+    try:
+        result = write_report(args.folder)
+    except FileNotFoundError as exc:
+        return _fail(exc, EXIT_USAGE)
+    print_claims(result["claims"])
+    print(f"-> {result['markdown']}, {result['html']}")
+    return 0
+
+
+def _render(args):
+    from .render import animate, snapshots
+
+    out = args.out or str(Path(args.run).with_suffix("")) + "_snapshots.png"
+    try:
+        times = snapshots(args.run, out, fractions=args.fractions)
+        if args.animate:
+            animate(args.run, args.animate)
+    except (ValueError, FileNotFoundError, OSError) as exc:
+        return _fail(exc, EXIT_USAGE)
+    print(f"-> {out} (t = {', '.join(f'{t:.4g}' for t in times)} τ)"
+          + (f", {args.animate}" if args.animate else ""))
     return 0
 
 

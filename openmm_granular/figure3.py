@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from . import protocol
+from .claims import FIG3_RESOLUTION
 from .figures import pyplot, save
 from .fits import fit_power_law
 from .fluid import analyse, remove_drift
@@ -234,7 +235,7 @@ def _claims(s):
         fit = fit_power_law([e for e, _ in speeds], [c[0] for _, c in speeds], growth=True)
         out["sound_exponent"] = dict(value=fit.value, error=fit.error, paper=0.1,
                                      verdict=verdict(fit.value, fit.error, 0.1,
-                                                     resolution=0.1))
+                                                     resolution=FIG3_RESOLUTION["sound_exponent"]))
     ref = _reference(states)
     propagating = int(np.sum(ref["transverse"]["propagating"]))
     out["transverse"] = dict(propagating_peaks=propagating, of=len(ref["transverse"]["k"]),
@@ -243,13 +244,13 @@ def _claims(s):
     out["half_width"] = (None if z is None else dict(
         value=z["value"], error=z["error"], paper=1.5, references=HALF_WIDTH_EXPONENTS,
         favoured=z["comparison"]["favoured"],
-        verdict=verdict(z["value"], z["error"], 1.5, resolution=0.3)))
+        verdict=verdict(z["value"], z["error"], 1.5, resolution=FIG3_RESOLUTION["half_width"])))
     g_fluid, g_err = ref["shear_modulus"]
     g_solid, s_err = s["compressed_at_rest"]["shear_modulus"]
     out["shear_modulus"] = dict(fluid=[g_fluid, g_err], compressed_at_rest=[g_solid, s_err],
                                 compressed_heated=s["compressed"]["shear_modulus"],
-                                verdict=verdict(g_fluid, g_err, 0.0,
-                                                resolution=0.5 * abs(g_solid)))
+                                verdict=verdict(g_fluid, g_err, 0.0, resolution=FIG3_RESOLUTION[
+                                    "shear_modulus_fraction"] * abs(g_solid)))
     return out
 
 

@@ -27,8 +27,9 @@ def pyplot():
 
 
 def save(fig, path):
-    """Save at 120 dpi and close."""
-    fig.tight_layout()
+    """Save at 120 dpi and close (tight layout unless the figure has a layout engine)."""
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
     fig.savefig(path, dpi=120)
     pyplot().close(fig)
 

@@ -99,6 +99,15 @@ def _plain(value):
 
 
 def write_summary(path, summary):
-    """Write a protocol summary as JSON (numpy numbers made plain, NaN as null)."""
-    Path(path).write_text(json.dumps(_plain(summary), indent=2, allow_nan=False) + "\n")
-    return Path(path)
+    """Write a protocol summary as JSON (numpy numbers made plain, NaN as null).
+
+    Written to a temporary file and renamed: a summary that exists is complete (the
+    protocol's last output, which ``openmm-granular reproduce`` takes as "done").
+    """
+    import os
+
+    path = Path(path)
+    partial = path.with_name(path.name + ".partial")
+    partial.write_text(json.dumps(_plain(summary), indent=2, allow_nan=False) + "\n")
+    os.replace(partial, path)
+    return path

@@ -1,0 +1,223 @@
+"""The paper's claims, each beside what a protocol measured: the rows of the report.
+
+Every row is built from a protocol's JSON summary (``<out>/<protocol>[-quick].json``),
+never from stored constants: the measured value and its error are read from the
+summary, and the verdict is computed again here by :func:`~openmm_granular.study.verdict`
+with the claim's tolerance and resolution (the same numbers the protocols use), so a
+summary edited by hand, or written by an older version, is judged by today's rules.
+
+Verdicts: ``agrees`` (|measured - expected| within 2σ or the tolerance), ``disagrees``,
+``inconclusive`` (2σ wider than the claim's resolution, or nothing measured, with the
+reason), ``reported`` (the paper gives no number: the value is ours).  The expected value
+is the paper's number where it gives one, else the theory's.
+
+Reduced units throughout (σ, m, K, τ), as in the summaries.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from .study import PAPER, RESOLUTION, verdict
+
+__all__ = ["Claim", "claims_of", "FIG3_RESOLUTION"]
+
+#: Uncertainties (2σ) beyond which a Fig. 3 claim is not tested: c ∝ E^{1/10} against
+#: E^{1/5} (a compressed packing), the half-width exponent 3/2 against 5/3 and 2, and the
+#: fluid's G (as a fraction of the compressed solid's).
+FIG3_RESOLUTION = dict(sound_exponent=0.1, half_width=0.3, shear_modulus_fraction=0.5)
+
+#: The relative band of the 1D interface check (one deterministic run has no
+#: statistical error; the tracking window's systematic is a few per cent).
+INTERFACE_TOLERANCE = 0.05
+
+_FIGURE = dict(fig2a="Fig. 2a", fig2b="Fig. 2b", fig2c="Fig. 2c", fig2a_inset="Fig. 2a inset",
+               chain_1d="Appendix (1D)", fig3a="Fig. 3", fig3b="Fig. 3", fig3c="Fig. 3",
+               fluid_state="Fig. 3")
+_FIG3 = ("fig3a", "fig3b", "fig3c", "fluid_state")
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper against one measurement.
+
+    Attributes
+    ----------
+    key : str
+        What is claimed (``power_exponent``, ``shear_modulus``, ...).
+    figure : str
+        Where the paper makes it.
+    case : str
+        The measured case (orientation and ε, a state); ``""`` for a single one.
+    statement : str
+        The paper's statement.
+    paper, theory : float or None
+        The paper's number and the theory's.
+    measured, error : float or None
+        Ours, with its one-standard-deviation uncertainty.
+    tolerance : float
+        Absolute agreement band (a known systematic).
+    resolution : float
+        The claim is not tested when 2σ exceeds it.
+    note : str
+        Why nothing was measured, or what the number means.
+    count : bool
+        A count (of propagating transverse peaks) compared exactly with ``paper``.
+    """
+
+    key: str
+    figure: str
+    case: str
+    statement: str
+    paper: float | None
+    theory: float | None
+    measured: float | str | None
+    error: float | None
+    tolerance: float = 0.0
+    resolution: float = math.inf
+    note: str = ""
+    count: bool = False
+
+    @property
+    def expected(self):
+        return self.paper if self.paper is not None else self.theory
+
+    @property
+    def verdict(self):
+        """Recomputed from the numbers (see the module docstring)."""
+        if self.measured is None:
+            return f"inconclusive ({self.note})" if self.note else "inconclusive"
+        if self.count:
+            return "agrees" if self.measured == self.expected else "disagrees"
+        if isinstance(self.measured, str):  # a law identified, compared by name
+            return "agrees" if self.measured in str(self.expected).split("|") else "disagrees"
+        if self.expected is None:
+            return "reported"
+        error = math.nan if self.error is None else self.error
+        return verdict(self.measured, error, self.expected, tolerance=self.tolerance,
+                       resolution=self.resolution)
+
+    def as_dict(self):
+        d = asdict(self)
+        d.update(verdict=self.verdict, expected=self.expected)
+        return d
+
+
+def claims_of(summary):
+    """The claims a protocol summary (its JSON, loaded) measures; [] for a protocol without.
+
+    Parameters
+    ----------
+    summary : dict
+        Must have ``"protocol"``.
+
+    Returns
+    -------
+    list of Claim
+    """
+    name = summary.get("protocol")
+    if name in ("fig2a", "fig2b", "fig2c"):
+        return [c for case in summary["cases"] for c in _fig2_case(name, case)]
+    if name == "fig2a_inset":
+        return _inset(summary)
+    if name == "chain_1d":
+        return _chain(summary)
+    if name in _FIG3:
+        return _fig3(summary)
+    return []
+
+
+#: The law the paper reports for each Fig. 2 panel ("|" separates accepted readings).
+_LAWS = dict(
+    fig2a=("exponential|both", "weak disorder: exponential decay at early times (then a "
+           "power law)"),
+    fig2b=("both", "strong disorder: a short exponential regime, then the power law "
+           "x^{-1/2}"),
+    fig2c=("power", "jammed packing at P ≈ 1e-6: a power law from the start, no "
+           "exponential regime"),
+)
+
+
+def _fig2_case(name, case):
+    figure, label = _FIGURE[name], case["label"]
+    fits, energy = case["fits"], case.get("energy") or {}
+    law, words = _LAWS[name]
+    out = [Claim("decay_law", figure, label, words, law, None, case["model"], None,
+                 note="regime chosen by BIC (fits.fit_regimes)")]
+    for key, fit in (("power_exponent", fits.get("power")),
+                     ("shock_time_exponent", fits.get("shock_time"))):
+        value = case["paper"][key]
+        theory = case["theory"][key]
+        out.append(Claim(key, figure, label, PAPER[key]["text"], value, theory,
+                         None if fit is None else fit["value"],
+                         None if fit is None else fit["error"],
+                         resolution=RESOLUTION[key],
+                         note="no power-law regime identified" if fit is None else ""))
+    if "rate" in energy and "model_rate" in energy:
+        out.append(Claim(
+            "energy_rate", figure, label, PAPER["energy_rate"]["text"], None,
+            energy["model_rate"], energy["rate"]["value"], energy["rate"]["error"],
+            resolution=RESOLUTION["energy_rate"] * energy["model_rate"],
+            note="against the collision model on the same masses (the theory column)"))
+    return out
+
+
+def _inset(summary):
+    out = []
+    for orientation, fit in summary["rate_exponent"].items():
+        out.append(Claim("rate_exponent", _FIGURE["fig2a_inset"], orientation,
+                         "energy decay rate ∝ ε² (inset of Fig. 2a)", 2.0, fit.get("model"),
+                         fit["value"], fit["error"], resolution=0.5))
+    return out
+
+
+def _chain(summary):
+    out = []
+    for row in summary["interface"]:
+        model = row["model_transmitted"]
+        out.append(Claim("transmitted_energy", _FIGURE["chain_1d"], f"A = {row['ratio']:g}",
+                         "transmitted energy 4A/(1+A)² at a mass interface", None, model,
+                         row["transmitted"], 0.0, tolerance=INTERFACE_TOLERANCE * model,
+                         note="one deterministic run: a 5 % band, no statistical error"))
+    fit = summary.get("rate_exponent")
+    if fit:
+        out.append(Claim("rate_exponent", _FIGURE["chain_1d"], "disordered chains",
+                         "energy decay rate ∝ ε² (collision model)", None, fit["model"],
+                         fit["value"], fit["error"], resolution=0.5))
+    return out
+
+
+def _fig3(summary):
+    m, figure = summary["measured"], _FIGURE["fig3a"]
+    statements = summary["claims"]
+    out = []
+    if "pressure_exponent" in m:
+        q = m["pressure_exponent"]
+        out.append(Claim("pressure_exponent", figure, "fluctuating state",
+                         statements["pressure_exponent"], None, None, q["value"], q["error"]))
+    q = m.get("sound_exponent")
+    out.append(Claim("sound_exponent", figure, "fluctuating state",
+                     statements["sound_exponent"], 0.1, 0.1,
+                     None if q is None else q["value"], None if q is None else q["error"],
+                     resolution=FIG3_RESOLUTION["sound_exponent"],
+                     note="fewer than 3 energies with a sound speed" if q is None else ""))
+    q = m["transverse"]
+    out.append(Claim("transverse", figure, "fluctuating state", statements["transverse"], 0,
+                     None, q["propagating_peaks"], None, count=True,
+                     note=f"propagating transverse peaks, of {q['of']} wavenumbers"))
+    q = m.get("half_width")
+    out.append(Claim("half_width", figure, "fluctuating state", statements["half_width"],
+                     1.5, 5.0 / 3.0, None if q is None else q["value"],
+                     None if q is None else q["error"],
+                     resolution=FIG3_RESOLUTION["half_width"],
+                     note="no half-width fit" if q is None else
+                     f"theory: 1D mode coupling 5/3 (KPZ 3/2); favoured: {q['favoured']}"))
+    q = m["shear_modulus"]
+    solid = q["compressed_at_rest"][0]
+    out.append(Claim("shear_modulus", figure, "fluctuating state", statements["shear_modulus"],
+                     0.0, None, q["fluid"][0], q["fluid"][1],
+                     resolution=FIG3_RESOLUTION["shear_modulus_fraction"] * abs(solid),
+                     note=f"K/σ²; compressed packing at rest: {solid:.3g} ± "
+                          f"{q['compressed_at_rest'][1]:.2g}"))
+    return out

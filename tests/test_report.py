@@ -1,0 +1,180 @@
+"""The reproduction: claims recomputed from summaries, the report, reproduce and resume."""
+
+import json
+import os
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from openmm_granular import cli
+from openmm_granular.claims import claims_of
+from openmm_granular.report import write_report
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _fluid_summary(g_fluid, g_error, sound=(0.1, 0.005)):
+    """A Fig. 3 summary as the protocols write it, with chosen numbers."""
+    return dict(
+        protocol="fluid_state", quick=True, parameters=dict(n=256), E_PC=1.7,
+        fragile=[dict(impact_speed=0.6, dt=0.019, energy_drift=1e-4)],
+        compressed=dict(impact_speed=0.6, dt=0.019, energy_drift=1e-4),
+        claims=dict(pressure_exponent="P ∝ E^a", sound_exponent="c ∝ E^{1/10}",
+                    transverse="no transverse modes", half_width="k^1.5",
+                    shear_modulus="zero shear modulus"),
+        measured=dict(
+            sound_exponent=dict(value=sound[0], error=sound[1]),
+            transverse=dict(propagating_peaks=0, of=8),
+            half_width=dict(value=1.5, error=0.05, favoured="KPZ 3/2"),
+            shear_modulus=dict(fluid=[g_fluid, g_error], compressed_at_rest=[0.14, 0.02],
+                               compressed_heated=[0.03, 0.03])))
+
+
+def _verdicts(summary):
+    return {c.key: c.verdict for c in claims_of(summary)}
+
+
+def test_claims_are_judged_from_the_summary_numbers_both_ways():
+    v = _verdicts(_fluid_summary(0.001, 0.007))
+    assert v["shear_modulus"] == "agrees" and v["sound_exponent"] == "agrees"
+    assert v["transverse"] == "agrees" and v["half_width"] == "agrees"
+    v = _verdicts(_fluid_summary(0.05, 0.007, sound=(0.13, 0.005)))
+    assert v["shear_modulus"] == "disagrees" and v["sound_exponent"] == "disagrees"
+    # an error too large to tell 0 from the solid's 0.14 decides nothing
+    assert _verdicts(_fluid_summary(0.0, 0.05))["shear_modulus"] == "inconclusive"
+    # a stored verdict string is not trusted: the numbers are judged again
+    summary = _fluid_summary(0.05, 0.007)
+    summary["measured"]["shear_modulus"]["verdict"] = "agrees"
+    assert _verdicts(summary)["shear_modulus"] == "disagrees"
+
+
+def _fig2_case(power):
+    fit = None if power is None else dict(value=power[0], error=power[1])
+    return dict(label="layers-eps0.3", model="both" if power else "exponential",
+                fits=dict(power=fit, shock_time=dict(value=1.11, error=0.01)),
+                energy=dict(rate=dict(value=0.01, error=0.001), model_rate=0.02),
+                paper=dict(power_exponent=0.5, shock_time_exponent=1.1),
+                theory=dict(power_exponent=0.5, shock_time_exponent=1.1), parameters={})
+
+
+def test_fig2_claims_from_a_case():
+    summary = dict(protocol="fig2b", cases=[_fig2_case((0.52, 0.03))])
+    v = _verdicts(summary)
+    assert v["power_exponent"] == "agrees" and v["decay_law"] == "agrees"
+    assert v["shock_time_exponent"] == "agrees" and v["energy_rate"] == "disagrees"
+    v = _verdicts(dict(protocol="fig2b", cases=[_fig2_case((0.3, 0.03))]))
+    assert v["power_exponent"] == "disagrees"
+    v = _verdicts(dict(protocol="fig2b", cases=[_fig2_case(None)]))
+    assert v["power_exponent"].startswith("inconclusive") and v["decay_law"] == "disagrees"
+
+
+def test_report_table_lists_every_claim(tmp_path):
+    (tmp_path / "fig3").mkdir()
+    (tmp_path / "fig3" / "fluid_state.json").write_text(json.dumps(_fluid_summary(0.05, 0.007)))
+    with pytest.raises(FileNotFoundError, match="no protocol summaries"):
+        write_report(tmp_path / "fig3" / "empty")
+    result = write_report(tmp_path)
+    text = result["markdown"].read_text()
+    assert text.count("| Fig. 3 |") == len(result["claims"]) == 4
+    assert "zero shear modulus" in text and "| disagrees |" in text
+    assert "<table>" in result["html"].read_text()
+
+
+def _readme_command():
+    """The README's main command (the first `openmm-granular reproduce` line)."""
+    for line in (ROOT / "README.md").read_text().splitlines():
+        if line.startswith("openmm-granular reproduce"):  # a line of a bash block
+            return shlex.split(line.split("#")[0])
+    raise AssertionError("README.md has no 'openmm-granular reproduce' line")
+
+
+def _wait_for(path, process, timeout):
+    start = time.time()
+    while not path.exists():
+        assert process.poll() is None, "reproduce ended before writing " + str(path)
+        assert time.time() - start < timeout, f"{path} not written in {timeout} s"
+        time.sleep(0.5)
+
+
+def _screenshot(html, png):
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        if os.environ.get("GRANULAR_REQUIRE_CHROMIUM"):
+            pytest.fail("chromium is required here (GRANULAR_REQUIRE_CHROMIUM) but missing")
+        pytest.skip("chromium is not installed")
+    subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu",
+                    "--hide-scrollbars", f"--screenshot={png}", "--window-size=1200,2400",
+                    html.resolve().as_uri()], check=True, capture_output=True, timeout=120)
+    return png
+
+
+def test_reproduce_quick_resumes_after_a_kill_and_renders_its_report(tmp_path):
+    command = _readme_command()
+    assert command[:2] == ["openmm-granular", "reproduce"]
+    args = cli._parser().parse_args(command[1:])
+    assert args.quick and args.only is None  # the README runs everything, quick
+    out = tmp_path / "repro"
+    argv = command[1:] + ["--only", "snapshots,fig2a", "--out", str(out)]
+    run = subprocess.Popen([sys.executable, "-m", "openmm_granular.cli", *argv],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    done = out / "snapshots" / "snapshots-quick.json"
+    try:
+        _wait_for(done, run, timeout=300)
+        time.sleep(3)  # fig2a under way
+        run.send_signal(signal.SIGKILL)
+    finally:
+        run.wait(timeout=60)
+    assert not (out / "fig2a" / "fig2a-quick.json").exists()
+    before = done.stat().st_mtime_ns
+    assert cli.main(argv) == 0
+    assert done.stat().st_mtime_ns == before  # the finished protocol was skipped
+    summary = json.loads((out / "fig2a" / "fig2a-quick.json").read_text())
+    assert summary["protocol"] == "fig2a" and summary["quick"]
+    text = (out / "report.md").read_text()
+    assert "| Fig. 2a |" in text and "snapshots-quick_hexagonal" in text
+    assert text.count("![") >= 4  # the snapshots and the fig2a figures
+    html = out / "report.html"
+    assert html.read_text().count("data:image/png;base64,") >= 4
+    shot = _screenshot(html, tmp_path / "report.png")
+    from matplotlib.image import imread
+
+    pixels = imread(shot)[..., :3]
+    # the figures rendered: the inferno disks of the snapshots colour a good part of the page
+    coloured = np.ptp(pixels, axis=2) > 0.3
+    assert coloured.mean() > 0.02
+    # the report is rebuilt from the files alone
+    (out / "report.md").unlink()
+    assert cli.main(["report", str(out)]) == 0 and (out / "report.md").exists()
+
+
+def test_reproduce_refuses_bad_input(tmp_path, capsys):
+    assert cli.main(["reproduce", "--only", "fig9", "--out", str(tmp_path)]) == 2
+    assert "fig9" in capsys.readouterr().err
+    assert cli.main(["reproduce", "--platform", "Nowhere", "--out", str(tmp_path)]) == 2
+    assert "Nowhere" in capsys.readouterr().err
+    assert cli.main(["reproduce", "--workers", "0", "--out", str(tmp_path)]) == 2
+    assert cli.main(["report", str(tmp_path / "nothing")]) == 2
+
+
+def test_render_draws_a_run_and_animates_it(tmp_path, capsys):
+    import openmm_granular as g
+
+    p = g.hexagonal(20, 4, mass_disorder=0.3, seed=0)
+    run = g.run_impulse(p, 0.01, steps=3000, interval=300, platform="Reference",
+                        trajectory=tmp_path / "t.h5", output=tmp_path / "run.h5")
+    movie = tmp_path / "run.gif"
+    assert cli.main(["render", str(run.path), "--animate", str(movie)]) == 0
+    png = tmp_path / "run_snapshots.png"
+    assert png.stat().st_size > 10_000 and movie.stat().st_size > 10_000
+    bare = g.run_impulse(p, 0.01, steps=300, interval=100, platform="Reference",
+                         output=tmp_path / "bare.h5")
+    assert cli.main(["render", str(bare.path)]) == 2
+    assert "no trajectory" in capsys.readouterr().err
+    assert cli.main(["render", str(run.path), "--animate", str(tmp_path / "x.avi")]) == 2
