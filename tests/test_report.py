@@ -178,3 +178,40 @@ def test_render_draws_a_run_and_animates_it(tmp_path, capsys):
     assert cli.main(["render", str(bare.path)]) == 2
     assert "no trajectory" in capsys.readouterr().err
     assert cli.main(["render", str(run.path), "--animate", str(tmp_path / "x.avi")]) == 2
+
+
+_STUB = '''
+import json, sys
+from pathlib import Path
+from openmm_granular import protocol
+
+def main(argv):
+    out = Path(argv[argv.index("--out") + 1])
+    config = Path(argv[argv.index("--config") + 1]).read_text()
+    out.mkdir(parents=True, exist_ok=True)
+    stem = protocol.output_name("{name}", "--quick" in argv)
+    protocol.write_summary(out / f"{{stem}}.json", dict(protocol="stub_{name}", config=config,
+                                                       parameters=dict(n=1)))
+    return 0
+'''
+
+
+def test_reproduce_runs_groups_side_by_side_and_applies_the_platform(tmp_path):
+    """The orchestration alone, on stub protocols: workers, platform, skip when done."""
+    from openmm_granular.reproduce import reproduce
+
+    scripts = tmp_path / "protocols"
+    scripts.mkdir()
+    for name, config in (("fig2a", "fig2a.toml"), ("chain_1d", "chain_1d.toml")):
+        (scripts / f"{name}.py").write_text(_STUB.format(name=name))
+        (scripts / config).write_text('[run]\nplatform = "CPU"   # a comment\n')
+    out = tmp_path / "out"
+    result = reproduce(out, only="fig2a,chain_1d", platform="Reference", workers=2,
+                       folder=scripts)
+    assert sorted(result["ran"]) == ["chain_1d", "fig2a"] and result["skipped"] == []
+    summary = json.loads((out / "fig2a" / "fig2a-quick.json").read_text())
+    assert 'platform = "Reference"   # a comment' in summary["config"]
+    again = reproduce(out, only=["fig2a", "chain_1d"], folder=scripts)
+    assert again["ran"] == [] and sorted(again["skipped"]) == ["chain_1d", "fig2a"]
+    with pytest.raises(FileNotFoundError, match="no protocol scripts"):
+        reproduce(out, folder=tmp_path / "nowhere")
