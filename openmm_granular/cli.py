@@ -314,7 +314,8 @@ def _platforms(args):
 
 
 def _reproduce(args):
-    from .reproduce import print_claims, reproduce
+    from .report import print_claims
+    from .reproduce import reproduce
 
     try:
         result = reproduce(args.out, quick=args.quick, only=args.only, platform=args.platform,
@@ -332,8 +333,7 @@ def _reproduce(args):
 
 
 def _report(args):
-    from .reproduce import print_claims
-    from .report import write_report
+    from .report import print_claims, write_report
 
     try:
         result = write_report(args.folder)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from .claims import claims_of
 
-__all__ = ["collect", "describe", "write_report"]
+__all__ = ["collect", "describe", "write_report", "print_claims"]
 
 #: The order of the report's sections.
 ORDER = ("snapshots", "fig2a", "fig2a_inset", "fig2b", "fig2c", "chain_1d", "orientation",
@@ -217,3 +217,15 @@ def write_report(folder, *, title="Soliton attenuation and emergent hydrodynamic
     md_path.write_text("\n".join(md) + "\n")
     html_path.write_text(page)
     return dict(markdown=md_path, html=html_path, claims=[c.as_dict() for c in rows])
+
+
+def print_claims(claims, file=None):
+    """One line per claim (dicts from :func:`write_report`): where, measured, expected, verdict."""
+    import sys
+
+    for c in claims:
+        measured = _fmt(c["measured"], 4)
+        if c["error"] and not isinstance(c["measured"], str) and c["measured"] is not None:
+            measured += f" ± {_fmt(c['error'], 2)}"
+        print(f"{c['figure']:>14} | {c['key']:<20} | {c['case']:<18} | measured {measured} "
+              f"vs {_fmt(c['expected'], 4)}: {c['verdict']}", file=file or sys.stdout)

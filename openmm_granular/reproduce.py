@@ -27,7 +27,7 @@ from pathlib import Path
 from . import protocol
 from .report import write_report
 
-__all__ = ["Protocol", "PROTOCOLS", "protocols_folder", "reproduce", "print_claims"]
+__all__ = ["Protocol", "PROTOCOLS", "protocols_folder", "reproduce"]
 
 
 @dataclass(frozen=True)
@@ -208,18 +208,3 @@ def _run_group(group):
 def _check(p, status):
     if status != 0:
         raise RuntimeError(f"protocol {p.name} exited with status {status}")
-
-
-def print_claims(claims, file=None):
-    """One line per claim on the terminal: figure, case, measured, expected, verdict."""
-    import sys
-
-    file = file or sys.stdout
-    for c in claims:
-        measured = c["measured"]
-        if isinstance(measured, float):
-            measured = f"{measured:.4g}" + (f" ± {c['error']:.2g}" if c["error"] else "")
-        expected = c["expected"]
-        expected = f"{expected:.4g}" if isinstance(expected, float) else expected
-        print(f"{c['figure']:>14} | {c['key']:<20} | {c['case']:<18} | measured "
-              f"{measured} vs {expected}: {c['verdict']}", file=file)
