@@ -197,8 +197,13 @@ def _parser():
                    help="output folder (default: reproduction)")
     p.add_argument("--platform", default=None, metavar="NAME",
                    help="OpenMM platform for every protocol (default: each parameter file's)")
-    p.add_argument("--workers", type=_checked(int, lambda v: v >= 1, ">= 1"), default=1,
-                   metavar="N", help="protocol groups run at once, in separate processes")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=_checked(int, lambda v: v >= 1, ">= 1"), default=1,
+                       metavar="N", help="protocol groups run at once on a local Dask "
+                       "cluster of N processes (default 1: in this process)")
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run the protocol groups on a Dask scheduler's workers "
+                       "(tcp://host:8786; they must share the file system)")
     p.add_argument("--only", default=None, metavar="LIST",
                    help="comma-separated protocols, e.g. fig2a,fig3b (default: all)")
     p.set_defaults(handler=_reproduce)
@@ -319,7 +324,7 @@ def _reproduce(args):
 
     try:
         result = reproduce(args.out, quick=args.quick, only=args.only, platform=args.platform,
-                           workers=args.workers)
+                           workers=args.workers, scheduler=args.scheduler)
     except (ValueError, FileNotFoundError) as exc:
         return _fail(exc, EXIT_USAGE)
     except RuntimeError as exc:

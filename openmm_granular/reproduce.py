@@ -2,7 +2,8 @@
 
 Each protocol is a script of the repository's ``protocols/`` folder (its ``main(argv)``
 run in this process, or in a worker process with ``workers > 1``) writing into
-``<out>/<folder>/``; a protocol whose JSON summary is already there is skipped (the
+``<out>/<folder>/``, the groups of folders side by side on Dask workers when asked; a
+protocol whose JSON summary is already there is skipped (the
 summary is written last and atomically, so it marks a finished protocol: a killed
 ``reproduce`` resumes where it stopped, and the run files it left are reused by the
 protocols themselves).  The parameter file each protocol used is copied beside its
@@ -20,7 +21,6 @@ from __future__ import annotations
 import importlib.util
 import re
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -71,7 +71,8 @@ _BY_NAME = {p.name: p for p in PROTOCOLS}
 
 def protocols_folder(folder=None):
     """The folder of the protocol scripts: ``folder``, else the repository's ``protocols/``."""
-    path = Path(folder) if folder is not None else Path(__file__).resolve().parents[1] / "protocols"
+    default = Path(__file__).resolve().parents[1] / "protocols"
+    path = Path(folder) if folder is not None else default
     if not (path / "fig2a.py").exists():
         raise FileNotFoundError(
             f"no protocol scripts in {path}: install from a source checkout (pip install -e "
@@ -112,7 +113,8 @@ def _run_one(script, argv):
     return int(module.main(argv) or 0)
 
 
-def reproduce(out, *, quick=True, only=None, platform=None, workers=1, folder=None):
+def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler=None,
+              folder=None):
     """Run every protocol not yet done in ``out``, then write the report.
 
     Parameters
@@ -126,7 +128,12 @@ def reproduce(out, *, quick=True, only=None, platform=None, workers=1, folder=No
     platform : str, optional
         OpenMM platform replacing each parameter file's ``platform``.
     workers : int
-        Protocol groups (output folders) run at once, in separate processes.
+        Protocol groups (output folders) run at once, on a Dask ``LocalCluster`` of that
+        many single-threaded worker processes (1: in this process, no Dask).
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:8786``): the groups run on its
+        workers instead, the same code path; they must see ``out`` and the protocol
+        scripts at the same paths (a shared file system).
     folder : str or Path, optional
         The protocol scripts (default: the repository's ``protocols/``).
 
@@ -157,13 +164,13 @@ def reproduce(out, *, quick=True, only=None, platform=None, workers=1, folder=No
         config = _config(scripts / p.config, out / p.folder / p.config, platform)
         argv = ["--out", str(out / p.folder), "--config", str(config)]
         jobs.append((p, scripts / f"{p.name}.py", argv + (["--quick"] if quick else [])))
-    _run_all(jobs, workers, quick)
+    _run_all(jobs, workers, scheduler, quick)
     result = write_report(out)
     result.update(ran=[p.name for p in todo], skipped=[p.name for p in skipped])
     return result
 
 
-def _run_all(jobs, workers, quick):
+def _run_all(jobs, workers, scheduler, quick):
     """Run the jobs (one folder after another within a group), with progress and ETA."""
     total = sum(p.quick_seconds for p, _, _ in jobs)
     start, done_estimate = time.time(), 0.0
@@ -176,7 +183,7 @@ def _run_all(jobs, workers, quick):
         protocol.say(f"[{i}/{len(jobs)}] {p.name}: finished in {seconds:.0f} s; "
                      + (f"about {eta / 60:.0f} min left" if i < len(jobs) else "all done"))
 
-    if workers == 1:
+    if workers == 1 and scheduler is None:
         for i, (p, script, argv) in enumerate(jobs, 1):
             protocol.say(f"[{i}/{len(jobs)}] {p.name}: running ({'quick' if quick else 'full'})")
             t = time.time()
@@ -186,14 +193,46 @@ def _run_all(jobs, workers, quick):
     groups = {}
     for job in jobs:
         groups.setdefault(job[0].folder, []).append(job)
-    with ProcessPoolExecutor(max_workers=int(workers)) as pool:
-        futures = [(group, pool.submit(_run_group, group)) for group in groups.values()]
+    with _client(workers, scheduler) as client:
+        futures = {client.submit(_run_group, group, pure=False): group
+                   for group in groups.values()}
+        from distributed import as_completed
+
         i = 0
-        for group, future in futures:
-            for (p, _, _), (status, seconds) in zip(group, future.result()):
+        for future in as_completed(futures):
+            for (p, _, _), (status, seconds) in zip(futures[future], future.result()):
                 i += 1
                 _check(p, status)
                 report(p, seconds, i)
+
+
+def _client(workers, scheduler):
+    """A Dask client: of the scheduler at ``scheduler``, else of a local cluster."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as exc:  # pragma: no cover - a dependency of the package
+        raise ValueError("workers > 1 and scheduler need dask.distributed "
+                         "(pip install 'dask[distributed]')") from exc
+    if scheduler is not None:
+        return Client(scheduler)
+    cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
+                           dashboard_address=None)
+    client = Client(cluster)
+    return _Owned(client, cluster)
+
+
+class _Owned:
+    """A client and the local cluster it owns, closed together."""
+
+    def __init__(self, client, cluster):
+        self.client, self.cluster = client, cluster
+
+    def __enter__(self):
+        return self.client
+
+    def __exit__(self, *exc):
+        self.client.close()
+        self.cluster.close()
 
 
 def _run_group(group):

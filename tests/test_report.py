@@ -215,3 +215,11 @@ def test_reproduce_runs_groups_side_by_side_and_applies_the_platform(tmp_path):
     assert again["ran"] == [] and sorted(again["skipped"]) == ["chain_1d", "fig2a"]
     with pytest.raises(FileNotFoundError, match="no protocol scripts"):
         reproduce(out, folder=tmp_path / "nowhere")
+    # a running scheduler's workers: the same code path as the local cluster
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
+        result = reproduce(tmp_path / "remote", only="fig2a", folder=scripts,
+                           scheduler=cluster.scheduler_address)
+    assert result["ran"] == ["fig2a"]
+    assert (tmp_path / "remote" / "fig2a" / "fig2a-quick.json").exists()
