@@ -6,6 +6,7 @@
     openmm-granular resume RUN          continue an interrupted run from its checkpoint
     openmm-granular platforms           list the OpenMM platforms that load here
     openmm-granular reproduce [options] every protocol of the paper, then the report
+    openmm-granular sweep SPEC          parameters × seeds on Dask, an index of results
     openmm-granular report DIR          rebuild the report from DIR without rerunning
     openmm-granular render RUN          pictures (and an animation) of a run's grains
     openmm-granular --version
@@ -209,6 +210,22 @@ def _parser():
     p.set_defaults(handler=_reproduce)
 
     p = commands.add_parser(
+        "sweep", help="many impulse runs (parameters × seeds) on Dask; an index of results",
+        description="Run every combination of a sweep spec (TOML: [sweep] out, seeds; [base] "
+        "the parameters of every run; [vary] lists or ranges {start, stop, num[, log]}) on "
+        "a local Dask cluster or a scheduler's workers. Complete runs are reused, "
+        "interrupted ones resumed; writes <out>/index.csv and <out>/ensemble.csv.")
+    p.add_argument("spec", metavar="SPEC", help="the sweep spec (TOML)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=_checked(int, lambda v: v >= 1, ">= 1"), default=2,
+                       metavar="N", help="local worker processes (default 2)")
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="a running Dask scheduler (tcp://host:8786)")
+    p.add_argument("--platform", default=None, metavar="NAME",
+                   help="OpenMM platform of every run (default: the spec's, else CPU)")
+    p.set_defaults(handler=_sweep)
+
+    p = commands.add_parser(
         "report", help="rebuild the report from a reproduction folder, without rerunning",
         description="Read the protocol summaries (JSON) under DIR and write DIR/report.md "
         "and DIR/report.html.")
@@ -334,6 +351,24 @@ def _reproduce(args):
                      f"resume)", 130)
     print_claims(result["claims"])
     print(f"-> {result['markdown']}, {result['html']}")
+    return 0
+
+
+def _sweep(args):
+    from .sweep import sweep
+
+    try:
+        rows = sweep(args.spec, workers=args.workers, scheduler=args.scheduler,
+                     platform=args.platform)
+    except (ValueError, FileNotFoundError) as exc:
+        return _fail(exc, EXIT_USAGE)
+    except KeyboardInterrupt:
+        return _fail("interrupted; complete runs are kept (rerun to resume)", 130)
+    counts = {}
+    for r in rows:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    print(f"{len(rows)} runs ({', '.join(f'{n} {k}' for k, n in counts.items())}) -> "
+          f"{Path(rows[0]['path']).parent / 'index.csv'}")
     return 0
 
 
