@@ -88,6 +88,16 @@ _COUNT = _checked(int, lambda v: v >= 1, "an integer >= 1")
 _SEED = _checked(int, lambda v: v >= 0, "an integer >= 0")
 
 
+def _dask_options(p, workers, help):
+    """``--workers N`` (a local Dask cluster) or ``--scheduler ADDRESS``, not both."""
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=_checked(int, lambda v: v >= 1, ">= 1"),
+                       default=workers, metavar="N", help=help)
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="a running Dask scheduler (tcp://host:8786) whose workers see "
+                       "the same file system")
+
+
 def _parser():
     parser = _Parser(prog=PROG, description="Fragile granular matter (Hertzian disks at "
                      "zero pressure) simulated with OpenMM.  Reduced units: σ (mean "
@@ -198,13 +208,8 @@ def _parser():
                    help="output folder (default: reproduction)")
     p.add_argument("--platform", default=None, metavar="NAME",
                    help="OpenMM platform for every protocol (default: each parameter file's)")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=_checked(int, lambda v: v >= 1, ">= 1"), default=1,
-                       metavar="N", help="protocol groups run at once on a local Dask "
-                       "cluster of N processes (default 1: in this process)")
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="run the protocol groups on a Dask scheduler's workers "
-                       "(tcp://host:8786; they must share the file system)")
+    _dask_options(p, 1, "protocol groups run at once on a local Dask cluster of N "
+                  "processes (default 1: in this process)")
     p.add_argument("--only", default=None, metavar="LIST",
                    help="comma-separated protocols, e.g. fig2a,fig3b (default: all)")
     p.set_defaults(handler=_reproduce)
@@ -216,11 +221,7 @@ def _parser():
         "a local Dask cluster or a scheduler's workers. Complete runs are reused, "
         "interrupted ones resumed; writes <out>/index.csv and <out>/ensemble.csv.")
     p.add_argument("spec", metavar="SPEC", help="the sweep spec (TOML)")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=_checked(int, lambda v: v >= 1, ">= 1"), default=2,
-                       metavar="N", help="local worker processes (default 2)")
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="a running Dask scheduler (tcp://host:8786)")
+    _dask_options(p, 2, "local Dask worker processes (default 2)")
     p.add_argument("--platform", default=None, metavar="NAME",
                    help="OpenMM platform of every run (default: the spec's, else CPU)")
     p.set_defaults(handler=_sweep)

@@ -104,10 +104,10 @@ def load_spec(spec):
         Naming the offending key: unknown, wrong type, empty or repeated list, a key both
         in ``base`` and ``vary``, a duplicate key in the TOML file.
     """
-    root = Path(".")
+    root = Path.cwd()
     if not isinstance(spec, dict):
         path = Path(spec)
-        root = path.parent
+        root = path.resolve().parent
         try:
             with open(path, "rb") as f:
                 spec = tomllib.load(f)
