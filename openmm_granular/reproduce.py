@@ -193,46 +193,19 @@ def _run_all(jobs, workers, scheduler, quick):
     groups = {}
     for job in jobs:
         groups.setdefault(job[0].folder, []).append(job)
-    with _client(workers, scheduler) as client:
+    from distributed import as_completed
+
+    from .cluster import client as dask_client
+
+    with dask_client(workers, scheduler) as client:
         futures = {client.submit(_run_group, group, pure=False): group
                    for group in groups.values()}
-        from distributed import as_completed
-
         i = 0
         for future in as_completed(futures):
             for (p, _, _), (status, seconds) in zip(futures[future], future.result()):
                 i += 1
                 _check(p, status)
                 report(p, seconds, i)
-
-
-def _client(workers, scheduler):
-    """A Dask client: of the scheduler at ``scheduler``, else of a local cluster."""
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError as exc:  # pragma: no cover - a dependency of the package
-        raise ValueError("workers > 1 and scheduler need dask.distributed "
-                         "(pip install 'dask[distributed]')") from exc
-    if scheduler is not None:
-        return Client(scheduler)
-    cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                           dashboard_address=None)
-    client = Client(cluster)
-    return _Owned(client, cluster)
-
-
-class _Owned:
-    """A client and the local cluster it owns, closed together."""
-
-    def __init__(self, client, cluster):
-        self.client, self.cluster = client, cluster
-
-    def __enter__(self):
-        return self.client
-
-    def __exit__(self, *exc):
-        self.client.close()
-        self.cluster.close()
 
 
 def _run_group(group):

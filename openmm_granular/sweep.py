@@ -280,45 +280,31 @@ def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress
     -------
     list of dict
     """
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import as_completed
     from tqdm.auto import tqdm
+
+    from .cluster import client as dask_client
 
     spec = load_spec(spec)
     if platform is not None:
         spec["base"]["platform"] = platform
         spec["vary"].pop("platform", None)
-    if int(workers) != workers or workers < 1:
-        raise ValueError(f"workers={workers!r} must be an integer >= 1")
     todo = tasks(spec)
-    Path(spec["out"]).mkdir(parents=True, exist_ok=True)
-    cluster = None
-    if scheduler is not None:
-        try:
-            client = Client(scheduler, timeout="5s")
-        except (OSError, TimeoutError) as exc:
-            raise ValueError(f"scheduler={scheduler!r} cannot be reached: {exc}") from None
-    else:
-        cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                               dashboard_address=":0" if progress else None)
-        client = Client(cluster)
-    try:
+    rows = {}
+    with dask_client(workers, scheduler, dashboard=progress) as client:
+        Path(spec["out"]).mkdir(parents=True, exist_ok=True)
         if progress and client.dashboard_link:
             print(f"Dask dashboard: {client.dashboard_link}")
         futures = [client.submit(run_task, params, seed, str(path), retries=retries,
                                  key=f"granular-run-{path.stem}-{abs(hash(str(path)))}",
                                  pure=False)
                    for params, seed, path in todo]
-        rows = {}
         with tqdm(total=len(futures), unit="run", disable=None if progress else True,
                   desc="sweep") as bar:
             for future in as_completed(futures):
                 row = future.result()
                 rows[row["path"]] = row
                 bar.update(1)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
     ordered = [rows[str(path)] for _, _, path in todo]
     _write_csv(Path(spec["out"]) / "index.csv", ordered)
     _write_csv(Path(spec["out"]) / "ensemble.csv", _ensemble(ordered, list(spec["vary"])))

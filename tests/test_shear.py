@@ -47,10 +47,8 @@ def test_jammed_solid_keeps_a_shear_modulus_and_a_gas_does_not():
                     settle=1000)
     assert G.modulus > 5 * G.error > 0  # measured 0.173 ± 0.003 K/σ²
 
-    gas, simulation = _stirred_gas(rng)
-    G = step_strain(simulation, gas, 0.01, before=20000, after=20000, interval=100,
-                    settle=2000)
-    assert G.error > 0 and abs(G.modulus) < 3 * G.error
+    _assert_gas_has_no_modulus(rng, lambda simulation, gas: step_strain(
+        simulation, gas, 0.01, before=20000, after=20000, interval=100, settle=2000))
 
 
 def test_step_strain_errors():
@@ -76,6 +74,12 @@ def _stirred_gas(rng, temperature_speed=0.01):
     return gas, simulation
 
 
+def _assert_gas_has_no_modulus(rng, measure):
+    gas, simulation = _stirred_gas(rng)
+    G = measure(simulation, gas)
+    assert G.error > 0 and abs(G.modulus) < 3 * G.error
+
+
 def test_square_wave_strain_tells_a_solid_from_a_gas():
     """The lock-in strain: G > 0 for the jammed solid, 0 for the gas, G(t) reported."""
     rng = np.random.default_rng(1)
@@ -91,10 +95,8 @@ def test_square_wave_strain_tells_a_solid_from_a_gas():
     assert G.modulus > 5 * G.error > 0
     assert G.affine > 0  # the instantaneous response of a solid resists the shear
 
-    gas, simulation = _stirred_gas(rng)
-    G = square_strain(simulation, gas, 0.01, half_period=1000, cycles=6, interval=50,
-                      settle=200)
-    assert G.error > 0 and abs(G.modulus) < 3 * G.error
+    _assert_gas_has_no_modulus(rng, lambda simulation, gas: square_strain(
+        simulation, gas, 0.01, half_period=1000, cycles=6, interval=50, settle=200))
 
 
 def test_square_wave_strain_errors():
