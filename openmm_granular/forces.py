@@ -172,7 +172,7 @@ class ContactLaw:
 
 
 def contact_law(system):
-    """Read the Hertz law back from a System built by this package.
+    """Read the Hertz law back from a System built by this package (either implementation).
 
     Parameters
     ----------
@@ -187,7 +187,12 @@ def contact_law(system):
     ValueError
         If the System has no ``HertzContact`` force.
     """
+    from .plugin import read_plugin_force
+
     for force in system.getForces():
+        native = read_plugin_force(force)
+        if native is not None:
+            return ContactLaw(native["radii"], native["K"], native["alpha"], native["periodic"])
         if isinstance(force, openmm.CustomNonbondedForce) and force.getName() == "HertzContact":
             params = {force.getGlobalParameterName(k): force.getGlobalParameterDefaultValue(k)
                       for k in range(force.getNumGlobalParameters())}

@@ -22,6 +22,7 @@ from .reporters import (BinnedVelocityReporter, CheckpointReporter, CurrentDensi
                         ThermoReporter, TrajectoryReporter)
 from .runfile import FLUSH_SECONDS, MemoryWriter, RunWriter, load_run
 from .simulation import make_simulation, read_state, set_velocities
+from .plugin import resolve
 from .system import get_platform, platform_precision
 from .theory import nesterenko_speed
 
@@ -150,7 +151,7 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
                 n_max=None, current_interval=None, checkpoint_interval=None,
                 trajectory=None, trajectory_interval=None, output=None, overwrite=False,
                 flush_seconds=FLUSH_SECONDS, progress=False, K=1.0, alpha=HERTZ_ALPHA,
-                max_overlap=0.1, remove_drift=False):
+                max_overlap=0.1, remove_drift=False, contact_force=None):
     """Hit the leftmost bin of a packing at speed U_p and integrate, streaming the results.
 
     Parameters
@@ -204,6 +205,9 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
         Boost the initial velocities to the centre-of-mass frame (periodic x only): the
         impulse's net momentum then does not drift the whole packing
         (:func:`openmm_granular.fluid.remove_drift`).
+    contact_force : {"auto", "custom", "plugin"}, optional
+        The Hertz force's implementation (:func:`openmm_granular.plugin.resolve`); the one
+        used is recorded in the run's parameters.
 
     Returns
     -------
@@ -232,6 +236,7 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
     if checkpoint_interval is None and output is not None:
         checkpoint_interval = max(1, steps // 10)
     _, properties = get_platform(platform, precision=precision, threads=threads)
+    contact_force = resolve(contact_force, platform)
     parameters = dict(
         impact_speed=float(impact_speed), dt=float(dt), steps=steps, interval=interval,
         thermo_interval=_positive_int("thermo_interval", thermo_interval or interval),
@@ -242,12 +247,12 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
         trajectory_interval=_positive_int("trajectory_interval", trajectory_interval or interval),
         platform=platform, precision=platform_precision(platform, properties), threads=threads,
         integrator=integrator, K=float(K), alpha=float(alpha), max_overlap=float(max_overlap),
-        remove_drift=bool(remove_drift),
+        remove_drift=bool(remove_drift), contact_force=contact_force,
         bin_width=float(bins.width), bin_origin=float(bins.origin), bin_count=int(bins.count),
         flush_seconds=float(flush_seconds))
     simulation = make_simulation(packing, dt=dt, platform=platform, precision=precision,
                                  threads=threads, integrator=integrator, K=K, alpha=alpha,
-                                 max_overlap=max_overlap)
+                                 max_overlap=max_overlap, contact_force=contact_force)
     set_velocities(simulation, v0)
     if output is not None and Path(output).exists() and not overwrite:
         raise FileExistsError(f"{output} exists; pass overwrite=True to replace it, or "
@@ -393,7 +398,8 @@ def resume_run(path, *, progress=False):
                                  precision=None if p["platform"] in ("CPU", "Reference")
                                  else p["precision"], threads=p["threads"],
                                  integrator=p["integrator"], K=p["K"], alpha=p["alpha"],
-                                 max_overlap=p["max_overlap"])
+                                 max_overlap=p["max_overlap"],
+                                 contact_force=p.get("contact_force", "custom"))
     simulation.loadCheckpoint(str(chk))
     step = int(simulation.context.getState().getStepCount())
     simulation.currentStep = step

@@ -21,6 +21,7 @@ from openmm import app, unit
 from .contacts import NeighborList
 from .forces import HERTZ_ALPHA, ContactLaw, contact_law
 from .integrators import VelocityVerletIntegrator, velocity_lag
+from .plugin import resolve
 from .system import build_system, get_platform
 
 __all__ = ["make_simulation", "read_state", "set_velocities", "Snapshot", "INTEGRATORS"]
@@ -210,7 +211,8 @@ def _to_3d(xy):
 
 
 def make_simulation(packing, *, dt, platform="CPU", precision=None, threads=None,
-                    integrator="verlet", K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1):
+                    integrator="verlet", K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1,
+                    contact_force=None):
     """An ``openmm.app.Simulation`` of a packing, at rest, positions set.
 
     Parameters
@@ -231,6 +233,9 @@ def make_simulation(packing, *, dt, platform="CPU", precision=None, threads=None
         The contact law (see :func:`openmm_granular.forces.hertz_force`).
     max_overlap : float
         Largest accepted relative overlap in the packing.
+    contact_force : {"auto", "custom", "plugin"}, optional
+        The Hertz force's implementation (:func:`openmm_granular.plugin.resolve`; default
+        ``$GRANULAR_CONTACT_FORCE`` or ``"auto"``: the native plugin on Reference and CPU).
 
     Returns
     -------
@@ -241,7 +246,9 @@ def make_simulation(packing, *, dt, platform="CPU", precision=None, threads=None
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt={dt!r} must be a finite time step > 0 (in τ)")
     plat, properties = get_platform(platform, precision=precision, threads=threads)
-    system, topology = build_system(packing, K=K, alpha=alpha, max_overlap=max_overlap)
+    system, topology = build_system(packing, K=K, alpha=alpha, max_overlap=max_overlap,
+                                    contact_force=resolve(contact_force, platform),
+                                    threads=threads or 1)
     integ = (openmm.VerletIntegrator(float(dt)) if integrator == "verlet"
              else VelocityVerletIntegrator(float(dt)))
     simulation = app.Simulation(topology, system, integ, plat, properties)

@@ -15,6 +15,7 @@ import openmm
 from openmm import app
 
 from .forces import HERTZ_ALPHA, hertz_force
+from .plugin import plugin_force, resolve
 
 __all__ = ["build_system", "box_vectors", "get_platform", "PLATFORMS", "PlatformError"]
 
@@ -56,7 +57,8 @@ def box_vectors(packing):
     return np.array(lengths + [4.0 * cutoff])
 
 
-def build_system(packing, *, K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1):
+def build_system(packing, *, K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1, contact_force="custom",
+                 threads=1):
     """Build the OpenMM ``System`` and ``Topology`` of a packing.
 
     Parameters
@@ -69,11 +71,17 @@ def build_system(packing, *, K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1):
     max_overlap : float
         Largest accepted relative overlap δ/σ in the packing; see
         :meth:`Packing.check_overlaps`.
+    contact_force : {"custom", "plugin", "auto"}
+        The Hertz force: OpenMM's ``CustomNonbondedForce`` or the native plugin
+        (:mod:`openmm_granular.plugin`); ``"auto"`` as :func:`openmm_granular.plugin.resolve`
+        decides for the CPU platform.
+    threads : int
+        Threads of the plugin's pair loop (the custom force takes the platform's).
 
     Returns
     -------
     system : openmm.System
-        Particles with the packing's masses and one Hertz ``CustomNonbondedForce``.
+        Particles with the packing's masses and one Hertz force named ``HertzContact``.
     topology : openmm.app.Topology
         One chain, one residue ``GRN`` with one atom ``G`` per grain, and the box, so that
         ``openmm.app.Simulation``, its reporters and mdtraj work unchanged.
@@ -90,7 +98,11 @@ def build_system(packing, *, K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1):
     for mass in packing.masses:
         system.addParticle(float(mass))
     periodic = any(packing.periodic)
-    system.addForce(hertz_force(packing.radii, K=K, alpha=alpha, periodic=periodic))
+    if resolve(contact_force) == "plugin":
+        force = plugin_force(packing.radii, K=K, alpha=alpha, periodic=periodic, threads=threads)
+    else:
+        force = hertz_force(packing.radii, K=K, alpha=alpha, periodic=periodic)
+    system.addForce(force)
     topology = app.Topology()
     chain = topology.addChain("A")
     for k in range(packing.n):

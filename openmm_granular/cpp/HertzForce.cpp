@@ -1,0 +1,392 @@
+/* HertzForce: the force, its implementation (neighbour list + pair loop) and its XML
+ * serialization proxy.  See HertzForce.h. */
+#include "HertzForce.h"
+
+#include "openmm/OpenMMException.h"
+#include "openmm/internal/ContextImpl.h"
+#include "openmm/internal/CustomCPPForceImpl.h"
+#include "openmm/serialization/SerializationNode.h"
+#include "openmm/serialization/SerializationProxy.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <typeinfo>
+
+using namespace OpenMM;
+using std::vector;
+
+namespace GranularPlugin {
+
+HertzForce::HertzForce(double K, double alpha, double skin, int threads)
+    : K(K), alpha(alpha), skin(skin), threads(threads), periodic(false) {
+    if (!(K > 0) || !std::isfinite(K))
+        throw OpenMMException("HertzForce: K must be a finite stiffness > 0");
+    if (!(alpha >= 2) || !std::isfinite(alpha))
+        throw OpenMMException("HertzForce: alpha must be >= 2");
+    if (!(skin > 0) || !std::isfinite(skin))
+        throw OpenMMException("HertzForce: skin must be > 0");
+    if (threads < 1)
+        throw OpenMMException("HertzForce: threads must be >= 1");
+}
+
+int HertzForce::addParticle(double radius) {
+    if (!(radius > 0) || !std::isfinite(radius))
+        throw OpenMMException("HertzForce: a radius must be finite and > 0");
+    radii.push_back(radius);
+    return (int) radii.size() - 1;
+}
+
+double HertzForce::getParticleRadius(int index) const {
+    if (index < 0 || index >= (int) radii.size())
+        throw OpenMMException("HertzForce: particle index out of range");
+    return radii[index];
+}
+
+namespace {
+
+/* One entry of the Verlet list of particle i: the partner j > i, the periodic image of
+ * the pair (index into the table of shifts n_a a + n_b b + n_c c) and 1/(R_i + R_j). */
+struct Entry {
+    int j;
+    int image;
+    double invSigma;
+};
+
+/* Pair loop over a Verlet list rebuilt when a grain has moved more than skin/2 or the
+ * box has changed.  The list holds pairs with r < R_i + R_j + skin and, for each, the
+ * periodic image found when it was built (it cannot change before the next rebuild: a
+ * pair's minimum image moves only when its separation changes by half a box).
+ * Candidates come from a grid of cells in the plane (fractional coordinates of the
+ * reduced box when periodic, the positions' bounding box when not), each at least
+ * 2 max(R) + skin wide.  With threads > 1 the pair loop runs on OpenMP threads, each into
+ * its own force buffer, summed in a fixed order (deterministic for a given count). */
+class HertzForceImpl : public CustomCPPForceImpl {
+public:
+    explicit HertzForceImpl(const HertzForce& owner) : CustomCPPForceImpl(owner), owner(owner) {
+        int n = owner.getNumParticles();
+        radii.resize(n);
+        for (int i = 0; i < n; i++)
+            radii[i] = owner.getParticleRadius(i);
+        maxRadius = n > 0 ? *std::max_element(radii.begin(), radii.end()) : 0.0;
+        K = owner.getK();
+        alpha = owner.getAlpha();
+        skin = owner.getSkin();
+        threads = owner.getThreads();
+        periodic = owner.usesPeriodicBoundaryConditions();
+    }
+    const HertzForce& getOwner() const { return owner; }
+    void initialize(ContextImpl& context) {
+        if (owner.getNumParticles() != context.getSystem().getNumParticles())
+            throw OpenMMException("HertzForce: the number of particles differs from the System's");
+        CustomCPPForceImpl::initialize(context);
+    }
+    double computeForce(ContextImpl& context, const vector<Vec3>& positions, vector<Vec3>& forces);
+private:
+    void readBox(ContextImpl& context);
+    bool needsRebuild(const vector<Vec3>& positions) const;
+    void build(const vector<Vec3>& positions);
+    double pairs(const vector<Vec3>& positions, int first, int last, Vec3* forces) const;
+    const HertzForce& owner;
+    vector<double> radii;
+    double maxRadius, K, alpha, skin;
+    int threads;
+    bool periodic;
+    Vec3 boxA, boxB, boxC;
+    double invA = 0, invB = 0, invC = 0;
+    bool built = false;
+    Vec3 builtA, builtB, builtC;
+    vector<Vec3> shifts;           // the distinct images of the listed pairs
+    vector<int> shiftKeys;         // (n_a, n_b, n_c) of each, flattened
+    int image(int na, int nb, int nc);
+    vector<Vec3> builtPositions;
+    vector<int> start;      // CSR: entries[start[i]..start[i+1]) belong to particle i
+    vector<Entry> entries;
+    vector<int> candidateI, candidateJ, candidateImage;
+    vector<Vec3> buffers;    // per-thread force buffers beyond the first
+};
+
+void HertzForceImpl::readBox(ContextImpl& context) {
+    if (!periodic)
+        return;
+    context.getPeriodicBoxVectors(boxA, boxB, boxC);
+    if (boxC[0] != 0 || boxC[1] != 0)
+        throw OpenMMException("HertzForce: the third box vector must lie along z");
+    invA = 1.0 / boxA[0];
+    invB = 1.0 / boxB[1];
+    invC = 1.0 / boxC[2];
+    double cutoff = 2 * maxRadius;
+    if (cutoff > 0.5 * boxA[0] || cutoff > 0.5 * boxB[1] || cutoff > 0.5 * boxC[2])
+        throw OpenMMException("HertzForce: the contact distance exceeds half the periodic box");
+}
+
+bool HertzForceImpl::needsRebuild(const vector<Vec3>& positions) const {
+    if (!built || positions.size() != builtPositions.size())
+        return true;
+    if (periodic && (boxA != builtA || boxB != builtB || boxC != builtC))
+        return true;
+    double limit = 0.25 * skin * skin;  // (skin/2)^2
+    for (size_t i = 0; i < positions.size(); i++) {
+        Vec3 d = positions[i] - builtPositions[i];
+        if (d.dot(d) > limit)
+            return true;
+    }
+    return false;
+}
+
+int HertzForceImpl::image(int na, int nb, int nc) {
+    for (size_t k = 0; k < shifts.size(); k++)
+        if (shiftKeys[3 * k] == na && shiftKeys[3 * k + 1] == nb && shiftKeys[3 * k + 2] == nc)
+            return (int) k;
+    shiftKeys.insert(shiftKeys.end(), {na, nb, nc});
+    shifts.push_back(boxA * na + boxB * nb + boxC * nc);
+    return (int) shifts.size() - 1;
+}
+
+void HertzForceImpl::build(const vector<Vec3>& positions) {
+    const int n = (int) positions.size();
+    const double reach = 2 * maxRadius + skin;
+    // Fractional coordinates in the plane.
+    vector<double> fx(n), fy(n);
+    int ncx, ncy;
+    if (periodic) {
+        for (int i = 0; i < n; i++) {
+            const Vec3& p = positions[i];
+            double sy = p[1] * invB;
+            double sx = (p[0] - boxB[0] * sy) * invA;
+            fx[i] = sx - std::floor(sx);
+            fy[i] = sy - std::floor(sy);
+        }
+        double tilt = 1.0 + std::fabs(boxB[0]) * invB;
+        ncx = std::max(1, (int) std::floor(boxA[0] / (reach * tilt)));
+        ncy = std::max(1, (int) std::floor(boxB[1] / reach));
+    }
+    else {
+        double lo[2] = {0, 0}, hi[2] = {0, 0};
+        if (n > 0) {
+            lo[0] = hi[0] = positions[0][0];
+            lo[1] = hi[1] = positions[0][1];
+        }
+        for (int i = 0; i < n; i++)
+            for (int a = 0; a < 2; a++) {
+                lo[a] = std::min(lo[a], positions[i][a]);
+                hi[a] = std::max(hi[a], positions[i][a]);
+            }
+        double span[2] = {hi[0] - lo[0] + reach, hi[1] - lo[1] + reach};
+        ncx = std::max(1, std::min(1 << 14, (int) std::floor(span[0] / reach)));
+        ncy = std::max(1, std::min(1 << 14, (int) std::floor(span[1] / reach)));
+        for (int i = 0; i < n; i++) {
+            fx[i] = (positions[i][0] - lo[0]) / span[0];
+            fy[i] = (positions[i][1] - lo[1]) / span[1];
+        }
+    }
+    shifts.clear();
+    shiftKeys.clear();
+    // Bin the particles (counting sort by cell).
+    const int ncells = ncx * ncy;
+    vector<int> cell(n), cellStart(ncells + 1, 0), order(n);
+    for (int i = 0; i < n; i++) {
+        int cx = std::min(ncx - 1, std::max(0, (int) (fx[i] * ncx)));
+        int cy = std::min(ncy - 1, std::max(0, (int) (fy[i] * ncy)));
+        cell[i] = cx + ncx * cy;
+        cellStart[cell[i] + 1]++;
+    }
+    for (int c = 0; c < ncells; c++)
+        cellStart[c + 1] += cellStart[c];
+    {
+        vector<int> fill(cellStart.begin(), cellStart.end() - 1);
+        for (int i = 0; i < n; i++)
+            order[fill[cell[i]]++] = i;
+    }
+    // Candidate pairs from each cell and its neighbours (each distinct cell pair once).
+    candidateI.clear();
+    candidateJ.clear();
+    candidateImage.clear();
+    int others[9];
+    for (int cy = 0; cy < ncy; cy++)
+        for (int cx = 0; cx < ncx; cx++) {
+            const int c = cx + ncx * cy;
+            int count = 0;
+            for (int dy = -1; dy <= 1; dy++)
+                for (int dx = -1; dx <= 1; dx++) {
+                    int x = cx + dx, y = cy + dy;
+                    if (periodic) {
+                        x = (x + ncx) % ncx;
+                        y = (y + ncy) % ncy;
+                    }
+                    else if (x < 0 || x >= ncx || y < 0 || y >= ncy)
+                        continue;
+                    const int c2 = x + ncx * y;
+                    if (c2 >= c && std::find(others, others + count, c2) == others + count)
+                        others[count++] = c2;
+                }
+            for (int o = 0; o < count; o++) {
+                const int c2 = others[o];
+                for (int a = cellStart[c]; a < cellStart[c + 1]; a++) {
+                    const int i = order[a];
+                    for (int b = (c2 == c ? a + 1 : cellStart[c2]); b < cellStart[c2 + 1]; b++) {
+                        const int j = order[b];
+                        const int lo = std::min(i, j), hi = std::max(i, j);
+                        Vec3 d = positions[hi] - positions[lo];
+                        int nc = 0, nb = 0, na = 0;
+                        if (periodic) {  // minimum image (positions are not wrapped)
+                            nc = (int) std::floor(d[2] * invC + 0.5);
+                            d -= boxC * nc;
+                            nb = (int) std::floor(d[1] * invB + 0.5);
+                            d -= boxB * nb;
+                            na = (int) std::floor(d[0] * invA + 0.5);
+                            d -= boxA * na;
+                        }
+                        const double r = radii[lo] + radii[hi] + skin;
+                        if (d.dot(d) < r * r) {
+                            candidateI.push_back(lo);
+                            candidateJ.push_back(hi);
+                            candidateImage.push_back(image(na, nb, nc));
+                        }
+                    }
+                }
+            }
+        }
+    // Counting sort of the pairs by their first particle: the CSR list.
+    start.assign(n + 1, 0);
+    for (int i : candidateI)
+        start[i + 1]++;
+    for (int i = 0; i < n; i++)
+        start[i + 1] += start[i];
+    entries.resize(candidateI.size());
+    {
+        vector<int> fill(start.begin(), start.end() - 1);
+        for (size_t p = 0; p < candidateI.size(); p++) {
+            const int i = candidateI[p], j = candidateJ[p];
+            entries[fill[i]++] = Entry{j, candidateImage[p], 1.0 / (radii[i] + radii[j])};
+        }
+    }
+    builtPositions = positions;
+    builtA = boxA;
+    builtB = boxB;
+    builtC = boxC;
+    built = true;
+}
+
+double HertzForceImpl::pairs(const vector<Vec3>& positions, int first, int last, Vec3* forces) const {
+    const bool hertz = (alpha == 2.5);
+    double energy = 0;
+    for (int i = first; i < last; i++) {
+        const Vec3 pi = positions[i];
+        Vec3 fi;
+        for (int k = start[i]; k < start[i + 1]; k++) {
+            const Entry& e = entries[k];
+            // the minimum image found when the list was built
+            const Vec3 d = positions[e.j] - pi - shifts[e.image];
+            const double r2 = d.dot(d);
+            const double q = e.invSigma;
+            if (r2 * q * q >= 1.0 || r2 == 0)
+                continue;
+            const double r = std::sqrt(r2);
+            const double s = 1.0 - r * q;
+            const double power = hertz ? s * std::sqrt(s) : std::pow(s, alpha - 1);  // s^(alpha-1)
+            energy += power * s;
+            const Vec3 f = d * (alpha * q * power / r);  // on j, away from i (times K below)
+            forces[e.j] += f;
+            fi -= f;
+        }
+        forces[i] += fi;
+    }
+    return energy;
+}
+
+double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& positions, vector<Vec3>& forces) {
+    readBox(context);
+    if (needsRebuild(positions))
+        build(positions);
+    const int n = (int) positions.size();
+    std::fill(forces.begin(), forces.end(), Vec3());
+    double energy = 0;
+#ifdef _OPENMP
+    if (threads > 1 && n >= 256) {
+        buffers.assign((size_t) (threads - 1) * n, Vec3());
+        // Equal shares of list entries per thread (the list, not the particles, is the work).
+        vector<int> bounds(threads + 1, n);
+        bounds[0] = 0;
+        for (int t = 1, i = 0; t < threads; t++) {
+            const long target = (long) entries.size() * t / threads;
+            while (i < n && start[i] < target)
+                i++;
+            bounds[t] = i;
+        }
+        vector<double> energies(threads, 0.0);
+#pragma omp parallel for num_threads(threads) schedule(static, 1)
+        for (int t = 0; t < threads; t++) {
+            Vec3* out = t == 0 ? forces.data() : buffers.data() + (size_t) (t - 1) * n;
+            energies[t] = pairs(positions, bounds[t], bounds[t + 1], out);
+        }
+        for (int t = 1; t < threads; t++) {
+            const Vec3* in = buffers.data() + (size_t) (t - 1) * n;
+            for (int i = 0; i < n; i++)
+                forces[i] += in[i];
+        }
+        for (int t = 0; t < threads; t++)
+            energy += energies[t];
+    }
+    else
+#endif
+        energy = pairs(positions, 0, n, forces.data());
+    if (K != 1.0)
+        for (int i = 0; i < n; i++)
+            forces[i] *= K;
+    return K * energy;
+}
+
+class HertzForceProxy : public SerializationProxy {
+public:
+    HertzForceProxy() : SerializationProxy("HertzForce") {}
+    void serialize(const void* object, SerializationNode& node) const {
+        const HertzForce& force = *reinterpret_cast<const HertzForce*>(object);
+        node.setIntProperty("version", 1);
+        node.setStringProperty("name", force.getName());
+        node.setIntProperty("forceGroup", force.getForceGroup());
+        node.setDoubleProperty("K", force.getK());
+        node.setDoubleProperty("alpha", force.getAlpha());
+        node.setDoubleProperty("skin", force.getSkin());
+        node.setIntProperty("threads", force.getThreads());
+        node.setBoolProperty("periodic", force.usesPeriodicBoundaryConditions());
+        SerializationNode& particles = node.createChildNode("Particles");
+        for (int i = 0; i < force.getNumParticles(); i++)
+            particles.createChildNode("Particle").setDoubleProperty("r", force.getParticleRadius(i));
+    }
+    void* deserialize(const SerializationNode& node) const {
+        if (node.getIntProperty("version") != 1)
+            throw OpenMMException("HertzForce: unsupported serialization version");
+        HertzForce* force = new HertzForce(node.getDoubleProperty("K"), node.getDoubleProperty("alpha"),
+                                           node.getDoubleProperty("skin"), node.getIntProperty("threads", 1));
+        try {
+            force->setName(node.getStringProperty("name", "HertzForce"));
+            force->setForceGroup(node.getIntProperty("forceGroup", 0));
+            force->setUsesPeriodicBoundaryConditions(node.getBoolProperty("periodic"));
+            for (const SerializationNode& particle : node.getChildNode("Particles").getChildren())
+                force->addParticle(particle.getDoubleProperty("r"));
+        }
+        catch (...) {
+            delete force;
+            throw;
+        }
+        return force;
+    }
+};
+
+} // namespace
+
+ForceImpl* HertzForce::createImpl() const {
+    return new HertzForceImpl(*this);
+}
+
+} // namespace GranularPlugin
+
+extern "C" __attribute__((visibility("default"))) void registerGranularHertzSerializationProxies() {
+    SerializationProxy::registerProxy(typeid(GranularPlugin::HertzForce), new GranularPlugin::HertzForceProxy());
+}
+
+/* Registered when the library is loaded (Platform.loadPluginLibrary or dlopen). */
+extern "C" void __attribute__((constructor)) granularHertzOnLoad() {
+    registerGranularHertzSerializationProxies();
+}

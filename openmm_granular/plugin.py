@@ -1,0 +1,303 @@
+"""The native Hertz force: a C++ OpenMM plugin, built on first use, with a portable fallback.
+
+The one-sided Hertz law of :mod:`openmm_granular.forces` has two implementations:
+
+``"custom"``
+    An OpenMM ``CustomNonbondedForce`` (:func:`openmm_granular.forces.hertz_force`): runs
+    on every platform with OpenMM's own kernels, and is the reference the plugin is tested
+    against.
+``"plugin"``
+    ``HertzForce`` (``openmm_granular/cpp``): the same law in C++ over a Verlet neighbour
+    list (cells in the plane, rebuilt when a grain has moved half the skin or the box has
+    changed), in double precision.  It is an OpenMM ``CustomCPPForceImpl``, so every
+    platform runs it; on Reference and CPU it works on the platform's own arrays, on OpenCL,
+    CUDA and HIP positions go to the host and forces back every step (there the custom
+    force is faster; ``"auto"`` picks it).
+
+The plugin is compiled with CMake against the headers and ``libOpenMM`` of the OpenMM
+that Python imports (a wheel ships them in ``OpenMM.libs``), into a cache folder keyed by
+the sources and the OpenMM version (``$GRANULAR_PLUGIN_CACHE``, default
+``~/.cache/openmm-granular``), the first time it is asked for; ``openmm-granular
+build-plugin`` does it ahead of time.  Where it cannot be built (no compiler, no CMake,
+no headers) the package says so once and uses the custom force.
+
+``$GRANULAR_CONTACT_FORCE`` (``auto``, ``custom`` or ``plugin``) sets the default of
+:func:`resolve`; ``plugin`` then fails loudly when the plugin cannot be had.
+
+Python creates the force through its XML serialization proxy (no SWIG wrapper needed):
+:func:`plugin_force` writes the XML and ``openmm.XmlSerializer`` makes the C++ object.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import warnings
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import openmm
+
+__all__ = ["CONTACT_FORCES", "SOURCE", "build", "load", "status", "resolve", "plugin_force",
+           "read_plugin_force", "PluginUnavailable"]
+
+#: Accepted values of ``contact_force`` (``"auto"`` resolves to one of the other two).
+CONTACT_FORCES = ("auto", "custom", "plugin")
+#: The C++ sources of the plugin.
+SOURCE = Path(__file__).with_name("cpp")
+#: Neighbour-list skin of the plugin force, in σ.
+DEFAULT_SKIN = 0.3
+#: Platforms on which ``"auto"`` picks the plugin (the others get the custom force).
+HOST_PLATFORMS = ("Reference", "CPU")
+LIBRARY = "libGranularHertz.so" if sys.platform != "darwin" else "libGranularHertz.dylib"
+_TYPE = "HertzForce"
+
+
+class PluginUnavailable(RuntimeError):
+    """The native Hertz plugin could not be built or loaded here."""
+
+
+_state = {"loaded": None, "error": None, "said": False}
+
+
+def _openmm_prefix():
+    return Path(openmm.version.openmm_library_path).parent
+
+
+def _cpu_flags():
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as info:
+            flags = next((line for line in info if line.startswith(("flags", "Features"))), "")
+    except OSError:
+        flags = ""
+    return platform.machine() + " " + flags
+
+
+def _key():
+    digest = hashlib.sha1()
+    for path in sorted(SOURCE.iterdir()):
+        if path.suffix in (".cpp", ".h", ".txt"):
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
+    digest.update(openmm.version.full_version.encode())
+    digest.update(str(_openmm_prefix()).encode())
+    digest.update(_cpu_flags().encode())  # it is compiled with -march=native
+    return digest.hexdigest()[:16]
+
+
+def _cache():
+    root = os.environ.get("GRANULAR_PLUGIN_CACHE")
+    root = Path(root) if root else Path.home() / ".cache" / "openmm-granular"
+    return root / f"plugin-{_key()}"
+
+
+def build(*, rebuild=False, verbose=False):
+    """Compile the plugin (if it is not in the cache already) and return its path.
+
+    Parameters
+    ----------
+    rebuild : bool
+        Compile even if the cache holds a library for these sources and this OpenMM.
+    verbose : bool
+        Show CMake's and the compiler's output.
+
+    Returns
+    -------
+    Path
+        The shared library.
+
+    Raises
+    ------
+    PluginUnavailable
+        No CMake or compiler, no OpenMM headers, or the build failed (its log attached).
+    """
+    target = _cache() / LIBRARY
+    if target.exists() and not rebuild:
+        return target
+    prefix = _openmm_prefix()
+    if not (prefix / "include" / "openmm" / "internal" / "CustomCPPForceImpl.h").exists():
+        raise PluginUnavailable(f"OpenMM's C++ headers are not under {prefix / 'include'}")
+    cmake = shutil.which("cmake")
+    if cmake is None:
+        raise PluginUnavailable("cmake is not on PATH (pip install cmake, or apt install cmake)")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=target.parent, prefix="build-") as work:
+        commands = [
+            [cmake, "-S", str(SOURCE), "-B", work, f"-DOPENMM_DIR={prefix}",
+             "-DCMAKE_BUILD_TYPE=Release"],
+            [cmake, "--build", work, "--parallel", "2"],
+        ]
+        for command in commands:
+            done = subprocess.run(command, capture_output=not verbose, text=True)
+            if done.returncode != 0:
+                log = "" if verbose else (done.stdout or "")[-3000:] + (done.stderr or "")[-3000:]
+                raise PluginUnavailable(f"building the Hertz plugin failed ({' '.join(command)}):\n"
+                                        f"{log}")
+        built = Path(work) / LIBRARY
+        os.replace(built, target)  # atomic: concurrent builders each publish a whole file
+    return target
+
+
+def load(*, allow_build=True):
+    """Load the plugin into OpenMM (once per process), building it first if needed.
+
+    Parameters
+    ----------
+    allow_build : bool
+        Compile the plugin when the cache does not hold it.
+
+    Returns
+    -------
+    Path
+        The library loaded.
+
+    Raises
+    ------
+    PluginUnavailable
+        It could not be built or loaded (the reason is kept for :func:`status`).
+    """
+    if _state["loaded"] is not None:
+        return _state["loaded"]
+    try:
+        path = _cache() / LIBRARY
+        if allow_build or not path.exists():
+            path = build() if allow_build else path
+        if not path.exists():
+            raise PluginUnavailable(f"the plugin is not built ({path}); run "
+                                    "`openmm-granular build-plugin`")
+        try:
+            openmm.Platform.loadPluginLibrary(str(path))
+        except Exception as error:  # OpenMMException
+            raise PluginUnavailable(f"OpenMM could not load {path}: {error}") from error
+    except PluginUnavailable as error:
+        _state["error"] = str(error)
+        raise
+    _state["loaded"], _state["error"] = path, None
+    return path
+
+
+def status():
+    """Which Hertz force this process gets, in words (loads the plugin if it can)."""
+    try:
+        return f"native HertzForce plugin ({load()})"
+    except PluginUnavailable as error:
+        return f"CustomNonbondedForce (the plugin is unavailable: {error})"
+
+
+def resolve(contact_force=None, platform="CPU"):
+    """The implementation a run will use: ``"custom"`` or ``"plugin"``.
+
+    Parameters
+    ----------
+    contact_force : {"auto", "custom", "plugin"}, optional
+        Default: ``$GRANULAR_CONTACT_FORCE``, else ``"auto"``: the plugin on Reference and
+        CPU when it can be built, the custom force otherwise (and on GPU platforms).
+    platform : str
+        The OpenMM platform the run will use.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ValueError
+        An unknown ``contact_force``.
+    PluginUnavailable
+        ``"plugin"`` asked for and not available.
+    """
+    if contact_force is None:
+        contact_force = os.environ.get("GRANULAR_CONTACT_FORCE", "auto")
+    if contact_force not in CONTACT_FORCES:
+        raise ValueError(f"contact_force={contact_force!r} is unknown; use one of "
+                         f"{CONTACT_FORCES} (or set $GRANULAR_CONTACT_FORCE to one)")
+    if contact_force == "plugin":
+        load()
+        return "plugin"
+    if contact_force == "custom" or platform not in HOST_PLATFORMS:
+        return "custom"
+    try:
+        load()
+        return "plugin"
+    except PluginUnavailable as error:
+        if not _state["said"]:
+            _state["said"] = True
+            warnings.warn(f"openmm-granular: using the CustomNonbondedForce for the Hertz "
+                          f"contacts (slower on {platform}): {error}", stacklevel=2)
+        return "custom"
+
+
+def plugin_force(radii, *, K=1.0, alpha=2.5, periodic=False, skin=DEFAULT_SKIN, threads=1):
+    """The Hertz law as the native ``HertzForce`` (named ``HertzContact``).
+
+    Parameters
+    ----------
+    radii : array_like, shape (n,)
+        Per-particle radius R_i, in σ.
+    K : float
+        Energy scale, in K (1 in reduced units).
+    alpha : float
+        Exponent (5/2 Hertz, 2 harmonic).
+    periodic : bool
+        Minimum image in the context's box (its third vector must lie along z).
+    skin : float
+        Verlet-list skin, in σ: pairs closer than R_i + R_j + skin are listed, and the list
+        is rebuilt when a grain has moved skin/2.
+    threads : int
+        Threads of the pair loop (OpenMP; 1: serial).  The sum over threads is done in a
+        fixed order, so a run is reproducible for a given count.
+
+    Returns
+    -------
+    openmm.Force
+        Add it to a System like any other force.
+
+    Raises
+    ------
+    PluginUnavailable
+        The plugin cannot be built or loaded here.
+    """
+    radii = np.asarray(radii, float)
+    if not (np.isfinite(skin) and skin > 0):
+        raise ValueError(f"skin={skin!r} must be a neighbour-list skin > 0 (in σ)")
+    if int(threads) != threads or threads < 1:
+        raise ValueError(f"threads={threads!r} must be an integer >= 1")
+    load()
+    root = ET.Element("Force", type=_TYPE, version="1", name="HertzContact", forceGroup="0",
+                      K=repr(float(K)), alpha=repr(float(alpha)), skin=repr(float(skin)),
+                      threads=str(int(threads)),
+                      periodic="1" if periodic else "0")
+    particles = ET.SubElement(root, "Particles")
+    for radius in radii:
+        ET.SubElement(particles, "Particle", r=repr(float(radius)))
+    return openmm.XmlSerializer._deserializeForce(ET.tostring(root, encoding="unicode"))
+
+
+def read_plugin_force(force):
+    """The parameters of a ``HertzForce`` (from its XML), or None for any other force.
+
+    Parameters
+    ----------
+    force : openmm.Force
+
+    Returns
+    -------
+    dict or None
+        ``radii`` (ndarray, σ), ``K``, ``alpha``, ``periodic``, ``skin``, ``threads``.
+    """
+    if type(force) is not openmm.Force or _state["loaded"] is None:
+        return None  # the plugin's force comes back from SWIG as a bare Force
+    root = ET.fromstring(openmm.XmlSerializer.serialize(force))
+    if root.get("type") != _TYPE:
+        return None
+    radii = np.array([float(p.get("r")) for p in root.find("Particles")])
+    return dict(radii=radii, K=float(root.get("K")), alpha=float(root.get("alpha")),
+                periodic=root.get("periodic") in ("1", "true"), skin=float(root.get("skin")),
+                threads=int(root.get("threads", "1")))

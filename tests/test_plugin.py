@@ -1,0 +1,199 @@
+"""The native Hertz plugin against the CustomNonbondedForce and the numpy reference.
+
+Set ``GRANULAR_REQUIRE_PLUGIN=1`` (as ``.ci/run`` does) to make a plugin that cannot be
+built a failure instead of a skip.
+"""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import openmm
+import pytest
+
+import openmm_granular as g
+from openmm_granular import plugin
+from openmm_granular.contacts import find_contacts
+from openmm_granular.forces import contact_law
+from openmm_granular.simulation import read_state, set_velocities
+from openmm_granular.system import available_platforms, box_vectors, build_system
+
+
+@pytest.fixture(scope="module", autouse=True)
+def native():
+    try:
+        return plugin.load()
+    except plugin.PluginUnavailable as error:
+        if os.environ.get("GRANULAR_REQUIRE_PLUGIN") == "1":
+            pytest.fail(f"the Hertz plugin could not be built: {error}")
+        pytest.skip(f"the Hertz plugin is unavailable here: {error}")
+
+
+def _squeezed(periodic, seed=3, n=120):
+    """A disordered bidisperse packing squeezed by 3 % (overlaps of a few per cent)."""
+    p = g.jammed(n, 1e-3, seed=seed)
+    positions = p.positions * 0.97
+    box = p.box * 0.97
+    if not periodic:  # the same grains in an open box
+        return g.Packing(positions + 2.0, p.radii, p.masses, box + 4.0, (False, False))
+    return g.Packing(positions, p.radii, p.masses, box, (True, True))
+
+
+def _numpy_reference(packing):
+    law = contact_law(build_system(packing, contact_force="custom")[0])
+    contacts = find_contacts(packing.positions, law.radii, packing.box, packing.periodic)
+    energy, pair_force = law.pair_terms(contacts)
+    forces = np.zeros((packing.n, 2))
+    np.add.at(forces, contacts.j, pair_force)
+    np.subtract.at(forces, contacts.i, pair_force)
+    return energy.sum(), forces
+
+
+def _forces(packing, contact_force, platform, positions=None, box=None, **kw):
+    system, _ = build_system(packing, contact_force=contact_force, **kw)
+    properties = {"Precision": "double"} if platform == "OpenCL" else {}
+    context = openmm.Context(system, openmm.VerletIntegrator(0.001),
+                             openmm.Platform.getPlatformByName(platform), properties)
+    if box is not None:
+        context.setPeriodicBoxVectors(*box)
+    xyz = np.zeros((packing.n, 3))
+    xyz[:, :2] = packing.positions if positions is None else positions
+    context.setPositions(xyz)
+    state = context.getState(getForces=True, getEnergy=True)
+    return (state.getPotentialEnergy()._value, state.getForces(asNumpy=True)._value[:, :2])
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_plugin_matches_numpy_reference_and_custom_force(periodic):
+    packing = _squeezed(periodic)
+    energy, forces = _numpy_reference(packing)
+    assert energy > 1e-3 and np.abs(forces).max() > 1e-2  # real overlaps, real forces
+    scale = np.abs(forces).max()
+    for platform in available_platforms():
+        if platform not in ("Reference", "CPU", "OpenCL", "CUDA", "HIP"):
+            continue
+        e_plugin, f_plugin = _forces(packing, "plugin", platform)
+        # the plugin computes in double on every platform; the GPU-style platforms sum
+        # forces in 64-bit fixed point (resolution 2^-32 K/σ)
+        atol = 1e-12 * scale if platform in ("Reference", "CPU") else 1e-9
+        np.testing.assert_allclose(e_plugin, energy, rtol=1e-12, err_msg=platform)
+        np.testing.assert_allclose(f_plugin, forces, rtol=0, atol=atol, err_msg=platform)
+        e_custom, f_custom = _forces(packing, "custom", platform)
+        # the custom force on CPU is single precision: s = 1 - r/σ loses ~1e-7 σ of r
+        tol = 1e-12 if platform == "Reference" else 1e-4
+        np.testing.assert_allclose(f_plugin, f_custom, rtol=0, atol=tol * scale,
+                                   err_msg=platform)
+        np.testing.assert_allclose(e_plugin, e_custom, rtol=tol, err_msg=platform)
+
+
+def test_plugin_minimum_image_of_unwrapped_and_sheared_boxes():
+    packing = _squeezed(True)
+    lx, ly, lz = box_vectors(packing)
+    _, f0 = _forces(packing, "plugin", "Reference")
+    # positions many periods away from the box (OpenMM does not wrap them)
+    shifted = packing.positions + np.array([3 * lx, -5 * ly])
+    shifted[::7] += [lx, 2 * ly]
+    _, f1 = _forces(packing, "plugin", "Reference", positions=shifted)
+    np.testing.assert_allclose(f1, f0, rtol=0, atol=1e-12)
+    # a sheared (triclinic) box, as the shear-modulus measurement uses
+    gamma = 0.05
+    box = (openmm.Vec3(lx, 0, 0), openmm.Vec3(gamma * ly, ly, 0), openmm.Vec3(0, 0, lz))
+    strained = packing.positions + np.c_[gamma * packing.positions[:, 1], 0 * packing.positions[:, 1]]
+    e_plugin, f_plugin = _forces(packing, "plugin", "Reference", positions=strained, box=box)
+    e_custom, f_custom = _forces(packing, "custom", "Reference", positions=strained, box=box)
+    np.testing.assert_allclose(e_plugin, e_custom, rtol=1e-12)
+    np.testing.assert_allclose(f_plugin, f_custom, rtol=0, atol=1e-12)
+
+
+def test_threads_give_the_same_forces():
+    packing = _squeezed(True, n=400)
+    e1, f1 = _forces(packing, "plugin", "Reference", threads=1)
+    e2, f2 = _forces(packing, "plugin", "Reference", threads=2)
+    np.testing.assert_allclose(e2, e1, rtol=1e-13)
+    np.testing.assert_allclose(f2, f1, rtol=0, atol=1e-13 * np.abs(f1).max())
+
+
+def _trajectory(contact_force, platform, steps=1000):
+    packing = g.hexagonal(40, 6, mass_disorder=0.2, seed=2)
+    kw = {"precision": "double"} if platform == "OpenCL" else {}
+    sim = g.make_simulation(packing, dt=0.005, platform=platform, contact_force=contact_force,
+                            **kw)
+    set_velocities(sim, g.impulse_velocities(packing, 1.0))
+    sim.step(steps)
+    return read_state(sim)
+
+
+def test_trajectory_agrees_with_custom_force_over_1000_steps():
+    """U_p = 1 for 1000 steps of 0.005 τ: the front moves ~5 σ, the list is rebuilt often."""
+    reference = _trajectory("custom", "Reference")
+    assert np.abs(reference.velocities).max() > 0.3  # a wave is running
+    for platform in ("Reference", "CPU"):
+        snap = _trajectory("plugin", platform)
+        np.testing.assert_allclose(snap.positions, reference.positions, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(snap.velocities, reference.velocities, rtol=0, atol=1e-6)
+        assert snap.max_abs_z == 0.0
+        assert abs(snap.total_energy - reference.total_energy) < 1e-8 * reference.total_energy
+
+
+def test_system_xml_round_trip_and_contact_law():
+    packing = _squeezed(True)
+    system, _ = build_system(packing, contact_force="plugin")
+    law = contact_law(system)
+    np.testing.assert_array_equal(law.radii, packing.radii)
+    assert (law.K, law.alpha, law.periodic) == (1.0, 2.5, True)
+    copy = openmm.XmlSerializer.deserialize(openmm.XmlSerializer.serialize(system))
+    np.testing.assert_array_equal(contact_law(copy).radii, packing.radii)
+    assert copy.getForce(0).getName() == "HertzContact"
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="contact_force='fast'"):
+        plugin.resolve("fast")
+    with pytest.raises(ValueError, match="skin"):
+        plugin.plugin_force([0.5, 0.5], skin=0.0)
+    with pytest.raises(ValueError, match="threads"):
+        plugin.plugin_force([0.5, 0.5], threads=0)
+    with pytest.raises(Exception, match="K must be"):
+        plugin.plugin_force([0.5, 0.5], K=-1.0)
+    packing = g.Packing([[1.0, 1.0], [1.95, 1.0]], [0.5, 0.5], [1.0, 1.0], [6.0, 6.0],
+                        (True, True))
+    system, _ = build_system(packing, contact_force="plugin")
+    system.setDefaultPeriodicBoxVectors(openmm.Vec3(1.5, 0, 0), openmm.Vec3(0, 6, 0),
+                                        openmm.Vec3(0, 0, 6))
+    with pytest.raises(Exception, match="half the periodic box"):
+        context = openmm.Context(system, openmm.VerletIntegrator(0.001),
+                                 openmm.Platform.getPlatformByName("Reference"))
+        context.setPositions(np.zeros((2, 3)))
+        context.getState(getForces=True)
+
+
+def test_auto_falls_back_with_a_message_where_the_plugin_cannot_be_built(tmp_path):
+    """No cmake on PATH and an empty cache: "auto" warns and uses the custom force,
+    "plugin" raises naming the reason."""
+    script = textwrap.dedent("""
+        import warnings
+        import openmm_granular as g
+        from openmm_granular import plugin
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            assert plugin.resolve(None, "CPU") == "custom"
+        assert any("CustomNonbondedForce" in str(w.message) and "cmake" in str(w.message)
+                   for w in caught), [str(w.message) for w in caught]
+        assert plugin.resolve(None, "OpenCL") == "custom"
+        try:
+            plugin.resolve("plugin")
+        except plugin.PluginUnavailable as error:
+            assert "cmake" in str(error)
+        else:
+            raise AssertionError("plugin resolved without cmake")
+        sim = g.make_simulation(g.hexagonal(6, 4), dt=0.01, platform="Reference")
+        print("ok", sim.system.getForce(0).__class__.__name__)
+    """)
+    env = dict(os.environ, GRANULAR_PLUGIN_CACHE=str(tmp_path),
+               PATH=os.path.dirname(sys.executable), GRANULAR_CONTACT_FORCE="auto")
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "ok CustomNonbondedForce" in done.stdout
