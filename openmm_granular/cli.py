@@ -37,6 +37,7 @@ from . import __version__
 from .impulse import DEFAULT_IMPACT_SPEED
 from .integrators import MIN_STEPS_PER_COLLISION, STEPS_PER_COLLISION
 from .lattices import ORIENTATIONS, chain, hexagonal
+from .plugin import CONTACT_FORCES
 from .reporters import DomainError
 from .run import resume_run, run_impulse
 from .simulation import INTEGRATORS
@@ -153,6 +154,10 @@ def _parser():
     g.add_argument("--integrator", choices=INTEGRATORS, default="verlet",
                    help="OpenMM's leapfrog Verlet (velocities synchronised when read) or "
                    "velocity Verlet (default: verlet)")
+    g.add_argument("--contact-force", choices=CONTACT_FORCES,
+                   help="the Hertz force: the native plugin, OpenMM's CustomNonbondedForce, "
+                   "or auto (the plugin on Reference and CPU when it builds; default: "
+                   "$GRANULAR_CONTACT_FORCE or auto)")
 
     g = p.add_argument_group("output")
     g.add_argument("--bin-width", type=_POSITIVE, default=1.0, metavar="W",
@@ -186,6 +191,15 @@ def _parser():
     p.add_argument("run", metavar="RUN", help="run file written by 'openmm-granular impulse'")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(handler=_resume)
+
+    p = commands.add_parser(
+        "build-plugin", help="compile the native Hertz force (done on first use otherwise)",
+        description="Compile the C++ Hertz force (openmm_granular/cpp) with CMake against "
+        "the OpenMM that Python imports, into the plugin cache ($GRANULAR_PLUGIN_CACHE, "
+        "default ~/.cache/openmm-granular), and load it.")
+    p.add_argument("--rebuild", action="store_true", help="compile even if it is cached")
+    p.add_argument("--verbose", action="store_true", help="show CMake's output")
+    p.set_defaults(handler=_build_plugin)
 
     p = commands.add_parser("platforms", help="list the OpenMM platforms that load here",
                             description="List the OpenMM platforms that loaded on this "
@@ -291,6 +305,7 @@ def _impulse(args):
             run = run_impulse(
                 packing, args.up, duration=args.time, steps=args.steps, dt=args.dt,
                 platform=args.platform, precision=args.precision, threads=args.threads,
+                contact_force=args.contact_force,
                 integrator=args.integrator, bin_width=args.bin_width, interval=args.interval,
                 thermo_interval=args.thermo_interval, n_max=args.n_max,
                 current_interval=args.current_interval,
@@ -324,6 +339,19 @@ def _resume(args):
     return 0
 
 
+def _build_plugin(args):
+    from . import plugin
+
+    try:
+        path = plugin.build(rebuild=args.rebuild, verbose=args.verbose)
+        plugin.load(allow_build=False)
+    except plugin.PluginUnavailable as error:
+        print(f"{PROG} build-plugin: {error}", file=sys.stderr)
+        return 1
+    print(f"Hertz plugin: {path}")
+    return 0
+
+
 def _platforms(args):
     names = sorted(available_platforms(),
                    key=lambda n: -openmm.Platform.getPlatformByName(n).getSpeed())
@@ -333,6 +361,9 @@ def _platforms(args):
     missing = [n for n in PLATFORMS if n not in names]
     if missing:
         print(f"not available here: {', '.join(missing)}")
+    from . import plugin
+
+    print(f"Hertz force on Reference and CPU: {plugin.status()}")
     return 0
 
 

@@ -76,7 +76,8 @@ class ImpulseRun:
         p = self.parameters
         return (f"N={self.packing.n} U_p={p['impact_speed']:g} dt={p['dt']:.4g} "
                 f"steps={p['steps']} t={p['steps'] * p['dt']:.4g} platform={p['platform']}"
-                f"/{p['precision']} |dE/E|max={self.energy_drift:.2e} "
+                f"/{p['precision']} force={p.get('contact_force', 'custom')} "
+                f"|dE/E|max={self.energy_drift:.2e} "
                 f"max δ/σ={self.max_overlap:.3g} wall={self.wall_seconds:.1f}s"
                 + (f" -> {self.path}" if self.path else ""))
 

@@ -27,10 +27,8 @@ if(GRANULAR_NATIVE)
         target_compile_options(GranularHertz PRIVATE -march=native)
     endif()
 endif()
-# Threads of the pair loop (HertzForce threads > 1); serial without OpenMP.
-find_package(OpenMP COMPONENTS CXX)
-if(OpenMP_CXX_FOUND)
-    target_link_libraries(GranularHertz PRIVATE OpenMP::OpenMP_CXX)
-endif()
+# Threads of the pair loop (HertzForce threads > 1) come from OpenMM's ThreadPool.
+find_package(Threads REQUIRED)
+target_link_libraries(GranularHertz PRIVATE Threads::Threads)
 set_target_properties(GranularHertz PROPERTIES BUILD_RPATH "${OPENMM_DIR}/lib"
                       INSTALL_RPATH "${OPENMM_DIR}/lib")

@@ -5,12 +5,13 @@
 #include "openmm/OpenMMException.h"
 #include "openmm/internal/ContextImpl.h"
 #include "openmm/internal/CustomCPPForceImpl.h"
+#include "openmm/internal/ThreadPool.h"
 #include "openmm/serialization/SerializationNode.h"
 #include "openmm/serialization/SerializationProxy.h"
 
 #include <algorithm>
 #include <cmath>
-#include <sstream>
+#include <memory>
 #include <typeinfo>
 
 using namespace OpenMM;
@@ -59,8 +60,10 @@ struct Entry {
  * pair's minimum image moves only when its separation changes by half a box).
  * Candidates come from a grid of cells in the plane (fractional coordinates of the
  * reduced box when periodic, the positions' bounding box when not), each at least
- * 2 max(R) + skin wide.  With threads > 1 the pair loop runs on OpenMP threads, each into
- * its own force buffer, summed in a fixed order (deterministic for a given count). */
+ * 2 max(R) + skin wide.  With threads > 1 the pair loop runs on OpenMM's ThreadPool (the
+ * CPU platform's: it sleeps rather than spins, so a busy machine does not stall it), each
+ * thread on an equal share of the list into its own force buffer, summed in a fixed order
+ * (deterministic for a given count). */
 class HertzForceImpl : public CustomCPPForceImpl {
 public:
     explicit HertzForceImpl(const HertzForce& owner) : CustomCPPForceImpl(owner), owner(owner) {
@@ -104,6 +107,7 @@ private:
     vector<Entry> entries;
     vector<int> candidateI, candidateJ, candidateImage;
     vector<Vec3> buffers;    // per-thread force buffers beyond the first
+    std::unique_ptr<ThreadPool> pool;
 };
 
 void HertzForceImpl::readBox(ContextImpl& context) {
@@ -302,8 +306,9 @@ double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& po
     const int n = (int) positions.size();
     std::fill(forces.begin(), forces.end(), Vec3());
     double energy = 0;
-#ifdef _OPENMP
     if (threads > 1 && n >= 256) {
+        if (!pool)
+            pool.reset(new ThreadPool(threads));
         buffers.assign((size_t) (threads - 1) * n, Vec3());
         // Equal shares of list entries per thread (the list, not the particles, is the work).
         vector<int> bounds(threads + 1, n);
@@ -315,11 +320,11 @@ double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& po
             bounds[t] = i;
         }
         vector<double> energies(threads, 0.0);
-#pragma omp parallel for num_threads(threads) schedule(static, 1)
-        for (int t = 0; t < threads; t++) {
+        pool->execute([&](ThreadPool& p, int t) {
             Vec3* out = t == 0 ? forces.data() : buffers.data() + (size_t) (t - 1) * n;
             energies[t] = pairs(positions, bounds[t], bounds[t + 1], out);
-        }
+        });
+        pool->waitForThreads();
         for (int t = 1; t < threads; t++) {
             const Vec3* in = buffers.data() + (size_t) (t - 1) * n;
             for (int i = 0; i < n; i++)
@@ -329,7 +334,6 @@ double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& po
             energy += energies[t];
     }
     else
-#endif
         energy = pairs(positions, 0, n, forces.data());
     if (K != 1.0)
         for (int i = 0; i < n; i++)

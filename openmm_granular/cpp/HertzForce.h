@@ -21,7 +21,7 @@ namespace GranularPlugin {
 class HertzForce : public OpenMM::Force {
 public:
     /** K: energy scale (K); alpha: exponent (>= 2); skin: neighbour-list skin (sigma);
-     *  threads: OpenMP threads of the pair loop (1: serial; ignored without OpenMP). */
+     *  threads: threads of the pair loop (1: serial). */
     explicit HertzForce(double K = 1.0, double alpha = 2.5, double skin = 0.3, int threads = 1);
     int addParticle(double radius);
     int getNumParticles() const { return (int) radii.size(); }
