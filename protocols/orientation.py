@@ -10,7 +10,8 @@ number of steps) is integrated on two platforms, Reference (double precision) an
 
 In "layers" a planar wave is one-dimensional by symmetry: v_y stays at round-off (exactly
 0 on Reference) and the platforms differ only by the CPU platform's accumulated
-single-precision force error.  In "rows" the planar wave is unstable to transverse
+single-precision force error (so the runs use the ``CustomNonbondedForce``, whose CPU
+path is single precision: the native plugin computes in double on both).  In "rows" the planar wave is unstable to transverse
 perturbations grown from round-off, and both numbers come out larger.  This is why
 ``hexagonal(orientation="layers")`` is the default.
 
@@ -42,7 +43,7 @@ HERE = Path(__file__).resolve().parent
 
 #: Keys of the ``[run]`` table and their types.
 KEYS = dict(nx=int, ny=int, impact_speed=float, dt=float, steps=int, interval=int,
-            platforms=list, threads=int)
+            platforms=list, threads=int, contact_force=str)
 
 
 def load_parameters(path, *, quick=False):
@@ -70,7 +71,8 @@ def compare(orientation, p):
     u = p["impact_speed"]
     runs = {name: run_impulse(packing, u, dt=p["dt"], steps=p["steps"],
                               interval=p["interval"], platform=name,
-                              threads=p.get("threads") if name == "CPU" else None)
+                              threads=p.get("threads") if name == "CPU" else None,
+                              contact_force=p["contact_force"])
             for name in p["platforms"]}
     first, *others = p["platforms"]
     ref = runs[first].streams["bins"]
