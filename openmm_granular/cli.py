@@ -229,9 +229,11 @@ def _parser():
     p.set_defaults(handler=_reproduce)
 
     p = commands.add_parser(
-        "sweep", help="many impulse runs (parameters × seeds) on Dask; an index of results",
+        "sweep", help="many impulse or fluid-state runs (parameters × seeds) on Dask; an "
+        "index of results",
         description="Run every combination of a sweep spec (TOML: [sweep] out, seeds; [base] "
-        "the parameters of every run; [vary] lists or ranges {start, stop, num[, log]}) on "
+        "the parameters of every run, task = \"impulse\" or \"fluid\"; [vary] lists or "
+        "ranges {start, stop, num[, log]}) on "
         "a local Dask cluster or a scheduler's workers. Complete runs are reused, "
         "interrupted ones resumed; writes <out>/index.csv and <out>/ensemble.csv.")
     p.add_argument("spec", metavar="SPEC", help="the sweep spec (TOML)")

@@ -59,7 +59,8 @@ from .simulation import make_simulation, set_velocities
 from .spectra import HALF_WIDTH_EXPONENTS, longitudinal, power_spectrum
 from .study import verdict
 
-__all__ = ["KEYS", "injected_energy", "impact_speed_for", "study", "main"]
+__all__ = ["KEYS", "REUSE_KEYS", "injected_energy", "impact_speed_for", "compressed_energy",
+           "run_settings", "study", "main"]
 
 #: Keys (and types) of the ``[run]`` table of ``fig3.toml``.
 KEYS = dict(n=int, aspect=float, fragile_pressure=float, compressed_pressure=float, seed=int,
@@ -96,6 +97,46 @@ def impact_speed_for(packing, energy, bins):
     return float(np.sqrt(2.0 * energy / (m0 * (1.0 - m0 / m))))
 
 
+def compressed_energy(packing):
+    """E_PC: the potential energy of a (compressed) jammed packing, in K."""
+    return float(packing.params["energy_per_grain"] * packing.n)
+
+
+#: The run parameters a fluctuating-state run file must match to be reused.
+REUSE_KEYS = ("impact_speed", "steps", "dt", "n_max", "current_interval", "platform",
+              "remove_drift")
+
+
+def run_settings(packing, speed, p):
+    """The :func:`~openmm_granular.run.run_impulse` keywords of one fluctuating-state run.
+
+    dt = t_c / ``timestep_divisor`` at U_p (the first, violent collisions), enough steps
+    for ``duration``, the currents j(k) for n = 1 … ``n_max`` every ``current_interval``
+    steps, the impulse boosted to the centre-of-mass frame (the periodic box).
+
+    Parameters
+    ----------
+    packing : Packing
+        Periodic in x.
+    speed : float
+        U_p, in σ/τ.
+    p : dict
+        ``duration`` (τ), ``timestep_divisor``, ``interval``, ``n_max``,
+        ``current_interval``, ``platform``, ``max_overlap`` (δ/σ accepted at the start).
+
+    Returns
+    -------
+    dict
+        ``impact_speed``, ``dt`` (τ), ``steps``, ``interval``, ``n_max``,
+        ``current_interval``, ``platform``, ``remove_drift``, ``max_overlap``.
+    """
+    dt = float(default_timestep(speed, packing.masses) * 300.0 / p["timestep_divisor"])
+    return dict(impact_speed=float(speed), dt=dt, steps=int(np.ceil(p["duration"] / dt)),
+                interval=p["interval"], n_max=p["n_max"],
+                current_interval=p["current_interval"], platform=p["platform"],
+                remove_drift=True, max_overlap=p["max_overlap"])
+
+
 def _wrapped(packing, positions):
     """The packing with its grains at ``positions``, folded into the periodic box."""
     return replace(packing, positions=np.mod(positions, packing.box))
@@ -104,20 +145,15 @@ def _wrapped(packing, positions):
 def _run(label, packing, speed, p, out):
     """One fluctuating-state run (reused when complete with the same parameters)."""
     path = out / "runs" / f"{label}.h5"
-    dt = default_timestep(speed, packing.masses) * 300.0 / p["timestep_divisor"]
-    steps = int(np.ceil(p["duration"] / dt))
-    data = complete_run(path, packing, impact_speed=float(speed), steps=steps, dt=float(dt),
-                        n_max=p["n_max"], current_interval=p["current_interval"],
-                        platform=p["platform"], remove_drift=True)
+    settings = run_settings(packing, speed, p)
+    data = complete_run(path, packing, **{k: settings[k] for k in REUSE_KEYS})
     if data is not None:
         protocol.say(f"{label}: reusing {path}")
         return data
     path.parent.mkdir(parents=True, exist_ok=True)
-    protocol.say(f"{label}: impulse U_p = {speed:.4g}, {steps} steps of dt = {dt:.4g} τ")
-    run = run_impulse(packing, speed, steps=steps, dt=dt, interval=p["interval"],
-                      n_max=p["n_max"], current_interval=p["current_interval"],
-                      platform=p["platform"], remove_drift=True, output=path, overwrite=True,
-                      max_overlap=p["max_overlap"], progress=True)
+    protocol.say(f"{label}: impulse U_p = {speed:.4g}, {settings['steps']} steps of dt = "
+                 f"{settings['dt']:.4g} τ")
+    run = run_impulse(packing, output=path, overwrite=True, progress=True, **settings)
     return load_run(run.path)
 
 
@@ -195,7 +231,7 @@ def study(p, out):
     # from stress changes γG ~ 1e-4, which residual forces of 1e-4 P σ would drown
     compressed = jammed(p["n"], p["compressed_pressure"], aspect=p["aspect"], seed=p["seed"],
                         cache=cache, progress=True)
-    e_pc = float(compressed.params["energy_per_grain"] * compressed.n)
+    e_pc = compressed_energy(compressed)
     bins = Bins.covering(fragile, 1.0)
     states, analyses = [], {}
     for f in p["energy_factors"]:

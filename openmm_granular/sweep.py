@@ -1,21 +1,50 @@
 """Parameter sweeps and ensembles of impulse runs on Dask (``openmm-granular sweep SPEC``).
 
-A sweep is a base run, parameters to vary and seeds: one task per (combination, seed),
-each an impulse run (:func:`~openmm_granular.run.run_impulse`) on a packing built from the
-parameters.  The tasks run on ``dask.distributed``: a ``LocalCluster`` of ``workers``
-single-threaded processes by default, or the workers of a running scheduler at
-``scheduler`` (they must see the output folder at the same path), one code path.
+A sweep is a base run, parameters to vary and seeds: one task per (combination, seed).
+The task's kind is the base key ``task``:
+
+- ``"impulse"`` (default): an impulse run (:func:`~openmm_granular.run.run_impulse`) into
+  a packing open in x, a hexagonal lattice or a jammed packing cut open
+  (:func:`~openmm_granular.jamming.open_x`); its row has the amplitude decay rate over
+  the usable bins, and the regime-selected decay fits
+  (:func:`~openmm_granular.attenuation.analyse`: exponential rate, power-law exponent,
+  shock-time exponent, the chosen model and crossover) of that one run.  Ensemble: the
+  Fig. 2 inset, rate against ε.
+- ``"fluid"``: a fluctuating-state run exactly as the Fig. 3 study makes one
+  (:mod:`~openmm_granular.figure3`): a periodic jammed packing (``n``, ``pressure``,
+  ``aspect``, ``force_tolerance``), hit at ``impact_speed`` or with the energy
+  E_SW = ``energy_factor`` × E_PC (E_PC: the potential energy of the packing of the same
+  n, aspect and seed jammed at ``compressed_pressure``; :func:`~openmm_granular.figure3.
+  impact_speed_for`), the drift removed, the currents j(k) recorded
+  (:func:`~openmm_granular.figure3.run_settings`), then
+  :func:`~openmm_granular.fluid.analyse`.  Its row has ``impact_speed`` (U_p, σ/τ),
+  ``injected_energy`` (E_SW, K), ``E_PC`` (K), ``t_start`` (τ, the disintegration time),
+  ``state_pressure`` (P, K/σ²) and ``temperature`` (K per grain), block averages with
+  their ``_error``, the longitudinal ``sound_speed`` (c_L, σ/τ) and
+  ``half_width_exponent`` (z of Γ_L ∝ k^z) with their fit errors, the number of
+  propagating transverse peaks (``transverse_propagating``), ``largest_overlap`` (δ/σ;
+  ``max_overlap`` is the parameter here) and ``note`` (why a number is missing).
+  Ensemble: the Fig. 3b inset, c_L against E_SW over packings.  The square-wave strain
+  of the Fig. 3 study is not part of it.
+
+The tasks run on ``dask.distributed``: a ``LocalCluster`` of ``workers`` single-threaded
+processes by default, or the workers of a running scheduler at ``scheduler`` (they must
+see the output folder at the same path), one code path.
 
 Each task writes its run file under a temporary name and renames it when the run is
 complete, so a run file with the final name is always complete; a task whose file is
 there (made with the same parameters and packing) is not recomputed, and one that was
-interrupted resumes from its checkpoint.  A worker that dies mid-task has the task
-retried (Dask's ``retries``); since a file appears only when its run is complete, the
-sweep ends with every run exactly once.  Each task returns a small summary row; the
-sweep writes ``index.csv`` (one row per run: parameters, seed, status, fitted numbers,
-path; ``pandas.read_csv`` opens it, ``xarray.Dataset.from_dataframe`` from there) and
-``ensemble.csv`` (mean ± standard error over seeds of each combination: the curves of
-the Fig. 2 inset, rate against ε).
+interrupted resumes from its checkpoint (kept only if the resumed file matches the
+task's parameters).  A worker that dies mid-task has the task retried (Dask's
+``retries``); since a file appears only when its run is complete, the sweep ends with
+every run exactly once.  Jammed packings are cached under ``<out>/packings`` (written
+under a temporary name, then renamed), so a rerun does not jam them again.  Each task
+returns a small summary row; the sweep writes ``index.csv`` (one row per run:
+parameters, seed, status, measured numbers, path; ``pandas.read_csv`` opens it,
+``xarray.Dataset.from_dataframe`` from there) and ``ensemble.csv`` (per combination:
+``seeds``, and for each measured quantity ``q`` the mean over seeds, ``q_error`` its
+standard error s/√n and ``q_seeds`` the n seeds that gave a value; in the index,
+``q_error`` is the fit's own error instead).
 
 Spec (TOML or dict)::
 
@@ -23,6 +52,7 @@ Spec (TOML or dict)::
     out = "sweep"                 # output folder (relative: to the spec file)
     seeds = [0, 1, 2]
     [base]                        # every run
+    task = "impulse"              # the default; or "fluid"
     packing = "hexagonal"         # or "jammed" (periodic box cut open in x)
     nx = 200
     ny = 10
@@ -31,17 +61,47 @@ Spec (TOML or dict)::
     [vary]                        # lists, or ranges {start, stop, num[, log]}
     mass_disorder = [0.02, 0.05, 0.1]
 
-Threads: each OpenMM CPU context uses ``threads`` (a base or varied key, default 1), so
-workers × threads should not exceed the cores; on GPUs use one worker per device
-(``CUDA_VISIBLE_DEVICES`` per worker) and ``platform = "CUDA"``.
+A fluid sweep (the Fig. 3b inset: c_L against E_SW)::
 
-Reduced units throughout: σ, m, K, τ.
+    [sweep]
+    seeds = [0, 1, 2, 3]
+    [base]
+    task = "fluid"                # packing = "jammed" implied
+    n = 256
+    pressure = 1e-6               # the fragile packing that is energised
+    aspect = 4.0
+    force_tolerance = 1e-2
+    duration = 3000.0
+    n_max = 8
+    k_max = 0.6
+    [vary]
+    energy_factor = {start = 0.1, stop = 1.0, num = 4, log = true}
+
+Keys of a fluid task beside the packing's, with their defaults (those of
+``protocols/fig3.toml``): ``impact_speed`` (σ/τ) or ``energy_factor`` (E_SW/E_PC, > 0;
+exactly one), ``compressed_pressure`` = 0.1, ``duration`` (τ, required),
+``timestep_divisor`` = 100 (dt = t_c/divisor at U_p, >= 10), ``interval`` = 200,
+``current_interval`` = 20, ``n_max`` = 24 (k = 2πn/L_x up to the bins' Nyquist limit:
+small boxes need fewer), ``segment`` (reports per Welch segment; default an eighth of
+the record), ``k_max`` (1/σ, end of the sound regime; default the lowest quarter of k),
+``max_overlap`` = 1.0, ``platform`` = "CPU", ``threads``.  Every key is checked before
+anything runs: its type, its range, and that it belongs to the task.
+
+Threads: each OpenMM CPU context uses ``threads`` (a base or varied key, default 1), so
+workers × threads should not exceed the cores (``--workers`` sets the workers of the
+local cluster; on a cluster, the workers' ``--nthreads 1`` and the spec's ``threads``);
+on GPUs use one worker per device (``CUDA_VISIBLE_DEVICES`` per worker) and
+``platform = "CUDA"``.
+
+Reduced units throughout: σ, m, K, τ; energies in K, pressures in K/σ², speeds in σ/τ.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import itertools
+import json
 import math
 import os
 import time
@@ -50,17 +110,57 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PACKING_KEYS", "RUN_KEYS", "load_spec", "tasks", "run_task", "sweep"]
+__all__ = ["TASKS", "PACKING_KEYS", "RUN_KEYS", "FLUID_KEYS", "DEFAULTS", "QUANTITIES",
+           "load_spec", "tasks", "run_task", "sweep"]
 
+#: The kinds of task (base key ``task``).
+TASKS = ("impulse", "fluid")
 #: Keys that build the packing, per kind, with their types.
 PACKING_KEYS = dict(
     hexagonal=dict(nx=int, ny=int, orientation=str, mass_disorder=float,
                    mass_distribution=str),
     jammed=dict(n=int, pressure=float, aspect=float, force_tolerance=float),
 )
-#: Keys of the run itself.
+#: Keys of an impulse run.
 RUN_KEYS = dict(impact_speed=float, duration=float, interval=int, platform=str, threads=int)
-_REQUIRED = ("packing", "impact_speed", "duration")
+#: Keys of a fluid-state run (beside the jammed packing's).
+FLUID_KEYS = dict(impact_speed=float, energy_factor=float, compressed_pressure=float,
+                  duration=float, timestep_divisor=float, interval=int, current_interval=int,
+                  n_max=int, segment=int, k_max=float, max_overlap=float, platform=str,
+                  threads=int)
+#: Defaults filled in for keys a spec leaves out (fluid: those of ``protocols/fig3.toml``).
+DEFAULTS = dict(impulse=dict(interval=50, platform="CPU"),
+                fluid=dict(compressed_pressure=0.1, timestep_divisor=100.0, interval=200,
+                           current_interval=20, n_max=24, max_overlap=1.0, platform="CPU"))
+#: The measured numbers of a row that ``ensemble.csv`` averages over seeds, per task.
+QUANTITIES = dict(
+    impulse=("amplitude_rate", "exponential_rate", "power_exponent", "shock_time_exponent"),
+    fluid=("injected_energy", "impact_speed", "state_pressure", "temperature", "sound_speed",
+           "half_width_exponent"))
+_REQUIRED = dict(impulse=("packing", "impact_speed", "duration"),
+                 fluid=("n", "pressure", "duration"))
+_REQUIRED_PACKING = dict(hexagonal=("nx", "ny"), jammed=("n", "pressure"))
+
+
+def _positive(v):
+    return math.isfinite(v) and v > 0
+
+
+#: Allowed values of the numeric keys: (test, what the message says).
+_RANGES = dict(
+    nx=(lambda v: v >= 1, ">= 1"), ny=(lambda v: v >= 1, ">= 1"),
+    n=(lambda v: v >= 2, ">= 2 grains"), pressure=(_positive, "> 0 (K/σ²)"),
+    aspect=(_positive, "> 0 (L_x / L_y)"), force_tolerance=(_positive, "> 0 (in P σ)"),
+    mass_disorder=(lambda v: math.isfinite(v) and v >= 0, ">= 0"),
+    impact_speed=(_positive, "> 0 (σ/τ)"), duration=(_positive, "> 0 (τ)"),
+    interval=(lambda v: v >= 1, ">= 1 (steps)"), threads=(lambda v: v >= 1, ">= 1"),
+    energy_factor=(_positive, "> 0 (E_SW / E_PC)"),
+    compressed_pressure=(_positive, "> 0 (K/σ²)"),
+    timestep_divisor=(lambda v: math.isfinite(v) and v >= 10, ">= 10 (dt = t_c / divisor)"),
+    current_interval=(lambda v: v >= 1, ">= 1 (steps)"), n_max=(lambda v: v >= 1, ">= 1"),
+    segment=(lambda v: v >= 4, ">= 4 (reports)"), k_max=(_positive, "> 0 (1/σ)"),
+    max_overlap=(_positive, "> 0 (δ/σ)"),
+)
 
 
 def _values(key, value):
@@ -84,10 +184,18 @@ def _values(key, value):
 
 def _check_type(where, key, value, kind):
     if kind is float and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
+        value = float(value)
     if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
         raise ValueError(f"{where}.{key} = {value!r} must be {kind.__name__}")
+    test, allowed = _RANGES.get(key, (None, None))
+    if test is not None and not test(value):
+        raise ValueError(f"{where}.{key} = {value!r} must be {allowed}")
     return value
+
+
+def _task_keys(task, kind):
+    """The known keys (with types) of a task on a packing kind."""
+    return dict(PACKING_KEYS[kind], **(FLUID_KEYS if task == "fluid" else RUN_KEYS))
 
 
 def load_spec(spec):
@@ -96,13 +204,16 @@ def load_spec(spec):
     Returns
     -------
     dict
-        ``out`` (Path), ``seeds`` (list), ``base`` (dict) and ``vary`` (dict of lists).
+        ``out`` (Path), ``seeds`` (list), ``base`` (dict, with ``task`` and the task's
+        defaults for keys left out) and ``vary`` (dict of lists).
 
     Raises
     ------
     ValueError
-        Naming the offending key: unknown, wrong type, empty or repeated list, a key both
-        in ``base`` and ``vary``, a duplicate key in the TOML file.
+        Naming the offending key: unknown, of the other task, wrong type, out of range,
+        empty or repeated list, a key both in ``base`` and ``vary``, a required key
+        missing, ``impact_speed`` and ``energy_factor`` both or neither (fluid), a
+        duplicate key in the TOML file.
     """
     root = Path.cwd()
     if not isinstance(spec, dict):
@@ -130,24 +241,51 @@ def load_spec(spec):
     both = set(base) & set(vary)
     if both:
         raise ValueError(f"key(s) {sorted(both)} both in [base] and [vary]: give each once")
+    if "task" in vary:
+        raise ValueError("vary.task: the task cannot be varied; run one sweep per task")
+    base = dict(task=base.pop("task", "impulse"), **base)
+    task = base["task"]
+    if task not in TASKS:
+        raise ValueError(f"base.task = {task!r} must be one of {sorted(TASKS)}")
+    if task == "fluid":
+        base.setdefault("packing", "jammed")
     kind = base.get("packing")
+    if task == "fluid" and kind != "jammed":
+        raise ValueError(f"base.packing = {kind!r}: a fluid task runs in a periodic jammed "
+                         f"packing; give packing = 'jammed' or leave it out")
     if kind not in PACKING_KEYS:
         raise ValueError(f"base.packing = {kind!r} must be one of {sorted(PACKING_KEYS)}")
-    known = dict(PACKING_KEYS[kind], **RUN_KEYS)
+    known = _task_keys(task, kind)
+    other = next(t for t in TASKS if t != task)
     for where, table in (("base", base), ("vary", vary)):
         for key in table:
-            if key == "packing" and where == "base":
+            if key in ("packing", "task") and where == "base":
                 continue
             if key not in known:
-                raise ValueError(f"{where}.{key}: unknown parameter of a {kind} sweep; "
+                if key in _task_keys(other, kind):
+                    raise ValueError(f"{where}.{key}: a parameter of {other} tasks, not of "
+                                     f"this {task} task (base.task = {task!r}); known: "
+                                     f"{', '.join(sorted(known))}")
+                raise ValueError(f"{where}.{key}: unknown parameter of a {kind} {task} sweep; "
                                  f"known: {', '.join(sorted(known))}")
-    base = {k: (v if k == "packing" else _check_type("base", k, v, known[k]))
+    base = {k: (v if k in ("packing", "task") else _check_type("base", k, v, known[k]))
             for k, v in base.items()}
     vary = {k: [_check_type("vary", k, v, known[k]) for v in _values(k, value)]
             for k, value in vary.items()}
-    missing = [k for k in _REQUIRED if k not in base and k not in vary]
+    given = set(base) | set(vary)
+    missing = [k for k in dict.fromkeys(_REQUIRED[task] + _REQUIRED_PACKING[kind])
+               if k not in given]
     if missing:
         raise ValueError(f"missing parameter(s) {missing} (in [base] or [vary])")
+    if task == "fluid":
+        energy = [k for k in ("impact_speed", "energy_factor") if k in given]
+        if len(energy) != 1:
+            raise ValueError(f"a fluid task needs exactly one of impact_speed (σ/τ) or "
+                             f"energy_factor (E_SW / E_PC) in [base] or [vary]; got "
+                             f"{energy or 'neither'}")
+    for key, value in DEFAULTS[task].items():
+        if key not in given:
+            base[key] = value
     out = Path(head.get("out", "sweep"))
     return dict(out=out if out.is_absolute() else root / out, seeds=seeds, base=base,
                 vary=vary)
@@ -166,69 +304,212 @@ def tasks(spec):
     return out
 
 
-def _packing(params, seed):
-    from .jamming import jammed, open_x
+def _jammed(folder, seed, n, pressure, **options):
+    """A jammed periodic packing, cached in ``folder`` (written atomically: safe for workers
+    of one sweep that need the same packing at once)."""
+    from .jamming import jammed
+    from .packing import load_packing, save_packing
+
+    key = json.dumps(dict(options, n=n, pressure=pressure, seed=seed), sort_keys=True)
+    path = Path(folder) / (f"jammed-n{n}-P{pressure:g}-seed{seed}-"
+                           f"{hashlib.sha1(key.encode()).hexdigest()[:10]}.h5")
+    if path.exists():
+        return load_packing(path)
+    packing = jammed(n, pressure, seed=seed, **options)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(f"{path.stem}.{os.getpid()}.partial.h5")
+    partial.unlink(missing_ok=True)
+    save_packing(packing, partial)
+    os.replace(partial, path)
+    return packing
+
+
+def _packing(params, seed, folder):
+    from .jamming import open_x
     from .lattices import hexagonal
 
     p = {k: v for k, v in params.items() if k in PACKING_KEYS[params["packing"]]}
     if params["packing"] == "hexagonal":
         return hexagonal(p.pop("nx"), p.pop("ny"), seed=seed, **p)
-    return open_x(jammed(p.pop("n"), p.pop("pressure"), seed=seed, **p), room=(30.0, 20.0))
+    return open_x(_jammed(folder, seed, **p), room=(30.0, 20.0))
+
+
+def _threads(p):
+    return p.get("threads", 1 if p["platform"] == "CPU" else None)
+
+
+def _complete(path, packing, settings, threads):
+    """The task's complete run file: reused, finished, resumed or run; (data, status).
+
+    The run is written to ``<path>.partial.h5`` and renamed to ``path`` once complete,
+    and only if its stored packing and ``settings`` (:func:`~openmm_granular.run.
+    run_impulse` keywords) are the task's.
+    """
+    from openmm import OpenMMException
+
+    from .run import checkpoint_path, complete_run, resume_run, run_impulse
+    from .runfile import load_run
+
+    partial = path.with_name(path.stem + ".partial.h5")
+    data = complete_run(path, packing, **settings)
+    if data is not None:
+        return data, "reused"
+    status = "ran"
+    if complete_run(partial, packing, **settings) is not None:
+        status = "finished"  # complete, but killed before its rename
+    elif partial.exists() and checkpoint_path(partial).exists():
+        try:
+            resume_run(partial)
+            if complete_run(partial, packing, **settings) is not None:
+                status = "resumed"  # else a stale partial run of other parameters: rerun
+        except (ValueError, OSError, KeyError, OpenMMException):
+            pass
+    if status == "ran":
+        path.parent.mkdir(parents=True, exist_ok=True)
+        run_impulse(packing, output=partial, overwrite=True, threads=threads, **settings)
+    os.replace(partial, path)
+    checkpoint_path(partial).unlink(missing_ok=True)
+    return load_run(path), status
 
 
 def run_task(params, seed, path):
-    """One run of a sweep: reuse, resume or run it; its summary row (a small dict).
+    """One run of a sweep: reuse, resume or run it, and measure it; its summary row.
 
-    The run is written to ``<path>.partial.h5`` and renamed to ``path`` once complete.
+    Parameters
+    ----------
+    params : dict
+        The task's parameters (``task``, the packing's, the run's), as :func:`tasks`
+        gives them; defaults (:data:`DEFAULTS`) fill in keys left out.
+    seed : int
+        Seed of the packing (mass disorder or jamming).
+    path : str or Path
+        The run file (written as ``<path>.partial.h5``, renamed once complete); jammed
+        packings are cached in ``packings/`` beside it.
+
+    Returns
+    -------
+    dict
+        ``params``, ``seed``, ``status`` ("reused", "ran", "resumed" or "finished"),
+        ``path``, run health (``energy_drift``, and the largest δ/σ seen: ``max_overlap``
+        in an impulse row, ``largest_overlap`` in a fluid row, where ``max_overlap`` is
+        the parameter), the measured numbers of the task (module docstring; NaN where
+        there is none: ``note`` says why) and ``seconds`` (wall clock).
     """
-    from .attenuation import profile_of_run
-    from .fits import fit_exponential
-    from .lattices import grain_spacing
-    from .run import checkpoint_path, complete_run, resume_run, run_impulse
-
-    from .integrators import default_timestep
-    from .runfile import load_run
-
-    path = Path(path)
-    partial = path.with_name(path.stem + ".partial.h5")
-    packing = _packing(params, seed)
-    speed = float(params["impact_speed"])
-    dt = float(default_timestep(speed, packing.masses))
-    run = dict(impact_speed=speed, dt=dt, steps=int(np.ceil(params["duration"] / dt)),
-               interval=int(params.get("interval", 50)), platform=params.get("platform", "CPU"))
+    task = params.get("task", "impulse")
+    p = dict(params)
+    for key, value in DEFAULTS[task].items():
+        p.setdefault(key, value)
     start = time.time()
-    data = complete_run(path, packing, **run)
-    status = "reused"
-    if data is None:
-        status = "ran"
-        if complete_run(partial, packing, **run) is not None:
-            status = "finished"  # complete, but killed before its rename
-        elif partial.exists() and checkpoint_path(partial).exists():
-            try:
-                resume_run(partial)
-                status = "resumed"
-            except (ValueError, OSError):
-                pass
-        if status == "ran":
-            path.parent.mkdir(parents=True, exist_ok=True)
-            run_impulse(packing, speed, dt=dt, steps=run["steps"], interval=run["interval"],
-                        platform=run["platform"],
-                        threads=params.get("threads", 1 if run["platform"] == "CPU" else None),
-                        output=partial, overwrite=True)
-        os.replace(partial, path)
-        checkpoint_path(partial).unlink(missing_ok=True)
-        data = load_run(path)
+    path = Path(path)
+    row = (_fluid_task if task == "fluid" else _impulse_task)(p, seed, path)
+    row.update(seconds=time.time() - start)
+    return row
+
+
+def _health(data):
     thermo = data["thermo"]
-    row = dict(params, seed=seed, status=status, path=str(path),
-               energy_drift=float(np.max(np.abs(thermo["drift"]))),
-               max_overlap=float(np.max(thermo["max_overlap"])),
-               seconds=time.time() - start, amplitude_rate=math.nan,
-               amplitude_rate_error=math.nan)
+    return dict(energy_drift=float(np.max(np.abs(thermo["drift"]))),
+                max_overlap=float(np.max(thermo["max_overlap"])))
+
+
+def _impulse_task(p, seed, path):
+    """An impulse run into an open packing; the amplitude decay of that run."""
+    from .attenuation import analyse, profile_of_run
+    from .fits import fit_exponential
+    from .integrators import default_timestep
+    from .lattices import grain_spacing
+
+    packing = _packing(p, seed, path.parent / "packings")
+    speed = float(p["impact_speed"])
+    dt = float(default_timestep(speed, packing.masses))
+    settings = dict(impact_speed=speed, dt=dt, steps=int(np.ceil(p["duration"] / dt)),
+                    interval=int(p["interval"]), platform=p["platform"])
+    data, status = _complete(path, packing, settings, _threads(p))
+    row = dict(p, seed=seed, status=status, path=str(path), **_health(data),
+               amplitude_rate=math.nan, amplitude_rate_error=math.nan, decay_model="",
+               decay_crossover=math.nan, note="")
+    for q in QUANTITIES["impulse"][1:]:
+        row.update({q: math.nan, f"{q}_error": math.nan})
     prof = profile_of_run(data, spacing=grain_spacing(packing))
     use = prof.usable
-    if use.sum() >= 3:
-        fit = fit_exponential(prof.distance[use], prof.amplitude[use])
-        row.update(amplitude_rate=fit.value, amplitude_rate_error=fit.error)
+    if use.sum() < 3:
+        row["note"] = f"{int(use.sum())} usable bins: no decay fit"
+        return row
+    fit = fit_exponential(prof.distance[use], prof.amplitude[use])
+    row.update(amplitude_rate=fit.value, amplitude_rate_error=fit.error)
+    try:  # the regimes chosen automatically, as the decay studies do for a mean curve
+        decay = analyse(prof.distance[use], prof.amplitude[use], prof.arrival[use])
+    except ValueError as exc:
+        row["note"] = f"no decay regimes: {exc}"
+        return row
+    row.update(decay_model=decay.regimes.model,
+               decay_crossover=math.nan if decay.regimes.crossover is None
+               else float(decay.regimes.crossover))
+    for q, f in (("exponential_rate", decay.exponential), ("power_exponent", decay.power),
+                 ("shock_time_exponent", decay.shock_time)):
+        if f is not None:
+            row.update({q: f.value, f"{q}_error": f.error})
+    return row
+
+
+def _fluid_task(p, seed, path):
+    """A fluctuating-state run as the Fig. 3 study makes one; its pressure, c_L, z."""
+    from .figure3 import compressed_energy, impact_speed_for, injected_energy, run_settings
+    from .impulse import Bins
+
+    cache = path.parent / "packings"
+    shape = {k: p[k] for k in ("aspect", "force_tolerance") if k in p}
+    packing = _jammed(cache, seed, p["n"], p["pressure"], **shape)
+    bins = Bins.covering(packing, 1.0)  # run_impulse's default bins: bin 0 is hit
+    e_pc = math.nan
+    if "energy_factor" in p:
+        # the compressed packing keeps the default force tolerance, as in the Fig. 3 study
+        e_pc = compressed_energy(_jammed(cache, seed, p["n"], p["compressed_pressure"],
+                                         **{k: v for k, v in shape.items() if k == "aspect"}))
+        speed = impact_speed_for(packing, p["energy_factor"] * e_pc, bins)
+    else:
+        speed = float(p["impact_speed"])
+    settings = run_settings(packing, speed, p)
+    data, status = _complete(path, packing, settings, _threads(p))
+    health = _health(data)  # max_overlap is a parameter here: the largest seen is renamed
+    return dict(p, seed=seed, status=status, path=str(path), impact_speed=speed,
+                injected_energy=injected_energy(packing, speed, bins), E_PC=e_pc,
+                energy_drift=health["energy_drift"], largest_overlap=health["max_overlap"],
+                dt=settings["dt"], steps=settings["steps"], **_fluid_numbers(data, p))
+
+
+def _fluid_numbers(data, p):
+    """The numbers of :func:`~openmm_granular.fluid.analyse` a row keeps (NaN: none)."""
+    from .fluid import analyse
+
+    nan = math.nan
+    row = dict(t_start=nan, state_pressure=nan, state_pressure_error=nan, temperature=nan,
+               temperature_error=nan, sound_speed=nan, sound_speed_error=nan,
+               half_width_exponent=nan, half_width_exponent_error=nan,
+               transverse_propagating=nan, note="")
+    try:
+        result = analyse(data, segment=p.get("segment"), k_max=p.get("k_max"))
+    except ValueError as exc:
+        row["note"] = f"no fluctuating state: {exc}"
+        return row
+    long, notes = result["longitudinal"], []
+    row.update(t_start=result["t_start"], state_pressure=float(result["pressure"][0]),
+               state_pressure_error=float(result["pressure"][1]),
+               temperature=float(result["temperature"][0]),
+               temperature_error=float(result["temperature"][1]),
+               transverse_propagating=int(np.sum(result["transverse"]["dispersion"]
+                                                 .propagating)))
+    if long["sound_speed"] is not None:
+        row.update(sound_speed=float(long["sound_speed"][0]),
+                   sound_speed_error=float(long["sound_speed"][1]))
+    else:
+        notes.append(f"no c_L: {long['no_sound']}")
+    if long["half_width"] is not None:
+        fit = long["half_width"][0]
+        row.update(half_width_exponent=fit.value, half_width_exponent_error=fit.error)
+    else:
+        notes.append(f"no z: {long['no_half_width']}")
+    row["note"] = "; ".join(notes)
     return row
 
 
@@ -243,18 +524,23 @@ def _write_csv(path, rows):
     return path
 
 
-def _ensemble(rows, varied):
+def _ensemble(rows, varied, quantities):
+    """Per combination of the varied keys: each quantity's mean over seeds, its standard
+    error and the seeds that gave a value."""
+    from .ensemble import mean_and_error
+
     groups = {}
     for r in rows:
         groups.setdefault(tuple(r[k] for k in varied), []).append(r)
     out = []
     for combo, members in groups.items():
-        rates = np.array([m["amplitude_rate"] for m in members], float)
-        ok = rates[np.isfinite(rates)]
-        out.append(dict(zip(varied, combo), seeds=len(members),
-                        amplitude_rate=float(ok.mean()) if ok.size else math.nan,
-                        amplitude_rate_error=float(ok.std(ddof=1) / np.sqrt(ok.size))
-                        if ok.size > 1 else math.nan))
+        entry = dict(zip(varied, combo), seeds=len(members))
+        for q in quantities:
+            values = np.array([m.get(q, math.nan) for m in members], float)
+            used = int(np.isfinite(values).sum())
+            mean, error = mean_and_error(values) if used else (math.nan, math.nan)
+            entry.update({q: mean, f"{q}_error": error, f"{q}_seeds": used})
+        out.append(entry)
     return out
 
 
@@ -307,5 +593,6 @@ def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress
                 bar.update(1)
     ordered = [rows[str(path)] for _, _, path in todo]
     _write_csv(Path(spec["out"]) / "index.csv", ordered)
-    _write_csv(Path(spec["out"]) / "ensemble.csv", _ensemble(ordered, list(spec["vary"])))
+    _write_csv(Path(spec["out"]) / "ensemble.csv", _ensemble(
+        ordered, list(spec["vary"]), QUANTITIES[spec["base"]["task"]]))
     return ordered

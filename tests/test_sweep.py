@@ -9,6 +9,9 @@ import time
 import numpy as np
 import pytest
 
+from openmm_granular.attenuation import analyse, profile_of_run
+from openmm_granular.fits import fit_exponential
+from openmm_granular.lattices import grain_spacing
 from openmm_granular.runfile import load_run
 from openmm_granular.sweep import load_spec, run_task, sweep, tasks
 
@@ -18,6 +21,17 @@ def _spec(out, seeds=(0, 1), duration=60.0, nx=40):
                 base=dict(packing="hexagonal", nx=nx, ny=4, impact_speed=0.01,
                           duration=duration, platform="Reference", interval=50),
                 vary=dict(mass_disorder=[0.1, 0.2]))
+
+
+def _number(text):
+    return float(text) if text not in ("", None) else float("nan")
+
+
+def _same(value, expected):
+    """A CSV number equals a recomputed one (both NaN counts as equal)."""
+    if not np.isfinite(expected):
+        return not np.isfinite(_number(value))
+    return _number(value) == pytest.approx(expected, rel=1e-9, abs=0)
 
 
 def test_sweep_completes_matches_its_files_and_reruns_nothing(tmp_path):
@@ -32,10 +46,30 @@ def test_sweep_completes_matches_its_files_and_reruns_nothing(tmp_path):
         assert float(r["energy_drift"]) == pytest.approx(
             np.max(np.abs(data["thermo"]["drift"])), rel=1e-12)
         assert float(r["mass_disorder"]) in (0.1, 0.2) and int(r["seed"]) in (0, 1)
+        # the regime-selected decay fits of the run, recomputed from its file
+        prof = profile_of_run(data, spacing=grain_spacing(data["packing"]))
+        use = prof.usable
+        decay = analyse(prof.distance[use], prof.amplitude[use], prof.arrival[use])
+        assert r["decay_model"] == decay.regimes.model
+        for q, fit in (("exponential_rate", decay.exponential), ("power_exponent", decay.power),
+                       ("shock_time_exponent", decay.shock_time)):
+            assert _same(r[q], np.nan if fit is None else fit.value)
+            assert _same(r[f"{q}_error"], np.nan if fit is None else fit.error)
+        assert _same(r["amplitude_rate"], fit_exponential(prof.distance[use],
+                                                          prof.amplitude[use]).value)
+    assert any(np.isfinite(_number(r["exponential_rate"])) for r in index)
     assert not list((tmp_path / "s").glob("*.partial*"))
     with open(tmp_path / "s" / "ensemble.csv") as f:
         ensemble = list(csv.DictReader(f))
     assert [int(e["seeds"]) for e in ensemble] == [2, 2]
+    for e in ensemble:
+        members = [r for r in index if r["mass_disorder"] == e["mass_disorder"]]
+        for q in ("amplitude_rate", "exponential_rate"):
+            values = np.array([_number(m[q]) for m in members])
+            values = values[np.isfinite(values)]
+            assert int(e[f"{q}_seeds"]) == values.size
+            if values.size:
+                assert float(e[q]) == pytest.approx(values.mean(), rel=1e-12)
     before = {r["path"]: os.stat(r["path"]).st_mtime_ns for r in rows}
     again = sweep(_spec(tmp_path / "s"), workers=2, progress=False)
     assert [r["status"] for r in again] == ["reused"] * 4
@@ -103,3 +137,195 @@ def test_bad_specs_name_the_problem(tmp_path):
     with pytest.raises(ValueError, match="cannot be reached"):
         sweep(base, scheduler="tcp://127.0.0.1:1", progress=False)
     assert time.time() - start < 20
+
+
+# --- fluid tasks: the fluctuating state of Fig. 3, c_L against E_SW over packings ---
+
+FLUID_K_MAX = 1.3  # 1/σ: k = 2πn/L_x, n = 1, 2, 3 in the N = 64, aspect 4 box (L_x ≈ 15.7 σ)
+
+
+def _fluid_spec(out, seeds=(0, 1), duration=400.0, energies=(0.3, 1.0)):
+    return dict(sweep=dict(out=str(out), seeds=list(seeds)),
+                base=dict(task="fluid", n=64, pressure=1e-6, aspect=4.0, force_tolerance=1e-2,
+                          duration=duration, n_max=3, k_max=FLUID_K_MAX, platform="CPU",
+                          threads=1),
+                vary=dict(energy_factor=list(energies)))
+
+
+@pytest.mark.filterwarnings("ignore:largest overlap")
+def test_fluid_sweep_rows_match_their_files_and_the_ensemble_averages_them(tmp_path):
+    """N = 64 jammed packings, 2 seeds × 2 energies on 2 workers, then a rerun (~15 s)."""
+    from openmm_granular.figure3 import injected_energy
+    from openmm_granular.fluid import analyse as fluid_analyse
+    from openmm_granular.impulse import Bins
+    from openmm_granular.integrators import default_timestep
+    from openmm_granular.jamming import jammed
+
+    out = tmp_path / "f"
+    rows = sweep(_fluid_spec(out), workers=2, progress=False)
+    assert [r["status"] for r in rows] == ["ran"] * 4
+    with open(out / "index.csv") as f:
+        index = list(csv.DictReader(f))
+    assert [r["path"] for r in index] == [r["path"] for r in rows]
+    e_pc = {s: jammed(64, 0.1, aspect=4.0, seed=s).params["energy_per_grain"] * 64
+            for s in (0, 1)}
+    measured = 0
+    for r in index:
+        data = load_run(r["path"])
+        p, packing = data["parameters"], data["packing"]
+        assert data["attrs"]["complete"] and p["remove_drift"] and packing.periodic[0]
+        assert float(r["pressure"]) == 1e-6 and r["task"] == "fluid"  # the packing's P
+        # the Fig. 3 run: dt = t_c/100 at U_p, currents n = 1..3 every 20 steps
+        assert p["dt"] == pytest.approx(default_timestep(p["impact_speed"], packing.masses)
+                                        * 3.0, rel=1e-12)
+        assert (p["n_max"], p["current_interval"], p["interval"]) == (3, 20, 200)
+        assert p["steps"] * p["dt"] == pytest.approx(400.0, abs=p["dt"])
+        # E_SW = f E_PC, E_PC from the packing of the same seed jammed at P = 0.1
+        seed, factor = int(r["seed"]), float(r["energy_factor"])
+        assert _same(r["E_PC"], e_pc[seed])
+        energy = injected_energy(packing, p["impact_speed"], Bins.covering(packing, 1.0))
+        assert _same(r["injected_energy"], energy)
+        assert energy == pytest.approx(factor * e_pc[seed], rel=1e-9)
+        assert _same(r["impact_speed"], p["impact_speed"])
+        # the fluid numbers, recomputed from the file
+        result = fluid_analyse(data, k_max=FLUID_K_MAX)
+        long = result["longitudinal"]
+        c = (np.nan, np.nan) if long["sound_speed"] is None else long["sound_speed"]
+        measured += np.isfinite(c[0])
+        assert _same(r["sound_speed"], c[0]) and _same(r["sound_speed_error"], c[1])
+        assert np.isfinite(c[0]) or r["note"].startswith("no c_L")
+        z = long["half_width"]
+        assert _same(r["half_width_exponent"], np.nan if z is None else z[0].value)
+        assert _same(r["state_pressure"], result["pressure"][0])
+        assert _same(r["state_pressure_error"], result["pressure"][1])
+        assert _same(r["temperature"], result["temperature"][0])
+        assert _same(r["t_start"], result["t_start"])
+        assert 0 < float(r["t_start"]) < 400.0
+        assert _same(r["largest_overlap"], np.max(data["thermo"]["max_overlap"]))
+    assert measured >= 3  # c_L in (nearly) every state: the comparisons above test numbers
+    with open(out / "ensemble.csv") as f:
+        ensemble = list(csv.DictReader(f))
+    assert [float(e["energy_factor"]) for e in ensemble] == [0.3, 1.0]
+    for e in ensemble:
+        members = [r for r in index if r["energy_factor"] == e["energy_factor"]]
+        assert int(e["seeds"]) == 2 == len(members)
+        for q in ("sound_speed", "injected_energy", "state_pressure", "temperature"):
+            values = np.array([_number(m[q]) for m in members])
+            values = values[np.isfinite(values)]
+            assert int(e[f"{q}_seeds"]) == values.size >= 1
+            assert float(e[q]) == pytest.approx(values.mean(), rel=1e-12)
+            assert _same(e[f"{q}_error"], values.std(ddof=1) / np.sqrt(values.size)
+                         if values.size > 1 else np.nan)
+    assert not list(out.glob("*.partial*")) and not list(out.glob("packings/*.partial*"))
+    # a rerun recomputes nothing: every run reused, no file (run or packing) rewritten
+    files = sorted(out.glob("*.h5")) + sorted(out.glob("packings/*.h5"))
+    assert len(files) == 4 + 4  # 2 seeds × (fragile, compressed) packings
+    before = {f: os.stat(f).st_mtime_ns for f in files}
+    again = sweep(_fluid_spec(out), workers=2, progress=False)
+    assert [r["status"] for r in again] == ["reused"] * 4
+    assert {f: os.stat(f).st_mtime_ns for f in files} == before
+    assert [r["sound_speed"] for r in again] == [r["sound_speed"] for r in rows]
+
+
+class _Stop(Exception):
+    pass
+
+
+@pytest.mark.filterwarnings("ignore:largest overlap")
+def test_an_interrupted_fluid_task_resumes_and_a_stale_partial_is_not_kept(tmp_path,
+                                                                            monkeypatch):
+    from openmm_granular import reporters
+    from openmm_granular import run as run_module
+    from openmm_granular.run import checkpoint_path
+
+    def interrupted(params, path):
+        """Run a task until its second checkpoint, then stop it as a crash would."""
+        original = reporters.CheckpointReporter.report
+        calls = []
+
+        def report(self, simulation, state):
+            original(self, simulation, state)
+            calls.append(simulation.currentStep)
+            if len(calls) == 2:
+                raise _Stop
+
+        with monkeypatch.context() as m:
+            m.setattr(reporters.CheckpointReporter, "report", report)
+            with pytest.raises(_Stop):
+                run_task(params, 0, path)
+        partial = path.with_name(path.stem + ".partial.h5")
+        assert partial.exists() and checkpoint_path(partial).exists() and not path.exists()
+        assert not load_run(partial)["attrs"].get("complete")
+
+    spec = load_spec(_fluid_spec(tmp_path / "r", seeds=(0,), duration=120.0, energies=[1.0]))
+    (params, seed, path), = tasks(spec)
+    interrupted(params, path)
+    with monkeypatch.context() as m:  # a resume continues the file: no fresh run
+        m.setattr(run_module, "run_impulse", lambda *a, **k: pytest.fail("ran afresh"))
+        row = run_task(params, seed, path)
+    assert row["status"] == "resumed"
+    data = load_run(path)
+    assert data["attrs"]["complete"]
+    steps, interval = data["parameters"]["steps"], data["parameters"]["interval"]
+    np.testing.assert_array_equal(data["bins"]["step"], np.arange(0, steps + 1, interval))
+    assert not path.with_name(path.stem + ".partial.h5").exists()
+    assert not checkpoint_path(path.with_name(path.stem + ".partial.h5")).exists()
+
+    # an interrupted partial file of other parameters (here a shorter run) is not passed
+    # off as this task's run: resumed, found different, run again
+    path.unlink()
+    shorter = dict(params, duration=80.0)
+    interrupted(shorter, path)
+    row = run_task(params, seed, path)
+    assert row["status"] == "ran"
+    assert load_run(path)["parameters"]["steps"] == steps
+
+
+def test_bad_fluid_specs_name_the_key(tmp_path):
+    fluid = _fluid_spec(tmp_path / "x")
+    impulse = _spec(tmp_path / "x")
+
+    def with_base(spec, **changes):
+        base = {k: v for k, v in dict(spec["base"], **changes).items() if v is not None}
+        return dict(spec, base=base)
+
+    with pytest.raises(ValueError, match=r"base.task = 'gas' must be one of \['fluid', "
+                                         r"'impulse'\]"):
+        load_spec(with_base(fluid, task="gas"))
+    with pytest.raises(ValueError, match="vary.task: the task cannot be varied"):
+        load_spec(dict(impulse, vary=dict(task=["impulse", "fluid"])))
+    with pytest.raises(ValueError, match="base.energy_factor: a parameter of fluid tasks, "
+                                         "not of this impulse task"):
+        load_spec(with_base(impulse, energy_factor=1.0))
+    with pytest.raises(ValueError, match="vary.n_max: a parameter of fluid tasks"):
+        load_spec(dict(impulse, vary=dict(n_max=[4, 6])))
+    with pytest.raises(ValueError, match="vary.energy_factor = -0.5 must be > 0 "
+                                         r"\(E_SW / E_PC\)"):
+        load_spec(dict(fluid, vary=dict(energy_factor=[0.3, -0.5])))
+    with pytest.raises(ValueError, match="base.energy_factor = 'high' must be float"):
+        load_spec(dict(with_base(fluid, energy_factor="high"), vary={}))
+    with pytest.raises(ValueError, match="base.impact_speed = 0.0 must be > 0"):
+        load_spec(dict(with_base(fluid, impact_speed=0.0), vary={}))
+    with pytest.raises(ValueError, match="exactly one of impact_speed .* or energy_factor"):
+        load_spec(with_base(fluid, impact_speed=0.3))
+    with pytest.raises(ValueError, match="exactly one of impact_speed .* got neither"):
+        load_spec(dict(fluid, vary={}))
+    with pytest.raises(ValueError, match="base.timestep_divisor = 5.0 must be >= 10"):
+        load_spec(with_base(fluid, timestep_divisor=5))
+    with pytest.raises(ValueError, match="base.packing = 'hexagonal': a fluid task runs in "
+                                         "a periodic jammed packing"):
+        load_spec(with_base(fluid, packing="hexagonal"))
+    with pytest.raises(ValueError, match="base.nx: unknown parameter of a jammed fluid"):
+        load_spec(with_base(fluid, nx=10))
+    with pytest.raises(ValueError, match=r"missing parameter\(s\) \['n'\]"):
+        load_spec(with_base(fluid, n=None))
+    with pytest.raises(ValueError, match="base.segment = 2 must be >= 4"):
+        load_spec(with_base(fluid, segment=2))
+    with pytest.raises(ValueError, match="sweep.seeds"):  # refused before anything exists
+        sweep(dict(fluid, sweep=dict(out=str(tmp_path / "y"), seeds=[])), progress=False)
+    assert not (tmp_path / "y").exists()
+    good = load_spec(fluid)
+    assert good["base"]["packing"] == "jammed" and good["base"]["task"] == "fluid"
+    assert (good["base"]["timestep_divisor"], good["base"]["compressed_pressure"]) == (100.0,
+                                                                                       0.1)
+    assert load_spec(impulse)["base"]["task"] == "impulse"
