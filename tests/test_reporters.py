@@ -195,3 +195,19 @@ def test_xarray_view_of_a_run(tmp_path):
     assert isinstance(ds, xr.Dataset) and ds["j"].dims == ("time", "k", "axis")
     np.testing.assert_allclose(ds["k"], 2 * np.pi * np.arange(1, 6) / p.box[0])
     assert g.runfile.to_xarray(run, "bins")["vx"].dims == ("time", "bin")
+
+
+def test_current_densities_match_the_definition():
+    """j_α(k) = N^{-1/2} Σ_i v_iα e^{i k x_i}: the compiled recurrence for k_n = n k_1 and
+    the general path both equal the sum written out."""
+    from openmm_granular.observables import current_densities, wavenumbers
+
+    rng = np.random.default_rng(4)
+    x = rng.uniform(-30.0, 230.0, (3000, 2))  # unwrapped beyond the box too
+    v = rng.normal(size=(3000, 2))
+    k = wavenumbers(200.0, 48)
+    direct = np.exp(1j * np.outer(k, x[:, 0])) @ v / np.sqrt(3000)
+    np.testing.assert_allclose(current_densities(x, v, k), direct, rtol=0, atol=1e-12)
+    odd = k[[0, 3, 4, 10]]  # not n k_1: the general path
+    np.testing.assert_allclose(current_densities(x, v, odd), direct[[0, 3, 4, 10]],
+                               rtol=0, atol=1e-12)
