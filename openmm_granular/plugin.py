@@ -251,7 +251,7 @@ def plugin_force(radii, *, K=1.0, alpha=2.5, periodic=False, skin=DEFAULT_SKIN, 
         Verlet-list skin, in σ: pairs closer than R_i + R_j + skin are listed, and the list
         is rebuilt when a grain has moved skin/2.
     threads : int
-        Threads of the pair loop (OpenMM's ThreadPool; 1: serial).  The sum over threads is in a
+        Threads of the pair loop (1: serial).  The sum over threads is in a
         fixed order, so a run is reproducible for a given count.
 
     Returns

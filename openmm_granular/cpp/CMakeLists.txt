@@ -27,7 +27,7 @@ if(GRANULAR_NATIVE)
         target_compile_options(GranularHertz PRIVATE -march=native)
     endif()
 endif()
-# Threads of the pair loop (HertzForce threads > 1) come from OpenMM's ThreadPool.
+# Threads of the pair loop (HertzForce threads > 1).
 find_package(Threads REQUIRED)
 target_link_libraries(GranularHertz PRIVATE Threads::Threads)
 set_target_properties(GranularHertz PROPERTIES BUILD_RPATH "${OPENMM_DIR}/lib"

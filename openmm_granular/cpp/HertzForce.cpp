@@ -5,13 +5,17 @@
 #include "openmm/OpenMMException.h"
 #include "openmm/internal/ContextImpl.h"
 #include "openmm/internal/CustomCPPForceImpl.h"
-#include "openmm/internal/ThreadPool.h"
 #include "openmm/serialization/SerializationNode.h"
 #include "openmm/serialization/SerializationProxy.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <condition_variable>
+#include <functional>
 #include <memory>
+#include <mutex>
+#include <thread>
 #include <typeinfo>
 
 using namespace OpenMM;
@@ -46,6 +50,68 @@ double HertzForce::getParticleRadius(int index) const {
 
 namespace {
 
+/* A few helper threads for the pair loop, one call per time step.  Waking a sleeping
+ * thread costs ~100 us on a virtual machine (a third of the loop at N = 16000), so a helper
+ * spins (yielding) for a while after each call and only then sleeps on a condition
+ * variable; spinning yields, so a busy machine is not stalled the way OpenMP's busy
+ * waiting stalls it.  The calling thread does share 0. */
+class Workers {
+public:
+    explicit Workers(int count) : count(count) {
+        for (int t = 1; t < count; t++)
+            helpers.emplace_back([this, t]() { loop(t); });
+    }
+    ~Workers() {
+        {
+            std::lock_guard<std::mutex> guard(lock);
+            stop = true;
+            generation++;
+        }
+        wake.notify_all();
+        for (std::thread& helper : helpers)
+            helper.join();
+    }
+    void run(const std::function<void(int)>& work) {
+        task = &work;
+        finished.store(0, std::memory_order_relaxed);
+        {
+            std::lock_guard<std::mutex> guard(lock);
+            generation++;
+        }
+        wake.notify_all();
+        work(0);
+        while (finished.load(std::memory_order_acquire) < count - 1)
+            std::this_thread::yield();
+    }
+private:
+    void loop(int t) {
+        long seen = 0;
+        while (true) {
+            // spin (yielding) for a while, then sleep until the next call
+            for (int k = 0; k < SPINS && generation.load(std::memory_order_acquire) == seen; k++)
+                std::this_thread::yield();
+            if (generation.load(std::memory_order_acquire) == seen) {
+                std::unique_lock<std::mutex> guard(lock);
+                wake.wait(guard, [&]() { return generation.load() != seen; });
+            }
+            seen = generation.load(std::memory_order_acquire);
+            if (stop)
+                return;
+            (*task)(t);
+            finished.fetch_add(1, std::memory_order_release);
+        }
+    }
+    static const int SPINS = 20000;
+    const int count;
+    std::vector<std::thread> helpers;
+    std::mutex lock;
+    std::condition_variable wake;
+    std::atomic<long> generation{0};
+    std::atomic<int> finished{0};
+    const std::function<void(int)>* task = nullptr;
+    std::atomic<bool> stop{false};
+};
+
 /* One entry of the Verlet list of particle i: the partner j > i, the periodic image of
  * the pair (index into the table of shifts n_a a + n_b b + n_c c) and 1/(R_i + R_j). */
 struct Entry {
@@ -60,8 +126,7 @@ struct Entry {
  * pair's minimum image moves only when its separation changes by half a box).
  * Candidates come from a grid of cells in the plane (fractional coordinates of the
  * reduced box when periodic, the positions' bounding box when not), each at least
- * 2 max(R) + skin wide.  With threads > 1 the pair loop runs on OpenMM's ThreadPool (the
- * CPU platform's: it sleeps rather than spins, so a busy machine does not stall it), each
+ * 2 max(R) + skin wide.  With threads > 1 the pair loop runs on Workers (below), each
  * thread on an equal share of the list into its own force buffer, summed in a fixed order
  * (deterministic for a given count). */
 class HertzForceImpl : public CustomCPPForceImpl {
@@ -107,7 +172,7 @@ private:
     vector<Entry> entries;
     vector<int> candidateI, candidateJ, candidateImage;
     vector<Vec3> buffers;    // per-thread force buffers beyond the first
-    std::unique_ptr<ThreadPool> pool;
+    std::unique_ptr<Workers> pool;
 };
 
 void HertzForceImpl::readBox(ContextImpl& context) {
@@ -308,7 +373,7 @@ double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& po
     double energy = 0;
     if (threads > 1 && n >= 256) {
         if (!pool)
-            pool.reset(new ThreadPool(threads));
+            pool.reset(new Workers(threads));
         buffers.assign((size_t) (threads - 1) * n, Vec3());
         // Equal shares of list entries per thread (the list, not the particles, is the work).
         vector<int> bounds(threads + 1, n);
@@ -320,11 +385,10 @@ double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& po
             bounds[t] = i;
         }
         vector<double> energies(threads, 0.0);
-        pool->execute([&](ThreadPool& p, int t) {
+        pool->run([&](int t) {
             Vec3* out = t == 0 ? forces.data() : buffers.data() + (size_t) (t - 1) * n;
             energies[t] = pairs(positions, bounds[t], bounds[t + 1], out);
         });
-        pool->waitForThreads();
         for (int t = 1; t < threads; t++) {
             const Vec3* in = buffers.data() + (size_t) (t - 1) * n;
             for (int i = 0; i < n; i++)
