@@ -75,15 +75,19 @@ def velocity_lag(integrator):
     Parameters
     ----------
     integrator : openmm.Integrator
-        ``VerletIntegrator`` (lag dt/2) or :class:`VelocityVerletIntegrator` (lag 0).
+        ``VerletIntegrator`` or the plugin's leapfrog
+        (:func:`openmm_granular.plugin.verlet_integrator`): lag dt/2;
+        :class:`VelocityVerletIntegrator`: lag 0.
 
     Returns
     -------
     float
     """
+    from .plugin import is_native_verlet
+
     if _is_velocity_verlet(integrator):
         return 0.0
-    if isinstance(integrator, openmm.VerletIntegrator):
+    if isinstance(integrator, openmm.VerletIntegrator) or is_native_verlet(integrator):
         return 0.5 * integrator.getStepSize().value_in_unit(unit.picosecond)
     raise TypeError(
         f"{type(integrator).__name__} is not an energy-conserving integrator this package "

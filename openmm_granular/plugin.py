@@ -44,7 +44,7 @@ import numpy as np
 import openmm
 
 __all__ = ["CONTACT_FORCES", "SOURCE", "build", "load", "status", "resolve", "plugin_force",
-           "read_plugin_force", "PluginUnavailable"]
+           "read_plugin_force", "verlet_integrator", "is_native_verlet", "PluginUnavailable"]
 
 #: Accepted values of ``contact_force`` (``"auto"`` resolves to one of the other two).
 CONTACT_FORCES = ("auto", "custom", "plugin")
@@ -56,6 +56,7 @@ DEFAULT_SKIN = 0.3
 HOST_PLATFORMS = ("Reference", "CPU")
 LIBRARY = "libGranularHertz.so" if sys.platform != "darwin" else "libGranularHertz.dylib"
 _TYPE = "HertzForce"
+_VERLET = "GranularVerletIntegrator"
 
 
 class PluginUnavailable(RuntimeError):
@@ -301,3 +302,41 @@ def read_plugin_force(force):
     return dict(radii=radii, K=float(root.get("K")), alpha=float(root.get("alpha")),
                 periodic=root.get("periodic") in ("1", "true"), skin=float(root.get("skin")),
                 threads=int(root.get("threads", "1")))
+
+
+def verlet_integrator(dt):
+    """Leapfrog Verlet in the plugin: ``openmm.VerletIntegrator``'s scheme, one tight loop.
+
+    The same update, v(t + dt/2) = v(t - dt/2) + dt f(t)/m, x(t + dt) = x(t) + dt v(t + dt/2),
+    and the same velocity convention (a State's velocities lag its positions by dt/2), on
+    the Reference and CPU platforms only (other platforms, constraints and virtual sites
+    are refused when the Context is made).  OpenMM's reference implementation costs
+    ~24 ns per particle and step on a 2-core machine (it supports constraints); this one a
+    few.
+
+    Parameters
+    ----------
+    dt : float
+        Time step, in τ.
+
+    Returns
+    -------
+    openmm.Integrator
+
+    Raises
+    ------
+    PluginUnavailable
+        The plugin cannot be built or loaded here.
+    """
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt={dt!r} must be a finite time step > 0 (in τ)")
+    load()
+    root = ET.Element("Integrator", type=_VERLET, version="1", stepSize=repr(float(dt)))
+    return openmm.XmlSerializer._deserializeIntegrator(ET.tostring(root, encoding="unicode"))
+
+
+def is_native_verlet(integrator):
+    """Whether an integrator is the plugin's leapfrog Verlet (:func:`verlet_integrator`)."""
+    if type(integrator) is not openmm.Integrator or _state["loaded"] is None:
+        return False
+    return ET.fromstring(openmm.XmlSerializer.serialize(integrator)).get("type") == _VERLET

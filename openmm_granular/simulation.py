@@ -21,7 +21,7 @@ from openmm import app, unit
 from .contacts import NeighborList
 from .forces import HERTZ_ALPHA, ContactLaw, contact_law
 from .integrators import VelocityVerletIntegrator, velocity_lag
-from .plugin import resolve
+from .plugin import HOST_PLATFORMS, resolve, verlet_integrator
 from .system import build_system, get_platform
 
 __all__ = ["make_simulation", "read_state", "set_velocities", "Snapshot", "INTEGRATORS"]
@@ -227,15 +227,20 @@ def make_simulation(packing, *, dt, platform="CPU", precision=None, threads=None
     threads : int, optional
         CPU threads.
     integrator : {"verlet", "velocity-verlet"}
-        OpenMM's leapfrog ``VerletIntegrator`` (velocities synchronised when read) or
-        :class:`VelocityVerletIntegrator`.  Both give the same trajectory.
+        Leapfrog Verlet (velocities synchronised when read) or
+        :class:`VelocityVerletIntegrator`.  Both give the same trajectory.  With the
+        plugin's force on Reference or CPU, leapfrog runs in the plugin
+        (:func:`openmm_granular.plugin.verlet_integrator`: the scheme of
+        ``openmm.VerletIntegrator``, a few times cheaper per step); otherwise it is
+        ``openmm.VerletIntegrator``.
     K, alpha : float
         The contact law (see :func:`openmm_granular.forces.hertz_force`).
     max_overlap : float
         Largest accepted relative overlap in the packing.
     contact_force : {"auto", "custom", "plugin"}, optional
         The Hertz force's implementation (:func:`openmm_granular.plugin.resolve`; default
-        ``$GRANULAR_CONTACT_FORCE`` or ``"auto"``: the native plugin on Reference and CPU).
+        ``$GRANULAR_CONTACT_FORCE`` or ``"auto"``: the native plugin on Reference and CPU,
+        with the plugin's leapfrog for ``integrator="verlet"``).
 
     Returns
     -------
@@ -246,11 +251,15 @@ def make_simulation(packing, *, dt, platform="CPU", precision=None, threads=None
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt={dt!r} must be a finite time step > 0 (in τ)")
     plat, properties = get_platform(platform, precision=precision, threads=threads)
+    contact_force = resolve(contact_force, platform)
     system, topology = build_system(packing, K=K, alpha=alpha, max_overlap=max_overlap,
-                                    contact_force=resolve(contact_force, platform),
-                                    threads=threads or 1)
-    integ = (openmm.VerletIntegrator(float(dt)) if integrator == "verlet"
-             else VelocityVerletIntegrator(float(dt)))
+                                    contact_force=contact_force, threads=threads or 1)
+    if integrator == "velocity-verlet":
+        integ = VelocityVerletIntegrator(float(dt))
+    elif contact_force == "plugin" and platform in HOST_PLATFORMS:
+        integ = verlet_integrator(float(dt))  # the same leapfrog, without OpenMM's overhead
+    else:
+        integ = openmm.VerletIntegrator(float(dt))
     simulation = app.Simulation(topology, system, integ, plat, properties)
     simulation.context.setPositions(_to_3d(packing.positions))
     simulation.context.setVelocities(np.zeros((packing.n, 3)))

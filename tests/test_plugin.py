@@ -197,3 +197,66 @@ def test_auto_falls_back_with_a_message_where_the_plugin_cannot_be_built(tmp_pat
                           text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "ok CustomNonbondedForce" in done.stdout
+
+
+def _leapfrog(integrator, steps=1000):
+    packing = g.hexagonal(40, 6, mass_disorder=0.2, seed=5)
+    system, _ = build_system(packing, contact_force="plugin")
+    context = openmm.Context(system, integrator, openmm.Platform.getPlatformByName("Reference"))
+    xyz = np.zeros((packing.n, 3))
+    xyz[:, :2] = packing.positions
+    context.setPositions(xyz)
+    v = np.zeros((packing.n, 3))
+    v[:, :2] = g.impulse_velocities(packing, 1.0)
+    context.setVelocities(v)
+    integrator.step(steps)
+    state = context.getState(getPositions=True, getVelocities=True, getEnergy=True)
+    return state
+
+
+def test_native_leapfrog_is_openmm_verlet():
+    """The plugin's leapfrog against openmm.VerletIntegrator: same scheme, same velocity
+    convention, same kinetic energy (v shifted by dt/2 f/m), same clock."""
+    ours = _leapfrog(plugin.verlet_integrator(0.005))
+    theirs = _leapfrog(openmm.VerletIntegrator(0.005))
+    for get in ("getPositions", "getVelocities"):
+        a = getattr(ours, get)(asNumpy=True)._value
+        b = getattr(theirs, get)(asNumpy=True)._value
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-9, err_msg=get)
+    assert np.abs(theirs.getVelocities(asNumpy=True)._value).max() > 0.3  # a wave runs
+    np.testing.assert_allclose(ours.getKineticEnergy()._value, theirs.getKineticEnergy()._value,
+                               rtol=1e-9)
+    assert ours.getStepCount() == theirs.getStepCount() == 1000
+    assert ours.getTime()._value == pytest.approx(theirs.getTime()._value, rel=1e-12)
+
+
+def test_make_simulation_uses_the_native_leapfrog_with_the_plugin():
+    from openmm_granular.integrators import velocity_lag
+
+    packing = g.hexagonal(30, 4, mass_disorder=0.1, seed=1)
+    native = g.make_simulation(packing, dt=0.005, platform="Reference", contact_force="plugin")
+    assert plugin.is_native_verlet(native.integrator)
+    assert velocity_lag(native.integrator) == pytest.approx(0.0025)
+    custom = g.make_simulation(packing, dt=0.005, platform="Reference", contact_force="custom")
+    assert isinstance(custom.integrator, openmm.VerletIntegrator)
+    for sim in (native, custom):
+        set_velocities(sim, g.impulse_velocities(packing, 0.5))
+        sim.step(400)
+    a, b = read_state(native), read_state(custom)
+    np.testing.assert_allclose(a.velocities, b.velocities, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.kinetic_energy, b.kinetic_energy, rtol=1e-9)
+
+
+def test_native_leapfrog_refuses_what_it_cannot_do():
+    packing = g.hexagonal(6, 4)
+    system, _ = build_system(packing, contact_force="custom")
+    if "OpenCL" in available_platforms():
+        with pytest.raises(Exception, match="Reference and CPU platforms only"):
+            openmm.Context(system, plugin.verlet_integrator(0.01),
+                           openmm.Platform.getPlatformByName("OpenCL"))
+    system.addConstraint(0, 1, 1.0)
+    with pytest.raises(Exception, match="constraints"):
+        openmm.Context(system, plugin.verlet_integrator(0.01),
+                       openmm.Platform.getPlatformByName("Reference"))
+    with pytest.raises(ValueError, match="dt=0"):
+        plugin.verlet_integrator(0)

@@ -14,7 +14,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_library(OPENMM_LIBRARY NAMES OpenMM PATHS "${OPENMM_DIR}/lib" NO_DEFAULT_PATH REQUIRED)
-add_library(GranularHertz SHARED HertzForce.cpp)
+add_library(GranularHertz SHARED HertzForce.cpp VerletIntegrator.cpp)
 target_include_directories(GranularHertz PRIVATE "${OPENMM_DIR}/include")
 target_link_libraries(GranularHertz PRIVATE "${OPENMM_LIBRARY}")
 target_compile_options(GranularHertz PRIVATE -O3 -Wall -Wno-unused-function)

@@ -1,0 +1,123 @@
+/* GranularVerletIntegrator and its XML serialization proxy.  See VerletIntegrator.h. */
+#include "VerletIntegrator.h"
+
+#include "openmm/OpenMMException.h"
+#include "openmm/System.h"
+#include "openmm/internal/ContextImpl.h"
+#include "openmm/reference/ReferencePlatform.h"
+#include "openmm/serialization/SerializationNode.h"
+#include "openmm/serialization/SerializationProxy.h"
+
+#include <cmath>
+#include <typeinfo>
+
+using namespace OpenMM;
+using std::vector;
+
+namespace GranularPlugin {
+
+GranularVerletIntegrator::GranularVerletIntegrator(double stepSize) {
+    if (!(stepSize > 0) || !std::isfinite(stepSize))
+        throw OpenMMException("GranularVerletIntegrator: the step size must be finite and > 0");
+    setStepSize(stepSize);
+    setConstraintTolerance(1e-5);
+}
+
+void GranularVerletIntegrator::initialize(ContextImpl& contextRef) {
+    if (owner != nullptr && &contextRef.getOwner() != owner)
+        throw OpenMMException("This Integrator is already bound to a context");
+    const std::string& name = contextRef.getPlatform().getName();
+    if (name != "Reference" && name != "CPU")
+        throw OpenMMException("GranularVerletIntegrator runs on the Reference and CPU platforms "
+                              "only (got " + name + "); use openmm.VerletIntegrator there");
+    const System& system = contextRef.getSystem();
+    if (system.getNumConstraints() > 0)
+        throw OpenMMException("GranularVerletIntegrator does not support constraints");
+    for (int i = 0; i < system.getNumParticles(); i++)
+        if (system.isVirtualSite(i))
+            throw OpenMMException("GranularVerletIntegrator does not support virtual sites");
+    context = &contextRef;
+    owner = &contextRef.getOwner();
+    data = contextRef.getPlatformData();
+    inverseMass.resize(system.getNumParticles());
+    for (int i = 0; i < system.getNumParticles(); i++) {
+        double mass = system.getParticleMass(i);
+        inverseMass[i] = mass == 0 ? 0.0 : 1.0 / mass;  // massless particles stay put
+    }
+}
+
+void GranularVerletIntegrator::cleanup() {
+    data = nullptr;
+}
+
+void GranularVerletIntegrator::step(int steps) {
+    if (context == nullptr)
+        throw OpenMMException("This Integrator is not bound to a context!");
+    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    const double dt = getStepSize();
+    const int n = (int) inverseMass.size();
+    for (int s = 0; s < steps; s++) {
+        context->updateContextState();
+        context->calcForcesAndEnergy(true, false, getIntegrationForceGroups());
+        vector<Vec3>& x = *d.positions;
+        vector<Vec3>& v = *d.velocities;
+        const vector<Vec3>& f = *d.forces;
+        for (int i = 0; i < n; i++) {
+            const double scale = dt * inverseMass[i];
+            v[i] += f[i] * scale;
+            x[i] += v[i] * dt;
+        }
+        d.time += dt;
+        d.stepCount++;
+    }
+}
+
+double GranularVerletIntegrator::computeKineticEnergy() {
+    // v(t) = v(t - dt/2) + (dt/2) f(t)/m with the forces at the current positions
+    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    const vector<Vec3>& v = *d.velocities;
+    const vector<Vec3>& f = *d.forces;
+    const double half = 0.5 * getStepSize();
+    double energy = 0;
+    for (size_t i = 0; i < inverseMass.size(); i++) {
+        if (inverseMass[i] == 0)
+            continue;
+        const Vec3 u = v[i] + f[i] * (half * inverseMass[i]);
+        energy += u.dot(u) / inverseMass[i];
+    }
+    return 0.5 * energy;
+}
+
+namespace {
+
+class GranularVerletIntegratorProxy : public SerializationProxy {
+public:
+    GranularVerletIntegratorProxy() : SerializationProxy("GranularVerletIntegrator") {}
+    void serialize(const void* object, SerializationNode& node) const {
+        const GranularVerletIntegrator& integrator = *reinterpret_cast<const GranularVerletIntegrator*>(object);
+        node.setIntProperty("version", 1);
+        node.setDoubleProperty("stepSize", integrator.getStepSize());
+        node.setIntProperty("integrationForceGroups", integrator.getIntegrationForceGroups());
+    }
+    void* deserialize(const SerializationNode& node) const {
+        if (node.getIntProperty("version") != 1)
+            throw OpenMMException("GranularVerletIntegrator: unsupported serialization version");
+        GranularVerletIntegrator* integrator = new GranularVerletIntegrator(node.getDoubleProperty("stepSize"));
+        integrator->setIntegrationForceGroups(node.getIntProperty("integrationForceGroups", 0xFFFFFFFF));
+        return integrator;
+    }
+};
+
+} // namespace
+
+} // namespace GranularPlugin
+
+extern "C" __attribute__((visibility("default"))) void registerGranularVerletSerializationProxies() {
+    SerializationProxy::registerProxy(typeid(GranularPlugin::GranularVerletIntegrator),
+                                      new GranularPlugin::GranularVerletIntegratorProxy());
+}
+
+/* Registered when the library is loaded (Platform.loadPluginLibrary or dlopen). */
+extern "C" void __attribute__((constructor)) granularVerletOnLoad() {
+    registerGranularVerletSerializationProxies();
+}
