@@ -17,10 +17,13 @@ The engines
   when ``build_system`` takes that keyword) and ``openmm.VerletIntegrator(dt)`` on the
   CPU platform with ``Threads`` = 1, 2, ...  (OpenMM's Verlet integrator is leapfrog:
   the same positions as velocity Verlet; its velocities are synchronised when read.)
+  With ``contact_force="plugin"`` the integrator is the plugin's leapfrog
+  (``openmm_granular.plugin.verlet_integrator``: the same scheme without OpenMM's
+  per-particle overhead), as ``make_simulation`` chooses it.
 * ``openmm-reference[plugin]``: the same with the native Hertz force on the Reference
   platform (double precision), in every thread group: the Reference platform itself is
   serial and ignores ``Threads``, but the plugin's pair loop runs on ``threads`` = the
-  group's thread count (OpenMM's ThreadPool).  Reference's per-step integration floor is
+  group's thread count (the plugin's helper threads).  Reference's per-step integration floor is
   about half the CPU platform's, so this is usually our fastest CPU path.
 * ``openmm-reference[custom]``: the ``CustomNonbondedForce`` on the Reference platform
   (serial, about 100× slower): only for N <= ``--reference-max-n`` and only in the
@@ -260,7 +263,14 @@ def _openmm_system(packing, contact_force, max_overlap=0.1, threads=1):
 
 
 def _context(system, dt, platform, properties, contact_force):
-    integrator = openmm.VerletIntegrator(float(dt))
+    # as make_simulation does: with the plugin's force, the plugin's leapfrog (the scheme of
+    # openmm.VerletIntegrator without its per-particle overhead)
+    if contact_force == "plugin":
+        from openmm_granular.plugin import verlet_integrator
+
+        integrator = verlet_integrator(float(dt))
+    else:
+        integrator = openmm.VerletIntegrator(float(dt))
     try:
         context = openmm.Context(system, integrator, platform, properties)
     except Exception as exc:  # noqa: BLE001
