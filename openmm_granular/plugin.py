@@ -167,9 +167,7 @@ def load(*, allow_build=True):
     if _state["loaded"] is not None:
         return _state["loaded"]
     try:
-        path = _cache() / LIBRARY
-        if allow_build or not path.exists():
-            path = build() if allow_build else path
+        path = build() if allow_build else _cache() / LIBRARY
         if not path.exists():
             raise PluginUnavailable(f"the plugin is not built ({path}); run "
                                     "`openmm-granular build-plugin`")
