@@ -389,19 +389,31 @@ def run_task(params, seed, path):
     Returns
     -------
     dict
-        ``params``, ``seed``, ``status`` ("reused", "ran", "resumed" or "finished"),
+        ``params``, ``seed``, ``status`` ("reused", "ran", "resumed", "finished", or
+        "failed" when the seed's packing cannot be made: a ``JammingError`` or
+        ``PackingError``, named in ``note``; its numbers are NaN),
         ``path``, run health (``energy_drift``, and the largest δ/σ seen: ``max_overlap``
         in an impulse row, ``largest_overlap`` in a fluid row, where ``max_overlap`` is
         the parameter), the measured numbers of the task (module docstring; NaN where
         there is none: ``note`` says why) and ``seconds`` (wall clock).
     """
+    from .jamming import JammingError
+    from .packing import PackingError
+
     task = params.get("task", "impulse")
     p = dict(params)
     for key, value in DEFAULTS[task].items():
         p.setdefault(key, value)
     start = time.time()
     path = Path(path)
-    row = (_fluid_task if task == "fluid" else _impulse_task)(p, seed, path)
+    try:
+        row = (_fluid_task if task == "fluid" else _impulse_task)(p, seed, path)
+    except (JammingError, PackingError) as error:
+        # this seed's packing cannot be made (deterministic: a retry would fail again);
+        # the other seeds go on, and the ensemble averages over those that ran
+        row = dict(p, seed=seed, status="failed", path=str(path),  # no file there
+                   note=f"{type(error).__name__}: {str(error).splitlines()[0]}")
+        row.update({q: math.nan for q in QUANTITIES[task]})
     row.update(seconds=time.time() - start)
     return row
 
@@ -590,6 +602,9 @@ def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress
             for future in as_completed(futures):
                 row = future.result()
                 rows[row["path"]] = row
+                if row["status"] == "failed":
+                    tqdm.write(f"sweep: seed {row['seed']} of {Path(row['path']).stem} failed "
+                               f"({row['note']}); the others go on")
                 bar.update(1)
     ordered = [rows[str(path)] for _, _, path in todo]
     _write_csv(Path(spec["out"]) / "index.csv", ordered)

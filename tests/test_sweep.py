@@ -329,3 +329,27 @@ def test_bad_fluid_specs_name_the_key(tmp_path):
     assert (good["base"]["timestep_divisor"], good["base"]["compressed_pressure"]) == (100.0,
                                                                                        0.1)
     assert load_spec(impulse)["base"]["task"] == "impulse"
+
+
+def test_a_packing_that_cannot_be_made_is_a_failed_row_not_a_failed_sweep(tmp_path, monkeypatch):
+    """A JammingError is deterministic (a retry fails again): the task returns a row with
+    status "failed", the reason and NaN numbers, and the ensemble averages the rest."""
+    from openmm_granular import sweep as sw
+    from openmm_granular.jamming import JammingError
+
+    def refuse(*args, **kwargs):
+        raise JammingError("FIRE did not reach max|F| < 1e-08 in 10 steps", {})
+
+    monkeypatch.setattr(sw, "_jammed", refuse)
+    params = dict(task="impulse", packing="jammed", n=64, pressure=1e-3, impact_speed=0.01,
+                  duration=5.0)
+    row = sw.run_task(params, 3, tmp_path / "run-3.h5")
+    assert row["status"] == "failed" and "JammingError" in row["note"]
+    assert row["seed"] == 3 and row["path"] == str(tmp_path / "run-3.h5")
+    assert not (tmp_path / "run-3.h5").exists()
+    assert all(np.isnan(row[q]) for q in sw.QUANTITIES["impulse"])
+    good = dict(row, status="ran", seed=4, amplitude_rate=0.02)
+    better = dict(row, status="ran", seed=5, amplitude_rate=0.04)
+    (entry,) = sw._ensemble([row, good, better], ["n"], sw.QUANTITIES["impulse"])
+    assert entry["seeds"] == 3 and entry["amplitude_rate_seeds"] == 2
+    assert entry["amplitude_rate"] == pytest.approx(0.03)
