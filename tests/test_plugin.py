@@ -53,7 +53,7 @@ def _numpy_reference(packing):
 
 def _forces(packing, contact_force, platform, positions=None, box=None, **kw):
     system, _ = build_system(packing, contact_force=contact_force, **kw)
-    properties = {"Precision": "double"} if platform == "OpenCL" else {}
+    properties = {"Precision": "double"} if platform in ("OpenCL", "CUDA", "HIP") else {}
     context = openmm.Context(system, openmm.VerletIntegrator(0.001),
                              openmm.Platform.getPlatformByName(platform), properties)
     if box is not None:
@@ -117,7 +117,7 @@ def test_threads_give_the_same_forces():
 
 def _trajectory(contact_force, platform, steps=1000):
     packing = g.hexagonal(40, 6, mass_disorder=0.2, seed=2)
-    kw = {"precision": "double"} if platform == "OpenCL" else {}
+    kw = {"precision": "double"} if platform in ("OpenCL", "CUDA", "HIP") else {}
     sim = g.make_simulation(packing, dt=0.005, platform=platform, contact_force=contact_force,
                             **kw)
     set_velocities(sim, g.impulse_velocities(packing, 1.0))
@@ -129,7 +129,9 @@ def test_trajectory_agrees_with_custom_force_over_1000_steps():
     """U_p = 1 for 1000 steps of 0.005 τ: the front moves ~5 σ, the list is rebuilt often."""
     reference = _trajectory("custom", "Reference")
     assert np.abs(reference.velocities).max() > 0.3  # a wave is running
-    for platform in ("Reference", "CPU"):
+    platforms = [name for name in ("Reference", "CPU", "OpenCL", "CUDA", "HIP")
+                 if name in available_platforms()]
+    for platform in platforms:  # GPU-style platforms in double precision
         snap = _trajectory("plugin", platform)
         np.testing.assert_allclose(snap.positions, reference.positions, rtol=0, atol=1e-6)
         np.testing.assert_allclose(snap.velocities, reference.velocities, rtol=0, atol=1e-6)
