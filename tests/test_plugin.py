@@ -262,3 +262,19 @@ def test_native_leapfrog_refuses_what_it_cannot_do():
                        openmm.Platform.getPlatformByName("Reference"))
     with pytest.raises(ValueError, match="dt=0"):
         plugin.verlet_integrator(0)
+
+
+def test_a_grain_far_away_does_not_blow_up_the_cell_grid():
+    """An open system spanning 1e6 σ (one grain far from the rest): the grid is capped
+    at a few cells per grain, so this takes milliseconds, and the forces are right."""
+    import time
+
+    positions = [[1.0, 1.0], [1.9, 1.1], [2.5, 1.9], [1e6, 1e6]]
+    packing = g.Packing(positions, [0.5] * 4, [1.0] * 4, [1e6 + 5, 1e6 + 5], (False, False))
+    start = time.perf_counter()
+    e_plugin, f_plugin = _forces(packing, "plugin", "Reference")
+    assert time.perf_counter() - start < 5.0
+    e_custom, f_custom = _forces(packing, "custom", "Reference")
+    assert e_plugin > 0
+    np.testing.assert_allclose(e_plugin, e_custom, rtol=1e-12)
+    np.testing.assert_allclose(f_plugin, f_custom, rtol=0, atol=1e-12)

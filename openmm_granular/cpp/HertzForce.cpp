@@ -251,6 +251,12 @@ void HertzForceImpl::build(const vector<Vec3>& positions) {
     }
     shifts.clear();
     shiftKeys.clear();
+    // At most a few cells per particle (a grain far from the others must not make the
+    // grid huge): wider cells still hold every pair within reach in a 3 x 3 block.
+    while ((long) ncx * ncy > 4L * n + 64) {
+        ncx = std::max(1, ncx / 2);
+        ncy = std::max(1, ncy / 2);
+    }
     // Bin the particles (counting sort by cell).
     const int ncells = ncx * ncy;
     vector<int> cell(n), cellStart(ncells + 1, 0), order(n);
