@@ -36,23 +36,20 @@ import time
 import numpy as np
 import openmm
 
-import openmm_granular as g
 from openmm_granular.system import build_system, get_platform
 
-DT = 0.005
-IMPACT_SPEED = 1.0
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from compare_lammps import DT, front, make_problem  # noqa: E402  the same problem
+
 WARMUP = 100
 SIZES = (4000, 16000, 64000, 256000, 1024000)
 
 
 def problem(n):
-    """The hexagonal lattice of about n grains (nx = 40 ny) and its initial velocities."""
+    """The lattice of about n grains (nx = 40 ny) and its initial velocities (n, 3)."""
     ny = max(2, int(round(np.sqrt(n / 40.0))))
-    packing = g.hexagonal(40 * ny, ny, mass_disorder=0.1, seed=1)
-    x = packing.positions[:, 0]
-    v = np.zeros((packing.n, 3))
-    v[x < x.min() + 0.1, 0] = IMPACT_SPEED  # the first layer
-    return packing, v
+    packing, v = make_problem(40 * ny, ny)
+    return packing, np.column_stack([v, np.zeros(packing.n)])
 
 
 def run(n, platform_name, precision, contact_force, steps, repeats):
@@ -77,7 +74,7 @@ def run(n, platform_name, precision, contact_force, steps, repeats):
     us = 1e6 * statistics.median(times) / steps
     return dict(n=packing.n, platform=platform_name, precision=precision, contact_force=contact_force,
                 us_per_step=us, grain_steps_per_s=packing.n / us * 1e6,
-                front_x=float(positions[np.argmax(np.abs(velocities[:, 0])), 0]),
+                front_x=front(positions[:, :2], velocities[:, :2])[0],
                 energy=state.getKineticEnergy()._value + state.getPotentialEnergy()._value,
                 device=platform.getPropertyValue(context, "DeviceName")
                 if "DeviceName" in platform.getPropertyNames() else "")
