@@ -10,9 +10,18 @@ The one-sided Hertz law of :mod:`openmm_granular.forces` has two implementations
     ``HertzForce`` (``openmm_granular/cpp``): the same law in C++ over a Verlet neighbour
     list (cells in the plane, rebuilt when a grain has moved half the skin or the box has
     changed), in double precision.  It is an OpenMM ``CustomCPPForceImpl``, so every
-    platform runs it; on Reference and CPU it works on the platform's own arrays, on OpenCL,
-    CUDA and HIP positions go to the host and forces back every step (there the custom
-    force is faster; ``"auto"`` picks it).
+    platform runs it; on Reference and CPU it works on the platform's own arrays.  On OpenCL,
+    CUDA and HIP it runs in a device kernel (``cpp/CommonHertzKernel.cpp``: the pair law in
+    OpenMM's common-compute nonbonded kernel, radii in the platform's precision) where that
+    platform's device library was built (:func:`device_platforms`); elsewhere positions go
+    to the host and forces back every step.  ``"auto"`` keeps the custom force on GPU
+    platforms: both run in the same tiled nonbonded kernel there, and which is faster is a
+    GPU measurement (``benchmarks/bench_gpu.py --plugin``).
+
+Each GPU platform's device library (``libGranularHertzOpenCL``, ``...CUDA``, ``...HIP``) is
+built beside the plugin when that platform's OpenMM library and SDK headers are found
+(``CL/opencl.h``: ``apt install opencl-c-headers``; ``cuda.h``: a CUDA toolkit; ROCm's
+``hip/hip_runtime.h``); it is optional, and a platform without it uses the host path.
 
 The plugin is compiled with CMake against the headers and ``libOpenMM`` of the OpenMM
 that Python imports (a wheel ships them in ``OpenMM.libs``), into a cache folder keyed by
@@ -44,7 +53,8 @@ import numpy as np
 import openmm
 
 __all__ = ["CONTACT_FORCES", "SOURCE", "build", "load", "status", "resolve", "plugin_force",
-           "read_plugin_force", "verlet_integrator", "is_native_verlet", "PluginUnavailable"]
+           "read_plugin_force", "verlet_integrator", "is_native_verlet", "device_platforms",
+           "device_kernel_count", "PluginUnavailable"]
 
 #: Accepted values of ``contact_force`` (``"auto"`` resolves to one of the other two).
 CONTACT_FORCES = ("auto", "custom", "plugin")
@@ -54,7 +64,12 @@ SOURCE = Path(__file__).with_name("cpp")
 DEFAULT_SKIN = 0.3
 #: Platforms on which ``"auto"`` picks the plugin (the others get the custom force).
 HOST_PLATFORMS = ("Reference", "CPU")
-LIBRARY = "libGranularHertz.so" if sys.platform != "darwin" else "libGranularHertz.dylib"
+_SUFFIX = ".so" if sys.platform != "darwin" else ".dylib"
+LIBRARY = "libGranularHertz" + _SUFFIX
+#: The GPU platforms a device library can be built for (``libGranularHertz<name>``).
+DEVICE_PLATFORMS = ("OpenCL", "CUDA", "HIP")
+#: The kernel a device library registers with its platform.
+DEVICE_KERNEL = "CalcGranularHertzForce"
 _TYPE = "HertzForce"
 _VERLET = "GranularVerletIntegrator"
 
@@ -63,7 +78,7 @@ class PluginUnavailable(RuntimeError):
     """The native Hertz plugin could not be built or loaded here."""
 
 
-_state = {"loaded": None, "error": None, "said": False}
+_state = {"loaded": None, "error": None, "said": False, "devices": {}}
 
 
 def _openmm_prefix():
@@ -89,6 +104,9 @@ def _key():
             digest.update(path.read_bytes())
     digest.update(openmm.version.full_version.encode())
     digest.update(str(_openmm_prefix()).encode())
+    # which GPU platform libraries there are to build device kernels against
+    plugins = _openmm_prefix() / "lib" / "plugins"
+    digest.update(" ".join(sorted(p.name for p in plugins.glob("libOpenMM*"))).encode())
     digest.update(_cpu_flags().encode())  # it is compiled with -march=native
     return digest.hexdigest()[:16]
 
@@ -112,7 +130,8 @@ def build(*, rebuild=False, verbose=False):
     Returns
     -------
     Path
-        The shared library.
+        The shared library; the GPU platforms' device libraries, where they could be built,
+        lie beside it.
 
     Raises
     ------
@@ -141,6 +160,10 @@ def build(*, rebuild=False, verbose=False):
                 log = "" if verbose else (done.stdout or "")[-3000:] + (done.stderr or "")[-3000:]
                 raise PluginUnavailable(f"building the Hertz plugin failed ({' '.join(command)}):\n"
                                         f"{log}")
+        for name in DEVICE_PLATFORMS:  # optional; published before the main library
+            device = Path(work) / f"libGranularHertz{name}{_SUFFIX}"
+            if device.exists():
+                os.replace(device, target.parent / device.name)
         built = Path(work) / LIBRARY
         os.replace(built, target)  # atomic: concurrent builders each publish a whole file
     return target
@@ -179,15 +202,82 @@ def load(*, allow_build=True):
         _state["error"] = str(error)
         raise
     _state["loaded"], _state["error"] = path, None
+    _load_devices(path.parent)
     return path
+
+
+def _load_devices(folder):
+    """Register the device kernels of the GPU platforms this OpenMM has (best effort)."""
+    present = {openmm.Platform.getPlatform(i).getName()
+               for i in range(openmm.Platform.getNumPlatforms())}
+    for name in DEVICE_PLATFORMS:
+        library = folder / f"libGranularHertz{name}{_SUFFIX}"
+        if name not in present:
+            _state["devices"][name] = f"OpenMM has no {name} platform here"
+        elif not library.exists():
+            _state["devices"][name] = f"not built (no {name} SDK headers when it was built)"
+        else:
+            try:
+                openmm.Platform.loadPluginLibrary(str(library))
+                _state["devices"][name] = str(library)
+            except Exception as error:  # OpenMMException: e.g. no driver
+                _state["devices"][name] = f"could not be loaded: {error}"
+
+
+def device_platforms():
+    """The GPU platforms on which the plugin force runs in a device kernel.
+
+    Returns
+    -------
+    list of str
+        Names of platforms with the plugin's kernel registered (loads the plugin if it
+        can; empty where it cannot).
+    """
+    try:
+        load()
+    except PluginUnavailable:
+        return []
+    found = []
+    for name in DEVICE_PLATFORMS:
+        try:
+            platform = openmm.Platform.getPlatformByName(name)
+        except Exception:  # no such platform
+            continue
+        if platform.supportsKernels([DEVICE_KERNEL]):
+            found.append(name)
+    return found
+
+
+def device_kernel_count():
+    """How many Contexts of this process run a plugin force in a device kernel.
+
+    A diagnostic: a Context made on a GPU platform raises the count by one when its
+    ``HertzForce`` went to the device, not when it took the host path.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    PluginUnavailable
+        The plugin is not loaded and cannot be.
+    """
+    import ctypes
+
+    library = ctypes.CDLL(str(load()))
+    return int(library.granularHertzDeviceKernels())
 
 
 def status():
     """Which Hertz force this process gets, in words (loads the plugin if it can)."""
     try:
-        return f"native HertzForce plugin ({load()})"
+        path = load()
     except PluginUnavailable as error:
         return f"CustomNonbondedForce (the plugin is unavailable: {error})"
+    devices = "; ".join(f"{name}: {'device kernel' if name in device_platforms() else why}"
+                        for name, why in _state["devices"].items())
+    return f"native HertzForce plugin ({path}); {devices}"
 
 
 def resolve(contact_force=None, platform="CPU"):
@@ -233,7 +323,8 @@ def resolve(contact_force=None, platform="CPU"):
         return "custom"
 
 
-def plugin_force(radii, *, K=1.0, alpha=2.5, periodic=False, skin=DEFAULT_SKIN, threads=1):
+def plugin_force(radii, *, K=1.0, alpha=2.5, periodic=False, skin=DEFAULT_SKIN, threads=1,
+                 device=True):
     """The Hertz law as the native ``HertzForce`` (named ``HertzContact``).
 
     Parameters
@@ -252,6 +343,9 @@ def plugin_force(radii, *, K=1.0, alpha=2.5, periodic=False, skin=DEFAULT_SKIN, 
     threads : int
         Threads of the pair loop (1: serial).  The sum over threads is in a
         fixed order, so a run is reproducible for a given count.
+    device : bool
+        On a GPU platform with a device kernel (:func:`device_platforms`), run there;
+        False keeps the host path (positions to the host, forces back, every step).
 
     Returns
     -------
@@ -271,8 +365,8 @@ def plugin_force(radii, *, K=1.0, alpha=2.5, periodic=False, skin=DEFAULT_SKIN, 
     load()
     root = ET.Element("Force", type=_TYPE, version="1", name="HertzContact", forceGroup="0",
                       K=repr(float(K)), alpha=repr(float(alpha)), skin=repr(float(skin)),
-                      threads=str(int(threads)),
-                      periodic="1" if periodic else "0")
+                      threads=str(int(threads)), periodic="1" if periodic else "0",
+                      device="1" if device else "0")
     particles = ET.SubElement(root, "Particles")
     for radius in radii:
         ET.SubElement(particles, "Particle", r=repr(float(radius)))
@@ -289,7 +383,8 @@ def read_plugin_force(force):
     Returns
     -------
     dict or None
-        ``radii`` (ndarray, σ), ``K``, ``alpha``, ``periodic``, ``skin``, ``threads``.
+        ``radii`` (ndarray, σ), ``K``, ``alpha``, ``periodic``, ``skin``, ``threads``,
+        ``device``.
     """
     if type(force) is not openmm.Force or _state["loaded"] is None:
         return None  # the plugin's force comes back from SWIG as a bare Force
@@ -299,7 +394,8 @@ def read_plugin_force(force):
     radii = np.array([float(p.get("r")) for p in root.find("Particles")])
     return dict(radii=radii, K=float(root.get("K")), alpha=float(root.get("alpha")),
                 periodic=root.get("periodic") in ("1", "true"), skin=float(root.get("skin")),
-                threads=int(root.get("threads", "1")))
+                threads=int(root.get("threads", "1")),
+                device=root.get("device", "1") in ("1", "true"))
 
 
 def verlet_integrator(dt):

@@ -75,8 +75,9 @@ def test_plugin_matches_numpy_reference_and_custom_force(periodic):
         if platform not in ("Reference", "CPU", "OpenCL", "CUDA", "HIP"):
             continue
         e_plugin, f_plugin = _forces(packing, "plugin", platform)
-        # the plugin computes in double on every platform; the GPU-style platforms sum
-        # forces in 64-bit fixed point (resolution 2^-32 K/σ)
+        # the plugin computes in double on every platform (on the GPU-style platforms in
+        # their device kernel, in double precision here); those sum forces in 64-bit fixed
+        # point (resolution 2^-32 K/σ)
         atol = 1e-12 * scale if platform in ("Reference", "CPU") else 1e-9
         np.testing.assert_allclose(e_plugin, energy, rtol=1e-12, err_msg=platform)
         np.testing.assert_allclose(f_plugin, forces, rtol=0, atol=atol, err_msg=platform)
@@ -137,6 +138,85 @@ def test_trajectory_agrees_with_custom_force_over_1000_steps():
         np.testing.assert_allclose(snap.velocities, reference.velocities, rtol=0, atol=1e-6)
         assert snap.max_abs_z == 0.0
         assert abs(snap.total_energy - reference.total_energy) < 1e-8 * reference.total_energy
+
+
+GPU_PLATFORMS = ("OpenCL", "CUDA", "HIP")
+
+
+def _device_forces(packing, platform, device, precision="double"):
+    """Energy and forces of the plugin force alone, on the device kernel or the host path."""
+    system, _ = build_system(packing, contact_force="custom")
+    system.removeForce(0)
+    system.addForce(plugin.plugin_force(packing.radii, periodic=all(packing.periodic),
+                                        device=device))
+    context = openmm.Context(system, openmm.VerletIntegrator(0.001),
+                             openmm.Platform.getPlatformByName(platform), {"Precision": precision})
+    xyz = np.zeros((packing.n, 3))
+    xyz[:, :2] = packing.positions
+    context.setPositions(xyz)
+    state = context.getState(getForces=True, getEnergy=True)
+    return state.getPotentialEnergy()._value, state.getForces(asNumpy=True)._value[:, :2]
+
+
+def test_device_kernel_on_every_gpu_platform_present():
+    """On OpenCL (pocl in CI), CUDA, HIP: the force runs on the device, and agrees."""
+    present = [name for name in GPU_PLATFORMS if name in available_platforms()]
+    devices = plugin.device_platforms()
+    if os.environ.get("GRANULAR_REQUIRE_PLUGIN") == "1" and "OpenCL" in present:
+        assert "OpenCL" in devices, plugin.status()  # CI installs opencl-c-headers
+    if not devices:
+        pytest.skip(f"no device kernel here ({plugin.status()})")
+    assert set(devices) <= set(present)
+    for periodic in (True, False):
+        packing = _squeezed(periodic)
+        energy, forces = _numpy_reference(packing)
+        scale = np.abs(forces).max()
+        for platform in devices:
+            before = plugin.device_kernel_count()
+            e_device, f_device = _device_forces(packing, platform, device=True)
+            assert plugin.device_kernel_count() == before + 1, platform  # it went to the device
+            e_host, f_host = _device_forces(packing, platform, device=False)
+            assert plugin.device_kernel_count() == before + 1, platform  # the host path
+            for e, f in ((e_device, f_device), (e_host, f_host)):
+                np.testing.assert_allclose(e, energy, rtol=1e-12, err_msg=platform)
+                np.testing.assert_allclose(f, forces, rtol=0, atol=1e-9, err_msg=platform)
+            # single precision: r and s = 1 - r/σ carry ~1e-7 relative error
+            e_single, f_single = _device_forces(packing, platform, device=True, precision="single")
+            np.testing.assert_allclose(e_single, energy, rtol=1e-4, err_msg=platform)
+            np.testing.assert_allclose(f_single, forces, rtol=0, atol=1e-3 * scale, err_msg=platform)
+
+
+def test_device_kernel_follows_the_atoms_it_reorders():
+    """A bidisperse packing vibrating for 1000 steps on the device = the host's trajectory.
+
+    GPU platforms re-sort atoms every 250 steps and may swap only particles that the
+    forces call identical; the radii are per particle, so the device kernel must say which
+    (``HertzForceInfo``).  Without it small and large grains trade radii and the
+    trajectories part at the first re-sort.
+    """
+    devices = plugin.device_platforms()
+    if not devices:
+        pytest.skip(f"no device kernel here ({plugin.status()})")
+    packing = _squeezed(True, n=300)
+    rng = np.random.default_rng(5)
+    velocities = 0.02 * rng.standard_normal((packing.n, 2))
+    velocities -= velocities.mean(axis=0)
+
+    def run(platform, **kw):
+        sim = g.make_simulation(packing, dt=0.005, platform=platform, contact_force="plugin",
+                                max_overlap=0.2, **kw)
+        set_velocities(sim, velocities)
+        sim.step(1000)
+        return read_state(sim)
+
+    reference = run("Reference")
+    for platform in devices:
+        before = plugin.device_kernel_count()
+        snap = run(platform, precision="double")
+        assert plugin.device_kernel_count() == before + 1
+        np.testing.assert_allclose(snap.positions, reference.positions, rtol=0, atol=1e-7)
+        np.testing.assert_allclose(snap.velocities, reference.velocities, rtol=0, atol=1e-7)
+        assert abs(snap.total_energy - reference.total_energy) < 1e-9 * reference.total_energy
 
 
 def test_system_xml_round_trip_and_contact_law():

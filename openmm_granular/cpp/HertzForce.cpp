@@ -1,6 +1,7 @@
 /* HertzForce: the force, its implementation (neighbour list + pair loop) and its XML
  * serialization proxy.  See HertzForce.h. */
 #include "HertzForce.h"
+#include "HertzKernels.h"
 
 #include "openmm/OpenMMException.h"
 #include "openmm/internal/ContextImpl.h"
@@ -24,7 +25,7 @@ using std::vector;
 namespace GranularPlugin {
 
 HertzForce::HertzForce(double K, double alpha, double skin, int threads)
-    : K(K), alpha(alpha), skin(skin), threads(threads), periodic(false) {
+    : K(K), alpha(alpha), skin(skin), threads(threads), periodic(false), device(true) {
     if (!(K > 0) || !std::isfinite(K))
         throw OpenMMException("HertzForce: K must be a finite stiffness > 0");
     if (!(alpha >= 2) || !std::isfinite(alpha))
@@ -147,8 +148,27 @@ public:
     void initialize(ContextImpl& context) {
         if (owner.getNumParticles() != context.getSystem().getNumParticles())
             throw OpenMMException("HertzForce: the number of particles differs from the System's");
+        const Platform& platform = context.getPlatform();
+        const std::string name = CalcGranularHertzForceKernel::Name();
+        if (owner.usesDeviceKernel() && platform.getName() != "Reference" && platform.getName() != "CPU"
+                && platform.supportsKernels({name})) {
+            device = platform.createKernel(name, context);
+            device.getAs<CalcGranularHertzForceKernel>().initialize(context.getSystem(), owner);
+            onDevice = true;
+            deviceKernels++;
+            return;
+        }
         CustomCPPForceImpl::initialize(context);
     }
+    double calcForcesAndEnergy(ContextImpl& context, bool includeForces, bool includeEnergy, int groups) override {
+        if (!onDevice)
+            return CustomCPPForceImpl::calcForcesAndEnergy(context, includeForces, includeEnergy, groups);
+        if ((groups & (1 << owner.getForceGroup())) == 0)
+            return 0.0;
+        return device.getAs<CalcGranularHertzForceKernel>().execute(context, includeForces, includeEnergy);
+    }
+    /** Contexts whose HertzForce runs in a device kernel (made in this process). */
+    static std::atomic<int> deviceKernels;
     double computeForce(ContextImpl& context, const vector<Vec3>& positions, vector<Vec3>& forces);
 private:
     void readBox(ContextImpl& context);
@@ -173,7 +193,11 @@ private:
     vector<int> candidateI, candidateJ, candidateImage;
     vector<Vec3> buffers;    // per-thread force buffers beyond the first
     std::unique_ptr<Workers> pool;
+    Kernel device;          // the device kernel, on a GPU platform that has one
+    bool onDevice = false;
 };
+
+std::atomic<int> HertzForceImpl::deviceKernels{0};
 
 void HertzForceImpl::readBox(ContextImpl& context) {
     if (!periodic)
@@ -424,6 +448,7 @@ public:
         node.setDoubleProperty("skin", force.getSkin());
         node.setIntProperty("threads", force.getThreads());
         node.setBoolProperty("periodic", force.usesPeriodicBoundaryConditions());
+        node.setBoolProperty("device", force.usesDeviceKernel());
         SerializationNode& particles = node.createChildNode("Particles");
         for (int i = 0; i < force.getNumParticles(); i++)
             particles.createChildNode("Particle").setDoubleProperty("r", force.getParticleRadius(i));
@@ -437,6 +462,7 @@ public:
             force->setName(node.getStringProperty("name", "HertzForce"));
             force->setForceGroup(node.getIntProperty("forceGroup", 0));
             force->setUsesPeriodicBoundaryConditions(node.getBoolProperty("periodic"));
+            force->setUsesDeviceKernel(node.getBoolProperty("device", true));
             for (const SerializationNode& particle : node.getChildNode("Particles").getChildren())
                 force->addParticle(particle.getDoubleProperty("r"));
         }
@@ -458,6 +484,12 @@ ForceImpl* HertzForce::createImpl() const {
 
 extern "C" __attribute__((visibility("default"))) void registerGranularHertzSerializationProxies() {
     SerializationProxy::registerProxy(typeid(GranularPlugin::HertzForce), new GranularPlugin::HertzForceProxy());
+}
+
+/* How many Contexts have run a HertzForce in a device kernel (Python reads it with ctypes
+ * to tell which path a GPU platform took). */
+extern "C" __attribute__((visibility("default"))) int granularHertzDeviceKernels() {
+    return GranularPlugin::HertzForceImpl::deviceKernels.load();
 }
 
 /* Registered when the library is loaded (Platform.loadPluginLibrary or dlopen). */

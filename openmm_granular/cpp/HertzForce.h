@@ -6,9 +6,11 @@
  * in C++ with a Verlet neighbour list built from a cell grid in the xy plane.  Reduced
  * units: lengths in sigma (mean diameter), energies in K.
  *
- * The force is a CustomCPPForceImpl, so OpenMM runs it on every platform (Reference and
- * CPU directly; OpenCL, CUDA and HIP copy positions to the host and forces back each
- * step).  Python creates it through its XML serialization proxy (type "HertzForce").
+ * The force is a CustomCPPForceImpl, so OpenMM runs it on every platform: Reference and
+ * CPU on the host, directly; on OpenCL, CUDA and HIP it runs on the device when the
+ * platform's device library (HertzKernels.h) is loaded and usesDeviceKernel() is true,
+ * else positions go to the host and forces back every step.  Python creates it through
+ * its XML serialization proxy (type "HertzForce").
  */
 #ifndef GRANULAR_HERTZ_FORCE_H_
 #define GRANULAR_HERTZ_FORCE_H_
@@ -32,12 +34,15 @@ public:
     int getThreads() const { return threads; }
     void setUsesPeriodicBoundaryConditions(bool periodic) { this->periodic = periodic; }
     bool usesPeriodicBoundaryConditions() const override { return periodic; }
+    /** Whether a GPU platform may run the force in its device kernel (default true). */
+    void setUsesDeviceKernel(bool use) { device = use; }
+    bool usesDeviceKernel() const { return device; }
 protected:
     OpenMM::ForceImpl* createImpl() const override;
 private:
     double K, alpha, skin;
     int threads;
-    bool periodic;
+    bool periodic, device;
     std::vector<double> radii;
 };
 
