@@ -10,8 +10,11 @@ there) and ``openmm.VerletIntegrator``, on ``--platform`` (CUDA by default) in e
 ``--precisions``.  Per (N, precision): build and warm up (``WARMUP`` steps), then
 ``--repeats`` timed calls of ``--steps`` steps (``integrator.step`` only, after a
 ``getState`` that waits for the device); the median is reported in µs/step and
-grain-steps per second.  ``--plugin`` adds the native plugin force on the same platform
-(it copies positions to the host and forces back every step: expected slow; N ≤ 64000).
+grain-steps per second.  ``--plugin`` adds the native plugin force on the same platform:
+``plugin`` in its device kernel (the same tiled nonbonded kernel with the pair law written
+by hand and radii in the platform's precision; the row says whether the kernel was used)
+and ``plugin-host``, its host path (positions to the host and forces back every step:
+expected slow; N ≤ 64000).
 
 As a physics check every configuration reports the x of the fastest grain after the same
 number of steps; the precisions must agree to ~1e-3 σ (the front is a smooth solitary
@@ -36,6 +39,7 @@ import time
 import numpy as np
 import openmm
 
+from openmm_granular import plugin as native
 from openmm_granular.system import build_system, get_platform
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -55,9 +59,15 @@ def problem(n):
 def run(n, platform_name, precision, contact_force, steps, repeats):
     packing, v = problem(n)
     platform, properties = get_platform(platform_name, precision=precision)
-    system, _ = build_system(packing, contact_force=contact_force)
+    system, _ = build_system(packing, contact_force=contact_force.removesuffix("-host"))
+    if contact_force == "plugin-host":
+        system.removeForce(0)
+        system.addForce(native.plugin_force(packing.radii, periodic=any(packing.periodic),
+                                            device=False))
     integrator = openmm.VerletIntegrator(DT)
+    kernels = native.device_kernel_count() if contact_force != "custom" else 0
     context = openmm.Context(system, integrator, platform, properties)
+    on_device = contact_force != "custom" and native.device_kernel_count() > kernels
     context.setPositions(np.column_stack([packing.positions, np.zeros(packing.n)]))
     context.setVelocities(v)
     integrator.step(WARMUP)
@@ -73,6 +83,7 @@ def run(n, platform_name, precision, contact_force, steps, repeats):
     positions = state.getPositions(asNumpy=True)._value
     us = 1e6 * statistics.median(times) / steps
     return dict(n=packing.n, platform=platform_name, precision=precision, contact_force=contact_force,
+                device_kernel=on_device,
                 us_per_step=us, grain_steps_per_s=packing.n / us * 1e6,
                 front_x=front(positions[:, :2], velocities[:, :2])[0],
                 energy=state.getKineticEnergy()._value + state.getPotentialEnergy()._value,
@@ -99,7 +110,9 @@ def main(argv=None):
     print("| N | platform | precision | force | µs/step | grain-steps/s | front x (σ) |")
     print("|---:|:---|:---|:---|---:|---:|---:|")
     for n in sizes:
-        forces = ["custom"] + (["plugin"] if args.plugin and n <= 64000 else [])
+        forces = ["custom"]
+        if args.plugin:
+            forces += ["plugin"] + (["plugin-host"] if n <= 64000 else [])
         for force in forces:
             for precision in precisions:
                 try:
@@ -109,7 +122,8 @@ def main(argv=None):
                           f"{str(error).splitlines()[0]} | | |", flush=True)
                     continue
                 rows.append(row)
-                print(f"| {row['n']} | {args.platform} | {precision} | {force} "
+                label = force + (" (device kernel)" if row["device_kernel"] else "")
+                print(f"| {row['n']} | {args.platform} | {precision} | {label} "
                       f"| {row['us_per_step']:.1f} | {row['grain_steps_per_s']:.3g} "
                       f"| {row['front_x']:.4f} |", flush=True)
     if rows:

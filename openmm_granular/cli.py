@@ -351,21 +351,24 @@ def _build_plugin(args):
         print(f"{PROG} build-plugin: {error}", file=sys.stderr)
         return 1
     print(f"Hertz plugin: {path}")
+    print(f"device kernels: {', '.join(plugin.device_platforms()) or 'none'}")
     return 0
 
 
 def _platforms(args):
     names = sorted(available_platforms(),
                    key=lambda n: -openmm.Platform.getPlatformByName(n).getSpeed())
+    from . import plugin
+
     for name in names:
         precision = FIXED_PRECISION.get(name, "single, mixed (default), double")
-        print(f"{name:<10} precision: {precision}")
+        force = {"plugin": "native HertzForce", "custom": "CustomNonbondedForce"}[
+            plugin.resolve("auto", name)]
+        print(f"{name:<10} precision: {precision}; Hertz force (auto): {force}")
     missing = [n for n in PLATFORMS if n not in names]
     if missing:
         print(f"not available here: {', '.join(missing)}")
-    from . import plugin
-
-    print(f"Hertz force on Reference and CPU: {plugin.status()}")
+    print(f"Hertz plugin: {plugin.status()}")
     return 0
 
 

@@ -14,9 +14,8 @@ The one-sided Hertz law of :mod:`openmm_granular.forces` has two implementations
     CUDA and HIP it runs in a device kernel (``cpp/CommonHertzKernel.cpp``: the pair law in
     OpenMM's common-compute nonbonded kernel, radii in the platform's precision) where that
     platform's device library was built (:func:`device_platforms`); elsewhere positions go
-    to the host and forces back every step.  ``"auto"`` keeps the custom force on GPU
-    platforms: both run in the same tiled nonbonded kernel there, and which is faster is a
-    GPU measurement (``benchmarks/bench_gpu.py --plugin``).
+    to the host and forces back every step.  ``"auto"`` takes the device kernel where there
+    is one and the custom force on a GPU platform without one (see :func:`resolve`).
 
 Each GPU platform's device library (``libGranularHertzOpenCL``, ``...CUDA``, ``...HIP``) is
 built beside the plugin when that platform's OpenMM library and SDK headers are found
@@ -62,7 +61,7 @@ CONTACT_FORCES = ("auto", "custom", "plugin")
 SOURCE = Path(__file__).with_name("cpp")
 #: Neighbour-list skin of the plugin force, in σ.
 DEFAULT_SKIN = 0.3
-#: Platforms on which ``"auto"`` picks the plugin (the others get the custom force).
+#: Platforms on which the plugin runs on the host (the others need a device kernel).
 HOST_PLATFORMS = ("Reference", "CPU")
 _SUFFIX = ".so" if sys.platform != "darwin" else ".dylib"
 LIBRARY = "libGranularHertz" + _SUFFIX
@@ -78,7 +77,7 @@ class PluginUnavailable(RuntimeError):
     """The native Hertz plugin could not be built or loaded here."""
 
 
-_state = {"loaded": None, "error": None, "said": False, "devices": {}}
+_state = {"loaded": None, "error": None, "said": False, "said_host": False, "devices": {}}
 
 
 def _openmm_prefix():
@@ -287,7 +286,9 @@ def resolve(contact_force=None, platform="CPU"):
     ----------
     contact_force : {"auto", "custom", "plugin"}, optional
         Default: ``$GRANULAR_CONTACT_FORCE``, else ``"auto"``: the plugin on Reference and
-        CPU when it can be built, the custom force otherwise (and on GPU platforms).
+        CPU when it can be built (else the custom force, with one warning), and on a GPU
+        platform when its device kernel is there (:func:`device_platforms`; else the
+        custom force: the plugin's host path is slow on a GPU).
     platform : str
         The OpenMM platform the run will use.
 
@@ -301,26 +302,43 @@ def resolve(contact_force=None, platform="CPU"):
         An unknown ``contact_force``.
     PluginUnavailable
         ``"plugin"`` asked for and not available.
+
+    Notes
+    -----
+    Why the device kernel rather than the ``CustomNonbondedForce`` on a GPU: both run in
+    OpenMM's tiled nonbonded kernel, but the custom force keeps per-particle parameters in
+    single precision even in double-precision mode (a radius 0.7 σ becomes 0.7 - 1.2e-8 σ,
+    an error of ~1e-4 of the ~1e-4 σ overlaps of a packing at P = 1e-6), and evaluates
+    ``max(0, s)^alpha`` with a run-time power; the device kernel keeps radii in the
+    platform's precision and computes s^{3/2} as s √s.  On OpenCL (pocl, a CPU) it took
+    0.63 of the custom force's time per step (``benchmarks/bench_gpu.py --plugin``).
     """
     if contact_force is None:
         contact_force = os.environ.get("GRANULAR_CONTACT_FORCE", "auto")
     if contact_force not in CONTACT_FORCES:
         raise ValueError(f"contact_force={contact_force!r} is unknown; use one of "
                          f"{CONTACT_FORCES} (or set $GRANULAR_CONTACT_FORCE to one)")
+    if contact_force == "custom":
+        return "custom"
+    host = platform in HOST_PLATFORMS
     if contact_force == "plugin":
         load()
+        if not host and platform not in device_platforms() and not _state["said_host"]:
+            _state["said_host"] = True
+            why = _state["devices"].get(platform, "not a platform the plugin knows")
+            warnings.warn(f"openmm-granular: the plugin's HertzForce has no {platform} device "
+                          f"kernel here ({why}): positions go to the host and forces back "
+                          f"every step", stacklevel=2)
         return "plugin"
-    if contact_force == "custom" or platform not in HOST_PLATFORMS:
-        return "custom"
     try:
         load()
-        return "plugin"
     except PluginUnavailable as error:
-        if not _state["said"]:
+        if host and not _state["said"]:
             _state["said"] = True
             warnings.warn(f"openmm-granular: using the CustomNonbondedForce for the Hertz "
                           f"contacts (slower on {platform}): {error}", stacklevel=2)
         return "custom"
+    return "plugin" if host or platform in device_platforms() else "custom"
 
 
 def plugin_force(radii, *, K=1.0, alpha=2.5, periodic=False, skin=DEFAULT_SKIN, threads=1,

@@ -167,6 +167,8 @@ def test_device_kernel_on_every_gpu_platform_present():
     if not devices:
         pytest.skip(f"no device kernel here ({plugin.status()})")
     assert set(devices) <= set(present)
+    for name in GPU_PLATFORMS:  # "auto": the device kernel where there is one
+        assert plugin.resolve("auto", name) == ("plugin" if name in devices else "custom")
     for periodic in (True, False):
         packing = _squeezed(periodic)
         energy, forces = _numpy_reference(packing)
