@@ -145,12 +145,14 @@ def _parser():
     g.add_argument("--dt", type=float, help=f"time step in τ (default: t_c/"
                    f"{STEPS_PER_COLLISION} for the lightest pair colliding at U_p; refused "
                    f"beyond t_c/{MIN_STEPS_PER_COLLISION})")
-    g.add_argument("--platform", default="CPU",
-                   help="OpenMM platform (default: CPU; see 'openmm-granular platforms')")
+    g.add_argument("--platform", default="auto",
+                   help="OpenMM platform (default: auto, Reference with the native Hertz "
+                   "plugin, else CPU; see 'openmm-granular platforms')")
     g.add_argument("--precision", choices=PRECISIONS,
                    help="GPU platforms only (default: mixed); CPU is always mixed, "
                    "Reference always double")
-    g.add_argument("--threads", type=int, help="CPU platform threads (default: OpenMM's)")
+    g.add_argument("--threads", type=int, help="host platforms: threads of the CPU platform "
+                   "and of the plugin's pair loop (default: OpenMM's; the plugin's 1)")
     g.add_argument("--integrator", choices=INTEGRATORS, default="verlet",
                    help="OpenMM's leapfrog Verlet (velocities synchronised when read) or "
                    "velocity Verlet (default: verlet)")
@@ -239,7 +241,7 @@ def _parser():
     p.add_argument("spec", metavar="SPEC", help="the sweep spec (TOML)")
     _dask_options(p, 2, "local Dask worker processes (default 2)")
     p.add_argument("--platform", default=None, metavar="NAME",
-                   help="OpenMM platform of every run (default: the spec's, else CPU)")
+                   help="OpenMM platform of every run (default: the spec's, else auto)")
     p.set_defaults(handler=_sweep)
 
     p = commands.add_parser(

@@ -39,6 +39,8 @@ def load_parameters(path, keys, *, table, quick=False, quick_table="quick"):
     Returns
     -------
     dict
+        A ``platform`` key of ``"auto"`` is replaced by the platform it stands for
+        (:func:`openmm_granular.system.platform_name`).
     """
     with open(path, "rb") as f:
         config = tomllib.load(f)
@@ -57,6 +59,10 @@ def load_parameters(path, keys, *, table, quick=False, quick_table="quick"):
     missing = set(keys) - set(p)
     if missing:
         raise ValueError(f"{path}: missing keys {sorted(missing)} in [{table}]")
+    if "platform" in p:  # "auto" becomes the platform it stands for here, as runs record it
+        from .system import platform_name
+
+        p["platform"] = platform_name(p["platform"])
     return p
 
 

@@ -150,7 +150,7 @@ def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler
     if platform is not None:
         from .system import available_platforms
 
-        if platform not in available_platforms():
+        if platform != "auto" and platform not in available_platforms():
             raise ValueError(f"platform={platform!r} is not available here; available: "
                              f"{', '.join(available_platforms())}")
     out = Path(out)

@@ -23,7 +23,7 @@ from .reporters import (BinnedVelocityReporter, CheckpointReporter, CurrentDensi
 from .runfile import FLUSH_SECONDS, MemoryWriter, RunWriter, load_run
 from .simulation import make_simulation, read_state, set_velocities
 from .plugin import resolve
-from .system import get_platform, platform_precision
+from .system import DEFAULT_PLATFORM, get_platform, platform_name, platform_precision
 from .theory import nesterenko_speed
 
 __all__ = ["run_impulse", "resume_run", "ImpulseRun", "crossing_time", "checkpoint_path"]
@@ -147,7 +147,7 @@ def _positive_int(name, value):
 
 
 def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, steps=None,
-                dt=None, platform="CPU", precision=None, threads=None, integrator="verlet",
+                dt=None, platform=DEFAULT_PLATFORM, precision=None, threads=None, integrator="verlet",
                 bin_width=1.0, bins=None, interval=None, thermo_interval=None,
                 n_max=None, current_interval=None, checkpoint_interval=None,
                 trajectory=None, trajectory_interval=None, output=None, overwrite=False,
@@ -169,7 +169,9 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
         Time step, in τ; default :func:`~openmm_granular.integrators.default_timestep`
         (t_c/300 for the lightest pair at U_p).  Refused beyond t_c/10.
     platform, precision, threads
-        See :func:`openmm_granular.system.get_platform`.
+        See :func:`openmm_granular.system.get_platform`; ``"auto"`` (the default) is
+        resolved by :func:`openmm_granular.system.platform_name` and the platform used is
+        recorded.
     integrator : {"verlet", "velocity-verlet"}
         See :func:`openmm_granular.simulation.make_simulation`.
     bin_width : float
@@ -236,6 +238,7 @@ def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, st
         raise ValueError("checkpoint_interval needs an output run file")
     if checkpoint_interval is None and output is not None:
         checkpoint_interval = max(1, steps // 10)
+    platform = platform_name(platform)
     _, properties = get_platform(platform, precision=precision, threads=threads)
     contact_force = resolve(contact_force, platform)
     parameters = dict(

@@ -22,7 +22,7 @@ from .contacts import NeighborList
 from .forces import HERTZ_ALPHA, ContactLaw, contact_law
 from .integrators import VelocityVerletIntegrator, velocity_lag
 from .plugin import HOST_PLATFORMS, resolve, verlet_integrator
-from .system import build_system, get_platform
+from .system import DEFAULT_PLATFORM, build_system, get_platform, platform_name
 
 __all__ = ["make_simulation", "read_state", "set_velocities", "Snapshot", "INTEGRATORS"]
 
@@ -210,7 +210,7 @@ def _to_3d(xy):
     return np.column_stack([xy, np.zeros(len(xy))])
 
 
-def make_simulation(packing, *, dt, platform="CPU", precision=None, threads=None,
+def make_simulation(packing, *, dt, platform=DEFAULT_PLATFORM, precision=None, threads=None,
                     integrator="verlet", K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1,
                     contact_force=None):
     """An ``openmm.app.Simulation`` of a packing, at rest, positions set.
@@ -221,7 +221,8 @@ def make_simulation(packing, *, dt, platform="CPU", precision=None, threads=None
     dt : float
         Time step, in τ (see :func:`openmm_granular.integrators.default_timestep`).
     platform : str
-        OpenMM platform name (Reference, CPU, OpenCL, CUDA, HIP).
+        OpenMM platform name (Reference, CPU, OpenCL, CUDA, HIP), or ``"auto"`` (default:
+        :func:`openmm_granular.system.platform_name`).
     precision : {"single", "mixed", "double"}, optional
         See :func:`openmm_granular.system.get_platform`.
     threads : int, optional
@@ -250,6 +251,7 @@ def make_simulation(packing, *, dt, platform="CPU", precision=None, threads=None
         raise ValueError(f"integrator={integrator!r} is unknown; use one of {INTEGRATORS}")
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt={dt!r} must be a finite time step > 0 (in τ)")
+    platform = platform_name(platform)
     plat, properties = get_platform(platform, precision=precision, threads=threads)
     contact_force = resolve(contact_force, platform)
     system, topology = build_system(packing, K=K, alpha=alpha, max_overlap=max_overlap,

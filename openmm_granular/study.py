@@ -41,6 +41,7 @@ from .lattices import grain_spacing, lanes
 from .integrators import default_timestep
 from .run import complete_run, run_impulse
 from .runfile import load_run
+from .system import platform_name
 from .theory import (SHOCK_DECAY_EXPONENT, SHOCK_TIME_EXPONENT, collision_model_energy,
                      ratio_variance)
 
@@ -76,6 +77,7 @@ class Case:
     interval : int, optional
         Steps between bin reports.
     platform : str
+        OpenMM platform, or ``"auto"`` (:func:`openmm_granular.system.platform_name`).
     parameters : dict
         Extra numbers to record in the summary (ε, orientation, N, ...).
     """
@@ -86,7 +88,7 @@ class Case:
     seeds: tuple
     duration: float | None = None
     interval: int | None = None
-    platform: str = "CPU"
+    platform: str = "auto"
     parameters: dict = field(default_factory=dict)
 
 
@@ -95,7 +97,8 @@ def _run_or_load(case, seed, packing, out, progress):
     path = Path(out) / f"{case.label}-seed{seed}.h5"
     bins = _bins(packing, grain_spacing(packing))
     dt = default_timestep(case.impact_speed, packing.masses)
-    expected = dict(impact_speed=float(case.impact_speed), platform=case.platform,
+    platform = platform_name(case.platform)
+    expected = dict(impact_speed=float(case.impact_speed), platform=platform,
                     dt=float(dt), bin_width=float(bins.width))
     if case.interval is not None:
         expected["interval"] = case.interval
@@ -105,7 +108,7 @@ def _run_or_load(case, seed, packing, out, progress):
     if data is not None:
         return data
     run = run_impulse(packing, case.impact_speed, duration=case.duration,
-                      interval=case.interval, platform=case.platform, bins=bins,
+                      interval=case.interval, platform=platform, bins=bins,
                       output=path, overwrite=True, progress=progress)
     return load_run(run.path)
 

@@ -84,7 +84,8 @@ exactly one), ``compressed_pressure`` = 0.1, ``duration`` (τ, required),
 ``current_interval`` = 20, ``n_max`` = 24 (k = 2πn/L_x up to the bins' Nyquist limit:
 small boxes need fewer), ``segment`` (reports per Welch segment; default an eighth of
 the record), ``k_max`` (1/σ, end of the sound regime; default the lowest quarter of k),
-``max_overlap`` = 1.0, ``platform`` = "CPU", ``threads``.  Every key is checked before
+``max_overlap`` = 1.0, ``platform`` = "auto" (Reference with the native plugin, else
+CPU: :func:`openmm_granular.system.platform_name`), ``threads``.  Every key is checked before
 anything runs: its type, its range, and that it belongs to the task.
 
 Threads: each OpenMM CPU context uses ``threads`` (a base or varied key, default 1), so
@@ -129,9 +130,9 @@ FLUID_KEYS = dict(impact_speed=float, energy_factor=float, compressed_pressure=f
                   n_max=int, segment=int, k_max=float, max_overlap=float, platform=str,
                   threads=int)
 #: Defaults filled in for keys a spec leaves out (fluid: those of ``protocols/fig3.toml``).
-DEFAULTS = dict(impulse=dict(interval=50, platform="CPU"),
+DEFAULTS = dict(impulse=dict(interval=50, platform="auto"),
                 fluid=dict(compressed_pressure=0.1, timestep_divisor=100.0, interval=200,
-                           current_interval=20, n_max=24, max_overlap=1.0, platform="CPU"))
+                           current_interval=20, n_max=24, max_overlap=1.0, platform="auto"))
 #: The measured numbers of a row that ``ensemble.csv`` averages over seeds, per task.
 QUANTITIES = dict(
     impulse=("amplitude_rate", "exponential_rate", "power_exponent", "shock_time_exponent"),
@@ -335,7 +336,7 @@ def _packing(params, seed, folder):
 
 
 def _threads(p):
-    return p.get("threads", 1 if p["platform"] == "CPU" else None)
+    return p.get("threads", 1 if p["platform"] in ("CPU", "Reference") else None)
 
 
 def _complete(path, packing, settings, threads):
@@ -399,11 +400,13 @@ def run_task(params, seed, path):
     """
     from .jamming import JammingError
     from .packing import PackingError
+    from .system import platform_name
 
     task = params.get("task", "impulse")
     p = dict(params)
     for key, value in DEFAULTS[task].items():
         p.setdefault(key, value)
+    p["platform"] = platform_name(p["platform"])  # as the run file records it
     start = time.time()
     path = Path(path)
     try:

@@ -17,7 +17,8 @@ from openmm import app
 from .forces import HERTZ_ALPHA, hertz_force
 from .plugin import plugin_force, resolve
 
-__all__ = ["build_system", "box_vectors", "get_platform", "PLATFORMS", "PlatformError"]
+__all__ = ["build_system", "box_vectors", "get_platform", "platform_name", "PLATFORMS",
+           "DEFAULT_PLATFORM", "PlatformError"]
 
 #: Platform names OpenMM may provide, in order of preference for speed.
 PLATFORMS = ("CUDA", "HIP", "OpenCL", "CPU", "Reference")
@@ -26,6 +27,8 @@ PRECISIONS = ("single", "mixed", "double")
 
 #: Platforms whose precision is fixed by OpenMM.
 FIXED_PRECISION = {"Reference": "double", "CPU": "mixed"}
+#: The default platform: resolved by :func:`platform_name`.
+DEFAULT_PLATFORM = "auto"
 
 
 class PlatformError(ValueError):
@@ -121,19 +124,46 @@ def available_platforms():
     return [openmm.Platform.getPlatform(k).getName() for k in range(openmm.Platform.getNumPlatforms())]
 
 
-def get_platform(name="CPU", *, precision=None, threads=None):
+def platform_name(name=DEFAULT_PLATFORM):
+    """The OpenMM platform a name stands for: ``"auto"`` becomes the fastest on the host.
+
+    ``"auto"`` is ``"Reference"`` where the native Hertz plugin loads (the plugin and its
+    leapfrog on the Reference platform's double-precision arrays: 1.5-2× faster per step
+    than on the CPU platform, whose float conversions and force buffers cost more than the
+    force; ``benchmarks/README.md``) and ``"CPU"`` where it does not (Reference with the
+    ``CustomNonbondedForce`` is ~100× slower).  GPU platforms are used only when named.
+
+    Parameters
+    ----------
+    name : str
+        ``"auto"`` or a platform name (returned unchanged).
+
+    Returns
+    -------
+    str
+    """
+    if name != "auto":
+        return name
+    from .plugin import resolve
+
+    return "Reference" if resolve("auto", "Reference") == "plugin" else "CPU"
+
+
+def get_platform(name=DEFAULT_PLATFORM, *, precision=None, threads=None):
     """Look up an OpenMM platform and the properties for the requested precision.
 
     Parameters
     ----------
     name : str
-        ``"Reference"``, ``"CPU"``, ``"OpenCL"``, ``"CUDA"`` or ``"HIP"``.
+        ``"auto"`` (:func:`platform_name`), ``"Reference"``, ``"CPU"``, ``"OpenCL"``,
+        ``"CUDA"`` or ``"HIP"``.
     precision : {"single", "mixed", "double"}, optional
         GPU-style platforms (OpenCL, CUDA, HIP): default ``"mixed"``.  Reference is always
         double and CPU always mixed (single-precision forces, double accumulation); asking
         them for anything else raises.
     threads : int, optional
-        CPU platform only: number of threads.
+        Host platforms only: threads of the CPU platform, and of the native plugin's pair
+        loop on either (:func:`build_system`).
 
     Returns
     -------
@@ -141,6 +171,7 @@ def get_platform(name="CPU", *, precision=None, threads=None):
     properties : dict
         Platform properties to pass to ``openmm.Context``/``Simulation``.
     """
+    name = platform_name(name)
     have = available_platforms()
     if name not in have:
         raise PlatformError(
@@ -162,11 +193,13 @@ def get_platform(name="CPU", *, precision=None, threads=None):
     else:
         properties["Precision"] = precision or "mixed"
     if threads is not None:
-        if name != "CPU":
-            raise PlatformError(f"threads={threads!r} applies to the CPU platform only")
+        if name not in ("CPU", "Reference"):
+            raise PlatformError(f"threads={threads!r} applies to the host platforms (CPU, "
+                                f"Reference) only, not {name}")
         if int(threads) != threads or threads < 1:
             raise PlatformError(f"threads={threads!r} must be an integer >= 1")
-        properties["Threads"] = str(int(threads))
+        if name == "CPU":
+            properties["Threads"] = str(int(threads))
     return platform, properties
 
 

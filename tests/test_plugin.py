@@ -221,6 +221,24 @@ def test_device_kernel_follows_the_atoms_it_reorders():
         assert abs(snap.total_energy - reference.total_energy) < 1e-9 * reference.total_energy
 
 
+def test_auto_platform_is_reference_with_the_plugin():
+    """The default platform: Reference (the plugin's fastest host), recorded by name."""
+    from openmm_granular.system import platform_name
+
+    assert platform_name("auto") == "Reference"
+    assert platform_name("CPU") == "CPU"
+    run = g.run_impulse(g.hexagonal(12, 4), 0.01, steps=20, interval=10)
+    assert run.parameters["platform"] == "Reference"
+    assert run.parameters["contact_force"] == "plugin"
+    assert run.parameters["precision"] == "double"
+    sim = g.make_simulation(g.hexagonal(12, 4), dt=0.01, threads=2)  # the plugin's threads
+    assert sim.context.getPlatform().getName() == "Reference"
+    assert plugin.read_plugin_force(sim.system.getForce(0))["threads"] == 2
+    if "OpenCL" in available_platforms():
+        with pytest.raises(g.PlatformError, match="host platforms"):
+            g.get_platform("OpenCL", threads=2)
+
+
 def test_system_xml_round_trip_and_contact_law():
     packing = _squeezed(True)
     system, _ = build_system(packing, contact_force="plugin")
@@ -266,6 +284,8 @@ def test_auto_falls_back_with_a_message_where_the_plugin_cannot_be_built(tmp_pat
         assert any("CustomNonbondedForce" in str(w.message) and "cmake" in str(w.message)
                    for w in caught), [str(w.message) for w in caught]
         assert plugin.resolve(None, "OpenCL") == "custom"
+        from openmm_granular.system import platform_name
+        assert platform_name("auto") == "CPU"  # Reference with the custom force is slow
         try:
             plugin.resolve("plugin")
         except plugin.PluginUnavailable as error:
