@@ -287,9 +287,41 @@ def load_spec(spec):
     for key, value in DEFAULTS[task].items():
         if key not in given:
             base[key] = value
+    if task == "fluid":
+        _check_wavenumbers(base, vary)
     out = Path(head.get("out", "sweep"))
     return dict(out=out if out.is_absolute() else root / out, seeds=seeds, base=base,
                 vary=vary)
+
+
+#: Packing fraction below every jammed state of the 1:1.4 disks (φ_J ≈ 0.84; N = 4000 gave
+#: 0.8446 at P = 1e-6): the widest box a fluid task's packing can have, for the check below.
+_LOOSEST_JAMMED_FRACTION = 0.75
+
+
+def _check_wavenumbers(base, vary):
+    """Refuse an ``n_max`` that no jammed box of the sweep can resolve, before any jamming.
+
+    The currents j(k), k = 2πn/L_x, are limited by the Nyquist wavenumber π/σ of the
+    1 σ bins (:class:`~openmm_granular.reporters.CurrentDensityReporter`): n_max ≤
+    L_x / 2.  L_x is known only after jamming, but a packing of n grains (diameters 1:1.4,
+    mean 1) at aspect L_x/L_y and packing fraction φ > 0.75 has L_x² < aspect n a/0.75,
+    a the mean grain area: an n_max beyond that bound cannot run in any seed.
+    """
+    def values(key, default):
+        return vary.get(key, [base.get(key, default)])
+
+    small = 2.0 / (1.0 + 1.4)
+    area = math.pi / 8.0 * (small ** 2 + (1.4 * small) ** 2)
+    for n, aspect, n_max in itertools.product(values("n", None), values("aspect", 1.0),
+                                              values("n_max", None)):
+        widest = math.sqrt(aspect * n * area / _LOOSEST_JAMMED_FRACTION)
+        limit = int(widest // 2.0)
+        if n_max > limit:
+            raise ValueError(
+                f"n_max = {n_max} is beyond the bins' Nyquist limit in every jammed box of "
+                f"n = {n} grains at aspect = {aspect:g} (L_x < {widest:.3g} σ, so k = 2πn/L_x "
+                f"needs n_max <= {limit}; the default is {DEFAULTS['fluid']['n_max']})")
 
 
 def tasks(spec):

@@ -321,6 +321,13 @@ def test_bad_fluid_specs_name_the_key(tmp_path):
         load_spec(with_base(fluid, n=None))
     with pytest.raises(ValueError, match="base.segment = 2 must be >= 4"):
         load_spec(with_base(fluid, segment=2))
+    # the default n_max = 24 needs L_x >= 48 σ: N = 64 at aspect 4 has L_x ≈ 15.7 σ
+    with pytest.raises(ValueError, match=r"n_max = 24 is beyond the bins' Nyquist limit .* "
+                                         r"n = 64 grains at aspect = 4 .* n_max <= 8"):
+        load_spec(with_base(fluid, n_max=None))
+    with pytest.raises(ValueError, match="n_max = 9 is beyond"):
+        load_spec(dict(with_base(fluid, n_max=None), vary=dict(fluid["vary"], n_max=[3, 9])))
+    load_spec(with_base(fluid, n_max=7))  # the true limit, floor(15.7 / 2), is accepted
     with pytest.raises(ValueError, match="sweep.seeds"):  # refused before anything exists
         sweep(dict(fluid, sweep=dict(out=str(tmp_path / "y"), seeds=[])), progress=False)
     assert not (tmp_path / "y").exists()
