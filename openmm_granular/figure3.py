@@ -107,6 +107,47 @@ REUSE_KEYS = ("impact_speed", "steps", "dt", "n_max", "current_interval", "platf
               "remove_drift")
 
 
+#: Width of the bins of the fluctuating state's analysis, in σ.
+BIN_WIDTH = 1.0
+#: Packing fraction below every jammed state of the 1:1.4 disks (φ_J ≈ 0.84; N = 4000 gave
+#: 0.8446 at P = 1e-6): it bounds the widest box a packing of n grains can have.
+LOOSEST_JAMMED_FRACTION = 0.75
+
+
+def check_wavenumbers(n, aspect, n_max):
+    """Refuse an ``n_max`` that no jammed box of n grains can resolve, before any jamming.
+
+    The currents j(k), k = 2πn/L_x, are limited by the Nyquist wavenumber π/σ of the
+    1 σ bins (:class:`~openmm_granular.reporters.CurrentDensityReporter`): n_max ≤ L_x/2.
+    L_x is known only after jamming, but n disks of diameters 1:1.4 (mean 1) at aspect
+    L_x/L_y and packing fraction φ > 0.75 have L_x² < aspect n a / 0.75, a the mean
+    disk area: an ``n_max`` beyond that bound cannot run with any seed.
+
+    Parameters
+    ----------
+    n : int
+        Grains.
+    aspect : float
+        L_x / L_y.
+    n_max : int
+        Wavenumbers asked for.
+
+    Raises
+    ------
+    ValueError
+        Naming ``n_max``, the largest that could run and the box bound.
+    """
+    small = 2.0 / (1.0 + 1.4)
+    area = np.pi / 8.0 * (small ** 2 + (1.4 * small) ** 2)
+    widest = float(np.sqrt(aspect * n * area / LOOSEST_JAMMED_FRACTION))
+    limit = int(widest // (2.0 * BIN_WIDTH))
+    if n_max > limit:
+        raise ValueError(
+            f"n_max = {n_max} is beyond the bins' Nyquist limit in every jammed box of "
+            f"n = {n} grains at aspect = {aspect:g} (L_x < {widest:.3g} σ, so k = 2πn/L_x "
+            f"needs n_max <= {limit})")
+
+
 def run_settings(packing, speed, p):
     """The :func:`~openmm_granular.run.run_impulse` keywords of one fluctuating-state run.
 
@@ -232,7 +273,7 @@ def study(p, out):
     compressed = jammed(p["n"], p["compressed_pressure"], aspect=p["aspect"], seed=p["seed"],
                         cache=cache, progress=True)
     e_pc = compressed_energy(compressed)
-    bins = Bins.covering(fragile, 1.0)
+    bins = Bins.covering(fragile, BIN_WIDTH)
     states, analyses = [], {}
     for f in p["energy_factors"]:
         record, data, result = _state(f"fragile-f{f:g}", fragile, f * e_pc, bins, p, out)
@@ -240,7 +281,7 @@ def study(p, out):
         states.append(record)
         analyses[record["label"]] = (data, result)
     record, data, result = _state("compressed-f1", compressed, e_pc,
-                                  Bins.covering(compressed, 1.0), p, out)
+                                  Bins.covering(compressed, BIN_WIDTH), p, out)
     record["energy_factor"] = 1.0
     analyses[record["label"]] = (data, result)
     # the compressed solid as prepared (at rest, in force balance): its static modulus
@@ -416,6 +457,10 @@ def main(name, doc, config, argv=None):
     if not p["timestep_divisor"] >= 10:
         raise ValueError(f"{args.config}: key 'timestep_divisor' = {p['timestep_divisor']!r} "
                          f"must be >= 10 (dt = t_c / divisor at U_p)")
+    try:
+        check_wavenumbers(p["n"], p["aspect"], p["n_max"])
+    except ValueError as error:
+        raise ValueError(f"{args.config}: key {error}") from None
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     summary, analyses = study(p, out)

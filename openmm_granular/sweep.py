@@ -287,41 +287,18 @@ def load_spec(spec):
     for key, value in DEFAULTS[task].items():
         if key not in given:
             base[key] = value
-    if task == "fluid":
-        _check_wavenumbers(base, vary)
+    if task == "fluid":  # every (n, aspect, n_max) of the sweep, before any jamming
+        from .figure3 import check_wavenumbers
+
+        def values(key, default):
+            return vary.get(key, [base.get(key, default)])
+
+        for n, aspect, n_max in itertools.product(values("n", None), values("aspect", 1.0),
+                                                  values("n_max", None)):
+            check_wavenumbers(n, aspect, n_max)
     out = Path(head.get("out", "sweep"))
     return dict(out=out if out.is_absolute() else root / out, seeds=seeds, base=base,
                 vary=vary)
-
-
-#: Packing fraction below every jammed state of the 1:1.4 disks (φ_J ≈ 0.84; N = 4000 gave
-#: 0.8446 at P = 1e-6): the widest box a fluid task's packing can have, for the check below.
-_LOOSEST_JAMMED_FRACTION = 0.75
-
-
-def _check_wavenumbers(base, vary):
-    """Refuse an ``n_max`` that no jammed box of the sweep can resolve, before any jamming.
-
-    The currents j(k), k = 2πn/L_x, are limited by the Nyquist wavenumber π/σ of the
-    1 σ bins (:class:`~openmm_granular.reporters.CurrentDensityReporter`): n_max ≤
-    L_x / 2.  L_x is known only after jamming, but a packing of n grains (diameters 1:1.4,
-    mean 1) at aspect L_x/L_y and packing fraction φ > 0.75 has L_x² < aspect n a/0.75,
-    a the mean grain area: an n_max beyond that bound cannot run in any seed.
-    """
-    def values(key, default):
-        return vary.get(key, [base.get(key, default)])
-
-    small = 2.0 / (1.0 + 1.4)
-    area = math.pi / 8.0 * (small ** 2 + (1.4 * small) ** 2)
-    for n, aspect, n_max in itertools.product(values("n", None), values("aspect", 1.0),
-                                              values("n_max", None)):
-        widest = math.sqrt(aspect * n * area / _LOOSEST_JAMMED_FRACTION)
-        limit = int(widest // 2.0)
-        if n_max > limit:
-            raise ValueError(
-                f"n_max = {n_max} is beyond the bins' Nyquist limit in every jammed box of "
-                f"n = {n} grains at aspect = {aspect:g} (L_x < {widest:.3g} σ, so k = 2πn/L_x "
-                f"needs n_max <= {limit}; the default is {DEFAULTS['fluid']['n_max']})")
 
 
 def tasks(spec):
@@ -501,13 +478,14 @@ def _impulse_task(p, seed, path):
 
 def _fluid_task(p, seed, path):
     """A fluctuating-state run as the Fig. 3 study makes one; its pressure, c_L, z."""
-    from .figure3 import compressed_energy, impact_speed_for, injected_energy, run_settings
+    from .figure3 import (BIN_WIDTH, compressed_energy, impact_speed_for, injected_energy,
+                          run_settings)
     from .impulse import Bins
 
     cache = path.parent / "packings"
     shape = {k: p[k] for k in ("aspect", "force_tolerance") if k in p}
     packing = _jammed(cache, seed, p["n"], p["pressure"], **shape)
-    bins = Bins.covering(packing, 1.0)  # run_impulse's default bins: bin 0 is hit
+    bins = Bins.covering(packing, BIN_WIDTH)  # as the Fig. 3 study's: bin 0 is hit
     e_pc = math.nan
     if "energy_factor" in p:
         # the compressed packing keeps the default force tolerance, as in the Fig. 3 study

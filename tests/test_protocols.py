@@ -2,6 +2,7 @@
 
 import importlib.util
 import json
+import time
 from pathlib import Path
 
 import pytest
@@ -172,6 +173,18 @@ def test_fig3_impact_speed_injects_the_asked_energy():
     assert injected_energy(p, u, bins) == pytest.approx(0.37, rel=1e-12)
     with pytest.raises(ValueError, match="energy"):
         impact_speed_for(p, 0.0, bins)
+
+
+def test_fig3_refuses_unresolvable_wavenumbers_before_jamming(tmp_path):
+    """n_max = 24 at the quick size (N = 256, aspect 4: L_x ≈ 31 σ) is refused at once."""
+    config = tmp_path / "fig3.toml"
+    config.write_text((PROTOCOLS / "fig3.toml").read_text().replace(
+        "[quick]", "[quick]\nn_max = 24", 1).replace("\nn_max = 8", "", 1))
+    start = time.time()
+    with pytest.raises(ValueError, match=r"fig3.toml: key n_max = 24 is beyond the bins' "
+                                         r"Nyquist limit .* n = 256 .* n_max <= 16"):
+        _load("fluid_state").main(["--quick", "--config", str(config), "--out", str(tmp_path)])
+    assert time.time() - start < 10 and not (tmp_path / "packings").exists()
 
 
 @pytest.mark.slow
