@@ -5,6 +5,10 @@ FIRE 2.0 + secant pressure control, force tolerance 1e-6 P σ) for each N and P,
 prints wall time, FIRE force evaluations, pressure-control iterations, φ, measured P and
 the backbone contact number.  ``--loop`` also times one force evaluation of the numba loop
 against the same loop in vectorised numpy at each N (the measurement behind using numba).
+``--compare`` prepares each packing twice, side by side: with FIRE's step capped by the
+stability bound (``jamming.STABLE_STEP``, the default) and with FIRE 2.0's own cap alone
+(the algorithm before 2026-12-13); ``--max-steps`` bounds the FIRE steps per
+minimisation (the old algorithm may not converge at N = 4000, P = 1e-6).
 
 Numbers are wall-clock on a shared machine: compare only within one run.
 Reduced units: σ (mean diameter), K; pressure in K/σ².
@@ -19,8 +23,8 @@ import time
 
 import numpy as np
 
-from openmm_granular.forces import ContactLaw
-from openmm_granular.jamming import _State, jammed
+import openmm_granular.jamming as jamming
+from openmm_granular.jamming import JammingError, _State, jammed
 
 
 def time_force_loops(n, repeats=50):
@@ -35,7 +39,6 @@ def time_force_loops(n, repeats=50):
     for _ in range(repeats):
         _forces(state.x, state.radii, state.box, pi, pj, 2.5, f)
     numba_us = (time.perf_counter() - t) / repeats * 1e6
-    law = ContactLaw(p.radii, 1.0, 2.5, True)
     t = time.perf_counter()
     for _ in range(repeats):
         d = state.x[pj] - state.x[pi]
@@ -52,24 +55,49 @@ def time_force_loops(n, repeats=50):
     return numba_us, numpy_us
 
 
+def prepare(n, pressure, stable_step, max_steps):
+    """One preparation with the given step cap; (wall s, params or the error message)."""
+    saved = jamming.STABLE_STEP
+    jamming.STABLE_STEP = stable_step
+    try:
+        t = time.perf_counter()
+        try:
+            params = jammed(n, pressure, seed=1, max_steps=max_steps).params
+        except JammingError as error:
+            params = str(error).splitlines()[0]
+        return time.perf_counter() - t, params
+    finally:
+        jamming.STABLE_STEP = saved
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[256, 4000])
     parser.add_argument("--pressures", type=float, nargs="+", default=[1e-6, 1e-1])
     parser.add_argument("--loop", action="store_true", help="also time the force loops")
+    parser.add_argument("--compare", action="store_true",
+                        help="also prepare each packing with FIRE's own step cap alone")
+    parser.add_argument("--max-steps", type=int, default=2_000_000,
+                        help="FIRE steps per minimisation (jammed's max_steps)")
     args = parser.parse_args(argv)
     jammed(16, 1e-2, seed=0)  # compile the numba kernels outside the timings
-    print("| N | P | wall (s) | force evaluations | iterations | φ | P measured | Z backbone |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+    caps = [("stability cap", jamming.STABLE_STEP)]
+    if args.compare:
+        caps.append(("FIRE cap only", float("inf")))
+    print("| N | P | FIRE step | wall (s) | force evaluations | iterations | φ | P measured "
+          "| Z backbone |")
+    print("|---:|---:|:---|---:|---:|---:|---:|---:|---:|")
     for n in args.sizes:
         for pressure in args.pressures:
-            t = time.perf_counter()
-            p = jammed(n, pressure, seed=1)
-            wall = time.perf_counter() - t
-            q = p.params
-            print(f"| {n} | {pressure:g} | {wall:.1f} | {q['force_evaluations']} | "
-                  f"{q['iterations']} | {q['phi']:.5f} | {q['measured_pressure']:.4g} | "
-                  f"{q['contact_number']:.4f} |", flush=True)
+            for label, cap in caps:
+                wall, q = prepare(n, pressure, cap, args.max_steps)
+                if isinstance(q, str):
+                    print(f"| {n} | {pressure:g} | {label} | {wall:.1f} | failed: {q} | | | | |",
+                          flush=True)
+                    continue
+                print(f"| {n} | {pressure:g} | {label} | {wall:.1f} | {q['force_evaluations']} "
+                      f"| {q['iterations']} | {q['phi']:.5f} | {q['measured_pressure']:.4g} | "
+                      f"{q['contact_number']:.4f} |", flush=True)
     if args.loop:
         print("\n| N | numba µs/eval | numpy µs/eval | ratio |\n|---:|---:|---:|---:|")
         for n in args.sizes:

@@ -9,6 +9,13 @@ bisection safeguard), each time rescaling the box affinely and minimising again,
 virial pressure is within ``pressure_tolerance`` of the target and every grain's net force
 is below the force tolerance.
 
+FIRE's largest step is capped at 1.5/ω_max, ω_max the Gershgorin bound on the highest
+normal-mode frequency, renewed with each neighbour list (:data:`STABLE_STEP`): FIRE 2.0's
+own cap (10 dt_0) let the stiffest modes of a packing near jamming grow until FIRE reset,
+over and over.  With the cap, N = 4000 at P = 1e-6 jams to 1e-6 P σ in ~20 s on 2 cores
+(before: no convergence in 2e6 FIRE steps per minimisation, 25 min), N = 1000 in ~2 s
+(before: 69 s); ``python benchmarks/bench_jamming.py --compare``.
+
 Force tolerance: ``force_tolerance`` × P σ, with P σ the typical contact force of a
 packing at pressure P (in 2D, f ~ P σ).  The default 1e-6 leaves every net force a
 millionth of a contact force: at P = 1e-6 that is 1e-12 K/σ, far below the forces
@@ -65,6 +72,17 @@ MIN_FORCE_TOLERANCE = 1e-11
 #: FIRE 2.0 parameters (Guénolé et al. 2020, Table 1).
 FIRE = dict(n_delay=5, f_inc=1.1, f_dec=0.5, a_start=0.25, f_a=0.99, dt_max_factor=10.0,
             dt_min_factor=0.02)
+
+#: Largest FIRE step times ω_max, the Gershgorin bound on the packing's highest normal-mode
+#: frequency (semi-implicit Euler is stable for ω Δt < 2; the bound is above the true
+#: ω_max, tested).  FIRE's own cap, 10 dt_0 with dt_0 = 0.1/ω at the typical overlap, is
+#: ~4/ω_max in a packing at P = 1e-6 (grains with 5-6 contacts at the larger overlaps): the
+#: stiffest modes then grow until FIRE resets, over and over.  Measured on one N = 1000
+#: (aspect 10) state, the last decade of the force tolerance (1e-9 → 1e-10 K/σ) took
+#: 339 803 FIRE steps with FIRE's cap alone, 6500 with 1.0/ω_max, 4820 with 1.5, 4568
+#: with 2.0 and 338 533 with 3.0; over 33 packings (N = 256 and 1000, P = 1e-6 and 0.1)
+#: 1.5 needed 0.7-0.8 of 1.0's force evaluations.
+STABLE_STEP = 1.5
 
 
 class JammingError(RuntimeError):
@@ -134,6 +152,35 @@ def _forces(x, radii, box, pi, pj, alpha, f):
             virial += mag * r
             contacts += 1
     return energy, virial, contacts
+
+
+@numba.njit(cache=True)
+def _max_frequency(x, radii, box, pi, pj, alpha):
+    """Gershgorin bound on the highest normal-mode frequency (unit masses, K = 1).
+
+    λ_max ≤ max_i 2.414 Σ_j (k_ij + t_ij), with k = α(α-1) d^(α-2)/σ² the normal and
+    t = |f|/r the tangential stiffness of contact ij (2.414 = 1 + √2 bounds a row of the
+    2 × 2 blocks); 0 if nothing touches.
+    """
+    n = x.shape[0]
+    stiffness = np.zeros(n)
+    for p in range(pi.shape[0]):
+        i = pi[p]
+        j = pj[p]
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        dx -= box[0] * np.rint(dx / box[0])
+        dy -= box[1] * np.rint(dy / box[1])
+        s = radii[i] + radii[j]
+        r2 = dx * dx + dy * dy
+        if r2 < s * s:
+            r = np.sqrt(r2)
+            d = 1.0 - r / s
+            k = alpha * (alpha - 1.0) / (s * s) * d ** (alpha - 2.0)
+            t = alpha / s * d ** (alpha - 1.0) / r
+            stiffness[i] += k + t
+            stiffness[j] += k + t
+    return np.sqrt((1.0 + np.sqrt(2.0)) * stiffness.max()) if n > 0 else 0.0
 
 
 @numba.njit(cache=True)
@@ -248,10 +295,17 @@ class _State:
         done = 0
         while done < max_steps:
             pi, pj = self._pairs(skin)
+            # FIRE's cap, and the stability of the stiffest mode (its overlaps change, so
+            # the bound is renewed with the neighbour list)
+            dt_max = FIRE["dt_max_factor"] * dt0
+            omega = _max_frequency(self.x, self.radii, self.box, pi, pj, self.alpha)
+            if omega > 0:
+                dt_max = max(min(dt_max, STABLE_STEP / omega), FIRE["dt_min_factor"] * dt0)
+            state[0] = min(state[0], dt_max)
             code = _fire(self.x, v, self.radii, self.box, pi, pj, self.alpha, ftol, frel, state,
                          self.x.copy(), 0.5 * skin, max_steps - done, FIRE["n_delay"],
                          FIRE["f_inc"], FIRE["f_dec"], FIRE["a_start"], FIRE["f_a"],
-                         FIRE["dt_max_factor"] * dt0, FIRE["dt_min_factor"] * dt0)
+                         dt_max, FIRE["dt_min_factor"] * dt0)
             done = int(state[3])
             if code == 0:
                 break
@@ -390,10 +444,13 @@ def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,
     bar = tqdm(total=max_iterations, disable=None if progress else True, desc="jamming",
                unit="iter")
     try:
+        tighten = False  # minimise the next state at the full tolerance, whatever its pressure
         for iteration in range(max_iterations):
             # NOTE: a coarser tolerance while the pressure is far from the target (those
             # states only steer φ), the full one once it is close; the result has the full
-            close = bool(history) and abs(history[-1][1] / pressure - 1.0) < 10 * pressure_tolerance
+            close = tighten or (bool(history)
+                                and abs(history[-1][1] / pressure - 1.0) < 10 * pressure_tolerance)
+            tighten = False
             tol = ftol if close else max(ftol, COARSE_FORCE_TOLERANCE * pressure)
             converged = state.minimise(tol, max_steps, 0.0 if close else COARSE_FORCE_TOLERANCE)
             m = state.measure()
@@ -407,20 +464,29 @@ def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,
                     f"FIRE did not reach max|F| < {tol:.3g} in {max_steps} steps at φ = "
                     f"{phi:.5f} (max|F| = {m['max_force']:.3g})", _summary(state, m, history))
             error = m["pressure"] / pressure - 1.0
-            if abs(error) < pressure_tolerance and tol == ftol:
-                packing = _packing(state, m, key, history)
-                if cache is not None:
-                    Path(cache).mkdir(parents=True, exist_ok=True)
-                    save_packing(packing, path)
-                return packing
+            if abs(error) < pressure_tolerance:
+                if tol == ftol:
+                    packing = _packing(state, m, key, history)
+                    if cache is not None:
+                        Path(cache).mkdir(parents=True, exist_ok=True)
+                        save_packing(packing, path)
+                    return packing
+                # the right pressure at the coarse tolerance: tighten at this φ first (a
+                # step from a state that is not yet a minimum can set off a rearrangement)
+                tighten = True
+                continue
             current = (phi, m["pressure"])
             if m["pressure"] > pressure and (above is None or m["pressure"] < above[3]):
                 above = (state.x.copy(), state.box.copy(), phi, m["pressure"])
             elif m["pressure"] < 0.5 * pressure and above is not None:
                 # far undershoot (often unjammed): go back to the closest jammed state above
-                # the target, so that φ keeps moving within one basin instead of re-jamming
+                # the target, so that φ keeps moving within one basin instead of re-jamming;
+                # it is minimised again at the full tolerance before the next step (once:
+                # if it too falls apart, the search goes on from where it fell)
                 state.x, state.box = above[0].copy(), above[1].copy()
-                current = above[2:]
+                above = None
+                tighten = True
+                continue
             state.rescale(_next_phi(history, pressure, exponent, current))
         raise JammingError(
             f"pressure control did not reach P = {pressure:g} ± {pressure_tolerance:.0%} in "
@@ -464,6 +530,10 @@ def _next_phi(history, target, exponent, current):
         guess = phi_j + (phi - phi_j) * min(max(y_t / y, 0.2), 5.0)
     else:  # unjammed and nothing jammed to go back to: compress
         guess = phi * 1.01
+    if low is not None and high is not None and low >= high:
+        # a state below the target at a larger φ than one above it: the history holds
+        # states of different basins (a rearrangement), and no bracket can be drawn
+        low = high = None
     if low is not None and high is not None and not low < guess < high:
         guess = 0.5 * (low + high)
     elif low is not None and guess <= low:

@@ -117,3 +117,49 @@ def test_failure_to_converge_raises_with_the_last_state():
     with pytest.raises(JammingError, match="did not reach") as info:
         jammed(64, 1e-6, seed=5, max_steps=50)
     assert info.value.state["positions"].shape == (64, 2) and "pressure" in info.value.state
+
+
+def _hessian(packing):
+    """The dynamical matrix of the Hertz packing (unit masses), by central differences."""
+    from openmm_granular.jamming import _State, _forces
+
+    state = _State(packing.positions.copy(), packing.radii, packing.box.copy(), 2.5)
+    pi, pj = state._pairs(0.0)
+    h = 1e-7
+    columns = []
+    for k in range(2 * packing.n):
+        grads = []
+        for sign in (1, -1):
+            x = state.x.copy()
+            x.flat[k] += sign * h
+            f = np.zeros_like(x)
+            _forces(x, state.radii, state.box, pi, pj, 2.5, f)
+            grads.append(-f.ravel())
+        columns.append((grads[0] - grads[1]) / (2 * h))
+    return np.array(columns), state, (pi, pj)
+
+
+def test_fire_step_bound_is_above_the_highest_mode():
+    """The Gershgorin bound that caps FIRE's step holds the true highest frequency."""
+    from openmm_granular.jamming import _max_frequency
+
+    for pressure in (1e-6, 1e-2):
+        packing = jammed(64, pressure, seed=2)
+        hessian, state, (pi, pj) = _hessian(packing)
+        omega_max = np.sqrt(np.linalg.eigvalsh(0.5 * (hessian + hessian.T)).max())
+        bound = _max_frequency(state.x, state.radii, state.box, pi, pj, 2.5)
+        assert omega_max <= bound < 3 * omega_max, (pressure, omega_max, bound)
+
+
+def test_pressure_control_survives_a_rearrangement(monkeypatch):
+    """A state at the right pressure but only coarsely minimised fell apart (P: 1e-6 →
+    7e-8) when tightened; the search then looped on a bracket mixing two basins for 100
+    iterations.  Now it tightens in place, goes back to the state above once, drops an
+    inverted bracket, and finds the pressure (this seed and step cap hit exactly that)."""
+    import openmm_granular.jamming as jamming
+
+    monkeypatch.setattr(jamming, "STABLE_STEP", 1.0)
+    packing = jammed(256, 1e-6, seed=3)
+    assert abs(packing.params["measured_pressure"] / 1e-6 - 1) < 0.01
+    assert packing.params["max_force"] < 1e-6 * 1e-6
+    assert packing.params["iterations"] < 20
