@@ -266,7 +266,10 @@ def run_inset(name, cases, p, out, *, quick=False, progress=False):
                 and r["rate"] > 0 and r["epsilon"] > 0]
         if len(mine) >= 3:
             # 1/rate ∝ ε^{-γ}: the decay exponent of 1/rate is the growth exponent γ
-            fit = fit_power_law([r["epsilon"] for r in mine], [1 / r["rate"] for r in mine])
+            rates = np.array([r["rate"] for r in mine])
+            errors = np.array([r["rate_error"] or np.nan for r in mine])
+            fit = fit_power_law([r["epsilon"] for r in mine], 1 / rates,  # errors of 1/rate
+                                y_error=errors / rates**2 if np.all(errors > 0) else None)
             growth[orientation] = dict(value=fit.value, error=fit.error, model=2.0)
         else:
             growth[orientation] = None

@@ -302,14 +302,18 @@ def _claims(s):
     energy = np.array([r["injected_energy"] for r in states])
     out = {}
     pressure = np.array([r["pressure"][0] for r in states])
+    pressure_error = np.array([r["pressure"][1] for r in states])
     if len(states) >= 3 and np.all(pressure > 0):
-        fit = fit_power_law(energy, pressure, growth=True)
+        fit = fit_power_law(energy, pressure, growth=True,  # weighted by each state's error
+                            y_error=pressure_error if np.all(pressure_error > 0) else None)
         out["pressure_exponent"] = dict(value=fit.value, error=fit.error, paper=None,
                                         verdict="reported (the paper gives no exponent)")
     speeds = [(r["injected_energy"], r["longitudinal"]["sound_speed"]) for r in states]
     speeds = [(e, c) for e, c in speeds if c is not None]
     if len(speeds) >= 3:
-        fit = fit_power_law([e for e, _ in speeds], [c[0] for _, c in speeds], growth=True)
+        errors = np.array([c[1] for _, c in speeds])
+        fit = fit_power_law([e for e, _ in speeds], [c[0] for _, c in speeds], growth=True,
+                            y_error=errors if np.all(errors > 0) else None)
         out["sound_exponent"] = dict(value=fit.value, error=fit.error, paper=0.1,
                                      verdict=verdict(fit.value, fit.error, 0.1,
                                                      resolution=FIG3_RESOLUTION["sound_exponent"]))

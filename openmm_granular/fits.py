@@ -75,11 +75,15 @@ class Fit:
                     n_points=self.n_points, offset=self.offset, offset_error=self.offset_error)
 
 
-def _select(x, y, x_range, *, positive_x):
+def _select(x, y, x_range, *, positive_x, y_error=None):
     x = np.asarray(x, float)
     y = np.asarray(y, float)
     if x.ndim != 1 or x.shape != y.shape:
         raise ValueError(f"x and y must be 1D arrays of one length, got {x.shape} and {y.shape}")
+    if y_error is not None:
+        y_error = np.asarray(y_error, float)
+        if y_error.shape != y.shape:
+            raise ValueError(f"y_error must have the shape of y, {y.shape}; got {y_error.shape}")
     if x.size == 0:
         raise ValueError("empty profile: nothing to fit")
     lo, hi = (np.nanmin(x), np.nanmax(x)) if x_range is None else x_range
@@ -90,19 +94,37 @@ def _select(x, y, x_range, *, positive_x):
         raise ValueError("x must be > 0 inside the fit range of a power law")
     if keep.sum() < 3:
         raise ValueError(f"x_range={x_range!r} holds {int(keep.sum())} points; a fit needs >= 3")
+    if y_error is not None:
+        if not np.all(np.isfinite(y_error[keep]) & (y_error[keep] > 0)):
+            raise ValueError("y_error must be finite and > 0 at every point fitted")
+        return x[keep], y[keep], (float(lo), float(hi)), y_error[keep]
     return x[keep], y[keep], (float(lo), float(hi))
 
 
-def _line(u, w):
-    """Ordinary least squares w = a u + b; the slope's error from the residual variance."""
-    um, wm = u.mean(), w.mean()
-    sxx = np.sum((u - um) ** 2)
+def _line(u, w, sigma=None):
+    """Least squares w = a u + b: slope, intercept, the slope's error, residual sum.
+
+    Without ``sigma``, ordinary least squares and the error from the residual variance.
+    With ``sigma`` (the standard errors of w), weighted least squares and the error
+    propagated from them, scaled by √(χ²/dof) where that exceeds 1 (the Particle Data
+    Group's scale factor): scatter beyond the errors widens it, while a chance alignment of
+    a few points cannot shrink it below what the points' own errors allow (three points
+    have one degree of freedom: their residuals alone say little).
+    """
+    weight = np.ones_like(u) if sigma is None else 1.0 / np.asarray(sigma, float) ** 2
+    um, wm = np.average(u, weights=weight), np.average(w, weights=weight)
+    sxx = np.sum(weight * (u - um) ** 2)
     if sxx == 0:
         raise ValueError("all x in the fit range are equal")
-    slope = np.sum((u - um) * (w - wm)) / sxx
+    slope = np.sum(weight * (u - um) * (w - wm)) / sxx
     intercept = wm - slope * um
-    rss = float(np.sum((w - slope * u - intercept) ** 2))
-    return slope, intercept, float(np.sqrt(rss / (u.size - 2) / sxx)), rss
+    residual = w - slope * u - intercept
+    rss = float(np.sum(residual ** 2))
+    if sigma is None:
+        return slope, intercept, float(np.sqrt(rss / (u.size - 2) / sxx)), rss
+    chi2 = float(np.sum(weight * residual ** 2))
+    scale = max(1.0, np.sqrt(chi2 / (u.size - 2)))
+    return slope, intercept, float(scale / np.sqrt(sxx)), rss
 
 
 def fit_exponential(x, y, *, x_range=None) -> Fit:
@@ -128,7 +150,7 @@ def fit_exponential(x, y, *, x_range=None) -> Fit:
                rss)
 
 
-def fit_power_law(x, y, *, x_range=None, growth=False) -> Fit:
+def fit_power_law(x, y, *, x_range=None, growth=False, y_error=None) -> Fit:
     """Fit y = A x^{-r} (or y = A x^{β}) by least squares on log y against log x.
 
     Parameters
@@ -142,14 +164,23 @@ def fit_power_law(x, y, *, x_range=None, growth=False) -> Fit:
     growth : bool
         Report the exponent β of y = A x^{β} (e.g. the front's arrival time against its
         position, t_f ~ x_f^{11/10}) instead of the decay exponent r = -β.
+    y_error : array_like, shape (n,), optional
+        Standard errors of y (> 0): a weighted fit in log y (errors y_error/y), whose
+        exponent error is propagated from them and widened by √(χ²/dof) when the points
+        scatter more (see :func:`_line`).  Without it, ordinary least squares.
 
     Returns
     -------
     Fit
         ``value`` is the exponent r (positive for a decay), or β with ``growth=True``.
     """
-    u, w, rng = _select(x, y, x_range, positive_x=True)
-    slope, intercept, err, rss = _line(np.log(u), np.log(w))
+    if y_error is None:
+        u, w, rng = _select(x, y, x_range, positive_x=True)
+        sigma = None
+    else:
+        u, w, rng, e = _select(x, y, x_range, positive_x=True, y_error=y_error)
+        sigma = e / w
+    slope, intercept, err, rss = _line(np.log(u), np.log(w), sigma)
     if growth:
         return Fit("growth", float(slope), err, float(np.exp(intercept)), rng, int(u.size), rss)
     return Fit("power", -float(slope), err, float(np.exp(intercept)), rng, int(u.size), rss)

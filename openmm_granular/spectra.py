@@ -427,7 +427,9 @@ def half_width_exponent(result, *, k_range=None):
     if use.sum() < 3:
         raise ValueError(f"{int(use.sum())} propagating peaks with resolved widths; a "
                          f"half-width exponent needs >= 3 (no propagating mode: no Γ(k) law)")
-    fit = fit_power_law(result.k[use], result.half_width[use], x_range=k_range, growth=True)
+    errors = result.half_width_error[use]
+    fit = fit_power_law(result.k[use], result.half_width[use], x_range=k_range, growth=True,
+                        y_error=errors if np.all(np.isfinite(errors) & (errors > 0)) else None)
     distance = {name: (fit.value - z) / fit.error if fit.error > 0 else np.inf
                 for name, z in HALF_WIDTH_EXPONENTS.items()}
     ordered = sorted(distance, key=lambda name: abs(distance[name]))

@@ -178,7 +178,9 @@ def main(argv=None):
     disorder = [disorder_run(eps, d) for eps in d["epsilons"]]
     eps = np.array([r["epsilon"] for r in disorder])
     # 1/rate ∝ ε^{-r}: fit_power_law returns the growth exponent r of the rate
-    growth = fit_power_law(eps, 1.0 / np.array([r["rate"] for r in disorder]))
+    rates = np.array([r["rate"] for r in disorder])
+    growth = fit_power_law(eps, 1.0 / rates,  # each rate's error, carried to 1/rate
+                           y_error=np.array([r["rate_error"] for r in disorder]) / rates**2)
     print(f"\n{'ε':>6} {'rate/grain':>11} {'± err':>9} {'rate/ε²':>8} {'model (same masses)':>20}"
           f" {'ε²/2':>9} {'measured/model':>15}")
     for r in disorder:

@@ -167,3 +167,30 @@ def test_correlated_noise_is_not_read_as_a_change_of_law():
     assert effective_samples(white) == pytest.approx(1000, rel=0.1)
     ar = np.convolve(white, np.ones(10), "same")  # a 10-bin moving sum
     assert effective_samples(ar) < 300
+
+
+def test_weighted_power_law_error_is_not_shrunk_by_a_chance_alignment():
+    """Three points exactly on a law: OLS says ±0; with their errors the exponent's error
+    is the one propagated from them, and wider when the points scatter beyond them."""
+    e = np.array([1.0, 3.0, 10.0])
+    c = 0.5 * e**0.125
+    sigma = 0.01 * c  # 1 % on each point
+    exact = fit_power_law(e, c, growth=True)
+    assert exact.value == pytest.approx(0.125, abs=1e-12) and exact.error < 1e-12
+    weighted = fit_power_law(e, c, growth=True, y_error=sigma)
+    u = np.log(e)
+    propagated = 0.01 / np.sqrt(np.sum((u - u.mean()) ** 2))  # equal weights in log c
+    assert weighted.value == pytest.approx(0.125, abs=1e-12)
+    assert weighted.error == pytest.approx(propagated, rel=1e-12)
+    # scatter of 5 % against 1 % errors: χ²/dof > 1 scales the error up, to at least OLS's
+    rng = np.random.default_rng(4)
+    noisy = 0.5 * np.geomspace(1, 10, 8) ** 0.125 * (1 + 0.05 * rng.standard_normal(8))
+    x = np.geomspace(1, 10, 8)
+    ols = fit_power_law(x, noisy, growth=True)
+    wls = fit_power_law(x, noisy, growth=True, y_error=0.01 * noisy)
+    assert wls.error == pytest.approx(ols.error, rel=1e-9)  # equal weights: the same scale
+    assert wls.error > 0.01 / np.sqrt(np.sum((np.log(x) - np.log(x).mean()) ** 2))
+    with pytest.raises(ValueError, match="y_error must be finite and > 0"):
+        fit_power_law(e, c, y_error=[0.1, 0.0, 0.1])
+    with pytest.raises(ValueError, match="shape of y"):
+        fit_power_law(e, c, y_error=[0.1, 0.1])
