@@ -213,7 +213,7 @@ def _parser():
         description="Run the paper's protocols (Fig. 2a, its inset, 2b, 2c, the 1D appendix "
         "checks, Fig. 3a-c, the fluid state, and snapshots of the grains) into DIR, skipping "
         "those already complete there, then write DIR/report.md and DIR/report.html: each "
-        "claim of the paper beside our measurement. --quick (the default): about 15 min on "
+        "claim of the paper beside our measurement. --quick (the default): about 3 min on "
         "2 cores; --full: the paper's sizes, for a GPU or a cluster.")
     size = p.add_mutually_exclusive_group()
     size.add_argument("--quick", dest="quick", action="store_true", default=True,

@@ -10,7 +10,7 @@ protocols themselves).  The parameter file each protocol used is copied beside i
 outputs, with ``platform`` replaced when one is asked for.
 
 ``quick`` (the default) applies every parameter file's ``[quick]`` table: smaller
-systems and fewer seeds through the same code, about 15 minutes on 2 CPU cores; the full
+systems and fewer seeds through the same code, about 3 minutes on 2 CPU cores; the full
 sizes (N = 4000, long records) are for a GPU or a cluster.
 
 Reduced units throughout (σ, m, K, τ).
