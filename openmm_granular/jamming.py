@@ -154,33 +154,26 @@ def _forces(x, radii, box, pi, pj, alpha, f):
     return energy, virial, contacts
 
 
-@numba.njit(cache=True)
 def _max_frequency(x, radii, box, pi, pj, alpha):
     """Gershgorin bound on the highest normal-mode frequency (unit masses, K = 1).
 
     λ_max ≤ max_i 2.414 Σ_j (k_ij + t_ij), with k = α(α-1) d^(α-2)/σ² the normal and
     t = |f|/r the tangential stiffness of contact ij (2.414 = 1 + √2 bounds a row of the
-    2 × 2 blocks); 0 if nothing touches.
+    2 × 2 blocks); 0 if nothing touches.  Vectorised over the neighbour list (it is renewed
+    with the list, not every step).
     """
-    n = x.shape[0]
-    stiffness = np.zeros(n)
-    for p in range(pi.shape[0]):
-        i = pi[p]
-        j = pj[p]
-        dx = x[j, 0] - x[i, 0]
-        dy = x[j, 1] - x[i, 1]
-        dx -= box[0] * np.rint(dx / box[0])
-        dy -= box[1] * np.rint(dy / box[1])
-        s = radii[i] + radii[j]
-        r2 = dx * dx + dy * dy
-        if r2 < s * s:
-            r = np.sqrt(r2)
-            d = 1.0 - r / s
-            k = alpha * (alpha - 1.0) / (s * s) * d ** (alpha - 2.0)
-            t = alpha / s * d ** (alpha - 1.0) / r
-            stiffness[i] += k + t
-            stiffness[j] += k + t
-    return np.sqrt((1.0 + np.sqrt(2.0)) * stiffness.max()) if n > 0 else 0.0
+    d = x[pj] - x[pi]
+    d -= box * np.rint(d / box)
+    r = np.sqrt((d**2).sum(1))
+    s = radii[pi] + radii[pj]
+    touching = r < s
+    r, s, strain = r[touching], s[touching], 1.0 - r[touching] / s[touching]
+    pair = (alpha * (alpha - 1.0) / s**2 * strain ** (alpha - 2.0)
+            + alpha / s * strain ** (alpha - 1.0) / r)
+    n = len(radii)
+    stiffness = (np.bincount(pi[touching], pair, minlength=n)
+                 + np.bincount(pj[touching], pair, minlength=n))
+    return float(np.sqrt((1.0 + np.sqrt(2.0)) * stiffness.max())) if n > 0 else 0.0
 
 
 @numba.njit(cache=True)
