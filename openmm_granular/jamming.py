@@ -12,8 +12,8 @@ is below the force tolerance.
 FIRE's largest step is capped at 1.5/ω_max, ω_max the Gershgorin bound on the highest
 normal-mode frequency, renewed with each neighbour list (:data:`STABLE_STEP`): FIRE 2.0's
 own cap (10 dt_0) let the stiffest modes of a packing near jamming grow until FIRE reset,
-over and over.  With the cap, N = 4000 at P = 1e-6 jams to 1e-6 P σ in ~20 s on 2 cores
-(before: no convergence in 2e6 FIRE steps per minimisation, 25 min), N = 1000 in ~2 s
+over and over.  With the cap, N = 4000 at P = 1e-6 jams to 1e-6 P σ in ~25 s on 2 cores
+(before: no convergence in 2e6 FIRE steps per minimisation, 25 min), N = 1000 in ~3 s
 (before: 69 s); ``python benchmarks/bench_jamming.py --compare``.
 
 Force tolerance: ``force_tolerance`` × P σ, with P σ the typical contact force of a
@@ -81,7 +81,8 @@ FIRE = dict(n_delay=5, f_inc=1.1, f_dec=0.5, a_start=0.25, f_a=0.99, dt_max_fact
 #: (aspect 10) state, the last decade of the force tolerance (1e-9 → 1e-10 K/σ) took
 #: 339 803 FIRE steps with FIRE's cap alone, 6500 with 1.0/ω_max, 4820 with 1.5, 4568
 #: with 2.0 and 338 533 with 3.0; over 33 packings (N = 256 and 1000, P = 1e-6 and 0.1)
-#: 1.5 needed 0.7-0.8 of 1.0's force evaluations.
+#: 1.5 needed 0.7-0.8 of 1.0's force evaluations (measured with a numba copy of this bound;
+#: the vectorised one sums in another order, so FIRE's path and the counts differ slightly).
 STABLE_STEP = 1.5
 
 
