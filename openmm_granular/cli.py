@@ -158,8 +158,8 @@ def _parser():
                    "velocity Verlet (default: verlet)")
     g.add_argument("--contact-force", choices=CONTACT_FORCES,
                    help="the Hertz force: the native plugin, OpenMM's CustomNonbondedForce, "
-                   "or auto (the plugin on Reference and CPU when it builds; default: "
-                   "$GRANULAR_CONTACT_FORCE or auto)")
+                   "or auto (the plugin on Reference and CPU when it builds, and on GPU "
+                   "platforms with its device kernel; default: $GRANULAR_CONTACT_FORCE or auto)")
 
     g = p.add_argument_group("output")
     g.add_argument("--bin-width", type=_POSITIVE, default=1.0, metavar="W",

@@ -311,7 +311,8 @@ def resolve(contact_force=None, platform="CPU"):
     an error of ~1e-4 of the ~1e-4 σ overlaps of a packing at P = 1e-6), and evaluates
     ``max(0, s)^alpha`` with a run-time power; the device kernel keeps radii in the
     platform's precision and computes s^{3/2} as s √s.  On OpenCL (pocl, a CPU) it took
-    0.63 of the custom force's time per step (``benchmarks/bench_gpu.py --plugin``).
+    0.61-0.76 of the custom force's time per step at N = 4000 and 16000
+    (``benchmarks/bench_gpu.py --plugin``).
     """
     if contact_force is None:
         contact_force = os.environ.get("GRANULAR_CONTACT_FORCE", "auto")
