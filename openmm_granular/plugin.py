@@ -274,7 +274,8 @@ def status():
         path = load()
     except PluginUnavailable as error:
         return f"CustomNonbondedForce (the plugin is unavailable: {error})"
-    devices = "; ".join(f"{name}: {'device kernel' if name in device_platforms() else why}"
+    kernels = device_platforms()
+    devices = "; ".join(f"{name}: {'device kernel' if name in kernels else why}"
                         for name, why in _state["devices"].items())
     return f"native HertzForce plugin ({path}); {devices}"
 
