@@ -20,6 +20,7 @@ import math
 from dataclasses import asdict, dataclass
 
 from .study import PAPER, RESOLUTION, verdict
+from .theory import PRESSURE_ENERGY_EXPONENT, SOUND_ENERGY_EXPONENT
 
 __all__ = ["Claim", "claims_of", "FIG3_RESOLUTION"]
 
@@ -64,6 +65,9 @@ class Claim:
         Why nothing was measured, or what the number means.
     count : bool
         A count (of propagating transverse peaks) compared exactly with ``paper``.
+    tested : bool
+        False: ``theory`` is drawn beside the value but not tested against it (a scaling
+        argument for a number the paper does not give); the verdict is ``reported``.
     """
 
     key: str
@@ -78,6 +82,7 @@ class Claim:
     resolution: float = math.inf
     note: str = ""
     count: bool = False
+    tested: bool = True
 
     @property
     def expected(self):
@@ -92,7 +97,7 @@ class Claim:
             return "agrees" if self.measured == self.expected else "disagrees"
         if isinstance(self.measured, str):  # a law identified, compared by name
             return "agrees" if self.measured in str(self.expected).split("|") else "disagrees"
-        if self.expected is None:
+        if self.expected is None or not self.tested:
             return "reported"
         error = math.nan if self.error is None else self.error
         return verdict(self.measured, error, self.expected, tolerance=self.tolerance,
@@ -195,10 +200,13 @@ def _fig3(summary):
     if "pressure_exponent" in m:
         q = m["pressure_exponent"]
         out.append(Claim("pressure_exponent", figure, "fluctuating state",
-                         statements["pressure_exponent"], None, None, q["value"], q["error"]))
+                         statements["pressure_exponent"], None, PRESSURE_ENERGY_EXPONENT,
+                         q["value"], q["error"], tested=False,
+                         note="theory, not tested: 3/5 from the paper's E ~ P^{5/3} of a "
+                         "jammed packing (theory.energy_scaling); the paper gives no number"))
     q = m.get("sound_exponent")
     out.append(Claim("sound_exponent", figure, "fluctuating state",
-                     statements["sound_exponent"], 0.1, 0.1,
+                     statements["sound_exponent"], 0.1, SOUND_ENERGY_EXPONENT,
                      None if q is None else q["value"], None if q is None else q["error"],
                      resolution=FIG3_RESOLUTION["sound_exponent"],
                      note="fewer than 3 energies with a sound speed" if q is None else ""))

@@ -394,7 +394,7 @@ def _reproduce(args):
 
 
 def _sweep(args):
-    from .sweep import sweep
+    from .sweep import SCALING_COLUMNS, sweep
 
     try:
         rows = sweep(args.spec, workers=args.workers, scheduler=args.scheduler,
@@ -406,8 +406,18 @@ def _sweep(args):
     counts = {}
     for r in rows:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
+    folder = Path(rows[0]["path"]).parent
     print(f"{len(rows)} runs ({', '.join(f'{n} {k}' for k, n in counts.items())}) -> "
-          f"{Path(rows[0]['path']).parent / 'index.csv'}")
+          f"{folder / 'index.csv'}")
+    if (folder / "scaling.csv").exists():
+        import csv
+
+        with open(folder / "scaling.csv") as f:
+            for e in csv.DictReader(f):
+                at = ", ".join(f"{k} = {v}" for k, v in e.items() if k not in SCALING_COLUMNS)
+                print(f"  {e['quantity']} ∝ {e['x']}^a{f' ({at})' if at else ''}: a = "
+                      f"{float(e['exponent']):.4g} ± {float(e['exponent_error']):.2g} "
+                      f"over {e['seeds']} seeds")
     return 0
 
 

@@ -58,6 +58,7 @@ from .shear import load_square_strain, save_square_strain, square_strain
 from .simulation import make_simulation, set_velocities
 from .spectra import HALF_WIDTH_EXPONENTS, longitudinal, power_spectrum
 from .study import verdict
+from .theory import PRESSURE_ENERGY_EXPONENT, SOUND_ENERGY_EXPONENT
 
 __all__ = ["KEYS", "REUSE_KEYS", "injected_energy", "impact_speed_for", "compressed_energy",
            "run_settings", "study", "main"]
@@ -307,6 +308,7 @@ def _claims(s):
         fit = fit_power_law(energy, pressure, growth=True,  # weighted by each state's error
                             y_error=pressure_error if np.all(pressure_error > 0) else None)
         out["pressure_exponent"] = dict(value=fit.value, error=fit.error, paper=None,
+                                        theory=PRESSURE_ENERGY_EXPONENT,
                                         verdict="reported (the paper gives no exponent)")
     speeds = [(r["injected_energy"], r["longitudinal"]["sound_speed"]) for r in states]
     speeds = [(e, c) for e, c in speeds if c is not None]
@@ -315,7 +317,7 @@ def _claims(s):
         fit = fit_power_law([e for e, _ in speeds], [c[0] for _, c in speeds], growth=True,
                             y_error=errors if np.all(errors > 0) else None)
         out["sound_exponent"] = dict(value=fit.value, error=fit.error, paper=0.1,
-                                     verdict=verdict(fit.value, fit.error, 0.1,
+                                     verdict=verdict(fit.value, fit.error, 0.1,  # the paper's
                                                      resolution=FIG3_RESOLUTION["sound_exponent"]))
     ref = _reference(states)
     propagating = int(np.sum(ref["transverse"]["propagating"]))
@@ -380,7 +382,8 @@ def _figure(name, summary, analyses, path):
             e = np.array([q[0] for q in pts])
             c = np.array([q[1] for q in pts])
             inset.errorbar(e, c[:, 0], yerr=c[:, 1], fmt="ko", label="measured c_L")
-            inset.plot(e, c[0, 0] * (e / e[0]) ** 0.1, "r-", label="E^{1/10} (paper)")
+            inset.plot(e, c[0, 0] * (e / e[0]) ** SOUND_ENERGY_EXPONENT, "r-",
+                       label="E^{1/10} (paper)")
             m = summary["measured"].get("sound_exponent")
             if m:
                 inset.set_title(f"c ∝ E^{m['value']:.3f} ± {m['error']:.3f}: {m['verdict']}",
@@ -416,7 +419,9 @@ def _figure(name, summary, analyses, path):
         m = summary["measured"].get("pressure_exponent")
         if m:
             ax.plot(e, pr[0, 0] * (e / e[0]) ** m["value"], "k--",
-                    label=f"fit: P ∝ E^{m['value']:.2f} ± {m['error']:.2f}")
+                    label=f"fit: P ∝ E^{m['value']:.3f} ± {m['error']:.3f}")
+        ax.plot(e, pr[0, 0] * (e / e[0]) ** PRESSURE_ENERGY_EXPONENT, "r-",
+                label="E^{3/5} (E ~ P^{5/3}, scaling)")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.xaxis.set_minor_formatter(plt.NullFormatter())  # minor labels collide

@@ -44,7 +44,10 @@ parameters, seed, status, measured numbers, path; ``pandas.read_csv`` opens it,
 ``xarray.Dataset.from_dataframe`` from there) and ``ensemble.csv`` (per combination:
 ``seeds``, and for each measured quantity ``q`` the mean over seeds, ``q_error`` its
 standard error s/√n and ``q_seeds`` the n seeds that gave a value; in the index,
-``q_error`` is the fit's own error instead).
+``q_error`` is the fit's own error instead), and, where a varied key takes three or more
+values, ``scaling.csv`` (:func:`scaling`: the exponent a of q ∝ x^a fitted to each seed's
+runs, its mean over seeds and standard error, and each seed's value: the Fig. 2 inset's
+rate ∝ ε^a, the Fig. 3b inset's c_L ∝ E_SW^a).
 
 Spec (TOML or dict)::
 
@@ -112,7 +115,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["TASKS", "PACKING_KEYS", "RUN_KEYS", "FLUID_KEYS", "DEFAULTS", "QUANTITIES",
-           "load_spec", "tasks", "run_task", "sweep"]
+           "SCALED", "SCALING_COLUMNS", "load_spec", "tasks", "run_task", "scaling", "sweep"]
 
 #: The kinds of task (base key ``task``).
 TASKS = ("impulse", "fluid")
@@ -138,6 +141,15 @@ QUANTITIES = dict(
     impulse=("amplitude_rate", "exponential_rate", "power_exponent", "shock_time_exponent"),
     fluid=("injected_energy", "impact_speed", "state_pressure", "temperature", "sound_speed",
            "half_width_exponent"))
+#: The quantities :func:`sweep` scales against each varied key in ``scaling.csv``; a fluid
+#: sweep's energy key (``energy_factor``, ``impact_speed``) is replaced by the row's
+#: ``injected_energy`` (E_SW, K), the abscissa of the Fig. 3b inset.
+SCALED = dict(impulse=("amplitude_rate", "exponential_rate"),
+              fluid=("state_pressure", "temperature", "sound_speed"))
+#: The columns of a :func:`scaling` row beside the other varied keys' values.
+SCALING_COLUMNS = ("x", "quantity", "exponent", "exponent_error", "fit_error", "seeds",
+                   "per_seed")
+_ENERGY_KEYS = ("energy_factor", "impact_speed")
 _REQUIRED = dict(impulse=("packing", "impact_speed", "duration"),
                  fluid=("n", "pressure", "duration"))
 _REQUIRED_PACKING = dict(hexagonal=("nx", "ny"), jammed=("n", "pressure"))
@@ -569,6 +581,79 @@ def _ensemble(rows, varied, quantities):
     return out
 
 
+def scaling(rows, x, quantities, *, by=()):
+    """Power-law exponents q ∝ x^a over the runs of each seed, averaged over seeds.
+
+    Each seed's runs (with the same values of the ``by`` keys) give one weighted fit
+    (:func:`~openmm_granular.fits.fit_power_law` in log q against log x, weighted by the
+    rows' ``q_error`` where every point has one, else unweighted); the exponents are then
+    averaged over seeds with their standard error (:func:`~openmm_granular.ensemble.
+    mean_and_error`), which holds the packing-to-packing scatter a single fit cannot see.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Sweep rows (:func:`sweep`'s return value, or ``index.csv`` read as numbers).
+    x : str
+        The column scaled against (a varied key, or ``injected_energy``; > 0).
+    quantities : sequence of str
+        Columns to scale (> 0 where used; non-finite values are left out).
+    by : sequence of str
+        Other varied keys: one result per combination of their values.
+
+    Returns
+    -------
+    list of dict
+        Per combination of ``by`` and quantity: the ``by`` values, ``x``, ``quantity``,
+        ``exponent`` (mean over seeds), ``exponent_error`` (its standard error; NaN with
+        one seed), ``fit_error`` (the mean of the per-seed fit errors), ``seeds`` (how
+        many had at least three usable runs) and ``per_seed`` ("seed:a" pairs, ``;``-
+        separated).  A combination where no seed has three usable runs is left out.
+    """
+    from .ensemble import mean_and_error
+    from .fits import fit_power_law
+
+    groups = {}
+    for r in rows:
+        groups.setdefault(tuple(r[k] for k in by), {}).setdefault(r["seed"], []).append(r)
+    out = []
+    for combo, seeds in groups.items():
+        for q in quantities:
+            fits = {}
+            for seed, members in seeds.items():
+                u = np.array([float(m.get(x, math.nan)) for m in members])
+                v = np.array([float(m.get(q, math.nan)) for m in members])
+                e = np.array([float(m.get(f"{q}_error", math.nan)) for m in members])
+                ok = np.isfinite(u) & np.isfinite(v) & (u > 0) & (v > 0)
+                if np.unique(u[ok]).size < 3:
+                    continue
+                weighted = np.all(np.isfinite(e[ok]) & (e[ok] > 0))
+                fits[seed] = fit_power_law(u[ok], v[ok], growth=True,
+                                           y_error=e[ok] if weighted else None)
+            if not fits:
+                continue
+            mean, error = mean_and_error([f.value for f in fits.values()])
+            numbers = (x, q, mean, error, float(np.mean([f.error for f in fits.values()])),
+                       len(fits), ";".join(f"{s}:{f.value:.6g}" for s, f in fits.items()))
+            out.append(dict(zip(by, combo), **dict(zip(SCALING_COLUMNS, numbers))))
+    return out
+
+
+def _scalings(rows, vary, task):
+    """:func:`scaling` against each varied key with three or more positive values."""
+    keys = list(vary)
+    out = []
+    for key in keys:
+        values = vary[key]
+        numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0
+                      for v in values)
+        if not numeric or len(set(values)) < 3:
+            continue
+        x = "injected_energy" if task == "fluid" and key in _ENERGY_KEYS else key
+        out += scaling(rows, x, SCALED[task], by=[k for k in keys if k != key])
+    return out
+
+
 def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress=True):
     """Run a sweep on Dask; its results index (a list of rows, also ``<out>/index.csv``).
 
@@ -623,4 +708,9 @@ def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress
     _write_csv(Path(spec["out"]) / "index.csv", ordered)
     _write_csv(Path(spec["out"]) / "ensemble.csv", _ensemble(
         ordered, list(spec["vary"]), QUANTITIES[spec["base"]["task"]]))
+    exponents = _scalings(ordered, spec["vary"], spec["base"]["task"])
+    if exponents:
+        _write_csv(Path(spec["out"]) / "scaling.csv", exponents)
+    else:  # no varied key with three values: no scaling (and none left from another spec)
+        (Path(spec["out"]) / "scaling.csv").unlink(missing_ok=True)
     return ordered

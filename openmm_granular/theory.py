@@ -9,8 +9,9 @@ import numpy as np
 
 __all__ = ["nesterenko_speed", "nesterenko_width", "NESTERENKO_PREFACTOR",
            "transmitted_energy", "reflected_energy", "collision_model_energy",
-           "collision_model_rate", "ratio_variance", "lattice_frequencies", "shock_exponents", "SHOCK_DECAY_EXPONENT",
-           "SHOCK_TIME_EXPONENT"]
+           "collision_model_rate", "ratio_variance", "lattice_frequencies", "shock_exponents",
+           "SHOCK_DECAY_EXPONENT", "SHOCK_TIME_EXPONENT", "energy_scaling",
+           "PRESSURE_ENERGY_EXPONENT", "SOUND_ENERGY_EXPONENT"]
 
 #: V_s = NESTERENKO_PREFACTOR * v_m^{1/5} for V = K (δ/σ)^{5/2}, K = σ = m = 1.
 NESTERENKO_PREFACTOR = (16.0 / 25.0) ** 0.2 * (5.0 / 2.0) ** 0.4
@@ -173,6 +174,35 @@ def shock_exponents(alpha=2.5):
 
 #: t_f ~ x_f^{11/10} and the front jump ~ x_f^{-1/2} for the Hertz law.
 SHOCK_TIME_EXPONENT, SHOCK_DECAY_EXPONENT = shock_exponents(2.5)
+
+
+def energy_scaling(alpha=2.5):
+    """Exponents of pressure and sound speed against the contact energy, for V ∝ δ^α.
+
+    With a typical overlap δ per contact, the energy per contact is ∝ δ^α, the force (and
+    so the pressure at fixed density) ∝ δ^{α−1} and the contact stiffness ∝ δ^{α−2}, so
+    P ∝ E^{(α−1)/α} (the paper's E ~ P^{5/3} of a jammed packing) and c ∝ (stiffness)^{1/2}
+    ∝ E^{(α−2)/(2α)} (the paper's c ~ E^{1/10}, carried over to the fluctuating state with
+    E → E_SW).  A scaling argument, not a derivation for the fluctuating state: its
+    kinetic share of the pressure, ∝ E, is left out.
+
+    Parameters
+    ----------
+    alpha : float
+        Exponent of the contact potential (> 2); 5/2 for Hertz.
+
+    Returns
+    -------
+    pressure, sound : float
+        3/5 and 1/10 for α = 5/2.
+    """
+    if not (np.isfinite(alpha) and alpha > 2):
+        raise ValueError(f"alpha={alpha!r} must be > 2 (a nonlinear contact law)")
+    return (alpha - 1.0) / alpha, (alpha - 2.0) / (2.0 * alpha)
+
+
+#: P ∝ E^{3/5} and c ∝ E^{1/10} for the Hertz law.
+PRESSURE_ENERGY_EXPONENT, SOUND_ENERGY_EXPONENT = energy_scaling(2.5)
 
 
 def lattice_frequencies(k, *, compression, orientation="layers", K=1.0, alpha=2.5, mass=1.0):

@@ -6,8 +6,8 @@ import pytest
 from openmm_granular.ensemble import combined_error, ensemble_mean, mean_and_error, on_grid
 from openmm_granular.fits import effective_samples, fit_exponential, fit_power_law, fit_regimes
 from openmm_granular.theory import (collision_model_energy, collision_model_rate,
-                                    ratio_variance, reflected_energy, shock_exponents,
-                                    transmitted_energy)
+                                    energy_scaling, ratio_variance, reflected_energy,
+                                    shock_exponents, transmitted_energy)
 
 
 def test_exact_laws_are_recovered_exactly():
@@ -130,6 +130,13 @@ def test_shock_exponents_of_the_similarity_solution():
     assert shock_exponents(3.0) == pytest.approx((7 / 6, 0.5))  # q = 3: t ~ x^{7/6}
     with pytest.raises(ValueError, match="alpha"):
         shock_exponents(2.0)
+
+
+def test_energy_scaling_of_pressure_and_sound():
+    assert energy_scaling(2.5) == pytest.approx((3 / 5, 1 / 10))  # E ~ P^{5/3}, c ~ E^{1/10}
+    assert energy_scaling(3.0) == pytest.approx((2 / 3, 1 / 6))
+    with pytest.raises(ValueError, match="alpha"):
+        energy_scaling(1.5)
 
 
 def test_ratio_variance_is_twice_the_mass_variance():

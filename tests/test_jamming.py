@@ -6,6 +6,7 @@ import pytest
 import openmm_granular as g
 from openmm_granular.jamming import JammingError, jammed, open_x, rattlers
 from openmm_granular.observables import stress_tensor
+from openmm_granular.theory import PRESSURE_ENERGY_EXPONENT
 
 N = 256
 PRESSURES = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
@@ -75,7 +76,7 @@ def test_contact_number_approaches_isostatic_as_a_power_of_pressure(ladder):
 def test_energy_scales_as_pressure_to_the_five_thirds(ladder):
     e = [ladder[p].params["energy_per_grain"] for p in PRESSURES]
     slope = np.polyfit(np.log(PRESSURES), np.log(e), 1)[0]
-    assert slope == pytest.approx(5 / 3, abs=0.05), slope
+    assert slope == pytest.approx(1 / PRESSURE_ENERGY_EXPONENT, abs=0.05), slope  # 5/3
 
 
 def test_rattlers_are_removed_iteratively():

@@ -53,6 +53,13 @@ def test_claims_are_judged_from_the_summary_numbers_both_ways():
     summary = _fluid_summary(0.05, 0.007)
     summary["measured"]["shear_modulus"]["verdict"] = "agrees"
     assert _verdicts(summary)["shear_modulus"] == "disagrees"
+    # the pressure exponent has the 3/5 scaling beside it, never as a verdict: the paper
+    # gives no number for the fluctuating state
+    for value in (0.6, 0.9):
+        summary["measured"]["pressure_exponent"] = dict(value=value, error=0.01)
+        claim = next(c for c in claims_of(summary) if c.key == "pressure_exponent")
+        assert claim.theory == pytest.approx(3 / 5) and claim.paper is None
+        assert claim.verdict == "reported" and "not tested" in claim.note
 
 
 def _fig2_case(power):

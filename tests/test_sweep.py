@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from openmm_granular.attenuation import analyse, profile_of_run
-from openmm_granular.fits import fit_exponential
+from openmm_granular.fits import fit_exponential, fit_power_law
 from openmm_granular.lattices import grain_spacing
 from openmm_granular.runfile import load_run
-from openmm_granular.sweep import load_spec, run_task, sweep, tasks
+from openmm_granular.sweep import load_spec, run_task, scaling, sweep, tasks
+from openmm_granular.theory import PRESSURE_ENERGY_EXPONENT
 
 
 def _spec(out, seeds=(0, 1), duration=60.0, nx=40):
@@ -32,6 +33,24 @@ def _same(value, expected):
     if not np.isfinite(expected):
         return not np.isfinite(_number(value))
     return _number(value) == pytest.approx(expected, rel=1e-9, abs=0)
+
+
+def test_scaling_fits_each_seed_then_averages_over_seeds():
+    energies = [0.5, 1.0, 2.0, 4.0]
+    rows = [dict(seed=s, n=n, energy=e, c=3.0 * e ** a, c_error=0.03 * e ** a)
+            for n, exponents in ((8, (0.1, 0.2)), (16, (0.3, 0.4)))
+            for s, a in zip((0, 1), exponents) for e in energies]
+    rows.append(dict(seed=2, n=8, energy=1.0, c=1.0, c_error=0.1))  # one energy: no fit
+    rows.append(dict(seed=2, n=8, energy=2.0, c=float("nan"), c_error=0.1))
+    out = scaling(rows, "energy", ["c"], by=["n"])
+    assert [(e["n"], e["seeds"]) for e in out] == [(8, 2), (16, 2)]
+    for e, (a, b) in zip(out, ((0.1, 0.2), (0.3, 0.4))):
+        assert e["exponent"] == pytest.approx((a + b) / 2, rel=1e-12)
+        assert e["exponent_error"] == pytest.approx(abs(b - a) / 2, rel=1e-9)  # s/√2
+        u = np.log(energies)  # exact laws: the error propagated from the 1 % point errors
+        assert e["fit_error"] == pytest.approx(0.01 / np.sqrt(np.sum((u - u.mean()) ** 2)))
+        assert e["per_seed"] == f"0:{a:.6g};1:{b:.6g}"
+    assert scaling(rows, "energy", ["missing"]) == []
 
 
 def test_sweep_completes_matches_its_files_and_reruns_nothing(tmp_path):
@@ -144,7 +163,7 @@ def test_bad_specs_name_the_problem(tmp_path):
 FLUID_K_MAX = 1.3  # 1/σ: k = 2πn/L_x, n = 1, 2, 3 in the N = 64, aspect 4 box (L_x ≈ 15.7 σ)
 
 
-def _fluid_spec(out, seeds=(0, 1), duration=400.0, energies=(0.3, 1.0)):
+def _fluid_spec(out, seeds=(0, 1), duration=400.0, energies=(0.2, 0.5, 1.0)):
     return dict(sweep=dict(out=str(out), seeds=list(seeds)),
                 base=dict(task="fluid", n=64, pressure=1e-6, aspect=4.0, force_tolerance=1e-2,
                           duration=duration, n_max=3, k_max=FLUID_K_MAX, platform="CPU",
@@ -154,7 +173,7 @@ def _fluid_spec(out, seeds=(0, 1), duration=400.0, energies=(0.3, 1.0)):
 
 @pytest.mark.filterwarnings("ignore:largest overlap")
 def test_fluid_sweep_rows_match_their_files_and_the_ensemble_averages_them(tmp_path):
-    """N = 64 jammed packings, 2 seeds × 2 energies on 2 workers, then a rerun (~15 s)."""
+    """N = 64 jammed packings, 2 seeds × 3 energies on 2 workers, then a rerun (~25 s)."""
     from openmm_granular.figure3 import injected_energy
     from openmm_granular.fluid import analyse as fluid_analyse
     from openmm_granular.impulse import Bins
@@ -163,7 +182,7 @@ def test_fluid_sweep_rows_match_their_files_and_the_ensemble_averages_them(tmp_p
 
     out = tmp_path / "f"
     rows = sweep(_fluid_spec(out), workers=2, progress=False)
-    assert [r["status"] for r in rows] == ["ran"] * 4
+    assert [r["status"] for r in rows] == ["ran"] * 6
     with open(out / "index.csv") as f:
         index = list(csv.DictReader(f))
     assert [r["path"] for r in index] == [r["path"] for r in rows]
@@ -205,7 +224,7 @@ def test_fluid_sweep_rows_match_their_files_and_the_ensemble_averages_them(tmp_p
     assert measured >= 3  # c_L in (nearly) every state: the comparisons above test numbers
     with open(out / "ensemble.csv") as f:
         ensemble = list(csv.DictReader(f))
-    assert [float(e["energy_factor"]) for e in ensemble] == [0.3, 1.0]
+    assert [float(e["energy_factor"]) for e in ensemble] == [0.2, 0.5, 1.0]
     for e in ensemble:
         members = [r for r in index if r["energy_factor"] == e["energy_factor"]]
         assert int(e["seeds"]) == 2 == len(members)
@@ -216,13 +235,35 @@ def test_fluid_sweep_rows_match_their_files_and_the_ensemble_averages_them(tmp_p
             assert float(e[q]) == pytest.approx(values.mean(), rel=1e-12)
             assert _same(e[f"{q}_error"], values.std(ddof=1) / np.sqrt(values.size)
                          if values.size > 1 else np.nan)
+    # scaling.csv: per seed, the weighted fit of each quantity against E_SW over the three
+    # energies, then the mean over seeds
+    with open(out / "scaling.csv") as f:
+        exponents = {e["quantity"]: e for e in csv.DictReader(f)}
+    assert sorted(exponents) == ["sound_speed", "state_pressure", "temperature"]
+    for q, e in exponents.items():
+        per_seed = []
+        for seed in ("0", "1"):
+            members = [r for r in index if r["seed"] == seed]
+            per_seed.append(fit_power_law(
+                [_number(m["injected_energy"]) for m in members],
+                [_number(m[q]) for m in members], growth=True,
+                y_error=[_number(m[f"{q}_error"]) for m in members]).value)
+        assert e["x"] == "injected_energy" and int(e["seeds"]) == 2
+        assert float(e["exponent"]) == pytest.approx(np.mean(per_seed), rel=1e-9)
+        assert float(e["exponent_error"]) == pytest.approx(np.std(per_seed, ddof=1) / np.sqrt(2),
+                                                           rel=1e-6)
+    # the physics: P ∝ E^{3/5} (contacts: force ∝ δ^{3/2}, energy ∝ δ^{5/2}; an ideal gas
+    # would give 1), T ∝ E (measured 0.626 and 0.979)
+    assert float(exponents["state_pressure"]["exponent"]) == pytest.approx(
+        PRESSURE_ENERGY_EXPONENT, abs=0.1)
+    assert float(exponents["temperature"]["exponent"]) == pytest.approx(1.0, abs=0.1)
     assert not list(out.glob("*.partial*")) and not list(out.glob("packings/*.partial*"))
     # a rerun recomputes nothing: every run reused, no file (run or packing) rewritten
     files = sorted(out.glob("*.h5")) + sorted(out.glob("packings/*.h5"))
-    assert len(files) == 4 + 4  # 2 seeds × (fragile, compressed) packings
+    assert len(files) == 6 + 4  # 2 seeds × (fragile, compressed) packings
     before = {f: os.stat(f).st_mtime_ns for f in files}
     again = sweep(_fluid_spec(out), workers=2, progress=False)
-    assert [r["status"] for r in again] == ["reused"] * 4
+    assert [r["status"] for r in again] == ["reused"] * 6
     assert {f: os.stat(f).st_mtime_ns for f in files} == before
     assert [r["sound_speed"] for r in again] == [r["sound_speed"] for r in rows]
 
