@@ -415,9 +415,11 @@ def _sweep(args):
         with open(folder / "scaling.csv") as f:
             for e in csv.DictReader(f):
                 at = ", ".join(f"{k} = {v}" for k, v in e.items() if k not in SCALING_COLUMNS)
+                error = float(e["exponent_error"])
+                spread = (f"± {error:.2g} over {e['seeds']} seeds" if math.isfinite(error)
+                          else f"(one seed, fit error {float(e['fit_error']):.2g})")
                 print(f"  {e['quantity']} ∝ {e['x']}^a{f' ({at})' if at else ''}: a = "
-                      f"{float(e['exponent']):.4g} ± {float(e['exponent_error']):.2g} "
-                      f"over {e['seeds']} seeds")
+                      f"{float(e['exponent']):.4g} {spread}")
     return 0
 
 

@@ -133,6 +133,36 @@ def test_a_run_in_a_worker_equals_the_same_run_here(tmp_path):
     np.testing.assert_array_equal(a["thermo"]["total"], b["thermo"]["total"])
 
 
+def test_the_command_prints_the_exponents_it_writes(tmp_path, capsys):
+    """``openmm-granular sweep`` over three disorders: scaling.csv, printed (~10 s)."""
+    from openmm_granular import cli
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text('[sweep]\nout = "out"\nseeds = [0]\n[base]\npacking = "hexagonal"\n'
+                    'nx = 40\nny = 4\nimpact_speed = 0.01\nduration = 60.0\n'
+                    'platform = "Reference"\ninterval = 50\n'
+                    '[vary]\nmass_disorder = [0.1, 0.2, 0.3]\n')
+    assert cli.main(["sweep", str(spec), "--workers", "1"]) == 0
+    printed = capsys.readouterr().out
+    with open(tmp_path / "out" / "index.csv") as f:
+        index = list(csv.DictReader(f))
+    with open(tmp_path / "out" / "scaling.csv") as f:
+        exponents = {e["quantity"]: e for e in csv.DictReader(f)}
+    fit = fit_power_law([_number(r["mass_disorder"]) for r in index],
+                        [_number(r["amplitude_rate"]) for r in index], growth=True,
+                        y_error=[_number(r["amplitude_rate_error"]) for r in index])
+    e = exponents["amplitude_rate"]
+    assert float(e["exponent"]) == pytest.approx(fit.value, rel=1e-9) and e["seeds"] == "1"
+    assert e["per_seed"] == f"0:{fit.value:.6g}" and not np.isfinite(_number(e["exponent_error"]))
+    assert (f"amplitude_rate ∝ mass_disorder^a: a = {fit.value:.4g} (one seed, fit error "
+            f"{fit.error:.2g})") in printed
+    # two values scale nothing: the file of the earlier spec goes, the runs are reused
+    spec.write_text(spec.read_text().replace("[0.1, 0.2, 0.3]", "[0.1, 0.2]"))
+    assert cli.main(["sweep", str(spec), "--workers", "1"]) == 0
+    assert "(2 reused)" in capsys.readouterr().out
+    assert not (tmp_path / "out" / "scaling.csv").exists()
+
+
 def test_bad_specs_name_the_problem(tmp_path):
     base = _spec(tmp_path)
     with pytest.raises(ValueError, match="vary.spin: unknown parameter"):
