@@ -147,8 +147,8 @@ QUANTITIES = dict(
 SCALED = dict(impulse=("amplitude_rate", "exponential_rate"),
               fluid=("state_pressure", "temperature", "sound_speed"))
 #: The columns of a :func:`scaling` row beside the other varied keys' values.
-SCALING_COLUMNS = ("x", "quantity", "exponent", "exponent_error", "fit_error", "seeds",
-                   "per_seed")
+SCALING_COLUMNS = ("x", "quantity", "exponent", "exponent_error", "seed_error", "fit_error",
+                   "seeds", "per_seed")
 _ENERGY_KEYS = ("energy_factor", "impact_speed")
 _REQUIRED = dict(impulse=("packing", "impact_speed", "duration"),
                  fluid=("n", "pressure", "duration"))
@@ -587,8 +587,10 @@ def scaling(rows, x, quantities, *, by=()):
     Each seed's runs (with the same values of the ``by`` keys) give one weighted fit
     (:func:`~openmm_granular.fits.fit_power_law` in log q against log x, weighted by the
     rows' ``q_error`` where every point has one, else unweighted); the exponents are then
-    averaged over seeds with their standard error (:func:`~openmm_granular.ensemble.
-    mean_and_error`), which holds the packing-to-packing scatter a single fit cannot see.
+    averaged over seeds.  The error quoted is, as for every ensemble fit here
+    (:func:`~openmm_granular.ensemble.combined_error`), the larger of the standard error
+    over seeds (the packing-to-packing scatter, which a single fit cannot see) and the
+    per-seed fit error divided by √(seeds) (what the fits' own errors allow).
 
     Parameters
     ----------
@@ -605,12 +607,13 @@ def scaling(rows, x, quantities, *, by=()):
     -------
     list of dict
         Per combination of ``by`` and quantity: the ``by`` values, ``x``, ``quantity``,
-        ``exponent`` (mean over seeds), ``exponent_error`` (its standard error; NaN with
-        one seed), ``fit_error`` (the mean of the per-seed fit errors), ``seeds`` (how
-        many had at least three usable runs) and ``per_seed`` ("seed:a" pairs, ``;``-
-        separated).  A combination where no seed has three usable runs is left out.
+        ``exponent`` (mean over seeds), ``exponent_error`` (the error quoted, above),
+        ``seed_error`` (the standard error over seeds; NaN with one seed), ``fit_error``
+        (the mean of the per-seed fit errors), ``seeds`` (how many had at least three
+        usable runs) and ``per_seed`` ("seed:a" pairs, ``;``-separated).  A combination
+        where no seed has three usable runs is left out.
     """
-    from .ensemble import mean_and_error
+    from .ensemble import combined_error, mean_and_error
     from .fits import fit_power_law
 
     groups = {}
@@ -632,9 +635,11 @@ def scaling(rows, x, quantities, *, by=()):
                                            y_error=e[ok] if weighted else None)
             if not fits:
                 continue
-            mean, error = mean_and_error([f.value for f in fits.values()])
-            numbers = (x, q, mean, error, float(np.mean([f.error for f in fits.values()])),
-                       len(fits), ";".join(f"{s}:{f.value:.6g}" for s, f in fits.items()))
+            mean, seed_error = mean_and_error([f.value for f in fits.values()])
+            fit_error = float(np.mean([f.error for f in fits.values()]))
+            error = combined_error(fit_error / math.sqrt(len(fits)), seed_error)
+            numbers = (x, q, mean, error, seed_error, fit_error, len(fits),
+                       ";".join(f"{s}:{f.value:.6g}" for s, f in fits.items()))
             out.append(dict(zip(by, combo), **dict(zip(SCALING_COLUMNS, numbers))))
     return out
 

@@ -46,9 +46,10 @@ def test_scaling_fits_each_seed_then_averages_over_seeds():
     assert [(e["n"], e["seeds"]) for e in out] == [(8, 2), (16, 2)]
     for e, (a, b) in zip(out, ((0.1, 0.2), (0.3, 0.4))):
         assert e["exponent"] == pytest.approx((a + b) / 2, rel=1e-12)
-        assert e["exponent_error"] == pytest.approx(abs(b - a) / 2, rel=1e-9)  # s/√2
+        assert e["seed_error"] == pytest.approx(abs(b - a) / 2, rel=1e-9)  # s/√2
         u = np.log(energies)  # exact laws: the error propagated from the 1 % point errors
         assert e["fit_error"] == pytest.approx(0.01 / np.sqrt(np.sum((u - u.mean()) ** 2)))
+        assert e["exponent_error"] == max(e["seed_error"], e["fit_error"] / np.sqrt(2))
         assert e["per_seed"] == f"0:{a:.6g};1:{b:.6g}"
     assert scaling(rows, "energy", ["missing"]) == []
 
@@ -153,9 +154,10 @@ def test_the_command_prints_the_exponents_it_writes(tmp_path, capsys):
                         y_error=[_number(r["amplitude_rate_error"]) for r in index])
     e = exponents["amplitude_rate"]
     assert float(e["exponent"]) == pytest.approx(fit.value, rel=1e-9) and e["seeds"] == "1"
-    assert e["per_seed"] == f"0:{fit.value:.6g}" and not np.isfinite(_number(e["exponent_error"]))
-    assert (f"amplitude_rate ∝ mass_disorder^a: a = {fit.value:.4g} (one seed, fit error "
-            f"{fit.error:.2g})") in printed
+    assert e["per_seed"] == f"0:{fit.value:.6g}" and not np.isfinite(_number(e["seed_error"]))
+    assert float(e["exponent_error"]) == pytest.approx(fit.error, rel=1e-9)  # one seed: the fit's
+    assert (f"amplitude_rate ∝ mass_disorder^a: a = {fit.value:.4g} ± {fit.error:.2g} (1 seed;"
+            in printed)
     # two values scale nothing: the file of the earlier spec goes, the runs are reused
     spec.write_text(spec.read_text().replace("[0.1, 0.2, 0.3]", "[0.1, 0.2]"))
     assert cli.main(["sweep", str(spec), "--workers", "1"]) == 0
@@ -280,8 +282,10 @@ def test_fluid_sweep_rows_match_their_files_and_the_ensemble_averages_them(tmp_p
                 y_error=[_number(m[f"{q}_error"]) for m in members]).value)
         assert e["x"] == "injected_energy" and int(e["seeds"]) == 2
         assert float(e["exponent"]) == pytest.approx(np.mean(per_seed), rel=1e-9)
-        assert float(e["exponent_error"]) == pytest.approx(np.std(per_seed, ddof=1) / np.sqrt(2),
-                                                           rel=1e-6)
+        assert float(e["seed_error"]) == pytest.approx(np.std(per_seed, ddof=1) / np.sqrt(2),
+                                                       rel=1e-6)
+        assert float(e["exponent_error"]) == max(float(e["seed_error"]),
+                                                 float(e["fit_error"]) / np.sqrt(2))
     # the physics: P ∝ E^{3/5} (contacts: force ∝ δ^{3/2}, energy ∝ δ^{5/2}; an ideal gas
     # would give 1), T ∝ E (measured 0.626 and 0.979)
     assert float(exponents["state_pressure"]["exponent"]) == pytest.approx(
