@@ -200,8 +200,14 @@ def _fig3(summary):
     if "pressure_exponent" in m:
         q = m["pressure_exponent"]
         out.append(Claim("pressure_exponent", figure, "fluctuating state",
-                         statements["pressure_exponent"], None, PRESSURE_ENERGY_EXPONENT,
-                         q["value"], q["error"], tested=False,
+                         statements["pressure_exponent"], None, None, q["value"], q["error"],
+                         note="contact and kinetic (∝ T) parts together"))
+    if "contact_pressure_exponent" in m:
+        q = m["contact_pressure_exponent"]
+        out.append(Claim("contact_pressure_exponent", figure, "fluctuating state",
+                         statements.get("contact_pressure_exponent",
+                                        "the contact part of the pressure"),
+                         None, PRESSURE_ENERGY_EXPONENT, q["value"], q["error"], tested=False,
                          note="theory, not tested: 3/5 from the paper's E ~ P^{5/3} of a "
                          "jammed packing (theory.energy_scaling); the paper gives no number"))
     q = m.get("sound_exponent")

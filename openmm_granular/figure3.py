@@ -75,6 +75,8 @@ KEYS = dict(n=int, aspect=float, fragile_pressure=float, compressed_pressure=flo
 CLAIMS = dict(
     pressure_exponent="a finite pressure that scales with the injected energy (exponent "
                       "fitted here, not assumed)",
+    contact_pressure_exponent="a finite pressure that scales with the injected energy: its "
+                              "contact part",
     sound_exponent="c ∝ E_SW^{1/10} for the fluctuating state (Fig. 3b inset; a compressed "
                    "packing's c ∝ E_PC^{1/5} instead)",
     transverse="transverse modes do not propagate in the fluctuating state",
@@ -247,6 +249,7 @@ def _state(label, packing, energy, bins, p, out):
                   energy_drift=float(np.max(np.abs(thermo["drift"]))),
                   dt=data["parameters"]["dt"], t_start=result["t_start"],
                   pressure=list(result["pressure"]), temperature=list(result["temperature"]),
+                  contact_pressure=list(result["contact_pressure"]),
                   **_shear_record(shear))
     for branch in ("longitudinal", "transverse"):
         r, d = result[branch], result[branch]["dispersion"]
@@ -302,14 +305,18 @@ def _claims(s):
     states = s["fragile"]
     energy = np.array([r["injected_energy"] for r in states])
     out = {}
-    pressure = np.array([r["pressure"][0] for r in states])
-    pressure_error = np.array([r["pressure"][1] for r in states])
-    if len(states) >= 3 and np.all(pressure > 0):
-        fit = fit_power_law(energy, pressure, growth=True,  # weighted by each state's error
-                            y_error=pressure_error if np.all(pressure_error > 0) else None)
-        out["pressure_exponent"] = dict(value=fit.value, error=fit.error, paper=None,
-                                        theory=PRESSURE_ENERGY_EXPONENT,
-                                        verdict="reported (the paper gives no exponent)")
+    for key, part, theory in (("pressure_exponent", "pressure", None),
+                              ("contact_pressure_exponent", "contact_pressure",
+                               PRESSURE_ENERGY_EXPONENT)):
+        if not all(part in r for r in states):  # a summary of an older version
+            continue
+        pressure = np.array([r[part][0] for r in states])
+        pressure_error = np.array([r[part][1] for r in states])
+        if len(states) >= 3 and np.all(pressure > 0):
+            fit = fit_power_law(energy, pressure, growth=True,  # weighted by each state's error
+                                y_error=pressure_error if np.all(pressure_error > 0) else None)
+            out[key] = dict(value=fit.value, error=fit.error, paper=None, theory=theory,
+                            verdict="reported (the paper gives no exponent)")
     speeds = [(r["injected_energy"], r["longitudinal"]["sound_speed"]) for r in states]
     speeds = [(e, c) for e, c in speeds if c is not None]
     if len(speeds) >= 3:
@@ -414,14 +421,21 @@ def _figure(name, summary, analyses, path):
     else:
         fig, (ax, bar, relax) = plt.subplots(1, 3, figsize=(15, 4))
         e = np.array([r["injected_energy"] for r in states])
-        pr = np.array([r["pressure"] for r in states])
-        ax.errorbar(e, pr[:, 0], yerr=pr[:, 1], fmt="ko", label="fluctuating state")
-        m = summary["measured"].get("pressure_exponent")
-        if m:
-            ax.plot(e, pr[0, 0] * (e / e[0]) ** m["value"], "k--",
-                    label=f"fit: P ∝ E^{m['value']:.3f} ± {m['error']:.3f}")
-        ax.plot(e, pr[0, 0] * (e / e[0]) ** PRESSURE_ENERGY_EXPONENT, "r-",
-                label="E^{3/5} (E ~ P^{5/3}, scaling)")
+        for part, key, color, name in (
+                ("pressure", "pressure_exponent", "k", "P"),
+                ("contact_pressure", "contact_pressure_exponent", "C0", "P_contact")):
+            if not all(part in r for r in states):
+                continue
+            pr = np.array([r[part] for r in states])
+            ax.errorbar(e, pr[:, 0], yerr=pr[:, 1], fmt="o", color=color,
+                        label=f"{name}, fluctuating state")
+            m = summary["measured"].get(key)
+            if m:
+                ax.plot(e, pr[0, 0] * (e / e[0]) ** m["value"], "--", color=color, zorder=3,
+                        label=f"fit: {name} ∝ E^{m['value']:.3f} ± {m['error']:.3f}")
+            if part == "contact_pressure":  # under the fit: they may coincide
+                ax.plot(e, pr[0, 0] * (e / e[0]) ** PRESSURE_ENERGY_EXPONENT, "r-", lw=3,
+                        alpha=0.4, zorder=1, label="E^{3/5} (E ~ P^{5/3}, scaling)")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.xaxis.set_minor_formatter(plt.NullFormatter())  # minor labels collide

@@ -157,6 +157,9 @@ def analyse(run, *, t_start=None, segment=None, k_max=None, blocks=10):
     dict
         ``t_start`` (τ), ``pressure`` and ``temperature`` (mean, error; K/σ² and K per
         grain: the mean kinetic energy per grain, m⟨v²⟩/2, in 2D equal to k_B T),
+        ``contact_pressure`` and ``kinetic_pressure`` (mean, error; K/σ²: the two parts
+        of ``pressure``, tr σ/2 of the thermo stream's ``stress_contact`` and
+        ``stress_kinetic``; the contact part is the one E ~ P^{5/3} speaks of),
         ``longitudinal`` and ``transverse``: the :class:`~openmm_granular.spectra.
         Dispersion`, the sound speed (c, error) or the reason there is none, and the
         half-width exponent fit or the reason there is none.
@@ -177,8 +180,15 @@ def analyse(run, *, t_start=None, segment=None, k_max=None, blocks=10):
     if keep.sum() < blocks:
         raise ValueError(f"t_start={t_start:.4g} τ leaves {int(keep.sum())} thermo reports; "
                          f"need >= {blocks}")
+    def half_trace(stress):
+        return 0.5 * np.trace(np.asarray(stress)[keep], axis1=1, axis2=2)
+
     out = dict(t_start=float(t_start),
                pressure=block_average(thermo["pressure"][keep], blocks=blocks),
+               contact_pressure=block_average(half_trace(thermo["stress_contact"]),
+                                              blocks=blocks),
+               kinetic_pressure=block_average(half_trace(thermo["stress_kinetic"]),
+                                              blocks=blocks),
                temperature=block_average(thermo["kinetic"][keep] / n, blocks=blocks))
     on = currents["time"] >= t_start
     j, k = currents["j"][on], currents["k"]

@@ -64,6 +64,8 @@ def _measured(claim):
 
 
 def _tolerance(claim):
+    if not claim.tested:
+        return "not tested"
     parts = []
     if claim.tolerance:
         parts.append(f"±{_fmt(claim.tolerance, 2)}")

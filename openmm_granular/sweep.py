@@ -19,8 +19,8 @@ The task's kind is the base key ``task``:
   (:func:`~openmm_granular.figure3.run_settings`), then
   :func:`~openmm_granular.fluid.analyse`.  Its row has ``impact_speed`` (U_p, σ/τ),
   ``injected_energy`` (E_SW, K), ``E_PC`` (K), ``t_start`` (τ, the disintegration time),
-  ``state_pressure`` (P, K/σ²) and ``temperature`` (K per grain), block averages with
-  their ``_error``, the longitudinal ``sound_speed`` (c_L, σ/τ) and
+  ``state_pressure`` (P, K/σ²), its ``contact_pressure`` part and ``temperature`` (K per
+  grain), block averages with their ``_error``, the longitudinal ``sound_speed`` (c_L, σ/τ) and
   ``half_width_exponent`` (z of Γ_L ∝ k^z) with their fit errors, the number of
   propagating transverse peaks (``transverse_propagating``), ``largest_overlap`` (δ/σ;
   ``max_overlap`` is the parameter here) and ``note`` (why a number is missing).
@@ -139,13 +139,14 @@ DEFAULTS = dict(impulse=dict(interval=50, platform="auto"),
 #: The measured numbers of a row that ``ensemble.csv`` averages over seeds, per task.
 QUANTITIES = dict(
     impulse=("amplitude_rate", "exponential_rate", "power_exponent", "shock_time_exponent"),
-    fluid=("injected_energy", "impact_speed", "state_pressure", "temperature", "sound_speed",
+    fluid=("injected_energy", "impact_speed", "state_pressure", "contact_pressure",
+           "temperature", "sound_speed",
            "half_width_exponent"))
 #: The quantities :func:`sweep` scales against each varied key in ``scaling.csv``; a fluid
 #: sweep's energy key (``energy_factor``, ``impact_speed``) is replaced by the row's
 #: ``injected_energy`` (E_SW, K), the abscissa of the Fig. 3b inset.
 SCALED = dict(impulse=("amplitude_rate", "exponential_rate"),
-              fluid=("state_pressure", "temperature", "sound_speed"))
+              fluid=("state_pressure", "contact_pressure", "temperature", "sound_speed"))
 #: The columns of a :func:`scaling` row beside the other varied keys' values.
 SCALING_COLUMNS = ("x", "quantity", "exponent", "exponent_error", "seed_error", "fit_error",
                    "seeds", "per_seed")
@@ -520,7 +521,8 @@ def _fluid_numbers(data, p):
     from .fluid import analyse
 
     nan = math.nan
-    row = dict(t_start=nan, state_pressure=nan, state_pressure_error=nan, temperature=nan,
+    row = dict(t_start=nan, state_pressure=nan, state_pressure_error=nan,
+               contact_pressure=nan, contact_pressure_error=nan, temperature=nan,
                temperature_error=nan, sound_speed=nan, sound_speed_error=nan,
                half_width_exponent=nan, half_width_exponent_error=nan,
                transverse_propagating=nan, note="")
@@ -532,6 +534,8 @@ def _fluid_numbers(data, p):
     long, notes = result["longitudinal"], []
     row.update(t_start=result["t_start"], state_pressure=float(result["pressure"][0]),
                state_pressure_error=float(result["pressure"][1]),
+               contact_pressure=float(result["contact_pressure"][0]),
+               contact_pressure_error=float(result["contact_pressure"][1]),
                temperature=float(result["temperature"][0]),
                temperature_error=float(result["temperature"][1]),
                transverse_propagating=int(np.sum(result["transverse"]["dispersion"]

@@ -74,6 +74,10 @@ def test_analysis_of_a_short_fluctuating_run():
     assert pressure > 0 and 0 < error < pressure  # a zero-pressure packing now pushes back
     temperature, _ = result["temperature"]
     assert 0 < temperature < injected / p.n  # part of the energy is potential
+    # the two parts of the pressure: the kinetic one is the ideal gas's n T / A in 2D
+    contact, kinetic = result["contact_pressure"][0], result["kinetic_pressure"][0]
+    assert contact > 0 and kinetic > 0 and contact + kinetic == pytest.approx(pressure, rel=1e-12)
+    assert kinetic == pytest.approx(p.n * temperature / np.prod(p.box), rel=1e-9)
     for branch in ("longitudinal", "transverse"):
         d = result[branch]["dispersion"]
         assert d.k.size == 4 and d.resolution > 0

@@ -203,7 +203,11 @@ def test_fluid_state_quick(tmp_path):
     g_solid, error = record["compressed_at_rest"]["shear_modulus"]
     assert g_solid > 5 * error  # the compressed solid keeps a modulus
     measured = record["measured"]
-    assert set(measured) >= {"pressure_exponent", "transverse", "shear_modulus"}
+    assert set(measured) >= {"pressure_exponent", "contact_pressure_exponent", "transverse",
+                             "shear_modulus"}
+    # the contacts' pressure ∝ E^{3/5} (E ~ P^{5/3}); the total's kinetic part is ∝ T
+    assert measured["contact_pressure_exponent"]["value"] == pytest.approx(0.6, abs=0.05)
+    assert measured["pressure_exponent"]["value"] > measured["contact_pressure_exponent"]["value"]
     # the fig3 panels reuse the study's run files
     assert _load("fig3b").main(["--quick", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "fig3b-quick.png").stat().st_size > 10_000

@@ -56,8 +56,8 @@ def test_claims_are_judged_from_the_summary_numbers_both_ways():
     # the pressure exponent has the 3/5 scaling beside it, never as a verdict: the paper
     # gives no number for the fluctuating state
     for value in (0.6, 0.9):
-        summary["measured"]["pressure_exponent"] = dict(value=value, error=0.01)
-        claim = next(c for c in claims_of(summary) if c.key == "pressure_exponent")
+        summary["measured"]["contact_pressure_exponent"] = dict(value=value, error=0.01)
+        claim = next(c for c in claims_of(summary) if c.key == "contact_pressure_exponent")
         assert claim.theory == pytest.approx(3 / 5) and claim.paper is None
         assert claim.verdict == "reported" and "not tested" in claim.note
 
@@ -84,13 +84,17 @@ def test_fig2_claims_from_a_case():
 
 def test_report_table_lists_every_claim(tmp_path):
     (tmp_path / "fig3").mkdir()
-    (tmp_path / "fig3" / "fluid_state.json").write_text(json.dumps(_fluid_summary(0.05, 0.007)))
+    summary = _fluid_summary(0.05, 0.007)
+    summary["measured"]["contact_pressure_exponent"] = dict(value=0.61, error=0.01)
+    (tmp_path / "fig3" / "fluid_state.json").write_text(json.dumps(summary))
     with pytest.raises(FileNotFoundError, match="no protocol summaries"):
         write_report(tmp_path / "fig3" / "empty")
     result = write_report(tmp_path)
     text = result["markdown"].read_text()
-    assert text.count("| Fig. 3 |") == len(result["claims"]) == 4
+    assert text.count("| Fig. 3 |") == len(result["claims"]) == 5
     assert "zero shear modulus" in text and "| disagrees |" in text
+    # a scaling drawn beside a number the paper does not give: shown, not judged
+    assert "| 0.6 | 0.61 ± 0.01 | not tested | reported |" in text
     assert "<table>" in result["html"].read_text()
 
 

@@ -249,6 +249,7 @@ def test_fluid_sweep_rows_match_their_files_and_the_ensemble_averages_them(tmp_p
         assert _same(r["half_width_exponent"], np.nan if z is None else z[0].value)
         assert _same(r["state_pressure"], result["pressure"][0])
         assert _same(r["state_pressure_error"], result["pressure"][1])
+        assert _same(r["contact_pressure"], result["contact_pressure"][0])
         assert _same(r["temperature"], result["temperature"][0])
         assert _same(r["t_start"], result["t_start"])
         assert 0 < float(r["t_start"]) < 400.0
@@ -271,7 +272,8 @@ def test_fluid_sweep_rows_match_their_files_and_the_ensemble_averages_them(tmp_p
     # energies, then the mean over seeds
     with open(out / "scaling.csv") as f:
         exponents = {e["quantity"]: e for e in csv.DictReader(f)}
-    assert sorted(exponents) == ["sound_speed", "state_pressure", "temperature"]
+    assert sorted(exponents) == ["contact_pressure", "sound_speed", "state_pressure",
+                                 "temperature"]
     for q, e in exponents.items():
         per_seed = []
         for seed in ("0", "1"):
@@ -286,10 +288,10 @@ def test_fluid_sweep_rows_match_their_files_and_the_ensemble_averages_them(tmp_p
                                                        rel=1e-6)
         assert float(e["exponent_error"]) == max(float(e["seed_error"]),
                                                  float(e["fit_error"]) / np.sqrt(2))
-    # the physics: P ∝ E^{3/5} (contacts: force ∝ δ^{3/2}, energy ∝ δ^{5/2}; an ideal gas
-    # would give 1), T ∝ E (measured 0.626 and 0.979)
-    assert float(exponents["state_pressure"]["exponent"]) == pytest.approx(
-        PRESSURE_ENERGY_EXPONENT, abs=0.1)
+    # the physics: the contacts' pressure ∝ E^{3/5} (force ∝ δ^{3/2}, energy ∝ δ^{5/2}; an
+    # ideal gas would give 1), T ∝ E
+    assert float(exponents["contact_pressure"]["exponent"]) == pytest.approx(
+        PRESSURE_ENERGY_EXPONENT, abs=0.05)
     assert float(exponents["temperature"]["exponent"]) == pytest.approx(1.0, abs=0.1)
     assert not list(out.glob("*.partial*")) and not list(out.glob("packings/*.partial*"))
     # a rerun recomputes nothing: every run reused, no file (run or packing) rewritten
