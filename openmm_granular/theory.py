@@ -146,6 +146,11 @@ def ratio_variance(masses):
     return float(np.var(m[..., 1:] / m[..., :-1]))
 
 
+def _check_nonlinear(alpha):
+    if not (np.isfinite(alpha) and alpha > 2):
+        raise ValueError(f"alpha={alpha!r} must be > 2 (a nonlinear contact law)")
+
+
 def shock_exponents(alpha=2.5):
     """Exponents of the triangular shock's similarity solution, for V ∝ δ^α.
 
@@ -166,8 +171,7 @@ def shock_exponents(alpha=2.5):
     beta, r : float
         11/10 and 1/2 for α = 5/2.
     """
-    if not (np.isfinite(alpha) and alpha > 2):
-        raise ValueError(f"alpha={alpha!r} must be > 2 (a nonlinear contact law)")
+    _check_nonlinear(alpha)
     q = 2.0 / (alpha - 2.0) + 1.0
     return (2.0 * q + 1.0) / (2.0 * q), 0.5
 
@@ -196,8 +200,7 @@ def energy_scaling(alpha=2.5):
     pressure, sound : float
         3/5 and 1/10 for α = 5/2.
     """
-    if not (np.isfinite(alpha) and alpha > 2):
-        raise ValueError(f"alpha={alpha!r} must be > 2 (a nonlinear contact law)")
+    _check_nonlinear(alpha)
     return (alpha - 1.0) / alpha, (alpha - 2.0) / (2.0 * alpha)
 
 
