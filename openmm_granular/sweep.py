@@ -114,8 +114,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .theory import PRESSURE_ENERGY_EXPONENT, SOUND_ENERGY_EXPONENT
+
 __all__ = ["TASKS", "PACKING_KEYS", "RUN_KEYS", "FLUID_KEYS", "DEFAULTS", "QUANTITIES",
-           "SCALED", "SCALING_COLUMNS", "load_spec", "tasks", "run_task", "scaling", "sweep"]
+           "SCALED", "SCALING_COLUMNS", "REFERENCE_EXPONENTS", "load_spec", "tasks", "run_task",
+           "scaling", "plot_scaling", "sweep"]
 
 #: The kinds of task (base key ``task``).
 TASKS = ("impulse", "fluid")
@@ -648,6 +651,81 @@ def scaling(rows, x, quantities, *, by=()):
     return out
 
 
+#: Lines drawn beside the measured scalings: (x, quantity) -> (exponent, label).
+REFERENCE_EXPONENTS = {
+    ("injected_energy", "sound_speed"): (SOUND_ENERGY_EXPONENT, "E^{1/10} (paper)"),
+    ("injected_energy", "contact_pressure"): (PRESSURE_ENERGY_EXPONENT,
+                                              "E^{3/5} (E ~ P^{5/3}, scaling)"),
+    ("injected_energy", "temperature"): (1.0, "E^1"),
+    ("mass_disorder", "amplitude_rate"): (2.0, "ε² (collision model)"),
+    ("mass_disorder", "exponential_rate"): (2.0, "ε² (collision model)"),
+}
+
+
+_UNITS = dict(injected_energy="K", state_pressure="K/σ²", contact_pressure="K/σ²",
+              temperature="K per grain", sound_speed="σ/τ", impact_speed="σ/τ",
+              amplitude_rate="1/grain", exponential_rate="1/grain")
+
+
+def plot_scaling(rows, exponents, path):
+    """One log-log panel per :func:`scaling` row: each seed's runs, its fit, the reference.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The sweep rows the exponents were fitted to.
+    exponents : list of dict
+        :func:`scaling`'s rows.
+    path : str or Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path
+    """
+    from .figures import pyplot, save
+
+    plt = pyplot()
+    columns = min(3, len(exponents))
+    lines = -(-len(exponents) // columns)
+    fig, axes = plt.subplots(lines, columns, figsize=(4.6 * columns, 3.8 * lines),
+                             squeeze=False)
+    for ax in axes.flat[len(exponents):]:
+        ax.set_visible(False)
+    for ax, e in zip(axes.flat, exponents):
+        at = {k: v for k, v in e.items() if k not in SCALING_COLUMNS}
+        members = [r for r in rows if all(r[k] == v for k, v in at.items())]
+        x, q = e["x"], e["quantity"]
+        for i, seed in enumerate(dict.fromkeys(r["seed"] for r in members)):
+            mine = [r for r in members if r["seed"] == seed]
+            u = np.array([float(r.get(x, math.nan)) for r in mine])
+            v = np.array([float(r.get(q, math.nan)) for r in mine])
+            err = np.array([float(r.get(f"{q}_error", math.nan)) for r in mine])
+            ax.errorbar(u, v, yerr=np.where(np.isfinite(err), err, 0), fmt="o-", ms=3,
+                        lw=0.6, color=f"C{i % 10}", alpha=0.8, label=f"seed {seed}")
+        u = np.array([float(r.get(x, math.nan)) for r in members])
+        v = np.array([float(r.get(q, math.nan)) for r in members])
+        ok = np.isfinite(u) & np.isfinite(v) & (u > 0) & (v > 0)
+        grid = np.geomspace(u[ok].min(), u[ok].max(), 50)
+        u0, v0 = np.exp(np.mean(np.log(u[ok]))), np.exp(np.mean(np.log(v[ok])))
+        ax.plot(grid, v0 * (grid / u0) ** e["exponent"], "k--", zorder=3,
+                label=f"mean a = {e['exponent']:.4g} ± {e['exponent_error']:.2g}")
+        if (x, q) in REFERENCE_EXPONENTS:
+            a, label = REFERENCE_EXPONENTS[(x, q)]
+            ax.plot(grid, v0 * (grid / u0) ** a, "r-", lw=3, alpha=0.4, zorder=1, label=label)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.xaxis.set_minor_formatter(plt.NullFormatter())  # minor labels collide in x
+        ax.set_xlabel(f"{x} ({_UNITS.get(x, '')})".replace(" ()", ""))
+        ax.set_ylabel(f"{q} ({_UNITS.get(q, '')})".replace(" ()", ""))
+        where = ", ".join(f"{k} = {v}" for k, v in at.items())
+        ax.set_title(f"{q} ∝ {x}^a over {e['seeds']} seeds{f' ({where})' if where else ''}",
+                     fontsize=8)
+        ax.legend(fontsize=6, ncol=2)
+    save(fig, path)
+    return Path(path)
+
+
 def _scalings(rows, vary, task):
     """:func:`scaling` against each varied key with three or more positive values."""
     keys = list(vary)
@@ -720,6 +798,8 @@ def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress
     exponents = _scalings(ordered, spec["vary"], spec["base"]["task"])
     if exponents:
         _write_csv(Path(spec["out"]) / "scaling.csv", exponents)
+        plot_scaling(ordered, exponents, Path(spec["out"]) / "scaling.png")
     else:  # no varied key with three values: no scaling (and none left from another spec)
-        (Path(spec["out"]) / "scaling.csv").unlink(missing_ok=True)
+        for name in ("scaling.csv", "scaling.png"):
+            (Path(spec["out"]) / name).unlink(missing_ok=True)
     return ordered

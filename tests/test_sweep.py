@@ -158,11 +158,13 @@ def test_the_command_prints_the_exponents_it_writes(tmp_path, capsys):
     assert float(e["exponent_error"]) == pytest.approx(fit.error, rel=1e-9)  # one seed: the fit's
     assert (f"amplitude_rate ∝ mass_disorder^a: a = {fit.value:.4g} ± {fit.error:.2g} (1 seed;"
             in printed)
+    assert (tmp_path / "out" / "scaling.png").stat().st_size > 10_000  # a panel per exponent
     # two values scale nothing: the file of the earlier spec goes, the runs are reused
     spec.write_text(spec.read_text().replace("[0.1, 0.2, 0.3]", "[0.1, 0.2]"))
     assert cli.main(["sweep", str(spec), "--workers", "1"]) == 0
     assert "(2 reused)" in capsys.readouterr().out
     assert not (tmp_path / "out" / "scaling.csv").exists()
+    assert not (tmp_path / "out" / "scaling.png").exists()
 
 
 def test_bad_specs_name_the_problem(tmp_path):
