@@ -46,8 +46,8 @@ parameters, seed, status, measured numbers, path; ``pandas.read_csv`` opens it,
 standard error s/√n and ``q_seeds`` the n seeds that gave a value; in the index,
 ``q_error`` is the fit's own error instead), and, where a varied key takes three or more
 values, ``scaling.csv`` (:func:`scaling`: the exponent a of q ∝ x^a fitted to each seed's
-runs, its mean over seeds and standard error, and each seed's value: the Fig. 2 inset's
-rate ∝ ε^a, the Fig. 3b inset's c_L ∝ E_SW^a).
+runs, its mean over seeds and error, and each seed's value: the Fig. 2 inset's rate ∝
+ε^a, the Fig. 3b inset's c_L ∝ E_SW^a) with ``scaling.png`` (:func:`plot_scaling`).
 
 Spec (TOML or dict)::
 
