@@ -193,6 +193,14 @@ def _chain(summary):
     return out
 
 
+def _systematic(q):
+    """How a half-width error was made: the fit's and the fit-range systematic."""
+    sys, stat = q.get("systematic"), q.get("statistical")
+    if sys is None or stat is None or not math.isfinite(sys):
+        return ""
+    return f"; error: fit {stat:.2g} ⊕ fit range {sys:.2g} (halves of the k range)"
+
+
 def _fig3(summary):
     m, figure = summary["measured"], _FIGURE["fig3a"]
     statements = summary["claims"]
@@ -226,7 +234,8 @@ def _fig3(summary):
                      None if q is None else q["error"],
                      resolution=FIG3_RESOLUTION["half_width"],
                      note="no half-width fit" if q is None else
-                     f"theory: 1D mode coupling 5/3 (KPZ 3/2); favoured: {q['favoured']}"))
+                     f"theory: 1D mode coupling 5/3 (KPZ 3/2); favoured: {q['favoured']}"
+                     + _systematic(q)))
     q = m["shear_modulus"]
     solid = q["compressed_at_rest"][0]
     out.append(Claim("shear_modulus", figure, "fluctuating state", statements["shear_modulus"],

@@ -331,10 +331,16 @@ def _claims(s):
     out["transverse"] = dict(propagating_peaks=propagating, of=len(ref["transverse"]["k"]),
                              verdict="agrees" if propagating == 0 else "disagrees")
     z = ref["longitudinal"]["half_width_exponent"]
-    out["half_width"] = (None if z is None else dict(
-        value=z["value"], error=z["error"], paper=1.5, references=HALF_WIDTH_EXPONENTS,
-        favoured=z["comparison"]["favoured"],
-        verdict=verdict(z["value"], z["error"], 1.5, resolution=FIG3_RESOLUTION["half_width"])))
+    if z is not None:
+        # the fit's error with the fit-range systematic (half the halves' difference)
+        error = z["comparison"].get("error", z["error"])
+        out["half_width"] = dict(
+            value=z["value"], error=error, statistical=z["error"],
+            systematic=z["comparison"].get("systematic"), paper=1.5,
+            references=HALF_WIDTH_EXPONENTS, favoured=z["comparison"]["favoured"],
+            verdict=verdict(z["value"], error, 1.5, resolution=FIG3_RESOLUTION["half_width"]))
+    else:
+        out["half_width"] = None
     g_fluid, g_err = ref["shear_modulus"]
     g_solid, s_err = s["compressed_at_rest"]["shear_modulus"]
     out["shear_modulus"] = dict(fluid=[g_fluid, g_err], compressed_at_rest=[g_solid, s_err],
@@ -411,8 +417,11 @@ def _figure(name, summary, analyses, path):
             k0, g0 = k[prop][0], gam[prop][0]
             for (label, zz), style in zip(HALF_WIDTH_EXPONENTS.items(), ("r-", "b--")):
                 ax.plot(k[prop], g0 * (k[prop] / k0) ** zz, style, label=label)
-            ax.set_title(f"Γ ∝ k^{z['value']:.2f} ± {z['error']:.2f} (favours "
-                         f"{z['comparison']['favoured']})", fontsize=9)
+            halves = z["comparison"].get("halves", [np.nan, np.nan])
+            ax.set_title(f"Γ ∝ k^{z['value']:.2f} ± {z['error']:.2f} (fit) ± "
+                         f"{z['comparison'].get('systematic', np.nan):.2f} (halves: "
+                         f"{halves[0]:.2f}, {halves[1]:.2f}); favours "
+                         f"{z['comparison']['favoured']}", fontsize=8)
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel(r"$k$ (1/σ)")

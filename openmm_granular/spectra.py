@@ -415,9 +415,14 @@ def half_width_exponent(result, *, k_range=None):
     fit : Fit
         ``kind="growth"``, ``value`` z with its error.
     comparison : dict
-        For each of :data:`HALF_WIDTH_EXPONENTS`: the distance (z - z_ref)/σ_z in standard
-        deviations; ``"favoured"``: the reference closer to z, ``"by"``: the ratio of
-        the two distances (how many times closer).
+        ``"halves"``: z fitted to the lower and to the upper half of the peaks used (NaN
+        with fewer than 6), ``"systematic"``: half their difference, the fit-range
+        systematic (Γ(k) need not be one power law; for one it is of the order of the
+        halves' statistical errors: conservative), ``"error"``: the fit's error and the
+        systematic in quadrature (the fit's alone with fewer than 6 peaks).  For each of
+        :data:`HALF_WIDTH_EXPONENTS`: the distance (z - z_ref)/error in standard
+        deviations (``"sigmas"``); ``"favoured"``: the reference closer to z, ``"by"``:
+        the ratio of the two distances (how many times closer).
     """
     from .fits import fit_power_law
 
@@ -428,12 +433,26 @@ def half_width_exponent(result, *, k_range=None):
         raise ValueError(f"{int(use.sum())} propagating peaks with resolved widths; a "
                          f"half-width exponent needs >= 3 (no propagating mode: no Γ(k) law)")
     errors = result.half_width_error[use]
-    fit = fit_power_law(result.k[use], result.half_width[use], x_range=k_range, growth=True,
-                        y_error=errors if np.all(np.isfinite(errors) & (errors > 0)) else None)
-    distance = {name: (fit.value - z) / fit.error if fit.error > 0 else np.inf
+    weighted = np.all(np.isfinite(errors) & (errors > 0))
+    k, gamma = result.k[use], result.half_width[use]
+    fit = fit_power_law(k, gamma, x_range=k_range, growth=True,
+                        y_error=errors if weighted else None)
+    lo, hi = fit.x_range
+    inside = np.flatnonzero((k >= lo) & (k <= hi))
+    halves = (np.nan, np.nan)
+    if inside.size >= 6:
+        parts = np.array_split(inside, 2)
+        halves = tuple(fit_power_law(k[j], gamma[j], growth=True,
+                                     y_error=errors[j] if weighted else None).value
+                       for j in parts)
+    systematic = abs(halves[1] - halves[0]) / 2 if np.all(np.isfinite(halves)) else np.nan
+    error = float(np.hypot(fit.error, systematic)) if np.isfinite(systematic) else fit.error
+    distance = {name: (fit.value - z) / error if error > 0 else np.inf
                 for name, z in HALF_WIDTH_EXPONENTS.items()}
     ordered = sorted(distance, key=lambda name: abs(distance[name]))
     closer, farther = ordered
     comparison = dict(sigmas=distance, favoured=closer,
-                      by=abs(distance[farther]) / max(abs(distance[closer]), 1e-300))
+                      by=abs(distance[farther]) / max(abs(distance[closer]), 1e-300),
+                      halves=[float(h) for h in halves], systematic=float(systematic),
+                      error=error)
     return fit, comparison

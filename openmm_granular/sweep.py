@@ -21,7 +21,8 @@ The task's kind is the base key ``task``:
   ``injected_energy`` (E_SW, K), ``E_PC`` (K), ``t_start`` (τ, the disintegration time),
   ``state_pressure`` (P, K/σ²), its ``contact_pressure`` part and ``temperature`` (K per
   grain), block averages with their ``_error``, the longitudinal ``sound_speed`` (c_L, σ/τ) and
-  ``half_width_exponent`` (z of Γ_L ∝ k^z) with their fit errors, the number of
+  ``half_width_exponent`` (z of Γ_L ∝ k^z) with their fit errors, z's fit-range
+  ``half_width_systematic`` (:func:`~openmm_granular.spectra.half_width_exponent`), the number of
   propagating transverse peaks (``transverse_propagating``), ``largest_overlap`` (δ/σ;
   ``max_overlap`` is the parameter here) and ``note`` (why a number is missing).
   Ensemble: the Fig. 3b inset, c_L against E_SW over packings.  The square-wave strain
@@ -528,6 +529,7 @@ def _fluid_numbers(data, p):
                contact_pressure=nan, contact_pressure_error=nan, temperature=nan,
                temperature_error=nan, sound_speed=nan, sound_speed_error=nan,
                half_width_exponent=nan, half_width_exponent_error=nan,
+               half_width_systematic=nan,
                transverse_propagating=nan, note="")
     try:
         result = analyse(data, segment=p.get("segment"), k_max=p.get("k_max"))
@@ -549,8 +551,9 @@ def _fluid_numbers(data, p):
     else:
         notes.append(f"no c_L: {long['no_sound']}")
     if long["half_width"] is not None:
-        fit = long["half_width"][0]
-        row.update(half_width_exponent=fit.value, half_width_exponent_error=fit.error)
+        fit, comparison = long["half_width"]
+        row.update(half_width_exponent=fit.value, half_width_exponent_error=fit.error,
+                   half_width_systematic=comparison["systematic"])
     else:
         notes.append(f"no z: {long['no_half_width']}")
     row["note"] = "; ".join(notes)

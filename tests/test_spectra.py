@@ -157,3 +157,26 @@ def test_half_width_exponent_says_which_reference_it_favours():
     assert fit.value == pytest.approx(1.5, abs=0.03)
     assert comparison["favoured"] == "KPZ 3/2" and comparison["by"] > 3
     assert abs(comparison["sigmas"]["KPZ 3/2"]) < 3
+    # one power law: the halves agree within their noise, the error stays near the fit's
+    assert comparison["halves"] == pytest.approx([1.5, 1.5], abs=0.06)
+    assert comparison["error"] == pytest.approx(np.hypot(fit.error, comparison["systematic"]))
+    assert comparison["systematic"] < 0.05
+
+
+def test_half_width_exponent_carries_the_fit_range_systematic():
+    from openmm_granular.spectra import Dispersion, half_width_exponent
+
+    k = np.linspace(0.1, 1.2, 12)  # Γ ∝ k^1.8 below k = 0.6, k^1.4 above (continuous)
+    gamma = np.where(k < 0.6, k**1.8, 0.6**0.4 * k**1.4)
+    d = Dispersion(k, 2 * k, 0.01 * k, gamma, 0.001 * gamma, np.ones(k.size, bool), 1e-4)
+    fit, comparison = half_width_exponent(d)
+    assert comparison["halves"] == pytest.approx([1.8, 1.4], abs=1e-9)
+    assert comparison["systematic"] == pytest.approx(0.2, abs=1e-9)
+    assert comparison["error"] > 0.2 > 5 * fit.error  # the fit alone (scaled by χ²) says 0.03
+    # the 3/2 and 5/3 references are both within 1σ: neither is favoured by much
+    assert max(abs(v) for v in comparison["sigmas"].values()) < 1.0
+    # fewer than 6 peaks: no halves, the fit's error alone
+    few = Dispersion(k[:5], 2 * k[:5], 0.01 * k[:5], gamma[:5], 0.001 * gamma[:5],
+                     np.ones(5, bool), 1e-4)
+    fit, comparison = half_width_exponent(few)
+    assert np.isnan(comparison["systematic"]) and comparison["error"] == fit.error
