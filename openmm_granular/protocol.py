@@ -11,13 +11,33 @@ Reduced units throughout (σ, m, K, τ); each parameter file says so.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["load_parameters", "parser", "write_summary", "output_name", "say"]
+__all__ = ["load_parameters", "parser", "write_summary", "output_name", "say",
+           "code_fingerprint"]
+
+
+@functools.lru_cache(maxsize=1)
+def code_fingerprint():
+    """A digest of the package's own source (its Python modules and C++ plugin).
+
+    Written into every summary: a summary made by other code is not taken as done by
+    ``openmm-granular reproduce`` (its runs are reused; the analysis is made again).
+    """
+    import hashlib
+
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for path in sorted([*root.glob("*.py"), *root.glob("cpp/*")]):
+        if path.is_file():
+            digest.update(path.relative_to(root).as_posix().encode() + b"\0")
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def load_parameters(path, keys, *, table, quick=False, quick_table="quick"):
@@ -108,11 +128,13 @@ def write_summary(path, summary):
     """Write a protocol summary as JSON (numpy numbers made plain, NaN as null).
 
     Written to a temporary file and renamed: a summary that exists is complete (the
-    protocol's last output, which ``openmm-granular reproduce`` takes as "done").
+    protocol's last output, which ``openmm-granular reproduce`` takes as "done" when its
+    ``code`` is today's :func:`code_fingerprint`).
     """
     import os
 
     path = Path(path)
+    summary = dict(summary, code=code_fingerprint())
     partial = path.with_name(path.name + ".partial")
     partial.write_text(json.dumps(_plain(summary), indent=2, allow_nan=False) + "\n")
     os.replace(partial, path)

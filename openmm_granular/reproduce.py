@@ -19,6 +19,7 @@ Reduced units throughout (σ, m, K, τ).
 from __future__ import annotations
 
 import importlib.util
+import json
 import re
 import time
 from dataclasses import dataclass
@@ -95,6 +96,16 @@ def _summary_path(out, p, quick):
     return Path(out) / p.folder / f"{protocol.output_name(p.name, quick)}.json"
 
 
+def _made_by(path):
+    """The code fingerprint of a summary ("unknown" for one without; None: no summary)."""
+    try:
+        return json.loads(Path(path).read_text()).get("code", "unknown")
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError):
+        return "unreadable"
+
+
 def _config(source, target, platform):
     """Copy a parameter file beside the outputs, with ``platform = "..."`` replaced."""
     text = Path(source).read_text()
@@ -156,7 +167,11 @@ def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler
     out = Path(out)
     todo, skipped = [], []
     for p in chosen:
-        (skipped if _summary_path(out, p, quick).exists() else todo).append(p)
+        made = _made_by(_summary_path(out, p, quick))
+        (skipped if made == protocol.code_fingerprint() else todo).append(p)
+        if made not in (None, protocol.code_fingerprint()):
+            protocol.say(f"{p.name}: its summary was made by other code ({made}); analysed "
+                         f"again (complete run files are reused)")
     for p in skipped:
         protocol.say(f"{p.name}: done already ({_summary_path(out, p, quick)})")
     jobs = []

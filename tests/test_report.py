@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from openmm_granular import cli
+from openmm_granular import cli, protocol
 from openmm_granular.claims import claims_of
 from openmm_granular.report import write_report
 
@@ -224,6 +224,14 @@ def test_reproduce_runs_groups_side_by_side_and_applies_the_platform(tmp_path):
     assert 'platform = "Reference"   # a comment' in summary["config"]
     again = reproduce(out, only=["fig2a", "chain_1d"], folder=scripts)
     assert again["ran"] == [] and sorted(again["skipped"]) == ["chain_1d", "fig2a"]
+    # a summary made by other code (an older package) is made again, the other kept
+    path = out / "fig2a" / "fig2a-quick.json"
+    summary = json.loads(path.read_text())
+    assert summary["code"] == protocol.code_fingerprint()
+    path.write_text(json.dumps(dict(summary, code="older")))
+    again = reproduce(out, only=["fig2a", "chain_1d"], folder=scripts)
+    assert again["ran"] == ["fig2a"] and again["skipped"] == ["chain_1d"]
+    assert json.loads(path.read_text())["code"] == protocol.code_fingerprint()
     with pytest.raises(FileNotFoundError, match="no protocol scripts"):
         reproduce(out, folder=tmp_path / "nowhere")
     # a running scheduler's workers: the same code path as the local cluster
