@@ -211,9 +211,13 @@ def fit_peak(omega, power, *, window=None, resolution=None):
         Frequencies, in 1/τ (e.g. :meth:`Spectrum.folded`).
     power : array_like, shape (n,)
     window : tuple of float, optional
-        (ω_min, ω_max) to search and fit in.  Default: the highest point at ω > 0 (a
-        peak at ω = 0 is a diffusive, non-propagating mode, which this function does not
-        fit) and ±6 of its half-widths at half maximum around it (at least ±5 bins).
+        (ω_min, ω_max) to search and fit in.  Default: around the highest point at ω > 0
+        (a peak at ω = 0 is a diffusive, non-propagating mode, which this function does
+        not fit), first ±6 of the half-widths found by walking down to half maximum, then
+        ω_0 ± 6 Γ of the fit itself (at least ±5 bins), refitted until Γ changes by less
+        than 1 % (at most 5 times).  The walk alone depends on the spectrum's noise (a
+        Welch estimate with fewer segments stops earlier), and the fitted width on the
+        window, since measured lines are not exactly Lorentzian.
     resolution : float, optional
         Δω of the spectrum, to flag unresolved peaks.
 
@@ -226,6 +230,27 @@ def fit_peak(omega, power, *, window=None, resolution=None):
     ValueError
         If the range is empty or the fit does not converge.
     """
+    peak = _fit_peak(omega, power, window=window, resolution=resolution)
+    if window is not None:
+        return peak
+    w = np.asarray(omega, float)
+    step = float(np.min(np.diff(w)))
+    for _ in range(5):  # the window from the fitted width, not from the noisy walk
+        half = max(6.0 * peak.half_width, 5.0 * step)
+        try:
+            again = _fit_peak(w, power, window=(max(peak.omega - half, np.nextafter(0, 1)),
+                                                peak.omega + half), resolution=resolution)
+        except ValueError:  # too few points left: keep the walk's fit
+            break
+        converged = abs(again.half_width - peak.half_width) < 0.01 * peak.half_width
+        peak = again
+        if converged:
+            break
+    return peak
+
+
+def _fit_peak(omega, power, *, window, resolution):
+    """One Lorentzian fit (:func:`fit_peak` without the window iteration)."""
     from scipy.optimize import curve_fit
 
     w = np.asarray(omega, float)

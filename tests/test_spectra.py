@@ -146,6 +146,25 @@ def test_compressed_lattice_phonons_match_lattice_dynamics(orientation):
             assert error > 0
 
 
+def test_peak_width_does_not_depend_on_the_spectrum_noise():
+    """A Lorentzian (Γ = 0.1) under Welch-like χ² noise of 32 degrees of freedom (16
+    segments): the window follows the fitted width, not where the noise first dips below
+    half maximum (that walk alone gave Γ = 0.089 ± 0.004, s.d. 0.025)."""
+    rng = np.random.default_rng(0)
+    w = np.arange(0.0, 3.0, 0.005)
+    line = 1.0 / (1.0 + ((w - 1.0) / 0.1) ** 2) + 0.002
+    widths = []
+    for _ in range(40):
+        try:
+            peak = fit_peak(w, line * rng.chisquare(32, w.size) / 32, resolution=0.005)
+        except ValueError:  # a start so noisy that no fit converges
+            continue
+        if peak.resolved:  # a noise spike caught instead is flagged (and left out of z)
+            widths.append(peak.half_width)
+    assert len(widths) >= 37
+    assert np.mean(widths) == pytest.approx(0.1, rel=0.02) and np.std(widths) < 0.006
+
+
 def test_half_width_exponent_says_which_reference_it_favours():
     from openmm_granular.spectra import Dispersion, half_width_exponent
 
