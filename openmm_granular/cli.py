@@ -415,9 +415,10 @@ def _sweep(args):
         with open(folder / "scaling.csv") as f:
             for e in csv.DictReader(f):
                 at = ", ".join(f"{k} = {v}" for k, v in e.items() if k not in SCALING_COLUMNS)
+                seeds = f"{e['seeds']} seed{'' if e['seeds'] == '1' else 's'}"
                 print(f"  {e['quantity']} ∝ {e['x']}^a{f' ({at})' if at else ''}: a = "
                       f"{float(e['exponent']):.4g} ± {float(e['exponent_error']):.2g} "
-                      f"({e['seeds']} seed{'' if e['seeds'] == '1' else 's'}; per-seed fit error {float(e['fit_error']):.2g}, "
+                      f"({seeds}; per-seed fit error {float(e['fit_error']):.2g}, "
                       f"s.e. over seeds {float(e['seed_error']):.2g})")
     return 0
 

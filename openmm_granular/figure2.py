@@ -244,7 +244,7 @@ def run_inset(name, cases, p, out, *, quick=False, progress=False):
     dict
         The summary written to ``<out>/<name>.json``.
     """
-    from .fits import fit_power_law
+    from .fits import fit_power_law, usable_errors
 
     stem, summaries = _run_cases(name, cases, p, out, quick, progress)
     rows, growth = [], {}
@@ -267,9 +267,9 @@ def run_inset(name, cases, p, out, *, quick=False, progress=False):
         if len(mine) >= 3:
             # 1/rate ∝ ε^{-γ}: the decay exponent of 1/rate is the growth exponent γ
             rates = np.array([r["rate"] for r in mine])
-            errors = np.array([r["rate_error"] or np.nan for r in mine])
+            errors = usable_errors([r["rate_error"] or np.nan for r in mine])
             fit = fit_power_law([r["epsilon"] for r in mine], 1 / rates,  # errors of 1/rate
-                                y_error=errors / rates**2 if np.all(errors > 0) else None)
+                                y_error=None if errors is None else errors / rates**2)
             growth[orientation] = dict(value=fit.value, error=fit.error, model=2.0)
         else:
             growth[orientation] = None

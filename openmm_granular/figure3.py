@@ -47,7 +47,7 @@ import numpy as np
 from . import protocol
 from .claims import FIG3_RESOLUTION
 from .figures import pyplot, save
-from .fits import fit_power_law
+from .fits import fit_power_law, usable_errors
 from .fluid import analyse, remove_drift
 from .impulse import Bins, impulse_velocities
 from .integrators import default_timestep
@@ -311,18 +311,16 @@ def _claims(s):
         if not all(part in r for r in states):  # a summary of an older version
             continue
         pressure = np.array([r[part][0] for r in states])
-        pressure_error = np.array([r[part][1] for r in states])
         if len(states) >= 3 and np.all(pressure > 0):
             fit = fit_power_law(energy, pressure, growth=True,  # weighted by each state's error
-                                y_error=pressure_error if np.all(pressure_error > 0) else None)
+                                y_error=usable_errors([r[part][1] for r in states]))
             out[key] = dict(value=fit.value, error=fit.error, paper=None, theory=theory,
                             verdict="reported (the paper gives no exponent)")
     speeds = [(r["injected_energy"], r["longitudinal"]["sound_speed"]) for r in states]
     speeds = [(e, c) for e, c in speeds if c is not None]
     if len(speeds) >= 3:
-        errors = np.array([c[1] for _, c in speeds])
         fit = fit_power_law([e for e, _ in speeds], [c[0] for _, c in speeds], growth=True,
-                            y_error=errors if np.all(errors > 0) else None)
+                            y_error=usable_errors([c[1] for _, c in speeds]))
         out["sound_exponent"] = dict(value=fit.value, error=fit.error, paper=0.1,
                                      verdict=verdict(fit.value, fit.error, 0.1,  # the paper's
                                                      resolution=FIG3_RESOLUTION["sound_exponent"]))

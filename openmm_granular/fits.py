@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["Fit", "Regimes", "fit_exponential", "fit_power_law", "fit_regimes",
-           "fit_arrival_times", "effective_samples"]
+           "fit_arrival_times", "effective_samples", "usable_errors"]
 
 
 @dataclass(frozen=True)
@@ -73,6 +73,16 @@ class Fit:
         return dict(kind=self.kind, value=self.value, error=self.error,
                     prefactor=self.prefactor, x_range=list(self.x_range),
                     n_points=self.n_points, offset=self.offset, offset_error=self.offset_error)
+
+
+def usable_errors(errors):
+    """Errors to weight a fit by: the array if every one is finite and > 0, else None.
+
+    A point without an error (NaN, 0) would get an infinite or undefined weight, so the
+    fit falls back to equal weights rather than to a subset.
+    """
+    e = np.asarray(errors, float)
+    return e if e.size and np.all(np.isfinite(e) & (e > 0)) else None
 
 
 def _select(x, y, x_range, *, positive_x, y_error=None):

@@ -180,6 +180,7 @@ def analyse(run, *, t_start=None, segment=None, k_max=None, blocks=10):
     if keep.sum() < blocks:
         raise ValueError(f"t_start={t_start:.4g} τ leaves {int(keep.sum())} thermo reports; "
                          f"need >= {blocks}")
+
     def half_trace(stress):
         return 0.5 * np.trace(np.asarray(stress)[keep], axis1=1, axis2=2)
 

@@ -449,7 +449,7 @@ def half_width_exponent(result, *, k_range=None):
         deviations (``"sigmas"``); ``"favoured"``: the reference closer to z, ``"by"``:
         the ratio of the two distances (how many times closer).
     """
-    from .fits import fit_power_law
+    from .fits import fit_power_law, usable_errors
 
     use = result.propagating & np.isfinite(result.half_width) & (result.half_width > 0)
     if result.resolved is not None:  # an unresolved width is only an upper bound
@@ -457,18 +457,16 @@ def half_width_exponent(result, *, k_range=None):
     if use.sum() < 3:
         raise ValueError(f"{int(use.sum())} propagating peaks with resolved widths; a "
                          f"half-width exponent needs >= 3 (no propagating mode: no Γ(k) law)")
-    errors = result.half_width_error[use]
-    weighted = np.all(np.isfinite(errors) & (errors > 0))
+    errors = usable_errors(result.half_width_error[use])
     k, gamma = result.k[use], result.half_width[use]
-    fit = fit_power_law(k, gamma, x_range=k_range, growth=True,
-                        y_error=errors if weighted else None)
+    fit = fit_power_law(k, gamma, x_range=k_range, growth=True, y_error=errors)
     lo, hi = fit.x_range
     inside = np.flatnonzero((k >= lo) & (k <= hi))
     halves = (np.nan, np.nan)
     if inside.size >= 6:
         parts = np.array_split(inside, 2)
         halves = tuple(fit_power_law(k[j], gamma[j], growth=True,
-                                     y_error=errors[j] if weighted else None).value
+                                     y_error=None if errors is None else errors[j]).value
                        for j in parts)
     systematic = abs(halves[1] - halves[0]) / 2 if np.all(np.isfinite(halves)) else np.nan
     error = float(np.hypot(fit.error, systematic)) if np.isfinite(systematic) else fit.error

@@ -624,7 +624,7 @@ def scaling(rows, x, quantities, *, by=()):
         where no seed has three usable runs is left out.
     """
     from .ensemble import combined_error, mean_and_error
-    from .fits import fit_power_law
+    from .fits import fit_power_law, usable_errors
 
     groups = {}
     for r in rows:
@@ -640,9 +640,8 @@ def scaling(rows, x, quantities, *, by=()):
                 ok = np.isfinite(u) & np.isfinite(v) & (u > 0) & (v > 0)
                 if np.unique(u[ok]).size < 3:
                     continue
-                weighted = np.all(np.isfinite(e[ok]) & (e[ok] > 0))
                 fits[seed] = fit_power_law(u[ok], v[ok], growth=True,
-                                           y_error=e[ok] if weighted else None)
+                                           y_error=usable_errors(e[ok]))
             if not fits:
                 continue
             mean, seed_error = mean_and_error([f.value for f in fits.values()])

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from openmm_granular.ensemble import combined_error, ensemble_mean, mean_and_error, on_grid
-from openmm_granular.fits import effective_samples, fit_exponential, fit_power_law, fit_regimes
+from openmm_granular.fits import (effective_samples, fit_exponential, fit_power_law,
+                                  fit_regimes, usable_errors)
 from openmm_granular.theory import (collision_model_energy, collision_model_rate,
                                     energy_scaling, ratio_variance, reflected_energy,
                                     shock_exponents, transmitted_energy)
@@ -115,6 +116,12 @@ def test_regime_errors():
         fit_regimes(np.arange(1.0, 20.0), np.ones(19), min_points=2)
     with pytest.raises(ValueError, match="empty profile"):
         fit_regimes([], [])
+
+
+def test_a_fit_is_weighted_only_when_every_point_has_an_error():
+    np.testing.assert_array_equal(usable_errors([0.1, 0.2]), [0.1, 0.2])
+    for bad in ([0.1, np.nan], [0.1, 0.0], [0.1, -1.0], []):
+        assert usable_errors(bad) is None
 
 
 def test_growth_exponent_of_the_front():
