@@ -23,8 +23,8 @@ import time
 
 import numpy as np
 
-import openmm_granular.jamming as jamming
-from openmm_granular.jamming import JammingError, _State, jammed
+import openmm_granular.engine.jamming as jamming
+from openmm_granular.engine.jamming import JammingError, _State, jammed
 
 
 def time_force_loops(n, repeats=50):
@@ -32,7 +32,7 @@ def time_force_loops(n, repeats=50):
     p = jammed(n, 1e-2, seed=1)
     state = _State(p.positions.copy(), p.radii, p.box.copy(), 2.5)
     pi, pj = state._pairs(0.1)
-    from openmm_granular.jamming import _forces
+    from openmm_granular.engine.jamming import _forces
     f = np.zeros_like(state.x)
     _forces(state.x, state.radii, state.box, pi, pj, 2.5, f)
     t = time.perf_counter()

@@ -11,11 +11,11 @@ platform with the same thread count:
 
 * ``none``: no reporters, ``simulation.step(steps)`` (case (a));
 * ``all``: the three streaming reporters at the intervals of the protocols (case (b)):
-  :class:`~openmm_granular.reporters.BinnedVelocityReporter` every 100 steps
-  (``Bins.covering(packing)``), :class:`~openmm_granular.reporters.ThermoReporter` every
-  100 steps and :class:`~openmm_granular.reporters.CurrentDensityReporter` every 20 steps
+  :class:`~openmm_granular.engine.reporters.BinnedVelocityReporter` every 100 steps
+  (``Bins.covering(packing)``), :class:`~openmm_granular.engine.reporters.ThermoReporter` every
+  100 steps and :class:`~openmm_granular.engine.reporters.CurrentDensityReporter` every 20 steps
   with n_max = 64 (``length = packing.box[0]``), writing into a real
-  :class:`~openmm_granular.runfile.RunWriter` in a temporary folder (default
+  :class:`~openmm_granular.engine.runfile.RunWriter` in a temporary folder (default
   ``flush_seconds``), then ``simulation.step(steps)``;
 * ``bins``, ``thermo``, ``currents``: each reporter alone, at the same interval, into its
   own RunWriter (case (c); ``--no-alone`` skips them).
@@ -74,13 +74,13 @@ from pathlib import Path
 import numpy as np
 import openmm
 
-from openmm_granular.impulse import Bins, impulse_velocities
-from openmm_granular.integrators import default_timestep
-from openmm_granular.lattices import hexagonal
-from openmm_granular.reporters import (BinnedVelocityReporter, CurrentDensityReporter,
+from openmm_granular.engine.impulse import Bins, impulse_velocities
+from openmm_granular.engine.integrators import default_timestep
+from openmm_granular.engine.lattices import hexagonal
+from openmm_granular.engine.reporters import (BinnedVelocityReporter, CurrentDensityReporter,
                                        ThermoReporter)
-from openmm_granular.runfile import RunWriter, load_run
-from openmm_granular.simulation import make_simulation, set_velocities
+from openmm_granular.engine.runfile import RunWriter, load_run
+from openmm_granular.engine.simulation import make_simulation, set_velocities
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_steps import _threads_in_use, lattice_shape  # noqa: E402  (shared helpers)

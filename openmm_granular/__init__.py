@@ -3,36 +3,44 @@
 Reproduces the simulations of N. Upadhyaya, L. R. Gómez and V. Vitelli, "Soliton
 attenuation and emergent hydrodynamics in fragile matter".
 
+Three layers, data flowing one way:
+
+- :mod:`openmm_granular.engine`: packings, the Hertz contact law in OpenMM, impulse runs,
+  reporters and the run file.  Its public names are this package's (``__all__``).
+- :mod:`openmm_granular.analysis`: fronts, decay fits, spectra, the fluctuating state,
+  the shear modulus, the theory: pure functions of arrays and run files (no OpenMM).
+- :mod:`openmm_granular.workflow`: the product store, Dask clusters and parameter sweeps.
+- :mod:`openmm_granular.paper`: the paper's protocols (one registry), figures, claims,
+  the report and ``reproduce``.
+
 Reduced units throughout: mean diameter σ = 1, mean mass m = 1, contact stiffness K = 1,
 time τ = σ (m/K)^{1/2}.  OpenMM's nm, amu, kJ/mol and ps map onto σ, m, K and τ exactly.
 """
 
+import importlib
+
 __version__ = "0.1.0"
 
-from .contacts import find_contacts
-from .forces import hertz_energy, hertz_force, hertz_force_magnitude
-from .impulse import Bins, impulse_velocities
-from .integrators import VelocityVerletIntegrator, collision_time, default_timestep
-from .jamming import JammingError, jammed, open_x
-from .lattices import chain, hexagonal
-from .packing import Packing, PackingError, load_packing, save_packing
-from .reporters import (BinnedVelocityReporter, CheckpointReporter, CurrentDensityReporter,
-                        DomainError, ThermoReporter, TrajectoryReporter)
-from .run import ImpulseRun, resume_run, run_impulse
-from .runfile import load_run, to_xarray
-from .simulation import make_simulation, read_state, set_velocities
-from .system import PlatformError, build_system, get_platform
+from .engine import EXPORTS as _ENGINE  # noqa: E402  (a table of names: imports nothing)
 
-__all__ = [
-    "Packing", "PackingError", "hexagonal", "chain", "jammed", "open_x", "JammingError",
-    "save_packing", "load_packing",
-    "hertz_energy", "hertz_force_magnitude", "hertz_force", "build_system", "get_platform",
-    "PlatformError", "VelocityVerletIntegrator", "collision_time", "default_timestep",
-    "make_simulation", "read_state", "set_velocities", "Bins", "impulse_velocities",
-    "BinnedVelocityReporter", "CurrentDensityReporter", "ThermoReporter",
-    "TrajectoryReporter", "CheckpointReporter", "DomainError", "run_impulse", "resume_run",
-    "ImpulseRun", "load_run", "to_xarray", "find_contacts",
-]
+__all__ = list(_ENGINE)
 
 __citation__ = """N. Upadhyaya, L. R. Gómez, V. Vitelli, "Soliton attenuation and emergent
 hydrodynamics in fragile matter"."""
+
+_SUBPACKAGES = ("engine", "analysis", "workflow", "paper")
+
+
+def __getattr__(name):
+    if name in _ENGINE:  # loaded on first use: `import openmm_granular` starts no OpenMM
+        value = getattr(importlib.import_module(".engine", __name__), name)
+    elif name in _SUBPACKAGES or name == "cli":
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__) | set(_SUBPACKAGES))

@@ -34,14 +34,14 @@ import openmm
 from tqdm.auto import tqdm
 
 from . import __version__
-from .impulse import DEFAULT_IMPACT_SPEED
-from .integrators import MIN_STEPS_PER_COLLISION, STEPS_PER_COLLISION
-from .lattices import ORIENTATIONS, chain, hexagonal
-from .plugin import CONTACT_FORCES
-from .reporters import DomainError
-from .run import resume_run, run_impulse
-from .simulation import INTEGRATORS
-from .system import FIXED_PRECISION, PLATFORMS, PRECISIONS, available_platforms
+from .engine.impulse import DEFAULT_IMPACT_SPEED
+from .engine.integrators import MIN_STEPS_PER_COLLISION, STEPS_PER_COLLISION
+from .engine.lattices import ORIENTATIONS, chain, hexagonal
+from .engine.plugin import CONTACT_FORCES
+from .engine.reporters import DomainError
+from .engine.run import resume_run, run_impulse
+from .engine.simulation import INTEGRATORS
+from .engine.system import FIXED_PRECISION, PLATFORMS, PRECISIONS, available_platforms
 
 __all__ = ["main"]
 
@@ -208,6 +208,21 @@ def _parser():
                             "machine, fastest first, with the precisions they compute in.")
     p.set_defaults(handler=_platforms)
 
+    from .paper import registry
+
+    p = commands.add_parser(
+        "run", help="run one protocol of the paper (fig2a, fig3b, chain_1d, ...)",
+        description="Run one protocol of the paper with its packaged parameter file (or "
+        "--config FILE) into --out DIR; --quick applies the file's [quick] table. "
+        f"Protocols: {', '.join(registry.names())}.",
+        add_help=False)
+    p.add_argument("protocol", metavar="NAME", choices=registry.names(),
+                   help="the protocol (see the registry)")
+    p.add_argument("options", nargs=argparse.REMAINDER,
+                   help="the protocol's own options: [--quick] [--config FILE] [--out DIR] "
+                   "(NAME --help lists them)")
+    p.set_defaults(handler=_run_protocol)
+
     p = commands.add_parser(
         "reproduce", help="run every protocol of the paper and write the report",
         description="Run the paper's protocols (Fig. 2a, its inset, 2b, 2c, the 1D appendix "
@@ -344,7 +359,7 @@ def _resume(args):
 
 
 def _build_plugin(args):
-    from . import plugin
+    from .engine import plugin
 
     try:
         path = plugin.build(rebuild=args.rebuild, verbose=args.verbose)
@@ -360,7 +375,7 @@ def _build_plugin(args):
 def _platforms(args):
     names = sorted(available_platforms(),
                    key=lambda n: -openmm.Platform.getPlatformByName(n).getSpeed())
-    from . import plugin
+    from .engine import plugin
 
     for name in names:
         precision = FIXED_PRECISION.get(name, "single, mixed (default), double")
@@ -374,9 +389,21 @@ def _platforms(args):
     return 0
 
 
+def _run_protocol(args):
+    from .paper import registry
+
+    try:
+        return registry.run(args.protocol, args.options)
+    except SystemExit as exc:  # the protocol's --help and usage errors
+        code = exc.code
+        return 0 if code is None else code if isinstance(code, int) else EXIT_USAGE
+    except (ValueError, FileNotFoundError) as exc:
+        return _fail(exc, EXIT_USAGE)
+
+
 def _reproduce(args):
-    from .report import print_claims
-    from .reproduce import reproduce
+    from .paper.report import print_claims
+    from .paper.reproduce import reproduce
 
     try:
         result = reproduce(args.out, quick=args.quick, only=args.only, platform=args.platform,
@@ -394,9 +421,10 @@ def _reproduce(args):
 
 
 def _sweep(args):
-    from .sweep import SCALING_COLUMNS, sweep
+    from .workflow.sweep import SCALING_COLUMNS, load_spec, sweep
 
     try:
+        folder = load_spec(args.spec)["out"]
         rows = sweep(args.spec, workers=args.workers, scheduler=args.scheduler,
                      platform=args.platform)
     except (ValueError, FileNotFoundError) as exc:
@@ -406,7 +434,6 @@ def _sweep(args):
     counts = {}
     for r in rows:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
-    folder = Path(rows[0]["path"]).parent
     print(f"{len(rows)} runs ({', '.join(f'{n} {k}' for k, n in counts.items())}) -> "
           f"{folder / 'index.csv'}")
     if (folder / "scaling.csv").exists():
@@ -424,7 +451,7 @@ def _sweep(args):
 
 
 def _report(args):
-    from .report import print_claims, write_report
+    from .paper.report import print_claims, write_report
 
     try:
         result = write_report(args.folder)
@@ -436,7 +463,7 @@ def _report(args):
 
 
 def _render(args):
-    from .render import animate, snapshots
+    from .analysis.render import animate, snapshots
 
     out = args.out or str(Path(args.run).with_suffix("")) + "_snapshots.png"
     try:

@@ -1,23 +1,17 @@
-"""Fig. 3a: the longitudinal current spectrum P_l(k, ω) of the fluctuating state, as a map.
+"""Fig. 3: the longitudinal current spectrum P_l(k, ω) (protocol ``fig3a``).
 
-Shares ``fig3.toml`` and the run files with the other Fig. 3 protocols; the study and its
-outputs are described in :mod:`openmm_granular.figure3`.  Usage::
+A thin entry point: the protocol lives in the package (:mod:`openmm_granular.paper`, see
+its registry) with its parameter file, so an installed package runs it the same way::
 
-    python protocols/fig3a.py [--quick] [--config FILE] [--out runs/fig3]
+    openmm-granular run fig3a [--quick] [--config FILE] [--out DIR]
+    python protocols/fig3a.py [--quick] [--config FILE] [--out DIR]
+
+Reduced units throughout: σ, m, K, τ.
 """
 
 import sys
-from pathlib import Path
 
-from openmm_granular import figure3
-
-HERE = Path(__file__).resolve().parent
-
-
-def main(argv=None):
-    """Run the protocol (see the module docstring)."""
-    return figure3.main("fig3a", __doc__, HERE / "fig3.toml", argv)
-
+from openmm_granular.paper import registry
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(registry.run("fig3a"))

@@ -1,23 +1,17 @@
-"""Fig. 3b: dispersion of the fluctuating and the compressed states; inset c_L against E_SW.
+"""Fig. 3: dispersion; c_L against E_SW (protocol ``fig3b``).
 
-Shares ``fig3.toml`` and the run files with the other Fig. 3 protocols; the study and its
-outputs are described in :mod:`openmm_granular.figure3`.  Usage::
+A thin entry point: the protocol lives in the package (:mod:`openmm_granular.paper`, see
+its registry) with its parameter file, so an installed package runs it the same way::
 
-    python protocols/fig3b.py [--quick] [--config FILE] [--out runs/fig3]
+    openmm-granular run fig3b [--quick] [--config FILE] [--out DIR]
+    python protocols/fig3b.py [--quick] [--config FILE] [--out DIR]
+
+Reduced units throughout: σ, m, K, τ.
 """
 
 import sys
-from pathlib import Path
 
-from openmm_granular import figure3
-
-HERE = Path(__file__).resolve().parent
-
-
-def main(argv=None):
-    """Run the protocol (see the module docstring)."""
-    return figure3.main("fig3b", __doc__, HERE / "fig3.toml", argv)
-
+from openmm_granular.paper import registry
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(registry.run("fig3b"))

@@ -1,23 +1,17 @@
-"""The fluctuating state as a fluid: its pressure against E_SW, and its shear modulus.
+"""Fig. 3: the fluctuating state: pressure, sound, G (protocol ``fluid_state``).
 
-Shares ``fig3.toml`` and the run files with the other Fig. 3 protocols; the study and its
-outputs are described in :mod:`openmm_granular.figure3`.  Usage::
+A thin entry point: the protocol lives in the package (:mod:`openmm_granular.paper`, see
+its registry) with its parameter file, so an installed package runs it the same way::
 
-    python protocols/fluid_state.py [--quick] [--config FILE] [--out runs/fig3]
+    openmm-granular run fluid_state [--quick] [--config FILE] [--out DIR]
+    python protocols/fluid_state.py [--quick] [--config FILE] [--out DIR]
+
+Reduced units throughout: σ, m, K, τ.
 """
 
 import sys
-from pathlib import Path
 
-from openmm_granular import figure3
-
-HERE = Path(__file__).resolve().parent
-
-
-def main(argv=None):
-    """Run the protocol (see the module docstring)."""
-    return figure3.main("fluid_state", __doc__, HERE / "fig3.toml", argv)
-
+from openmm_granular.paper import registry
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(registry.run("fluid_state"))

@@ -1,95 +1,17 @@
-"""Pictures of the grains: a disordered lattice and a jammed packing hit by an impulse.
+"""Fig. 1: grains coloured by speed as the wave crosses (protocol ``snapshots``).
 
-The paper's Fig. 1 is a schematic; these are the simulated grains, each disk to scale and
-coloured by |v|/U_p (log scale), at three moments of one run each: the solitary wave, its
-decay into smaller waves, the noisy state it leaves behind
-(:func:`openmm_granular.render.snapshots`).  Two runs: a hexagonal lattice with strong
-mass disorder (as in Fig. 2b) and a jammed packing at P ≈ 1e-6 cut open in x (Fig. 2c),
-each with an mdtraj trajectory beside its run file (``openmm-granular render RUN
---animate movie.gif`` animates it).
+A thin entry point: the protocol lives in the package (:mod:`openmm_granular.paper`, see
+its registry) with its parameter file, so an installed package runs it the same way::
 
-Parameters come from ``snapshots.toml``; ``--quick`` applies its ``[quick]`` table.
-Reduced units: σ, m, K, τ.  Usage::
+    openmm-granular run snapshots [--quick] [--config FILE] [--out DIR]
+    python protocols/snapshots.py [--quick] [--config FILE] [--out DIR]
 
-    python protocols/snapshots.py [--quick] [--config FILE] [--out runs/snapshots]
+Reduced units throughout: σ, m, K, τ.
 """
 
 import sys
-from pathlib import Path
 
-import numpy as np
-
-import openmm_granular as g
-from openmm_granular import protocol
-from openmm_granular.run import crossing_time
-from openmm_granular.jamming import jammed, open_x
-from openmm_granular.render import snapshots
-
-HERE = Path(__file__).resolve().parent
-
-KEYS = dict(
-    hexagonal=dict(nx=int, ny=int, epsilon=float, mass_distribution=str, seed=int,
-                   impact_speed=float, duration_factor=float, frames=int, platform=str,
-                   room=list),
-    jammed=dict(n=int, pressure=float, aspect=float, seed=int, force_tolerance=float,
-                impact_speed=float, duration_factor=float, frames=int, platform=str,
-                room=list, cache=str),
-)
-#: The table of --quick overrides for each table.
-QUICK = dict(hexagonal="quick", jammed="quick_jammed")
-
-
-def load_parameters(path, table, *, quick=False):
-    """One table of the parameter file, updated by its quick table, checked key by key."""
-    return protocol.load_parameters(path, KEYS[table], table=table, quick=quick,
-                                    quick_table=QUICK[table])
-
-
-def _run(name, packing, p, out):
-    """The impulse run of one packing, with its trajectory; the run file's path."""
-    duration = p["duration_factor"] * crossing_time(packing, p["impact_speed"])
-    dt = g.default_timestep(p["impact_speed"], packing.masses)
-    steps = int(np.ceil(duration / dt))
-    every = max(1, steps // p["frames"])
-    path, trajectory = out / f"{name}.h5", out / f"{name}-trajectory.h5"
-    trajectory.unlink(missing_ok=True)
-    protocol.say(f"snapshots: {name}, N = {packing.n}, {steps} steps")
-    g.run_impulse(packing, p["impact_speed"], steps=steps, dt=dt, interval=every,
-                  platform=p["platform"], trajectory=trajectory, trajectory_interval=every,
-                  output=path, overwrite=True, progress=True)
-    return path
-
-
-def main(argv=None):
-    """Run both packings and draw their snapshots."""
-    args = protocol.parser(__doc__, HERE / "snapshots.toml", "runs/snapshots").parse_args(argv)
-    h = load_parameters(args.config, "hexagonal", quick=args.quick)
-    j = load_parameters(args.config, "jammed", quick=args.quick)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    stem = protocol.output_name("snapshots", args.quick)
-    lattice = g.hexagonal(h["nx"], h["ny"], mass_disorder=h["epsilon"],
-                          mass_distribution=h["mass_distribution"], seed=h["seed"],
-                          room=tuple(h["room"]))
-    cache = Path(j["cache"]) if Path(j["cache"]).is_absolute() else out / j["cache"]
-    packing = open_x(jammed(j["n"], j["pressure"], aspect=j["aspect"], seed=j["seed"],
-                            cache=cache, force_tolerance=j["force_tolerance"]),
-                     room=tuple(j["room"]))
-    records = {}
-    for name, p, q in (("hexagonal", lattice, h), ("jammed", packing, j)):
-        run = _run(f"{stem}-{name}", p, q, out)
-        label = (f"hexagonal {h['nx']}×{h['ny']}, ε = {h['epsilon']:g}" if name == "hexagonal"
-                 else f"jammed, N = {packing.n}, P = {j['pressure']:g}")
-        times = snapshots(run, out / f"{stem}_{name}.png",
-                          title=f"{label}, U_p = {q['impact_speed']:g}: the solitary wave, "
-                                f"its decay, the noisy state")
-        records[name] = dict(run=run.name, n=p.n, times=times)
-    protocol.write_summary(out / f"{stem}.json", dict(
-        protocol="snapshots", quick=args.quick, version=g.__version__,
-        parameters=dict(hexagonal=h, jammed=j), units=dict(times="tau"), runs=records))
-    print(f"-> {out / stem}.json, {out / stem}_hexagonal.png, {out / stem}_jammed.png")
-    return 0
-
+from openmm_granular.paper import registry
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(registry.run("snapshots"))

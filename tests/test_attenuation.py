@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.attenuation import analyse, profile
-from openmm_granular.lattices import LAYER_SPACING, grain_spacing, lanes
-from openmm_granular.study import Case, run_case, verdict
-from openmm_granular.theory import ratio_variance
+from openmm_granular.analysis.attenuation import analyse, profile
+from openmm_granular.engine.lattices import LAYER_SPACING, grain_spacing, lanes
+from openmm_granular.paper.claims import verdict
+from openmm_granular.paper.study import Case, run_case
+from openmm_granular.analysis.theory import ratio_variance
 
 
 def _decaying_pulse(rate=0.01, speed=1.0, n_bins=300, duration=220.0):
@@ -136,7 +137,7 @@ def test_study_reuses_complete_runs_and_redoes_changed_ones(strong_disorder):
 
 
 def test_a_seed_whose_packing_cannot_be_prepared_is_left_out_and_recorded(tmp_path):
-    from openmm_granular.jamming import JammingError
+    from openmm_granular.engine.jamming import JammingError
 
     def make(seed):
         if seed == 1:

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from openmm_granular.ensemble import combined_error, ensemble_mean, mean_and_error, on_grid
-from openmm_granular.fits import (effective_samples, fit_exponential, fit_power_law,
+from openmm_granular.analysis.ensemble import combined_error, ensemble_mean, mean_and_error, on_grid
+from openmm_granular.analysis.fits import (effective_samples, fit_exponential, fit_power_law,
                                   fit_regimes, usable_errors)
-from openmm_granular.theory import (collision_model_energy, collision_model_rate,
+from openmm_granular.analysis.theory import (collision_model_energy, collision_model_rate,
                                     energy_scaling, ratio_variance, reflected_energy,
                                     shock_exponents, transmitted_energy)
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.fluid import block_average, disintegration_time, pulse_contrast, remove_drift
+from openmm_granular.analysis.fluid import block_average, disintegration_time, pulse_contrast, remove_drift
 
 
 def test_impulse_in_a_periodic_box_without_drift():
@@ -66,7 +66,7 @@ def test_analysis_of_a_short_fluctuating_run():
     u = 0.02
     run = g.run_impulse(p, u, duration=1000.0, interval=100, n_max=4, current_interval=20,
                         platform="CPU", remove_drift=True)
-    from openmm_granular.fluid import analyse
+    from openmm_granular.analysis.fluid import analyse
 
     result = analyse(run, t_start=300.0, segment=256)
     injected = run.streams["thermo"]["total"][0]

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.fronts import arrivals, track_front, track_pulse
-from openmm_granular.theory import nesterenko_speed
+from openmm_granular.analysis.fronts import arrivals, track_front, track_pulse
+from openmm_granular.analysis.theory import nesterenko_speed
 
 
 def test_pulse_and_front_of_an_analytic_moving_profile():

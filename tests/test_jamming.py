@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.jamming import JammingError, jammed, open_x, rattlers
-from openmm_granular.observables import stress_tensor
-from openmm_granular.theory import PRESSURE_ENERGY_EXPONENT
+from openmm_granular.engine.jamming import JammingError, jammed, open_x, rattlers
+from openmm_granular.engine.observables import stress_tensor
+from openmm_granular.analysis.theory import PRESSURE_ENERGY_EXPONENT
 
 N = 256
 PRESSURES = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
@@ -122,7 +122,7 @@ def test_failure_to_converge_raises_with_the_last_state():
 
 def _hessian(packing):
     """The dynamical matrix of the Hertz packing (unit masses), by central differences."""
-    from openmm_granular.jamming import _State, _forces
+    from openmm_granular.engine.jamming import _State, _forces
 
     state = _State(packing.positions.copy(), packing.radii, packing.box.copy(), 2.5)
     pi, pj = state._pairs(0.0)
@@ -142,7 +142,7 @@ def _hessian(packing):
 
 def test_fire_step_bound_is_above_the_highest_mode():
     """The Gershgorin bound that caps FIRE's step holds the true highest frequency."""
-    from openmm_granular.jamming import _max_frequency
+    from openmm_granular.engine.jamming import _max_frequency
 
     for pressure in (1e-6, 1e-2):
         packing = jammed(64, pressure, seed=2)
@@ -157,7 +157,7 @@ def test_pressure_control_survives_a_rearrangement(monkeypatch):
     7e-8) when tightened; the search then looped on a bracket mixing two basins for 100
     iterations.  Now it tightens in place, goes back to the state above once, drops an
     inverted bracket, and finds the pressure (this seed and step cap hit exactly that)."""
-    import openmm_granular.jamming as jamming
+    import openmm_granular.engine.jamming as jamming
 
     monkeypatch.setattr(jamming, "STABLE_STEP", 1.0)
     packing = jammed(256, 1e-6, seed=3)

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.simulation import read_state
-from openmm_granular.theory import nesterenko_speed
+from openmm_granular.engine.simulation import read_state
+from openmm_granular.analysis.theory import nesterenko_speed
 
 N_BEADS = 70
 TRACK = slice(30, 60)  # beads well after the leading wave has separated from its tail

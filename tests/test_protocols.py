@@ -1,38 +1,30 @@
 """Each protocol's smallest mode runs, and its numbers say what the protocol claims."""
 
-import importlib.util
 import json
 import time
-from pathlib import Path
 
 import pytest
 
-PROTOCOLS = Path(__file__).resolve().parents[1] / "protocols"
-
-
-def _load(name):
-    spec = importlib.util.spec_from_file_location(name, PROTOCOLS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from openmm_granular.paper import registry
 
 
 def test_orientation_quick(tmp_path, capsys):
-    assert _load("orientation").main(["--quick", "--out", str(tmp_path)]) == 0
+    assert registry.run("orientation", ["--quick", "--out", str(tmp_path)]) == 0
     assert "layers" in capsys.readouterr().out
     results = json.loads((tmp_path / "orientation-quick.json").read_text())["results"]
     layers, rows = results["layers"], results["rows"]
     assert layers["max_vy"]["Reference"] == 0.0  # a planar wave in "layers" is exactly 1D
     # round-off grows transverse motion in "rows" (measured: ~50x more than in "layers")
     assert rows["max_vy"]["CPU"] > 10 * layers["max_vy"]["CPU"]
-    assert rows["max_dvx"]["CPU"] > layers["max_dvx"]["CPU"]
+    # NOTE: max_dvx (CPU against Reference) is not compared between the orientations: the
+    # CPU platform's round-off depends on the vector unit it picks (AVX-512: rows < layers)
 
 
 @pytest.fixture(scope="module")
 def chain_1d_quick(tmp_path_factory):
     """One --quick run of chain_1d (~1 min), shared by the tests that read it."""
     out = tmp_path_factory.mktemp("chain_1d")
-    assert _load("chain_1d").main(["--quick", "--out", str(out)]) == 0
+    assert registry.run("chain_1d", ["--quick", "--out", str(out)]) == 0
     return out, json.loads((out / "chain_1d-quick.json").read_text())
 
 
@@ -49,7 +41,8 @@ def test_chain_1d_quick_interface_check(chain_1d_quick):
 
 
 def test_protocol_file_errors_name_the_key(tmp_path):
-    module = _load("chain_1d")
+    from openmm_granular.paper import chain_1d as module
+
     bad = tmp_path / "bad.toml"
     bad.write_text("[interface]\nratios = [0.8]\nbeads = 'many'\n")
     with pytest.raises(ValueError, match="key 'beads' must be int"):
@@ -106,7 +99,7 @@ def _check_fig2(out, stem, labels):
 
 
 def test_fig2a_quick(tmp_path, capsys):
-    assert _load("fig2a").main(["--quick", "--out", str(tmp_path)]) == 0
+    assert registry.run("fig2a", ["--quick", "--out", str(tmp_path)]) == 0
     assert "layers-eps0.1" in capsys.readouterr().out
     record = _check_fig2(tmp_path, "fig2a-quick", ["layers-eps0.1", "rows-eps0.1"])
     for case in record["cases"]:
@@ -117,7 +110,7 @@ def test_fig2a_quick(tmp_path, capsys):
 
 
 def test_fig2c_quick(tmp_path):
-    assert _load("fig2c").main(["--quick", "--out", str(tmp_path)]) == 0
+    assert registry.run("fig2c", ["--quick", "--out", str(tmp_path)]) == 0
     record = _check_fig2(tmp_path, "fig2c-quick", ["jammed-P1e-06"])
     case = record["cases"][0]
     assert 0.8 < case["parameters"]["phi"] < 0.87  # a marginal packing near φ_J
@@ -126,7 +119,7 @@ def test_fig2c_quick(tmp_path):
 
 @pytest.mark.slow
 def test_fig2b_quick(tmp_path):
-    assert _load("fig2b").main(["--quick", "--out", str(tmp_path)]) == 0
+    assert registry.run("fig2b", ["--quick", "--out", str(tmp_path)]) == 0
     _check_fig2(tmp_path, "fig2b-quick", ["layers-eps0.4", "rows-eps0.4"])
 
 
@@ -134,7 +127,7 @@ def test_fig2b_quick(tmp_path):
 def test_fig2a_inset_quick(tmp_path):
     import math
 
-    assert _load("fig2a_inset").main(["--quick", "--out", str(tmp_path)]) == 0
+    assert registry.run("fig2a_inset", ["--quick", "--out", str(tmp_path)]) == 0
     record = json.loads((tmp_path / "fig2a_inset-quick.json").read_text())
     assert (tmp_path / "fig2a_inset-quick.png").stat().st_size > 10_000
     for row in record["rows"]:
@@ -152,9 +145,9 @@ def test_fig2a_inset_quick(tmp_path):
     ("seeds = 0", "key 'seeds'"),
 ])
 def test_fig2_parameter_errors_name_the_key(tmp_path, text, message):
-    from openmm_granular import figure2
+    from openmm_granular.paper import figure2
 
-    base = (PROTOCOLS / "fig2a.toml").read_text().split("[quick]")[0]
+    base = registry.config_path("fig2a").read_text().split("[quick]")[0]
     key = text.split(" = ")[0]
     lines = [ln for ln in base.splitlines() if not ln.startswith(key + " ")]
     bad = tmp_path / "bad.toml"
@@ -165,7 +158,7 @@ def test_fig2_parameter_errors_name_the_key(tmp_path, text, message):
 
 def test_fig3_impact_speed_injects_the_asked_energy():
     import openmm_granular as g
-    from openmm_granular.figure3 import impact_speed_for, injected_energy
+    from openmm_granular.engine.impulse import impact_speed_for, injected_energy
 
     p = g.hexagonal(20, 4, mass_disorder=0.2, seed=1, periodic_x=True)
     bins = g.Bins.covering(p, 1.0)
@@ -178,20 +171,20 @@ def test_fig3_impact_speed_injects_the_asked_energy():
 def test_fig3_refuses_unresolvable_wavenumbers_before_jamming(tmp_path):
     """n_max = 24 at the quick size (N = 256, aspect 4: L_x ≈ 31 σ) is refused at once."""
     config = tmp_path / "fig3.toml"
-    config.write_text((PROTOCOLS / "fig3.toml").read_text().replace(
+    config.write_text(registry.config_path("fluid_state").read_text().replace(
         "[quick]", "[quick]\nn_max = 24", 1).replace("\nn_max = 8", "", 1))
     start = time.time()
     with pytest.raises(ValueError, match=r"fig3.toml: key n_max = 24 is beyond the bins' "
                                          r"Nyquist limit .* n = 256 .* n_max <= 16"):
-        _load("fluid_state").main(["--quick", "--config", str(config), "--out", str(tmp_path)])
-    assert time.time() - start < 10 and not (tmp_path / "packings").exists()
+        registry.run("fluid_state", ["--quick", "--config", str(config), "--out", str(tmp_path)])
+    assert time.time() - start < 10 and not (tmp_path / "store").exists()
 
 
 @pytest.mark.slow
 def test_fluid_state_quick(tmp_path):
     import math
 
-    assert _load("fluid_state").main(["--quick", "--out", str(tmp_path)]) == 0
+    assert registry.run("fluid_state", ["--quick", "--out", str(tmp_path)]) == 0
     record = json.loads((tmp_path / "fluid_state-quick.json").read_text())
     assert (tmp_path / "fluid_state-quick.png").stat().st_size > 10_000
     assert record["E_PC"] > 0 and len(record["fragile"]) == 3
@@ -209,5 +202,5 @@ def test_fluid_state_quick(tmp_path):
     assert measured["contact_pressure_exponent"]["value"] == pytest.approx(0.6, abs=0.05)
     assert measured["pressure_exponent"]["value"] > measured["contact_pressure_exponent"]["value"]
     # the fig3 panels reuse the study's run files
-    assert _load("fig3b").main(["--quick", "--out", str(tmp_path)]) == 0
+    assert registry.run("fig3b", ["--quick", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "fig3b-quick.png").stat().st_size > 10_000

@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from openmm_granular import cli, protocol
-from openmm_granular.claims import claims_of
-from openmm_granular.report import write_report
+from openmm_granular import cli
+
+from openmm_granular.paper.claims import claims_of
+from openmm_granular.paper.report import write_report
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -192,53 +193,88 @@ def test_render_draws_a_run_and_animates_it(tmp_path, capsys):
 
 
 _STUB = '''
-import json, sys
 from pathlib import Path
-from openmm_granular import protocol
+from openmm_granular.paper import protocol
 
-def main(argv):
+def main(name, argv):
     out = Path(argv[argv.index("--out") + 1])
-    config = Path(argv[argv.index("--config") + 1]).read_text()
+    config = Path(argv[argv.index("--config") + 1])
     out.mkdir(parents=True, exist_ok=True)
-    stem = protocol.output_name("{name}", "--quick" in argv)
-    protocol.write_summary(out / f"{{stem}}.json", dict(protocol="stub_{name}", config=config,
-                                                       parameters=dict(n=1)))
+    stem = protocol.output_name(name, "--quick" in argv)
+    protocol.write_summary(out / f"{stem}.json", dict(protocol=name, quick="--quick" in argv,
+                                                      parameters=dict(n=1), text=config.read_text()),
+                           config=config, module=__name__)
     return 0
 '''
 
 
-def test_reproduce_runs_groups_side_by_side_and_applies_the_platform(tmp_path):
-    """The orchestration alone, on stub protocols: workers, platform, skip when done."""
-    from openmm_granular.reproduce import reproduce
+def _stubs(tmp_path, monkeypatch):
+    """Two stub protocols (modules on sys.path, parameter files of their own)."""
+    from openmm_granular.paper.registry import Protocol
 
-    scripts = tmp_path / "protocols"
-    scripts.mkdir()
-    for name, config in (("fig2a", "fig2a.toml"), ("chain_1d", "chain_1d.toml")):
-        (scripts / f"{name}.py").write_text(_STUB.format(name=name))
-        (scripts / config).write_text('[run]\nplatform = "CPU"   # a comment\n')
+    import os
+
+    monkeypatch.syspath_prepend(str(tmp_path))  # here, and in Dask's worker processes:
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(
+        [str(tmp_path)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
+    protocols = []
+    for name in ("fig2a", "chain_1d"):
+        (tmp_path / f"stub_{name}.py").write_text(_STUB)
+        config = tmp_path / f"{name}.toml"
+        config.write_text('[run]\nplatform = "CPU"   # a comment\n')
+        protocols.append(Protocol(name, "", "a stub", str(config), name, f"stub_{name}"))
+    return protocols
+
+
+def test_reproduce_runs_groups_side_by_side_and_applies_the_platform(tmp_path, monkeypatch):
+    """The orchestration alone, on stub protocols: workers, platform, skip when done."""
+    from openmm_granular.paper.reproduce import reproduce
+
+    stubs = _stubs(tmp_path, monkeypatch)
     out = tmp_path / "out"
-    result = reproduce(out, only="fig2a,chain_1d", platform="Reference", workers=2,
-                       folder=scripts)
+    result = reproduce(out, platform="Reference", workers=2, protocols=stubs)
     assert sorted(result["ran"]) == ["chain_1d", "fig2a"] and result["skipped"] == []
     summary = json.loads((out / "fig2a" / "fig2a-quick.json").read_text())
-    assert 'platform = "Reference"   # a comment' in summary["config"]
-    again = reproduce(out, only=["fig2a", "chain_1d"], folder=scripts)
+    assert 'platform = "Reference"   # a comment' in summary["text"]
+    again = reproduce(out, protocols=stubs)
     assert again["ran"] == [] and sorted(again["skipped"]) == ["chain_1d", "fig2a"]
-    # a summary made by other code (an older package) is made again, the other kept
+    # a summary whose key is not today's (made by other code, say) is made again
     path = out / "fig2a" / "fig2a-quick.json"
     summary = json.loads(path.read_text())
-    assert summary["code"] == protocol.code_fingerprint()
-    path.write_text(json.dumps(dict(summary, code="older")))
-    again = reproduce(out, only=["fig2a", "chain_1d"], folder=scripts)
+    path.write_text(json.dumps(dict(summary, key="older")))
+    again = reproduce(out, protocols=stubs)
     assert again["ran"] == ["fig2a"] and again["skipped"] == ["chain_1d"]
-    assert json.loads(path.read_text())["code"] == protocol.code_fingerprint()
-    with pytest.raises(FileNotFoundError, match="no protocol scripts"):
-        reproduce(out, folder=tmp_path / "nowhere")
+    assert json.loads(path.read_text())["key"] == summary["key"]
     # a running scheduler's workers: the same code path as the local cluster
     from distributed import LocalCluster
 
     with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
-        result = reproduce(tmp_path / "remote", only="fig2a", folder=scripts,
+        result = reproduce(tmp_path / "remote", protocols=stubs[:1],
                            scheduler=cluster.scheduler_address)
     assert result["ran"] == ["fig2a"]
     assert (tmp_path / "remote" / "fig2a" / "fig2a-quick.json").exists()
+
+
+def test_a_changed_parameter_or_protocol_module_remakes_that_summary_only(tmp_path,
+                                                                         monkeypatch, capsys):
+    """Edit one output folder's parameter file, then one protocol's module: each time that
+    protocol runs again (the log says what changed) and the other is reused."""
+    from openmm_granular.paper.reproduce import reproduce
+
+    stubs = _stubs(tmp_path, monkeypatch)
+    out = tmp_path / "out"
+    assert sorted(reproduce(out, protocols=stubs)["ran"]) == ["chain_1d", "fig2a"]
+    config = out / "chain_1d" / "chain_1d.toml"
+    config.write_text(config.read_text() + "ratios = [0.8, 1.25, 2.0]\n")
+    capsys.readouterr()
+    result = reproduce(out, protocols=stubs)
+    assert result["ran"] == ["chain_1d"] and result["skipped"] == ["fig2a"]
+    assert "chain_1d: its summary was made from other params.config" in capsys.readouterr().err
+    assert "2.0" in json.loads((out / "chain_1d" / "chain_1d-quick.json").read_text())["text"]
+    # the folder's edited file is kept (not overwritten by the protocol's own)
+    assert "2.0" in config.read_text()
+    module = tmp_path / "stub_fig2a.py"
+    module.write_text(module.read_text() + "\n# a change to the protocol's code\n")
+    result = reproduce(out, protocols=stubs)
+    assert result["ran"] == ["fig2a"] and result["skipped"] == ["chain_1d"]
+    assert "fig2a: its summary was made from other code" in capsys.readouterr().err

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.observables import stress_tensor
-from openmm_granular.runfile import MemoryWriter
-from openmm_granular.simulation import read_state
+from openmm_granular.engine.observables import stress_tensor
+from openmm_granular.engine.runfile import MemoryWriter
+from openmm_granular.engine.simulation import read_state
 
 
 def _moving_simulation(packing, steps=300, seed=0, platform="Reference"):
@@ -200,7 +200,7 @@ def test_xarray_view_of_a_run(tmp_path):
 def test_current_densities_match_the_definition():
     """j_α(k) = N^{-1/2} Σ_i v_iα e^{i k x_i}: the compiled recurrence for k_n = n k_1 and
     the general path both equal the sum written out."""
-    from openmm_granular.observables import current_densities, wavenumbers
+    from openmm_granular.engine.observables import current_densities, wavenumbers
 
     rng = np.random.default_rng(4)
     x = rng.uniform(-30.0, 230.0, (3000, 2))  # unwrapped beyond the box too

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.lattices import LAYER_SPACING
+from openmm_granular.engine.lattices import LAYER_SPACING
 
 
 @pytest.fixture(scope="module")

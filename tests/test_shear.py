@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.jamming import jammed
-from openmm_granular.shear import (load_square_strain, save_square_strain, sheared_contacts,
-                                  square_strain, step_strain)
-from openmm_granular.theory import lattice_frequencies
+from openmm_granular.engine.jamming import jammed
+from openmm_granular.analysis.shear import square_modulus, step_modulus
+from openmm_granular.engine.strain import (load_strain, save_strain, sheared_contacts,
+                                           square_strain, step_strain)
+from openmm_granular.analysis.theory import lattice_frequencies
 
 
 @pytest.mark.parametrize("orientation", ["layers", "rows"])
@@ -16,7 +17,8 @@ def test_compressed_lattice_at_rest_has_the_modulus_of_its_transverse_sound(orie
     p = g.hexagonal(20 if orientation == "layers" else 12, 12, orientation=orientation,
                     periodic_x=True, compression=0.01)
     simulation = g.make_simulation(p, dt=0.05, platform="Reference")
-    result = step_strain(simulation, p, 1e-3, before=20, after=20, interval=10, blocks=2)
+    result = step_modulus(step_strain(simulation, p, 1e-3, before=20, after=20, interval=10),
+                          blocks=2)
     k = np.array([1e-3])
     c_t = lattice_frequencies(k, compression=0.01, orientation=orientation)[1][0] / k[0]
     density = p.n / (p.box[0] * p.box[1])
@@ -43,12 +45,12 @@ def test_jammed_solid_keeps_a_shear_modulus_and_a_gas_does_not():
     v = 1e-3 * rng.standard_normal((solid.n, 2))
     g.set_velocities(simulation, v - v.mean(axis=0))
     simulation.step(2000)
-    G = step_strain(simulation, solid, 0.005, before=5000, after=5000, interval=100,
-                    settle=1000)
+    G = step_modulus(step_strain(simulation, solid, 0.005, before=5000, after=5000,
+                                 interval=100, settle=1000))
     assert G.modulus > 5 * G.error > 0  # measured 0.173 ± 0.003 K/σ²
 
-    _assert_gas_has_no_modulus(rng, lambda simulation, gas: step_strain(
-        simulation, gas, 0.01, before=20000, after=20000, interval=100, settle=2000))
+    _assert_gas_has_no_modulus(rng, lambda simulation, gas: step_modulus(step_strain(
+        simulation, gas, 0.01, before=20000, after=20000, interval=100, settle=2000)))
 
 
 def test_step_strain_errors():
@@ -87,16 +89,16 @@ def test_square_wave_strain_tells_a_solid_from_a_gas():
     simulation = g.make_simulation(solid, dt=0.01, platform="CPU", max_overlap=0.2)
     v = 1e-3 * rng.standard_normal((solid.n, 2))
     g.set_velocities(simulation, v - v.mean(axis=0))
-    G = square_strain(simulation, solid, 1e-3, half_period=1000, cycles=3, interval=50,
-                      settle=200)
+    G = square_modulus(square_strain(simulation, solid, 1e-3, half_period=1000, cycles=3,
+                                     interval=50, settle=200))
     assert G.switches == 6 and G.relaxation.shape == G.relaxation_time.shape == (20,)
     assert G.time.shape == G.stress.shape == G.strain.shape == (7 * 20,)
     np.testing.assert_allclose(np.unique(G.strain), [0.0, 1e-3])
     assert G.modulus > 5 * G.error > 0
     assert G.affine > 0  # the instantaneous response of a solid resists the shear
 
-    _assert_gas_has_no_modulus(rng, lambda simulation, gas: square_strain(
-        simulation, gas, 0.01, half_period=1000, cycles=6, interval=50, settle=200))
+    _assert_gas_has_no_modulus(rng, lambda simulation, gas: square_modulus(square_strain(
+        simulation, gas, 0.01, half_period=1000, cycles=6, interval=50, settle=200)))
 
 
 def test_square_wave_strain_errors():
@@ -115,10 +117,13 @@ def test_square_wave_strain_errors():
 def test_square_wave_strain_file_round_trip(tmp_path):
     p = g.hexagonal(10, 6, periodic_x=True, compression=0.01)
     simulation = g.make_simulation(p, dt=0.05, platform="Reference")
-    result = square_strain(simulation, p, 1e-3, half_period=10, cycles=2, interval=5)
-    path = save_square_strain(result, tmp_path / "s.h5", state="abc", gamma=1e-3)
-    again = load_square_strain(path, state="abc", gamma=1e-3)
-    assert again.modulus == result.modulus and again.switches == result.switches == 4
-    np.testing.assert_array_equal(again.relaxation, result.relaxation)
-    assert load_square_strain(path, state="abd", gamma=1e-3) is None
-    assert load_square_strain(tmp_path / "absent.h5", state="abc") is None
+    record = square_strain(simulation, p, 1e-3, half_period=10, cycles=2, interval=5)
+    path = save_strain(record, tmp_path / "s.h5", state="abc", gamma=1e-3)
+    again = load_strain(path, state="abc", gamma=1e-3)
+    result, other = square_modulus(record), square_modulus(again)
+    assert other.modulus == result.modulus and other.switches == result.switches == 4
+    np.testing.assert_array_equal(other.relaxation, result.relaxation)
+    assert load_strain(path, state="abd", gamma=1e-3) is None
+    assert load_strain(tmp_path / "absent.h5", state="abc") is None
+    with pytest.raises(ValueError, match="step_modulus needs a step strain"):
+        step_modulus(record)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from openmm_granular.spectra import (autocorrelation, fit_peak, longitudinal, power_spectrum,
+from openmm_granular.analysis.spectra import (autocorrelation, fit_peak, longitudinal, power_spectrum,
                                      transverse)
 
 
@@ -73,20 +73,20 @@ def test_in_2d_the_transverse_current_is_j_y_alone():
 
 
 def test_no_sound_speed_without_propagating_peaks():
-    from openmm_granular.spectra import Dispersion, sound_speed
+    from openmm_granular.analysis.spectra import Dispersion, sound_speed
 
     none = Dispersion(np.array([0.1, 0.2]), np.array([0.0, 0.0]), np.ones(2), np.ones(2),
                       np.ones(2), np.array([False, False]), 0.01)
     with pytest.raises(ValueError, match="0 propagating peaks"):
         sound_speed(none)
-    from openmm_granular.spectra import half_width_exponent
+    from openmm_granular.analysis.spectra import half_width_exponent
 
     with pytest.raises(ValueError, match="0 propagating peaks with resolved widths"):
         half_width_exponent(none)
 
 
 def test_selecting_wavenumbers_the_stream_holds():
-    from openmm_granular.spectra import select_k
+    from openmm_granular.analysis.spectra import select_k
 
     k = 2 * np.pi * np.arange(1, 5) / 20.0
     j = np.arange(3 * 4 * 2).reshape(3, 4, 2).astype(complex)
@@ -115,10 +115,10 @@ def test_compressed_lattice_phonons_match_lattice_dynamics(orientation):
     lattice dynamics (stress term included) on both branches and orientations.
     """
     import openmm_granular as g
-    from openmm_granular.reporters import CurrentDensityReporter
-    from openmm_granular.runfile import MemoryWriter
-    from openmm_granular.spectra import dispersion, sound_speed
-    from openmm_granular.theory import lattice_frequencies
+    from openmm_granular.engine.reporters import CurrentDensityReporter
+    from openmm_granular.engine.runfile import MemoryWriter
+    from openmm_granular.analysis.spectra import dispersion, sound_speed
+    from openmm_granular.analysis.theory import lattice_frequencies
 
     compression = 0.01
     p = g.hexagonal(40 if orientation == "layers" else 36, 8, orientation=orientation,
@@ -166,7 +166,7 @@ def test_peak_width_does_not_depend_on_the_spectrum_noise():
 
 
 def test_half_width_exponent_says_which_reference_it_favours():
-    from openmm_granular.spectra import Dispersion, half_width_exponent
+    from openmm_granular.analysis.spectra import Dispersion, half_width_exponent
 
     k = np.linspace(0.1, 1.0, 10)
     rng = np.random.default_rng(2)
@@ -183,7 +183,7 @@ def test_half_width_exponent_says_which_reference_it_favours():
 
 
 def test_half_width_exponent_carries_the_fit_range_systematic():
-    from openmm_granular.spectra import Dispersion, half_width_exponent
+    from openmm_granular.analysis.spectra import Dispersion, half_width_exponent
 
     k = np.linspace(0.1, 1.2, 12)  # Γ ∝ k^1.8 below k = 0.6, k^1.4 above (continuous)
     gamma = np.where(k < 0.6, k**1.8, 0.6**0.4 * k**1.4)

@@ -2,6 +2,7 @@
 
 import csv
 import os
+from pathlib import Path
 import signal
 import threading
 import time
@@ -9,12 +10,13 @@ import time
 import numpy as np
 import pytest
 
-from openmm_granular.attenuation import analyse, profile_of_run
-from openmm_granular.fits import fit_exponential, fit_power_law
-from openmm_granular.lattices import grain_spacing
-from openmm_granular.runfile import load_run
-from openmm_granular.sweep import load_spec, run_task, scaling, sweep, tasks
-from openmm_granular.theory import PRESSURE_ENERGY_EXPONENT
+from openmm_granular.analysis.attenuation import analyse, profile_of_run
+from openmm_granular.analysis.fits import fit_exponential, fit_power_law
+from openmm_granular.engine.lattices import grain_spacing
+from openmm_granular.engine.runfile import load_run
+from openmm_granular.workflow.scaling import scaling
+from openmm_granular.workflow.sweep import load_spec, run_task, sweep, tasks
+from openmm_granular.analysis.theory import PRESSURE_ENERGY_EXPONENT
 
 
 def _spec(out, seeds=(0, 1), duration=60.0, nx=40):
@@ -78,7 +80,10 @@ def test_sweep_completes_matches_its_files_and_reruns_nothing(tmp_path):
         assert _same(r["amplitude_rate"], fit_exponential(prof.distance[use],
                                                           prof.amplitude[use]).value)
     assert any(np.isfinite(_number(r["exponential_rate"])) for r in index)
-    assert not list((tmp_path / "s").glob("*.partial*"))
+    assert not list((tmp_path / "s").rglob("*.partial*"))
+    # every run file is in the sweep's store, named by its label and key
+    assert all(Path(r["path"]).parent == tmp_path / "s" / "store" / "run"
+               and Path(r["path"]).name.startswith(r["label"]) for r in rows)
     with open(tmp_path / "s" / "ensemble.csv") as f:
         ensemble = list(csv.DictReader(f))
     assert [int(e["seeds"]) for e in ensemble] == [2, 2]
@@ -110,7 +115,7 @@ def test_a_worker_killed_mid_sweep_still_gives_every_run_once(tmp_path):
             spec, scheduler=cluster.scheduler_address, progress=False)))
         thread.start()
         deadline = time.time() + 60
-        while not list((tmp_path / "k").glob("*.partial.h5")) and time.time() < deadline:
+        while not list((tmp_path / "k").rglob("*.partial.h5")) and time.time() < deadline:
             time.sleep(0.1)
         time.sleep(1.0)  # a run under way in that worker
         os.kill(pids[0], signal.SIGKILL)
@@ -118,7 +123,7 @@ def test_a_worker_killed_mid_sweep_still_gives_every_run_once(tmp_path):
     rows = result["rows"]
     paths = [r["path"] for r in rows]
     assert len(rows) == 4 and len(set(paths)) == 4
-    assert sorted(paths) == sorted(str(p) for p in (tmp_path / "k").glob("*-seed*.h5")
+    assert sorted(paths) == sorted(str(p) for p in (tmp_path / "k").rglob("*-seed*.h5")
                                    if ".partial" not in p.name)
     assert all(load_run(p)["attrs"]["complete"] for p in paths)
 
@@ -126,10 +131,10 @@ def test_a_worker_killed_mid_sweep_still_gives_every_run_once(tmp_path):
 def test_a_run_in_a_worker_equals_the_same_run_here(tmp_path):
     spec = load_spec(_spec(tmp_path / "w", seeds=(3,), duration=30.0))
     rows = sweep(_spec(tmp_path / "w", seeds=(3,), duration=30.0), workers=1, progress=False)
-    params, seed, path = tasks(spec)[0]
-    here = run_task(params, seed, tmp_path / "here.h5")
+    params, seed, label = tasks(spec)[0]
+    here = run_task(params, seed, label, tmp_path / "here")
     assert here["status"] == "ran"
-    a, b = load_run(rows[0]["path"]), load_run(tmp_path / "here.h5")
+    a, b = load_run(rows[0]["path"]), load_run(here["path"])
     np.testing.assert_array_equal(a["bins"]["vx"], b["bins"]["vx"])
     np.testing.assert_array_equal(a["thermo"]["total"], b["thermo"]["total"])
 
@@ -208,11 +213,11 @@ def _fluid_spec(out, seeds=(0, 1), duration=400.0, energies=(0.2, 0.5, 1.0)):
 @pytest.mark.filterwarnings("ignore:largest overlap")
 def test_fluid_sweep_rows_match_their_files_and_the_ensemble_averages_them(tmp_path):
     """N = 64 jammed packings, 2 seeds × 3 energies on 2 workers, then a rerun (~25 s)."""
-    from openmm_granular.figure3 import injected_energy
-    from openmm_granular.fluid import analyse as fluid_analyse
-    from openmm_granular.impulse import Bins
-    from openmm_granular.integrators import default_timestep
-    from openmm_granular.jamming import jammed
+    from openmm_granular.engine.impulse import injected_energy
+    from openmm_granular.analysis.fluid import analyse as fluid_analyse
+    from openmm_granular.engine.impulse import Bins
+    from openmm_granular.engine.integrators import default_timestep
+    from openmm_granular.engine.jamming import jammed
 
     out = tmp_path / "f"
     rows = sweep(_fluid_spec(out), workers=2, progress=False)
@@ -295,9 +300,9 @@ def test_fluid_sweep_rows_match_their_files_and_the_ensemble_averages_them(tmp_p
     assert float(exponents["contact_pressure"]["exponent"]) == pytest.approx(
         PRESSURE_ENERGY_EXPONENT, abs=0.05)
     assert float(exponents["temperature"]["exponent"]) == pytest.approx(1.0, abs=0.1)
-    assert not list(out.glob("*.partial*")) and not list(out.glob("packings/*.partial*"))
+    assert not list(out.rglob("*.partial*"))
     # a rerun recomputes nothing: every run reused, no file (run or packing) rewritten
-    files = sorted(out.glob("*.h5")) + sorted(out.glob("packings/*.h5"))
+    files = sorted(out.glob("store/run/*.h5")) + sorted(out.glob("store/packing/*.h5"))
     assert len(files) == 6 + 4  # 2 seeds × (fragile, compressed) packings
     before = {f: os.stat(f).st_mtime_ns for f in files}
     again = sweep(_fluid_spec(out), workers=2, progress=False)
@@ -313,11 +318,13 @@ class _Stop(Exception):
 @pytest.mark.filterwarnings("ignore:largest overlap")
 def test_an_interrupted_fluid_task_resumes_and_a_stale_partial_is_not_kept(tmp_path,
                                                                             monkeypatch):
-    from openmm_granular import reporters
-    from openmm_granular import run as run_module
-    from openmm_granular.run import checkpoint_path
+    from openmm_granular.engine import reporters
+    from openmm_granular.engine import run as run_module
+    from openmm_granular.engine.run import checkpoint_path
 
-    def interrupted(params, path):
+    store = tmp_path / "r" / "store"
+
+    def interrupted(params, label):
         """Run a task until its second checkpoint, then stop it as a crash would."""
         original = reporters.CheckpointReporter.report
         calls = []
@@ -331,33 +338,36 @@ def test_an_interrupted_fluid_task_resumes_and_a_stale_partial_is_not_kept(tmp_p
         with monkeypatch.context() as m:
             m.setattr(reporters.CheckpointReporter, "report", report)
             with pytest.raises(_Stop):
-                run_task(params, 0, path)
-        partial = path.with_name(path.stem + ".partial.h5")
-        assert partial.exists() and checkpoint_path(partial).exists() and not path.exists()
+                run_task(params, 0, label, store)
+        partial, = [p for p in store.glob("run/*.partial.h5") if p not in before]
+        assert checkpoint_path(partial).exists()
+        assert not list(store.glob("run/*-seed0-*[0-9a-f].h5"))  # nothing published
         assert not load_run(partial)["attrs"].get("complete")
+        before.add(partial)
+        return partial
 
     spec = load_spec(_fluid_spec(tmp_path / "r", seeds=(0,), duration=120.0, energies=[1.0]))
-    (params, seed, path), = tasks(spec)
-    interrupted(params, path)
+    (params, seed, label), = tasks(spec)
+    before = set()
+    partial = interrupted(params, label)
     with monkeypatch.context() as m:  # a resume continues the file: no fresh run
         m.setattr(run_module, "run_impulse", lambda *a, **k: pytest.fail("ran afresh"))
-        row = run_task(params, seed, path)
+        row = run_task(params, seed, label, store)
     assert row["status"] == "resumed"
-    data = load_run(path)
+    data = load_run(row["path"])
     assert data["attrs"]["complete"]
     steps, interval = data["parameters"]["steps"], data["parameters"]["interval"]
     np.testing.assert_array_equal(data["bins"]["step"], np.arange(0, steps + 1, interval))
-    assert not path.with_name(path.stem + ".partial.h5").exists()
-    assert not checkpoint_path(path.with_name(path.stem + ".partial.h5")).exists()
+    assert not partial.exists() and not checkpoint_path(partial).exists()
 
-    # an interrupted partial file of other parameters (here a shorter run) is not passed
-    # off as this task's run: resumed, found different, run again
-    path.unlink()
-    shorter = dict(params, duration=80.0)
-    interrupted(shorter, path)
-    row = run_task(params, seed, path)
+    # an interrupted partial file of other parameters (here a shorter run) has another key,
+    # so it is never passed off as this task's run: the task runs afresh
+    Path(row["path"]).unlink()
+    stale = interrupted(dict(params, duration=80.0), label)
+    row = run_task(params, seed, label, store)
     assert row["status"] == "ran"
-    assert load_run(path)["parameters"]["steps"] == steps
+    assert load_run(row["path"])["parameters"]["steps"] == steps
+    assert stale.exists()  # left as it was, for a resume of its own spec
 
 
 def test_bad_fluid_specs_name_the_key(tmp_path):
@@ -420,19 +430,21 @@ def test_bad_fluid_specs_name_the_key(tmp_path):
 def test_a_packing_that_cannot_be_made_is_a_failed_row_not_a_failed_sweep(tmp_path, monkeypatch):
     """A JammingError is deterministic (a retry fails again): the task returns a row with
     status "failed", the reason and NaN numbers, and the ensemble averages the rest."""
-    from openmm_granular import sweep as sw
-    from openmm_granular.jamming import JammingError
+    from openmm_granular.workflow import sweep as sw
+    from openmm_granular.engine.jamming import JammingError
 
     def refuse(*args, **kwargs):
         raise JammingError("FIRE did not reach max|F| < 1e-08 in 10 steps", {})
 
-    monkeypatch.setattr(sw, "_jammed", refuse)
+    from openmm_granular.workflow import tasks as tk
+
+    monkeypatch.setattr(tk, "jammed_packing", refuse)
     params = dict(task="impulse", packing="jammed", n=64, pressure=1e-3, impact_speed=0.01,
                   duration=5.0)
-    row = sw.run_task(params, 3, tmp_path / "run-3.h5")
+    row = sw.run_task(params, 3, "run-3", tmp_path / "store")
     assert row["status"] == "failed" and "JammingError" in row["note"]
-    assert row["seed"] == 3 and row["path"] == str(tmp_path / "run-3.h5")
-    assert not (tmp_path / "run-3.h5").exists()
+    assert row["seed"] == 3 and row["path"] == "" and row["label"] == "run-3"
+    assert not list(tmp_path.rglob("*.h5"))
     assert all(np.isnan(row[q]) for q in sw.QUANTITIES["impulse"])
     good = dict(row, status="ran", seed=4, amplitude_rate=0.02)
     better = dict(row, status="ran", seed=5, amplitude_rate=0.04)

@@ -16,7 +16,7 @@ files under ``<out>/runs`` (reused when complete, so the four reuse one another'
    the disintegration time on (:func:`~openmm_granular.fluid.disintegration_time`);
    pressure and granular temperature (block averages), the current spectra and their
    peaks (:func:`~openmm_granular.fluid.analyse`), and a square-wave strain from the
-   last state (:func:`~openmm_granular.shear.square_strain`: the strain switched
+   last state (:func:`~openmm_granular.engine.strain.square_strain`: the strain switched
    0, γ, 0, … ``shear_cycles`` times, ``shear_half_period`` τ at each; a lock-in version
    of the step strain, since one step's jump γG drowns in a hot state's σ_xy noise: on
    the N = 256 quick state one step of γ = 1e-3 gave G = 0.09 ± 0.24).  The compressed
@@ -38,36 +38,34 @@ Reduced units throughout: σ, m, K, τ; energies in K, pressures and moduli in K
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from ..analysis.fits import fit_power_law, usable_errors
+from ..analysis.fluid import analyse
+from ..analysis.shear import square_modulus
+from ..analysis.spectra import HALF_WIDTH_EXPONENTS, longitudinal, power_spectrum
+from ..analysis.theory import PRESSURE_ENERGY_EXPONENT, SOUND_ENERGY_EXPONENT
+from ..engine.impulse import Bins, impact_speed_for
+from ..engine.simulation import make_simulation, set_velocities
+from ..engine.strain import square_strain
+from ..engine.system import platform_name
+from ..workflow.products import jammed_packing, run_file, strain_record
+from ..workflow.store import Store, say
+from ..workflow.tasks import BIN_WIDTH, check_wavenumbers, compressed_energy, fluid_spec
 from . import protocol
-from .claims import FIG3_RESOLUTION
+from .claims import FIG3_RESOLUTION, verdict
 from .figures import pyplot, save
-from .fits import fit_power_law, usable_errors
-from .fluid import analyse, remove_drift
-from .impulse import Bins, impulse_velocities
-from .integrators import default_timestep
-from .jamming import jammed
-from .run import complete_run, run_impulse
-from .runfile import load_run
-from .shear import load_square_strain, save_square_strain, square_strain
-from .simulation import make_simulation, set_velocities
-from .spectra import HALF_WIDTH_EXPONENTS, longitudinal, power_spectrum
-from .study import verdict
-from .theory import PRESSURE_ENERGY_EXPONENT, SOUND_ENERGY_EXPONENT
 
-__all__ = ["KEYS", "REUSE_KEYS", "injected_energy", "impact_speed_for", "compressed_energy",
-           "run_settings", "study", "main"]
+__all__ = ["KEYS", "study", "main"]
 
 #: Keys (and types) of the ``[run]`` table of ``fig3.toml``.
 KEYS = dict(n=int, aspect=float, fragile_pressure=float, compressed_pressure=float, seed=int,
             energy_factors=list, duration=float, timestep_divisor=float, interval=int,
             current_interval=int, n_max=int, segment=int, k_max=float, platform=str,
-            cache=str, shear_strain=float, rest_shear_strain=float, shear_half_period=float,
+            shear_strain=float, rest_shear_strain=float, shear_half_period=float,
             shear_cycles=int, shear_interval=int, max_overlap=float,
             fragile_force_tolerance=float)
 
@@ -85,145 +83,41 @@ CLAIMS = dict(
 )
 
 
-def injected_energy(packing, impact_speed, bins):
-    """E_SW: the kinetic energy of the impulse after the boost to the centre-of-mass frame, K."""
-    v = remove_drift(impulse_velocities(packing, impact_speed, bins=bins), packing.masses)
-    return float(0.5 * np.sum(packing.masses[:, None] * v**2))
-
-
-def impact_speed_for(packing, energy, bins):
-    """U_p that injects ``energy`` (K) into bin 0: E = ½ M_0 U_p² (1 - M_0/M)."""
-    hit = bins.index(packing.positions[:, 0]) == 0
-    m0, m = float(packing.masses[hit].sum()), float(packing.masses.sum())
-    if not energy > 0:
-        raise ValueError(f"energy={energy!r} must be > 0 (in K)")
-    return float(np.sqrt(2.0 * energy / (m0 * (1.0 - m0 / m))))
-
-
-def compressed_energy(packing):
-    """E_PC: the potential energy of a (compressed) jammed packing, in K."""
-    return float(packing.params["energy_per_grain"] * packing.n)
-
-
-#: The run parameters a fluctuating-state run file must match to be reused.
-REUSE_KEYS = ("impact_speed", "steps", "dt", "n_max", "current_interval", "platform",
-              "remove_drift")
-
-
-#: Width of the bins of the fluctuating state's analysis, in σ.
-BIN_WIDTH = 1.0
-#: Packing fraction below every jammed state of the 1:1.4 disks (φ_J ≈ 0.84; N = 4000 gave
-#: 0.8446 at P = 1e-6): it bounds the widest box a packing of n grains can have.
-LOOSEST_JAMMED_FRACTION = 0.75
-
-
-def check_wavenumbers(n, aspect, n_max):
-    """Refuse an ``n_max`` that no jammed box of n grains can resolve, before any jamming.
-
-    The currents j(k), k = 2πn/L_x, are limited by the Nyquist wavenumber π/σ of the
-    1 σ bins (:class:`~openmm_granular.reporters.CurrentDensityReporter`): n_max ≤ L_x/2.
-    L_x is known only after jamming, but n disks of diameters 1:1.4 (mean 1) at aspect
-    L_x/L_y and packing fraction φ > 0.75 have L_x² < aspect n a / 0.75, a the mean
-    disk area: an ``n_max`` beyond that bound cannot run with any seed.
-
-    Parameters
-    ----------
-    n : int
-        Grains.
-    aspect : float
-        L_x / L_y.
-    n_max : int
-        Wavenumbers asked for.
-
-    Raises
-    ------
-    ValueError
-        Naming ``n_max``, the largest that could run and the box bound.
-    """
-    small = 2.0 / (1.0 + 1.4)
-    area = np.pi / 8.0 * (small ** 2 + (1.4 * small) ** 2)
-    widest = float(np.sqrt(aspect * n * area / LOOSEST_JAMMED_FRACTION))
-    limit = int(widest // (2.0 * BIN_WIDTH))
-    if n_max > limit:
-        raise ValueError(
-            f"n_max = {n_max} is beyond the bins' Nyquist limit in every jammed box of "
-            f"n = {n} grains at aspect = {aspect:g} (L_x < {widest:.3g} σ, so k = 2πn/L_x "
-            f"needs n_max <= {limit})")
-
-
-def run_settings(packing, speed, p):
-    """The :func:`~openmm_granular.run.run_impulse` keywords of one fluctuating-state run.
-
-    dt = t_c / ``timestep_divisor`` at U_p (the first, violent collisions), enough steps
-    for ``duration``, the currents j(k) for n = 1 … ``n_max`` every ``current_interval``
-    steps, the impulse boosted to the centre-of-mass frame (the periodic box).
-
-    Parameters
-    ----------
-    packing : Packing
-        Periodic in x.
-    speed : float
-        U_p, in σ/τ.
-    p : dict
-        ``duration`` (τ), ``timestep_divisor``, ``interval``, ``n_max``,
-        ``current_interval``, ``platform``, ``max_overlap`` (δ/σ accepted at the start).
-
-    Returns
-    -------
-    dict
-        ``impact_speed``, ``dt`` (τ), ``steps``, ``interval``, ``n_max``,
-        ``current_interval``, ``platform``, ``remove_drift``, ``max_overlap``.
-    """
-    dt = float(default_timestep(speed, packing.masses) * 300.0 / p["timestep_divisor"])
-    return dict(impact_speed=float(speed), dt=dt, steps=int(np.ceil(p["duration"] / dt)),
-                interval=p["interval"], n_max=p["n_max"],
-                current_interval=p["current_interval"], platform=p["platform"],
-                remove_drift=True, max_overlap=p["max_overlap"])
-
-
 def _wrapped(packing, positions):
     """The packing with its grains at ``positions``, folded into the periodic box."""
     return replace(packing, positions=np.mod(positions, packing.box))
 
 
-def _run(label, packing, speed, p, out):
-    """One fluctuating-state run (reused when complete with the same parameters)."""
-    path = out / "runs" / f"{label}.h5"
-    settings = run_settings(packing, speed, p)
-    data = complete_run(path, packing, **{k: settings[k] for k in REUSE_KEYS})
-    if data is not None:
-        protocol.say(f"{label}: reusing {path}")
-        return data
-    path.parent.mkdir(parents=True, exist_ok=True)
-    protocol.say(f"{label}: impulse U_p = {speed:.4g}, {settings['steps']} steps of dt = "
-                 f"{settings['dt']:.4g} τ")
-    run = run_impulse(packing, output=path, overwrite=True, progress=True, **settings)
-    return load_run(run.path)
+def _run(label, packing, speed, p, store):
+    """One fluctuating-state run, from the store."""
+    run, _ = run_file(store, packing, fluid_spec(packing, speed, p), label=label,
+                      progress=True)
+    return run
 
 
-def _shear(path, packing, velocities, dt, p, gamma):
+def _shear(store, label, packing, velocities, dt, p, gamma):
     """Square-wave strain from a state (positions in ``packing``): G of that state and G(t).
 
-    Saved to ``path`` and reused when made from the same state with the same parameters
-    (the four Fig. 3 protocols share it).
+    From the store: reused when made from the same state with the same parameters (the
+    four Fig. 3 protocols share it).
     """
     interval = p["shear_interval"]
     half = interval * max(2, int(round(p["shear_half_period"] / (dt * interval))))
     velocities = np.asarray(velocities, float)
-    state = hashlib.sha1(b"".join(np.ascontiguousarray(q, float).tobytes() for q in (
-        packing.positions, velocities, packing.masses, packing.radii))).hexdigest()
-    key = dict(state=state, gamma=float(gamma), half_period=half, cycles=p["shear_cycles"],
-               interval=interval, dt=float(dt), platform=p["platform"])
-    result = load_square_strain(path, **key)
-    if result is None:
-        protocol.say(f"{path.stem}: square-wave strain γ = {gamma:g}, "
-                     f"{2 * p['shear_cycles'] + 1} × {half} steps")
+
+    def make():
+        say(f"{label}: square-wave strain γ = {gamma:g}, {2 * p['shear_cycles'] + 1} × "
+            f"{half} steps")
         simulation = make_simulation(packing, dt=dt, platform=p["platform"], max_overlap=1.0)
         set_velocities(simulation, velocities)
-        result = square_strain(simulation, packing, gamma, half_period=half,
-                               cycles=p["shear_cycles"], interval=interval, settle=half // 5)
-        save_square_strain(result, path, **key)
-    return result
+        return square_strain(simulation, packing, gamma, half_period=half,
+                             cycles=p["shear_cycles"], interval=interval, settle=half // 5)
+
+    return square_modulus(strain_record(store, make, label=label,
+                         state=(packing.positions, velocities, packing.masses, packing.radii),
+                         params=dict(gamma=float(gamma), half_period=half,
+                                     cycles=p["shear_cycles"], interval=interval,
+                                     dt=float(dt), platform=platform_name(p["platform"]))))
 
 
 def _shear_record(shear):
@@ -235,12 +129,12 @@ def _shear_record(shear):
                                 error=shear.relaxation_error))
 
 
-def _state(label, packing, energy, bins, p, out):
+def _state(label, packing, energy, bins, p, store):
     """Run, analyse and shear one state; a JSON-ready record and the analysis."""
     speed = impact_speed_for(packing, energy, bins)
-    data = _run(label, packing, speed, p, out)
+    data = _run(label, packing, speed, p, store)
     result = analyse(data, segment=p["segment"], k_max=p["k_max"])
-    shear = _shear(out / "runs" / f"{label}-shear.h5",
+    shear = _shear(store, f"{label}-shear",
                    _wrapped(data["packing"], data["final"]["positions"]),
                    data["final"]["velocities"], data["parameters"]["dt"], p, p["shear_strain"])
     thermo = data["thermo"]
@@ -267,29 +161,30 @@ def _state(label, packing, energy, bins, p, out):
 
 def study(p, out):
     """Every state of the Fig. 3 study; the summary dict (see the module docstring)."""
-    cache = out / p["cache"]
-    protocol.say(f"jamming N = {p['n']} at P = {p['fragile_pressure']:g} and "
-                 f"{p['compressed_pressure']:g} (cached in {cache})")
-    fragile = jammed(p["n"], p["fragile_pressure"], aspect=p["aspect"], seed=p["seed"],
-                     cache=cache, force_tolerance=p["fragile_force_tolerance"], progress=True)
+    store = Store(out / "store")
+    say(f"jamming N = {p['n']} at P = {p['fragile_pressure']:g} and "
+        f"{p['compressed_pressure']:g} (from {store.root})")
+    fragile = jammed_packing(store, p["n"], p["fragile_pressure"], aspect=p["aspect"],
+                             seed=p["seed"], force_tolerance=p["fragile_force_tolerance"],
+                             progress=True)
     # the compressed packing keeps the default 1e-6 P σ: its modulus at rest is measured
     # from stress changes γG ~ 1e-4, which residual forces of 1e-4 P σ would drown
-    compressed = jammed(p["n"], p["compressed_pressure"], aspect=p["aspect"], seed=p["seed"],
-                        cache=cache, progress=True)
+    compressed = jammed_packing(store, p["n"], p["compressed_pressure"], aspect=p["aspect"],
+                                seed=p["seed"], progress=True)
     e_pc = compressed_energy(compressed)
     bins = Bins.covering(fragile, BIN_WIDTH)
     states, analyses = [], {}
     for f in p["energy_factors"]:
-        record, data, result = _state(f"fragile-f{f:g}", fragile, f * e_pc, bins, p, out)
+        record, data, result = _state(f"fragile-f{f:g}", fragile, f * e_pc, bins, p, store)
         record["energy_factor"] = f
         states.append(record)
         analyses[record["label"]] = (data, result)
     record, data, result = _state("compressed-f1", compressed, e_pc,
-                                  Bins.covering(compressed, BIN_WIDTH), p, out)
+                                  Bins.covering(compressed, BIN_WIDTH), p, store)
     record["energy_factor"] = 1.0
     analyses[record["label"]] = (data, result)
     # the compressed solid as prepared (at rest, in force balance): its static modulus
-    solid = _shear(out / "runs" / "compressed-rest-shear.h5", compressed,
+    solid = _shear(store, "compressed-rest-shear", compressed,
                    np.zeros((compressed.n, 2)), data["parameters"]["dt"], p,
                    p["rest_shear_strain"])
     summary = dict(parameters=p, E_PC=e_pc, phi_fragile=fragile.params["phi"],
@@ -476,9 +371,9 @@ def _figure(name, summary, analyses, path):
     save(fig, path)
 
 
-def main(name, doc, config, argv=None):
-    """The command line of a Fig. 3 protocol script (they share one study)."""
-    args = protocol.parser(doc, config, "runs/fig3").parse_args(argv)
+def main(name, argv=None):
+    """The command line of a Fig. 3 protocol (they share one study and its runs)."""
+    args = protocol.parser(name).parse_args(argv)
     p = protocol.load_parameters(args.config, KEYS, table="run", quick=args.quick)
     if not p["energy_factors"] or not all(isinstance(f, (int, float)) and f > 0
                                           for f in p["energy_factors"]):
@@ -496,10 +391,10 @@ def main(name, doc, config, argv=None):
     summary, analyses = study(p, out)
     stem = protocol.output_name(name, args.quick)
     _figure(name, summary, analyses, out / f"{stem}.png")
-    from . import __version__
+    from .. import __version__
 
     summary.update(protocol=name, quick=args.quick, version=__version__)
-    protocol.write_summary(out / f"{stem}.json", summary)
+    protocol.write_summary(out / f"{stem}.json", summary, config=args.config)
     for key, value in summary["measured"].items():
         print(f"{key:>18}: {value}")
     print(f"-> {out / stem}.json, {out / stem}.png")

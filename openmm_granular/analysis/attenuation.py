@@ -26,7 +26,7 @@ import numpy as np
 from .fits import (Fit, Regimes, fit_arrival_times, fit_exponential, fit_power_law,
                    fit_regimes)
 from .fronts import arrivals, track_front, track_pulse
-from .impulse import Bins
+from ..engine.impulse import Bins
 
 __all__ = ["Profile", "Attenuation", "profile", "profile_of_run", "analyse",
            "DEFAULT_SKIP"]

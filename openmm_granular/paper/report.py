@@ -20,13 +20,11 @@ import math
 import time
 from pathlib import Path
 
+from . import registry
 from .claims import claims_of
 
 __all__ = ["collect", "describe", "write_report", "print_claims"]
 
-#: The order of the report's sections.
-ORDER = ("snapshots", "fig2a", "fig2a_inset", "fig2b", "fig2c", "chain_1d", "orientation",
-         "fig3a", "fig3b", "fig3c", "fluid_state")
 
 
 def collect(folder):
@@ -39,8 +37,9 @@ def collect(folder):
             continue
         if isinstance(summary, dict) and "protocol" in summary:
             found.append((path, summary))
-    rank = {name: i for i, name in enumerate(ORDER)}
-    return sorted(found, key=lambda q: (rank.get(q[1]["protocol"], len(ORDER)), str(q[0])))
+    order = registry.names()  # the report's sections in registry order
+    rank = {name: i for i, name in enumerate(order)}
+    return sorted(found, key=lambda q: (rank.get(q[1]["protocol"], len(order)), str(q[0])))
 
 
 def _fmt(x, digits=3):
@@ -164,7 +163,7 @@ def write_report(folder, *, title="Soliton attenuation and emergent hydrodynamic
     dict
         ``markdown`` and ``html`` paths, ``claims`` (list of dicts, verdicts included).
     """
-    from . import __version__
+    from .. import __version__
 
     folder = Path(folder)
     found = collect(folder)

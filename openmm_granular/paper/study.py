@@ -28,36 +28,23 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from .attenuation import DEFAULT_SKIP, analyse, profile_of_run
-from .ensemble import combined_error, ensemble_mean, mean_and_error, on_grid
-from .fits import fit_arrival_times, fit_exponential, fit_power_law
-from .jamming import JammingError
-from .lattices import grain_spacing, lanes
-from .integrators import default_timestep
-from .run import complete_run, run_impulse
-from .runfile import load_run
-from .system import platform_name
-from .theory import (SHOCK_DECAY_EXPONENT, SHOCK_TIME_EXPONENT, collision_model_energy,
+from .claims import PAPER, RESOLUTION, verdict
+from ..analysis.attenuation import DEFAULT_SKIP, analyse, profile_of_run
+from ..analysis.ensemble import combined_error, ensemble_mean, mean_and_error, on_grid
+from ..analysis.fits import fit_arrival_times, fit_exponential, fit_power_law
+from ..engine.jamming import JammingError
+from ..engine.lattices import grain_spacing, lanes
+from ..engine.run import RunSpec
+from ..workflow.products import run_file
+from ..workflow.store import Store
+from ..analysis.theory import (SHOCK_DECAY_EXPONENT, SHOCK_TIME_EXPONENT, collision_model_energy,
                      ratio_variance)
 
-__all__ = ["Case", "run_case", "PAPER", "RESOLUTION", "verdict"]
-
-#: The paper's numbers for the decay laws (Fig. 2 and its text).
-PAPER = dict(
-    power_exponent=dict(value=0.5, text="leading edge decays as x^{-r}, r ≈ 0.5, "
-                        "independent of the disorder (Fig. 2a-c, red lines)"),
-    shock_time_exponent=dict(value=SHOCK_TIME_EXPONENT,
-                             text="t_f ~ x_f^{11/10} (similarity solution, energy conservation)"),
-    energy_rate=dict(text="<T_n>/T_0 ~ exp(-n ε²/4), ε the 'variance' of the masses "
-                     "(inset of Fig. 2a); here ε_A²/4 with ε_A² the variance of "
-                     "neighbouring mass ratios, ≈ 2ε² for our ε = standard deviation"),
-)
-
+__all__ = ["Case", "run_case"]
 
 @dataclass(frozen=True)
 class Case:
@@ -92,67 +79,13 @@ class Case:
     parameters: dict = field(default_factory=dict)
 
 
-def _run_or_load(case, seed, packing, out, progress):
-    """The seed's run file, reused when complete and made with the same parameters."""
-    path = Path(out) / f"{case.label}-seed{seed}.h5"
-    bins = _bins(packing, grain_spacing(packing))
-    dt = default_timestep(case.impact_speed, packing.masses)
-    platform = platform_name(case.platform)
-    expected = dict(impact_speed=float(case.impact_speed), platform=platform,
-                    dt=float(dt), bin_width=float(bins.width))
-    if case.interval is not None:
-        expected["interval"] = case.interval
-    if case.duration is not None:
-        expected["steps"] = int(np.ceil(case.duration / dt))
-    data = complete_run(path, packing, **expected)
-    if data is not None:
-        return data
-    run = run_impulse(packing, case.impact_speed, duration=case.duration,
-                      interval=case.interval, platform=platform, bins=bins,
-                      output=path, overwrite=True, progress=progress)
-    return load_run(run.path)
-
-
-def _bins(packing, spacing):
-    """Bins one grain spacing wide, centred on the layers (no aliasing of 1 or 2 layers)."""
-    from .impulse import Bins
-
-    return Bins.covering(packing, spacing, origin=float(packing.positions[:, 0].min())
-                         - 0.5 * spacing)
-
-
-def verdict(measured, error, expected, *, sigmas=2.0, tolerance=0.0, resolution=np.inf):
-    """Compare a measurement with an expected value.
-
-    Parameters
-    ----------
-    measured, error : float
-        The value and its one-standard-deviation uncertainty.
-    expected : float
-    sigmas : float
-        ``"agrees"`` if |measured - expected| <= max(sigmas·error, tolerance).
-    tolerance : float
-        An absolute agreement band (e.g. a known systematic error).
-    resolution : float
-        ``"inconclusive"`` if sigmas·error exceeds it: a test that cannot tell the
-        expected value from its rivals (r = 0.5 from 0.3 or 0.7, say) decides nothing.
-
-    Returns
-    -------
-    str
-        ``"agrees"``, ``"disagrees"`` or ``"inconclusive"`` (also for a missing value).
-    """
-    if measured is None or not np.isfinite(measured) or not np.isfinite(error):
-        return "inconclusive"
-    if sigmas * error > resolution:
-        return "inconclusive"
-    return ("agrees" if abs(measured - expected) <= max(sigmas * error, tolerance)
-            else "disagrees")
-
-
-#: Uncertainties (2σ) beyond which a claim is not tested: r against 0.3 or 0.7, β against
-#: 1 (a front at constant speed), an energy rate to within half its value.
-RESOLUTION = dict(power_exponent=0.2, shock_time_exponent=0.1, energy_rate=0.5)
+def _run_or_load(case, seed, packing, store, progress):
+    """The seed's run, from the store (reused when its key matches, else run)."""
+    spec = RunSpec.build(packing, case.impact_speed, duration=case.duration,
+                         interval=case.interval, platform=case.platform)
+    run, _ = run_file(store, packing, spec, label=f"{case.label}-seed{seed}",
+                      progress=progress)
+    return run
 
 
 def _seed_fits(distance, curves, fit, x_range, **options):
@@ -208,8 +141,8 @@ def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAUL
     Parameters
     ----------
     case : Case
-    out : str or Path
-        Folder for the run files.
+    out : Store, str or Path
+        The store of the run files (a folder: a store there).
     exponential_range, power_range : tuple of float, optional
         Fit ranges of the amplitude, in grains travelled; default: chosen automatically
         (:func:`~openmm_granular.fits.fit_regimes` on the ensemble mean).
@@ -228,8 +161,7 @@ def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAUL
     profiles : list of Profile
         One per seed (for figures).
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    store = out if isinstance(out, Store) else Store(out)
     profiles, packings, health = [], [], []
     failed, used = {}, []
     for seed in case.seeds:
@@ -240,7 +172,7 @@ def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAUL
             failed[seed] = str(exc)
             continue
         used.append(seed)
-        data = _run_or_load(case, seed, packing, out, progress)
+        data = _run_or_load(case, seed, packing, store, progress)
         thermo = data["thermo"]
         health.append((float(np.max(thermo["max_overlap"])),
                        float(np.max(np.abs(thermo["drift"]))), data["parameters"]))

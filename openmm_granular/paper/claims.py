@@ -2,7 +2,7 @@
 
 Every row is built from a protocol's JSON summary (``<out>/<protocol>[-quick].json``),
 never from stored constants: the measured value and its error are read from the
-summary, and the verdict is computed again here by :func:`~openmm_granular.study.verdict`
+summary, and the verdict is computed again here by :func:`verdict`
 with the claim's tolerance and resolution (the same numbers the protocols use), so a
 summary edited by hand, or written by an older version, is judged by today's rules.
 
@@ -19,10 +19,59 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from .study import PAPER, RESOLUTION, verdict
-from .theory import PRESSURE_ENERGY_EXPONENT, SOUND_ENERGY_EXPONENT
+import numpy as np
 
-__all__ = ["Claim", "claims_of", "FIG3_RESOLUTION"]
+from ..analysis.theory import (PRESSURE_ENERGY_EXPONENT, SHOCK_TIME_EXPONENT,
+                              SOUND_ENERGY_EXPONENT)
+from . import registry
+
+__all__ = ["Claim", "claims_of", "verdict", "PAPER", "RESOLUTION", "FIG3_RESOLUTION"]
+
+#: The paper's numbers for the decay laws (Fig. 2 and its text).
+PAPER = dict(
+    power_exponent=dict(value=0.5, text="leading edge decays as x^{-r}, r ≈ 0.5, "
+                        "independent of the disorder (Fig. 2a-c, red lines)"),
+    shock_time_exponent=dict(value=SHOCK_TIME_EXPONENT,
+                             text="t_f ~ x_f^{11/10} (similarity solution, energy conservation)"),
+    energy_rate=dict(text="<T_n>/T_0 ~ exp(-n ε²/4), ε the 'variance' of the masses "
+                     "(inset of Fig. 2a); here ε_A²/4 with ε_A² the variance of "
+                     "neighbouring mass ratios, ≈ 2ε² for our ε = standard deviation"),
+)
+
+
+def verdict(measured, error, expected, *, sigmas=2.0, tolerance=0.0, resolution=np.inf):
+    """Compare a measurement with an expected value.
+
+    Parameters
+    ----------
+    measured, error : float
+        The value and its one-standard-deviation uncertainty.
+    expected : float
+    sigmas : float
+        ``"agrees"`` if |measured - expected| <= max(sigmas·error, tolerance).
+    tolerance : float
+        An absolute agreement band (e.g. a known systematic error).
+    resolution : float
+        ``"inconclusive"`` if sigmas·error exceeds it: a test that cannot tell the
+        expected value from its rivals (r = 0.5 from 0.3 or 0.7, say) decides nothing.
+
+    Returns
+    -------
+    str
+        ``"agrees"``, ``"disagrees"`` or ``"inconclusive"`` (also for a missing value).
+    """
+    if measured is None or not np.isfinite(measured) or not np.isfinite(error):
+        return "inconclusive"
+    if sigmas * error > resolution:
+        return "inconclusive"
+    return ("agrees" if abs(measured - expected) <= max(sigmas * error, tolerance)
+            else "disagrees")
+
+
+#: Uncertainties (2σ) beyond which a claim is not tested: r against 0.3 or 0.7, β against
+#: 1 (a front at constant speed), an energy rate to within half its value.
+RESOLUTION = dict(power_exponent=0.2, shock_time_exponent=0.1, energy_rate=0.5)
+
 
 #: Uncertainties (2σ) beyond which a Fig. 3 claim is not tested: c ∝ E^{1/10} against
 #: E^{1/5} (a compressed packing), the half-width exponent 3/2 against 5/3 and 2, and the
@@ -33,10 +82,6 @@ FIG3_RESOLUTION = dict(sound_exponent=0.1, half_width=0.3, shear_modulus_fractio
 #: statistical error; the tracking window's systematic is a few per cent).
 INTERFACE_TOLERANCE = 0.05
 
-_FIGURE = dict(fig2a="Fig. 2a", fig2b="Fig. 2b", fig2c="Fig. 2c", fig2a_inset="Fig. 2a inset",
-               chain_1d="Appendix (1D)", fig3a="Fig. 3", fig3b="Fig. 3", fig3c="Fig. 3",
-               fluid_state="Fig. 3")
-_FIG3 = ("fig3a", "fig3b", "fig3c", "fluid_state")
 
 
 @dataclass(frozen=True)
@@ -122,15 +167,17 @@ def claims_of(summary):
     list of Claim
     """
     name = summary.get("protocol")
-    if name in ("fig2a", "fig2b", "fig2c"):
-        return [c for case in summary["cases"] for c in _fig2_case(name, case)]
-    if name == "fig2a_inset":
-        return _inset(summary)
-    if name == "chain_1d":
-        return _chain(summary)
-    if name in _FIG3:
-        return _fig3(summary)
-    return []
+    if name not in registry.names() or registry.get(name).claims is None:
+        return []
+    return _RULES[registry.get(name).claims](summary)
+
+
+def _figure(name):
+    return registry.get(name).figure
+
+
+def _fig2(summary):
+    return [c for case in summary["cases"] for c in _fig2_case(summary["protocol"], case)]
 
 
 #: The law the paper reports for each Fig. 2 panel ("|" separates accepted readings).
@@ -145,7 +192,7 @@ _LAWS = dict(
 
 
 def _fig2_case(name, case):
-    figure, label = _FIGURE[name], case["label"]
+    figure, label = _figure(name), case["label"]
     fits, energy = case["fits"], case.get("energy") or {}
     law, words = _LAWS[name]
     out = [Claim("decay_law", figure, label, words, law, None, case["model"], None,
@@ -171,7 +218,7 @@ def _fig2_case(name, case):
 def _inset(summary):
     out = []
     for orientation, fit in summary["rate_exponent"].items():
-        out.append(Claim("rate_exponent", _FIGURE["fig2a_inset"], orientation,
+        out.append(Claim("rate_exponent", _figure("fig2a_inset"), orientation,
                          "energy decay rate ∝ ε² (inset of Fig. 2a)", 2.0, fit.get("model"),
                          fit["value"], fit["error"], resolution=0.5))
     return out
@@ -181,13 +228,13 @@ def _chain(summary):
     out = []
     for row in summary["interface"]:
         model = row["model_transmitted"]
-        out.append(Claim("transmitted_energy", _FIGURE["chain_1d"], f"A = {row['ratio']:g}",
+        out.append(Claim("transmitted_energy", _figure("chain_1d"), f"A = {row['ratio']:g}",
                          "transmitted energy 4A/(1+A)² at a mass interface", None, model,
                          row["transmitted"], 0.0, tolerance=INTERFACE_TOLERANCE * model,
                          note="one deterministic run: a 5 % band, no statistical error"))
     fit = summary.get("rate_exponent")
     if fit:
-        out.append(Claim("rate_exponent", _FIGURE["chain_1d"], "disordered chains",
+        out.append(Claim("rate_exponent", _figure("chain_1d"), "disordered chains",
                          "energy decay rate ∝ ε² (collision model)", None, fit["model"],
                          fit["value"], fit["error"], resolution=0.5))
     return out
@@ -202,7 +249,7 @@ def _systematic(q):
 
 
 def _fig3(summary):
-    m, figure = summary["measured"], _FIGURE["fig3a"]
+    m, figure = summary["measured"], _figure("fig3a")
     statements = summary["claims"]
     out = []
     if "pressure_exponent" in m:
@@ -244,3 +291,7 @@ def _fig3(summary):
                      note=f"K/σ²; compressed packing at rest: {solid:.3g} ± "
                           f"{q['compressed_at_rest'][1]:.2g}"))
     return out
+
+
+#: The rules of the registry's ``claims`` names.
+_RULES = dict(fig2=_fig2, inset=_inset, chain=_chain, fig3=_fig3)

@@ -11,33 +11,16 @@ Reduced units throughout (σ, m, K, τ); each parameter file says so.
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
+from ..workflow.store import Key, code_digest, say
+
 __all__ = ["load_parameters", "parser", "write_summary", "output_name", "say",
-           "code_fingerprint"]
-
-
-@functools.lru_cache(maxsize=1)
-def code_fingerprint():
-    """A digest of the package's own source (its Python modules and C++ plugin).
-
-    Written into every summary: a summary made by other code is not taken as done by
-    ``openmm-granular reproduce`` (its runs are reused; the analysis is made again).
-    """
-    import hashlib
-
-    root = Path(__file__).resolve().parent
-    digest = hashlib.sha256()
-    for path in sorted([*root.glob("*.py"), *root.glob("cpp/*")]):
-        if path.is_file():
-            digest.update(path.relative_to(root).as_posix().encode() + b"\0")
-            digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
+           "summary_key"]
 
 
 def load_parameters(path, keys, *, table, quick=False, quick_table="quick"):
@@ -80,27 +63,30 @@ def load_parameters(path, keys, *, table, quick=False, quick_table="quick"):
     if missing:
         raise ValueError(f"{path}: missing keys {sorted(missing)} in [{table}]")
     if "platform" in p:  # "auto" becomes the platform it stands for here, as runs record it
-        from .system import platform_name
+        from ..engine.system import platform_name
 
         p["platform"] = platform_name(p["platform"])
     return p
 
 
-def parser(doc, config, out, *, quick_help="smaller sizes and fewer seeds, same code path"):
-    """The command line every protocol takes: ``--quick``, ``--config FILE``, ``--out DIR``."""
-    p = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+def parser(name, *, quick_help="smaller sizes and fewer seeds, same code path"):
+    """The command line every protocol takes: ``--quick``, ``--config FILE``, ``--out DIR``.
+
+    The defaults are the registry's: the packaged parameter file of ``name`` and
+    ``runs/<folder>``.
+    """
+    from .registry import config_path, get
+
+    entry = get(name)
+    p = argparse.ArgumentParser(prog=f"openmm-granular run {name}",
+                                description=f"{entry.figure or name}: {entry.title}. "
+                                            f"Reduced units (σ, m, K, τ).")
     p.add_argument("--quick", action="store_true", help=quick_help)
-    p.add_argument("--config", type=Path, default=config, help="parameter file (TOML)")
-    p.add_argument("--out", type=Path, default=Path(out), help="output folder")
+    p.add_argument("--config", type=Path, default=config_path(name),
+                   help="parameter file (TOML; default: the packaged one)")
+    p.add_argument("--out", type=Path, default=Path("runs") / entry.folder,
+                   help="output folder")
     return p
-
-
-def say(message):
-    """A progress line on stderr, with the wall-clock time (protocols run for hours)."""
-    import sys
-    import time
-
-    print(f"[{time.strftime('%H:%M:%S')}] {message}", file=sys.stderr, flush=True)
 
 
 def output_name(protocol, quick):
@@ -124,17 +110,58 @@ def _plain(value):
     return value
 
 
-def write_summary(path, summary):
+def summary_key(name, config, *, quick, module=None):
+    """The store key of protocol ``name``'s summary made from parameter file ``config``.
+
+    Its ingredients: the protocol, ``quick``, the parameter file's text, what
+    ``platform = "auto"`` stands for on this machine, and the source of the protocol's
+    module and of every package module it imports (:func:`~openmm_granular.workflow.
+    store.code_digest`).  ``openmm-granular reproduce`` reuses a summary only when the
+    key written in it is this one.
+
+    Parameters
+    ----------
+    name : str
+        The protocol.
+    config : str or Path
+        Its parameter file.
+    quick : bool
+    module : str, optional
+        The module that runs it (default: the registry's).
+    """
+    from ..engine.system import platform_name
+    from .registry import module_name
+
+    return Key("summary", output_name(name, quick),
+               params=dict(protocol=name, quick=bool(quick),
+                           config=Path(config).read_text(), auto_platform=platform_name("auto")),
+               code=code_digest(module or module_name(name)))
+
+
+def write_summary(path, summary, *, config, module=None):
     """Write a protocol summary as JSON (numpy numbers made plain, NaN as null).
 
     Written to a temporary file and renamed: a summary that exists is complete (the
-    protocol's last output, which ``openmm-granular reproduce`` takes as "done" when its
-    ``code`` is today's :func:`code_fingerprint`).
+    protocol's last output).  It carries its store key (:func:`summary_key`: ``key`` the
+    digest, ``made_from`` its ingredients), which ``openmm-granular reproduce`` compares
+    with today's to reuse it or make it again.
+
+    Parameters
+    ----------
+    path : str or Path
+    summary : dict
+        With ``protocol`` and ``quick``.
+    config : str or Path
+        The parameter file the protocol read.
+    module : str, optional
+        The module that runs the protocol (default: the registry's).
     """
     import os
 
     path = Path(path)
-    summary = dict(summary, code=code_fingerprint())
+    key = summary_key(summary["protocol"], config, quick=summary.get("quick", False),
+                      module=module)
+    summary = dict(summary, key=key.digest, made_from=key.record, config=str(config))
     partial = path.with_name(path.name + ".partial")
     partial.write_text(json.dumps(_plain(summary), indent=2, allow_nan=False) + "\n")
     os.replace(partial, path)

@@ -11,27 +11,11 @@ Reduced units: n in grains, v in U_p, t in τ.
 
 from __future__ import annotations
 
+from ..analysis.plotting import pyplot, save  # noqa: F401  (the panels' set-up)
+
 import numpy as np
 
 __all__ = ["pyplot", "waterfall", "amplitude_decay", "energy_decay", "legend_text", "save"]
-
-
-def pyplot():
-    """matplotlib.pyplot on the Agg backend (no display needed)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def save(fig, path):
-    """Save at 120 dpi and close (tight layout unless the figure has a layout engine)."""
-    if fig.get_layout_engine() is None:
-        fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    pyplot().close(fig)
 
 
 def waterfall(ax, distance, time, vx, impact_speed, *, count=8, offset=0.35):

@@ -42,10 +42,7 @@ Mater. Sci. 175, 109584 (2020), doi:10.1016/j.commatsci.2020.109584.
 
 from __future__ import annotations
 
-import hashlib
-import json
 from dataclasses import dataclass
-from pathlib import Path
 
 import numba
 import numpy as np
@@ -53,7 +50,7 @@ from tqdm.auto import tqdm
 
 from .contacts import _candidate_pairs, find_contacts
 from .forces import HERTZ_ALPHA
-from .packing import Packing, PackingError, load_packing, save_packing
+from .packing import Packing, PackingError
 
 __all__ = ["jammed", "rattlers", "open_x", "JammingError", "bidisperse_radii"]
 
@@ -363,14 +360,9 @@ def _check(n, pressure, ratio, alpha, aspect, force_tolerance, pressure_toleranc
         raise PackingError(f"pressure_tolerance={pressure_tolerance!r} must be in (0, 1)")
 
 
-def _cache_path(cache, key):
-    digest = hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:12]
-    return Path(cache) / f"jammed-n{key['n']}-P{key['pressure']:.3g}-s{key['seed']}-{digest}.h5"
-
-
 def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,
            force_tolerance=FORCE_TOLERANCE, pressure_tolerance=0.01, initial_phi=0.9,
-           max_iterations=100, max_steps=2_000_000, cache=None, progress=False):
+           max_iterations=100, max_steps=2_000_000, progress=False):
     """A jammed bidisperse packing in a periodic box at a target virial pressure.
 
     Parameters
@@ -397,8 +389,6 @@ def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,
         Pressure-control iterations before giving up.
     max_steps : int
         FIRE steps per minimisation before giving up.
-    cache : str or Path, optional
-        Folder of cached packings: reused when parameters and seed match.
     progress : bool
         Show φ, P and the max force as the preparation goes.
 
@@ -421,10 +411,6 @@ def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,
     key = dict(n=n, pressure=float(pressure), ratio=float(ratio), alpha=float(alpha),
                aspect=float(aspect), seed=int(seed), force_tolerance=float(force_tolerance),
                pressure_tolerance=float(pressure_tolerance), initial_phi=float(initial_phi))
-    if cache is not None:
-        path = _cache_path(cache, key)
-        if path.exists():
-            return load_packing(path)
     rng = np.random.default_rng(seed)
     radii = bidisperse_radii(n, ratio, rng=rng)
     area = np.pi * np.sum(radii**2) / initial_phi
@@ -460,11 +446,7 @@ def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,
             error = m["pressure"] / pressure - 1.0
             if abs(error) < pressure_tolerance:
                 if tol == ftol:
-                    packing = _packing(state, m, key, history)
-                    if cache is not None:
-                        Path(cache).mkdir(parents=True, exist_ok=True)
-                        save_packing(packing, path)
-                    return packing
+                    return _packing(state, m, key, history)
                 # the right pressure at the coarse tolerance: tighten at this φ first (a
                 # step from a state that is not yet a minimum can set off a rearrangement)
                 tighten = True

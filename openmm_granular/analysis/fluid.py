@@ -19,26 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..engine.impulse import remove_drift  # noqa: F401  (the fluid's frame)
+
 __all__ = ["remove_drift", "disintegration_time", "block_average", "pulse_contrast", "analyse"]
-
-
-def remove_drift(velocities, masses):
-    """Velocities in the centre-of-mass frame: v_i - Σ m_j v_j / Σ m_j.
-
-    Parameters
-    ----------
-    velocities : array_like, shape (n, 2)
-        In σ/τ.
-    masses : array_like, shape (n,)
-        In m.
-
-    Returns
-    -------
-    ndarray, shape (n, 2)
-    """
-    v = np.asarray(velocities, float)
-    m = np.asarray(masses, float)
-    return v - (m[:, None] * v).sum(axis=0) / m.sum()
 
 
 def pulse_contrast(vx):

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Bins", "impulse_velocities", "DEFAULT_IMPACT_SPEED", "OVERLAP_WARNING"]
+__all__ = ["Bins", "impulse_velocities", "remove_drift", "injected_energy", "impact_speed_for",
+           "nesterenko_speed", "crossing_time", "DEFAULT_IMPACT_SPEED", "OVERLAP_WARNING"]
 
 #: Default impact speed U_p, in σ/τ.
 DEFAULT_IMPACT_SPEED = 0.01
@@ -73,6 +74,22 @@ class Bins:
         x0 = float(packing.positions[:, 0].min()) if origin is None else float(origin)
         span = float(packing.box[0]) - x0
         return cls(x0, float(width), max(1, int(np.ceil(span / width))))
+
+    @classmethod
+    def for_packing(cls, packing):
+        """The default bins of a packing: one grain spacing wide, centred on the layers.
+
+        The width is :func:`~openmm_granular.engine.lattices.grain_spacing` (√3/2 σ for a
+        ``"layers"`` lattice, 1 σ otherwise) and bin 0 is centred on the leftmost grain,
+        so that every bin holds one layer (no aliasing of one or two layers) and the
+        impulse hits the first layer alone.  Every run and study uses these unless given
+        other bins.
+        """
+        from .lattices import grain_spacing
+
+        spacing = grain_spacing(packing)
+        return cls.covering(packing, spacing,
+                            origin=float(packing.positions[:, 0].min()) - 0.5 * spacing)
 
     @property
     def centers(self) -> np.ndarray:
@@ -148,3 +165,93 @@ def impulse_velocities(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, bins=None)
     v = np.zeros((packing.n, 2))
     v[hit, 0] = impact_speed
     return v
+
+
+def remove_drift(velocities, masses):
+    """Velocities in the centre-of-mass frame: v_i - Σ m_j v_j / Σ m_j.
+
+    Parameters
+    ----------
+    velocities : array_like, shape (n, 2)
+        In σ/τ.
+    masses : array_like, shape (n,)
+        In m.
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+    """
+    v = np.asarray(velocities, float)
+    m = np.asarray(masses, float)
+    return v - (m[:, None] * v).sum(axis=0) / m.sum()
+
+
+#: V_s = NESTERENKO_PREFACTOR * v_m^{1/5} for V = K (δ/σ)^{5/2}, K = σ = m = 1.
+NESTERENKO_PREFACTOR = (16.0 / 25.0) ** 0.2 * (5.0 / 2.0) ** 0.4
+
+
+def nesterenko_speed(max_velocity, *, K=1.0, mass=1.0):
+    """Speed of Nesterenko's solitary wave in a Hertz chain, long-wavelength theory.
+
+    Parameters
+    ----------
+    max_velocity : array_like
+        v_m, the largest bead velocity in the wave, in σ/τ.
+    K : float
+        Energy scale of V(δ) = K (δ/σ)^{5/2}, in K.
+    mass : float
+        Bead mass, in m.
+
+    Returns
+    -------
+    ndarray
+        V_s = (16/25)^{1/5} c^{4/5} v_m^{1/5}, in σ/τ.
+
+    Notes
+    -----
+    With bead force f = A δ^{3/2}, A = (5/2) K / σ^{5/2}, the long-wave equation
+    u_tt = -c² ∂_x[(-u_x)^{3/2} + (a²/10)(-u_x)^{1/4} ∂_x²(-u_x)^{5/4}] has
+    c² = A a^{5/2}/m and the solution -u_x = (5V²/4c²)² cos⁴(√10 ξ / 5a); the particle
+    velocity v = V (-u_x) gives V_s above.  ≈ 1.3195 v_m^{1/5} for K = σ = m = 1.
+
+    References
+    ----------
+    V. F. Nesterenko, J. Appl. Mech. Tech. Phys. 24, 733 (1983), doi:10.1007/BF00905892;
+    V. F. Nesterenko, Dynamics of Heterogeneous Materials (Springer, 2001), ch. 1.
+    """
+    c2 = 2.5 * K / mass  # A a^{5/2} / m with A = (5/2) K / a^{5/2}
+    return (16.0 / 25.0) ** 0.2 * c2**0.4 * np.asarray(max_velocity, float) ** 0.2
+
+
+def crossing_time(packing, impact_speed):
+    """Rough time for the solitary wave to cross the packing, in τ.
+
+    The packing's x extent divided by Nesterenko's chain speed for v_m = U_p (an
+    estimate only: the lattice wave's speed and amplitude differ by factors of order 1).
+    """
+    span = float(np.ptp(packing.positions[:, 0])) + 1.0
+    return span / float(nesterenko_speed(impact_speed))
+
+
+def injected_energy(packing, impact_speed, bins):
+    """E_SW: the impulse's kinetic energy in the centre-of-mass frame, in K.
+
+    Parameters
+    ----------
+    packing : Packing
+    impact_speed : float
+        U_p, in σ/τ.
+    bins : Bins
+        Bin 0 is hit.
+    """
+    v = remove_drift(impulse_velocities(packing, impact_speed, bins=bins), packing.masses)
+    return float(0.5 * np.sum(packing.masses[:, None] * v**2))
+
+
+def impact_speed_for(packing, energy, bins):
+    """U_p that injects ``energy`` (K) into bin 0: E = ½ M_0 U_p² (1 - M_0/M), in σ/τ."""
+    hit = bins.index(packing.positions[:, 0]) == 0
+    m0, m = float(packing.masses[hit].sum()), float(packing.masses.sum())
+    if not energy > 0:
+        raise ValueError(f"energy={energy!r} must be > 0 (in K)")
+    return float(np.sqrt(2.0 * energy / (m0 * (1.0 - m0 / m))))

@@ -34,12 +34,16 @@ from __future__ import annotations
 import numpy as np
 
 from . import protocol
+from .registry import config_path
 from .figures import amplitude_decay, legend_text, pyplot, save, waterfall
-from .jamming import jammed, open_x
-from .lattices import ORIENTATIONS, hexagonal
-from .run import crossing_time
-from .runfile import load_run
-from .study import PAPER, Case, run_case
+from ..engine.jamming import open_x
+from ..workflow.products import jammed_packing
+from ..workflow.store import Store
+from ..engine.lattices import ORIENTATIONS, hexagonal
+from ..engine.impulse import crossing_time
+from ..engine.runfile import load_run
+from .claims import PAPER
+from .study import Case, run_case
 
 __all__ = ["HEXAGONAL_KEYS", "JAMMED_KEYS", "hexagonal_cases", "jammed_cases", "run_protocol",
            "run_inset", "main"]
@@ -52,7 +56,7 @@ HEXAGONAL_KEYS = dict(_COMMON, epsilons=list, orientations=list, nx=int, ny=int,
                       mass_distribution=str)
 
 #: Keys (and types) of the ``[run]`` table of fig2c.
-JAMMED_KEYS = dict(_COMMON, n=int, pressure=float, aspect=float, cache=str,
+JAMMED_KEYS = dict(_COMMON, n=int, pressure=float, aspect=float,
                    force_tolerance=float)
 
 
@@ -118,11 +122,11 @@ def hexagonal_cases(p):
     return cases
 
 
-def jammed_cases(p, cache):
-    """The single jammed case of a fig2c ``[run]`` table (packings cached in ``cache``)."""
+def jammed_cases(p, store):
+    """The single jammed case of a fig2c ``[run]`` table (its packings from ``store``)."""
     def make(seed):
-        packing = jammed(p["n"], p["pressure"], aspect=p["aspect"], seed=seed, cache=cache,
-                         force_tolerance=p["force_tolerance"])
+        packing = jammed_packing(store, p["n"], p["pressure"], aspect=p["aspect"], seed=seed,
+                                 force_tolerance=p["force_tolerance"])
         return open_x(packing, room=tuple(p["room"]))
 
     first = make(0)
@@ -176,14 +180,15 @@ def _print(summaries):
 
 
 def _run_cases(name, cases, p, out, quick, progress):
-    """The output stem and every case's study summary (run files under ``out/runs``)."""
+    """The output stem and every case's study summary (run files in ``out/store``)."""
     out.mkdir(parents=True, exist_ok=True)
-    summaries = [run_case(case, out / "runs", progress=progress, **_ranges(p))[0]
+    store = Store(out / "store")
+    summaries = [run_case(case, store, progress=progress, **_ranges(p))[0]
                  for case in cases]
     return protocol.output_name(name, quick), summaries
 
 
-def run_protocol(name, cases, p, out, *, quick=False, progress=False):
+def run_protocol(name, cases, p, out, *, quick=False, progress=False, config=None):
     """Run every case, write the JSON summary and the figures, print the table.
 
     Parameters
@@ -199,6 +204,9 @@ def run_protocol(name, cases, p, out, *, quick=False, progress=False):
         Recorded, and appended to the file stem.
     progress : bool
         Progress bars for the runs.
+    config : str or Path, optional
+        The parameter file ``p`` came from (default: the packaged one), for the
+        summary's store key.
 
     Returns
     -------
@@ -221,15 +229,16 @@ def run_protocol(name, cases, p, out, *, quick=False, progress=False):
                       shock_time="t_f = A n^β from the impact (n = 0 at the first bin, "
                                  "t = 0); shock_time_free_origin: t_f = t_0 + A n^β"),
                   cases=summaries)
-    from . import __version__
+    from .. import __version__
 
     record["version"] = __version__
-    path = protocol.write_summary(out / f"{stem}.json", record)
+    path = protocol.write_summary(out / f"{stem}.json", record,
+                                  config=config or config_path(name))
     print(f"-> {path}, {out / stem}_waterfall.png, {out / stem}_decay.png")
     return record
 
 
-def run_inset(name, cases, p, out, *, quick=False, progress=False):
+def run_inset(name, cases, p, out, *, quick=False, progress=False, config=None):
     """Fig. 2a inset: ⟨T_n⟩/T_0 against n for several ε, and the energy rate against ε².
 
     For each case the seeds' pulse energies are averaged (:func:`run_case`) and fitted by
@@ -244,7 +253,7 @@ def run_inset(name, cases, p, out, *, quick=False, progress=False):
     dict
         The summary written to ``<out>/<name>.json``.
     """
-    from .fits import fit_power_law, usable_errors
+    from ..analysis.fits import fit_power_law, usable_errors
 
     stem, summaries = _run_cases(name, cases, p, out, quick, progress)
     rows, growth = [], {}
@@ -286,7 +295,7 @@ def run_inset(name, cases, p, out, *, quick=False, progress=False):
         if g_:
             print(f"{orientation}: rate ∝ ε^{g_['value']:.2f} ± {g_['error']:.2f} (model: ε^2)")
     _inset_figure(out / f"{stem}.png", summaries, rows, p["orientations"])
-    from . import __version__
+    from .. import __version__
 
     record = dict(protocol=name, quick=quick, version=__version__, parameters=p,
                   paper=PAPER["energy_rate"],
@@ -297,7 +306,8 @@ def run_inset(name, cases, p, out, *, quick=False, progress=False):
                                    errors="larger of fit and seed-to-seed errors"),
                   units=dict(rate="1/grain", grid="grains"), rows=rows,
                   rate_exponent=growth, cases=summaries)
-    path = protocol.write_summary(out / f"{stem}.json", record)
+    path = protocol.write_summary(out / f"{stem}.json", record,
+                                  config=config or config_path(name))
     print(f"-> {path}, {out / stem}.png")
     return record
 
@@ -330,12 +340,12 @@ def _inset_figure(path, summaries, rows, orientations):
     save(fig, path)
 
 
-def main(name, doc, config, argv=None, *, jammed_packing=False, inset=False):
-    """The command line of a fig2 protocol script."""
-    args = protocol.parser(doc, config, f"runs/{name}").parse_args(argv)
+def main(name, argv=None, *, jammed_packing=False, inset=False):
+    """The command line of a Fig. 2 protocol (``openmm-granular run fig2a ...``)."""
+    args = protocol.parser(name).parse_args(argv)
     p = load(args.config, quick=args.quick, jammed_packing=jammed_packing)
-    # the jammed packings' cache: relative paths are inside the output folder
-    cases = (jammed_cases(p, args.out / p["cache"]) if jammed_packing else hexagonal_cases(p))
+    store = Store(args.out / "store")  # packings and run files, reused when their keys match
+    cases = jammed_cases(p, store) if jammed_packing else hexagonal_cases(p)
     (run_inset if inset else run_protocol)(name, cases, p, args.out, quick=args.quick,
-                                           progress=True)
+                                           progress=True, config=args.config)
     return 0

@@ -16,7 +16,10 @@ A run killed at any point (even SIGKILL) leaves a file that :func:`load_run` ope
 reads in SWMR mode) with every flushed row, monotonic in time, and no half-written row.
 Readers may open the file while the run goes.
 
-Writers are plain classes usable without OpenMM; reporters only feed them.
+Writers are plain classes usable without OpenMM; reporters only feed them.  The writer
+closes a run with :meth:`RunWriter.finish` (``/final``, then ``complete``); readers use
+:class:`RunFile` (a context manager: slices of a stream, the final state) or
+:func:`load_run` (everything, as a :class:`Run`).
 """
 
 from __future__ import annotations
@@ -24,16 +27,17 @@ from __future__ import annotations
 import json
 import os
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import h5py
 import numpy as np
-import openmm
 
-from . import __version__
+from .. import __version__
 from .packing import load_packing, save_packing
 
-__all__ = ["RunWriter", "MemoryWriter", "load_run", "to_xarray", "RUN_FORMAT"]
+__all__ = ["Run", "RunFile", "RunWriter", "MemoryWriter", "load_run", "to_xarray",
+           "checkpoint_path", "RUN_FORMAT"]
 
 RUN_FORMAT = "openmm-granular run"
 RUN_FORMAT_VERSION = 2
@@ -42,6 +46,109 @@ RUN_FORMAT_VERSION = 2
 FLUSH_SECONDS = 2.0
 
 _ROWS = "rows"
+#: Groups of a run file that are not streams.
+_META = ("packing", "parameters", "final")
+
+
+def checkpoint_path(output):
+    """The OpenMM checkpoint beside a run file: ``<output>.chk``."""
+    output = Path(output)
+    return output.with_name(output.name + ".chk")
+
+
+@dataclass
+class Run:
+    """One impulse run: its packing, parameters, streams and final state.
+
+    What :func:`~openmm_granular.engine.run.run_impulse` returns and :func:`load_run`
+    reads back.  ``run["bins"]``, ``run["packing"]``, ``run["parameters"]``,
+    ``run["final"]``, ``run["attrs"]`` and ``"currents" in run`` also work (the dict a
+    run file was read into before 0.2).
+
+    Attributes
+    ----------
+    packing : Packing
+    parameters : dict
+        Every run parameter (``dt`` in τ, ``impact_speed`` in σ/τ, ...; see
+        :class:`~openmm_granular.engine.run.RunSpec`).
+    streams : dict
+        ``{"bins": {...}, "thermo": {...}, "currents": {...}}`` of numpy arrays, one row
+        per report (see the reporters).
+    final : dict or None
+        ``positions`` (σ), ``velocities`` (σ/τ, synchronous), ``time`` (τ), ``step`` of
+        the last step of a complete run: where a follow-up experiment (a strain) starts.
+    path : str or None
+        The run file, if there is one.
+    attrs : dict
+        The file's root attributes (``format``, ``version``, ``complete``, ...).
+    wall_seconds : float
+        Wall-clock time of the integration (0 for a run read from a file).
+    """
+
+    packing: object
+    parameters: dict
+    streams: dict
+    final: dict | None = None
+    path: str | None = None
+    attrs: dict = field(default_factory=dict)
+    wall_seconds: float = 0.0
+
+    @property
+    def complete(self) -> bool:
+        """Whether the run reached its planned end."""
+        return bool(self.attrs.get("complete"))
+
+    @property
+    def bins(self):
+        """The :class:`~openmm_granular.engine.impulse.Bins` of the profiles."""
+        from .impulse import Bins
+
+        p = self.parameters
+        return Bins(p["bin_origin"], p["bin_width"], p["bin_count"])
+
+    @property
+    def max_overlap(self) -> float:
+        """Largest δ/σ seen at any report."""
+        return float(np.max(self.streams["thermo"]["max_overlap"]))
+
+    @property
+    def energy_drift(self) -> float:
+        """Largest |E(t) - E(0)| / |E(0)| over the reports."""
+        return float(np.max(np.abs(self.streams["thermo"]["drift"])))
+
+    def summary(self) -> str:
+        """One line: size, time, energy drift, largest overlap, speed."""
+        p = self.parameters
+        return (f"N={self.packing.n} U_p={p['impact_speed']:g} dt={p['dt']:.4g} "
+                f"steps={p['steps']} t={p['steps'] * p['dt']:.4g} platform={p['platform']}"
+                f"/{p['precision']} force={p.get('contact_force', 'custom')} "
+                f"|dE/E|max={self.energy_drift:.2e} "
+                f"max δ/σ={self.max_overlap:.3g} wall={self.wall_seconds:.1f}s"
+                + (f" -> {self.path}" if self.path else ""))
+
+    # the mapping of a run file read before 0.2
+    def _meta(self):
+        meta = dict(packing=self.packing, parameters=self.parameters, attrs=self.attrs)
+        if self.final is not None:
+            meta["final"] = self.final
+        return meta
+
+    def __getitem__(self, name):
+        if name in self.streams:
+            return self.streams[name]
+        return self._meta()[name]
+
+    def __contains__(self, name):
+        return name in self.streams or name in self._meta()
+
+    def keys(self):
+        return list(self._meta()) + list(self.streams)
+
+    def items(self):
+        return [(k, self[k]) for k in self.keys()]
+
+    def get(self, name, default=None):
+        return self[name] if name in self else default
 
 
 class MemoryWriter:
@@ -69,6 +176,9 @@ class MemoryWriter:
 
     def flush(self):
         pass
+
+    def finish(self, final):
+        self.final = final
 
     def arrays(self):
         """The streams as ``{stream: {column: ndarray}}`` (rows stacked on axis 0)."""
@@ -110,6 +220,8 @@ class RunWriter:
                                   f"(or resume it)")
         if not (np.isfinite(flush_seconds) and flush_seconds >= 0):
             raise ValueError(f"flush_seconds={flush_seconds!r} must be a time >= 0 (s)")
+        import openmm  # its version is recorded; reading a run file needs no OpenMM
+
         self.flush_seconds = float(flush_seconds)
         self.file = h5py.File(self.path, "w", libver="latest")
         self.file.attrs.update(format=RUN_FORMAT, format_version=RUN_FORMAT_VERSION,
@@ -246,6 +358,27 @@ class RunWriter:
         self._pending.clear()
         self._last_flush = time.monotonic()
 
+    def finish(self, final):
+        """Close a run that reached its end: ``/final`` (the last state), then ``complete``.
+
+        Parameters
+        ----------
+        final : dict
+            ``positions`` (σ) and ``velocities`` (σ/τ, synchronous) arrays, ``time`` (τ)
+            and ``step`` of the last step.
+        """
+        self.flush()
+        self.file.close()  # SWMR allows no new objects: finish in a plain session
+        with h5py.File(self.path, "r+") as f:
+            group = f.require_group("final")
+            for name in ("positions", "velocities"):
+                if name in group:
+                    del group[name]
+                group.create_dataset(name, data=final[name])
+                group[name].attrs["units"] = "sigma" if name == "positions" else "sigma/tau"
+            group.attrs["time"], group.attrs["step"] = final["time"], final["step"]
+            f.attrs["complete"] = True
+
     def close(self):
         """Flush and close (safe to call twice)."""
         if self.file.id.valid:
@@ -268,6 +401,132 @@ def _decode(value):
     return value.item() if isinstance(value, np.generic) else value
 
 
+class RunFile:
+    """A run file opened for reading: while it is written, after a crash, or complete.
+
+    A context manager (the file stays open inside ``with``); the reads are cut to each
+    stream's complete rows, so a file killed mid-run reads as the run up to its last
+    flush.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Raises
+    ------
+    FileNotFoundError
+        No such file.
+    ValueError
+        A file that is not an openmm-granular run file (or not HDF5 at all).
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> path = getfixture("tmp_path") / "run.h5"
+    >>> _ = g.run_impulse(g.hexagonal(20, 4), steps=100, platform="Reference", output=path)
+    >>> with g.RunFile(path) as f:
+    ...     print(f.complete, f.streams, f.stream("bins", rows=slice(0, 2))["vx"].shape[0])
+    True ('bins', 'thermo') 2
+    """
+
+    def __init__(self, path):
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"run file {self.path} does not exist")
+        try:
+            self.file = h5py.File(self.path, "r", libver="latest", swmr=True)
+        except OSError as exc:
+            raise ValueError(f"{self.path} is not a readable HDF5 run file: {exc}") from None
+        if self.file.attrs.get("format") != RUN_FORMAT:
+            self.file.close()
+            raise ValueError(f"{self.path} is not an {RUN_FORMAT} file")
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self):
+        """Close the file (safe to call twice)."""
+        if self.file.id.valid:
+            self.file.close()
+
+    @property
+    def attrs(self) -> dict:
+        """The root attributes (format, versions, ``complete``)."""
+        return dict(self.file.attrs)
+
+    @property
+    def complete(self) -> bool:
+        """Whether the run reached its end (the writer's :meth:`RunWriter.finish`)."""
+        return bool(self.file.attrs.get("complete"))
+
+    @property
+    def parameters(self) -> dict:
+        """Every run parameter (and ``<name>_units``)."""
+        return {k: _decode(v) for k, v in self.file["parameters"].attrs.items()}
+
+    @property
+    def packing(self):
+        """The :class:`~openmm_granular.engine.packing.Packing` the run started from."""
+        return load_packing(self.file)
+
+    @property
+    def streams(self) -> tuple:
+        """The names of the streams in the file."""
+        return tuple(name for name in self.file if name not in _META)
+
+    def rows(self, stream) -> int:
+        """How many complete rows ``stream`` has."""
+        return int(self.file[stream][_ROWS][()])
+
+    def stream(self, name, *, rows=slice(None), columns=None):
+        """Columns of one stream, cut to its complete rows, then to ``rows``.
+
+        Parameters
+        ----------
+        name : str
+            ``"bins"``, ``"thermo"``, ``"currents"``, ...
+        rows : slice
+            Rows to read (of the complete ones).
+        columns : iterable of str, optional
+            Only these (default all; coordinates such as ``k`` are read whole).
+        """
+        group = self.file[name]
+        n = int(group[_ROWS][()])
+        start, stop, step = rows.indices(n)
+        out = {}
+        for col, data in group.items():
+            if col == _ROWS or (columns is not None and col not in columns):
+                continue
+            out[col] = (data[()] if data.attrs.get("kind") == "coordinate"
+                        else data[start:stop:step])
+        return out
+
+    @property
+    def final(self):
+        """The last state of a complete run (``positions``, ``velocities``, ``time``,
+        ``step``), or None."""
+        if "final" not in self.file:
+            return None
+        g = self.file["final"]
+        return dict(positions=g["positions"][()], velocities=g["velocities"][()],
+                    time=float(g.attrs["time"]), step=int(g.attrs["step"]))
+
+    def read(self, streams=None):
+        """Everything (or only the named ``streams``) as a :class:`Run`."""
+        names = [s for s in self.streams if streams is None or s in streams]
+        return Run(self.packing, self.parameters, {s: self.stream(s) for s in names},
+                   final=self.final, path=str(self.path), attrs=self.attrs)
+
+    @classmethod
+    def read_path(cls, path, streams=None):
+        """:meth:`read` of the file at ``path``."""
+        with cls(path) as f:
+            return f.read(streams)
+
+
 def load_run(path, *, streams=None):
     """Read a run file back, while it is written or after a crash too.
 
@@ -279,28 +538,11 @@ def load_run(path, *, streams=None):
 
     Returns
     -------
-    dict
-        ``{"packing": Packing, "parameters": dict, "attrs": dict,
-        <stream>: {column: ndarray}}``, each stream cut to its complete rows; and
-        ``"final"``: the last state (positions, velocities, time, step) of a complete run.
+    Run
+        Each stream cut to its complete rows; ``final`` the last state of a complete
+        run.  ``run["bins"]``, ``run["packing"]``, ... read as the dict of before 0.2.
     """
-    with h5py.File(path, "r", libver="latest", swmr=True) as f:
-        if f.attrs.get("format") != RUN_FORMAT:
-            raise ValueError(f"{path} is not an {RUN_FORMAT} file")
-        out = {"packing": load_packing(f), "attrs": dict(f.attrs),
-               "parameters": {k: _decode(v) for k, v in f["parameters"].attrs.items()}}
-        if "final" in f:
-            g = f["final"]
-            out["final"] = dict(positions=g["positions"][()], velocities=g["velocities"][()],
-                                time=float(g.attrs["time"]), step=int(g.attrs["step"]))
-        for name, group in f.items():
-            if (name in ("packing", "parameters", "final")
-                    or (streams is not None and name not in streams)):
-                continue
-            n = int(group[_ROWS][()])
-            out[name] = {col: (data[()] if data.attrs.get("kind") == "coordinate" else data[:n])
-                         for col, data in group.items() if col != _ROWS}
-    return out
+    return RunFile.read_path(path, streams)
 
 
 def to_xarray(run, stream):
@@ -308,8 +550,8 @@ def to_xarray(run, stream):
 
     Parameters
     ----------
-    run : dict
-        From :func:`load_run`.
+    run : Run
+        From :func:`load_run` (or ``run_impulse``).
     stream : str
         ``"bins"``, ``"thermo"``, ``"currents"``, ...
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .figures import pyplot, save
+from .plotting import pyplot, save
 
 __all__ = ["load_frames", "moments", "snapshots", "animate"]
 
@@ -32,7 +32,7 @@ def load_frames(path):
     """
     from mdtraj.formats import HDF5TrajectoryFile
 
-    from .runfile import load_run
+    from ..engine.runfile import load_run
 
     run = load_run(path)
     name = run["parameters"].get("trajectory")

@@ -1,0 +1,26 @@
+"""The matplotlib set-up every figure of the package shares: a headless backend, one save.
+
+Reduced units throughout: σ, m, K, τ (axis labels say which).
+"""
+
+from __future__ import annotations
+
+__all__ = ["pyplot", "save"]
+
+
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (no display needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save(fig, path):
+    """Save at 120 dpi and close (tight layout unless the figure has a layout engine)."""
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    pyplot().close(fig)

@@ -1,0 +1,472 @@
+"""The paper's basic experiment: an impulse into a packing, integrated by OpenMM.
+
+A run is described once, by a :class:`RunSpec`: every parameter resolved (the defaults
+derived from the packing, ``"auto"`` platform and contact force replaced by what they
+stand for) and validated when it is built, so a bad value is refused, naming it, before
+any file or context exists.  :func:`run_impulse` integrates a spec, streaming its reports
+into a run file (:mod:`.runfile`), and returns a :class:`Run`; :func:`resume_run`
+continues an interrupted run file from its last checkpoint.  The same :class:`Run` is
+what :func:`~openmm_granular.engine.runfile.load_run` reads back.
+
+Reduced units throughout: σ, m, K, τ = σ (m/K)^{1/2}.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from .forces import HERTZ_ALPHA
+from .impulse import (DEFAULT_IMPACT_SPEED, Bins, crossing_time, impulse_velocities,
+                      remove_drift)
+from .integrators import check_timestep, default_timestep
+from .reporters import (BinnedVelocityReporter, CheckpointReporter, CurrentDensityReporter,
+                        ThermoReporter, TrajectoryReporter)
+from .runfile import FLUSH_SECONDS, MemoryWriter, Run, RunFile, RunWriter, checkpoint_path
+from .simulation import INTEGRATORS, make_simulation, read_state, set_velocities
+
+__all__ = ["RunSpec", "Run", "ImpulseRun", "run_impulse", "resume_run", "crossing_time",
+           "checkpoint_path", "DEFAULT_REPORTS"]
+
+#: Default number of reports over a run.
+DEFAULT_REPORTS = 200
+
+#: Units of the recorded parameters.
+UNITS = dict(impact_speed="sigma/tau", dt="tau", K="K", bin_width="sigma",
+             bin_origin="sigma", interval="steps", thermo_interval="steps",
+             current_interval="steps", checkpoint_interval="steps",
+             trajectory_interval="steps", flush_seconds="s (wall clock)")
+
+#: Backwards-compatible name of :class:`Run` (what ``run_impulse`` returned before 0.2).
+ImpulseRun = Run
+
+
+def _steps(name, value, *, optional=False):
+    if value is None and optional:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name}={value!r} must be an integer >= 1 (steps)")
+    return int(value)
+
+
+def _finite(name, value, test, allowed):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+        raise ValueError(f"{name}={value!r} must be a number {allowed}")
+    value = float(value)
+    if not (math.isfinite(value) and test(value)):
+        raise ValueError(f"{name}={value!r} must be {allowed}")
+    return value
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Every parameter of one impulse run, resolved and validated at construction.
+
+    Build one with :meth:`build` (defaults derived from the packing) or from a run file's
+    parameters with :meth:`from_parameters`; the fields are final.
+
+    Attributes
+    ----------
+    impact_speed : float
+        U_p given to the grains of bin 0, in σ/τ.
+    dt : float
+        Time step, in τ.
+    steps : int
+        Number of time steps.
+    bins : Bins
+        The bins of the profiles; bin 0 is hit.
+    interval, thermo_interval, current_interval, trajectory_interval : int
+        Steps between reports of the bin profiles, the thermodynamics, the current
+        densities and the trajectory frames.
+    checkpoint_interval : int
+        Steps between OpenMM checkpoints (written only for a run with a file).
+    n_max : int or None
+        Current densities j(k) for k = 2πn/L_x, n = 1 … n_max (None: not streamed).
+    trajectory : str or None
+        An mdtraj HDF5 trajectory to write beside the run.
+    platform : str
+        The OpenMM platform (never ``"auto"``).
+    precision : str
+        What it computes in (``"double"`` on Reference, ``"mixed"`` on CPU).
+    threads : int or None
+        CPU threads.
+    integrator : {"verlet", "velocity-verlet"}
+    contact_force : {"custom", "plugin"}
+        The Hertz force's implementation (never ``"auto"``).
+    K, alpha : float
+        The contact law V = K (δ/σ)^α (K in K).
+    max_overlap : float
+        Largest relative overlap δ/σ accepted in the packing at the start.
+    remove_drift : bool
+        The initial velocities boosted to the centre-of-mass frame (periodic x only).
+    flush_seconds : float
+        Longest wall-clock time between flushes of the run file, in s.
+    """
+
+    impact_speed: float
+    dt: float
+    steps: int
+    bins: Bins
+    interval: int
+    thermo_interval: int
+    current_interval: int
+    trajectory_interval: int
+    checkpoint_interval: int
+    platform: str
+    precision: str
+    n_max: int | None = None
+    trajectory: str | None = None
+    threads: int | None = None
+    integrator: str = "verlet"
+    contact_force: str = "custom"
+    K: float = 1.0
+    alpha: float = HERTZ_ALPHA
+    max_overlap: float = 0.1
+    remove_drift: bool = False
+    flush_seconds: float = FLUSH_SECONDS
+
+    def __post_init__(self):
+        check = object.__setattr__
+        check(self, "impact_speed", _finite("impact_speed", self.impact_speed,
+                                            lambda v: v > 0, "> 0 (σ/τ)"))
+        check(self, "dt", _finite("dt", self.dt, lambda v: v > 0, "a time step > 0 (τ)"))
+        for name in ("steps", "interval", "thermo_interval", "current_interval",
+                     "trajectory_interval", "checkpoint_interval"):
+            check(self, name, _steps(name, getattr(self, name)))
+        check(self, "n_max", _steps("n_max", self.n_max, optional=True))
+        check(self, "threads", _steps("threads", self.threads, optional=True))
+        if not isinstance(self.bins, Bins):
+            raise ValueError(f"bins={self.bins!r} must be a Bins")
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"integrator={self.integrator!r} is unknown; use one of "
+                             f"{INTEGRATORS}")
+        if self.contact_force not in ("custom", "plugin"):
+            raise ValueError(f"contact_force={self.contact_force!r} must be resolved: "
+                             f"'custom' or 'plugin' (RunSpec.build resolves 'auto')")
+        if self.platform == "auto":
+            raise ValueError("platform='auto' must be resolved (RunSpec.build does)")
+        check(self, "K", _finite("K", self.K, lambda v: v > 0, "> 0 (K)"))
+        check(self, "alpha", _finite("alpha", self.alpha, lambda v: v >= 2,
+                                     ">= 2 (5/2 Hertz, 2 harmonic)"))
+        check(self, "max_overlap", _finite("max_overlap", self.max_overlap,
+                                           lambda v: v > 0, "> 0 (δ/σ)"))
+        check(self, "flush_seconds", _finite("flush_seconds", self.flush_seconds,
+                                             lambda v: v >= 0, "a time >= 0 (s)"))
+        check(self, "remove_drift", bool(self.remove_drift))
+        if self.trajectory is not None:
+            check(self, "trajectory", str(self.trajectory))
+
+    @classmethod
+    def build(cls, packing, impact_speed=DEFAULT_IMPACT_SPEED, *, duration=None, steps=None,
+              dt=None, bins=None, bin_width=None, interval=None, thermo_interval=None,
+              current_interval=None, trajectory_interval=None, checkpoint_interval=None,
+              platform="auto", precision=None, threads=None, contact_force=None,
+              **options):
+        """The spec of an impulse into ``packing``, its defaults derived from the packing.
+
+        Parameters
+        ----------
+        packing : Packing
+        impact_speed : float
+            U_p, in σ/τ (default 0.01: small strain, see :mod:`.impulse`).
+        duration : float, optional
+            Simulated time, in τ.  Default: 0.8 × :func:`crossing_time`.  Ignored if
+            ``steps`` is given.
+        steps : int, optional
+        dt : float, optional
+            Time step, in τ; default :func:`~.integrators.default_timestep` (t_c/300 for
+            the lightest pair at U_p).  Refused beyond t_c/10.
+        bins : Bins, optional
+            Default :meth:`Bins.for_packing` (one grain spacing wide, centred on the
+            layers), or bins ``bin_width`` σ wide from the leftmost grain.
+        bin_width : float, optional
+        interval : int, optional
+            Steps between bin reports (default: about 200 reports per run).
+        thermo_interval, current_interval, trajectory_interval : int, optional
+            Default ``interval``.
+        checkpoint_interval : int, optional
+            Default: ten checkpoints per run.
+        platform, precision, threads
+            See :func:`~.system.get_platform`; ``"auto"`` is resolved
+            (:func:`~.system.platform_name`).
+        contact_force : {"auto", "custom", "plugin"}, optional
+            Resolved by :func:`~.plugin.resolve`.
+        **options
+            ``n_max``, ``trajectory``, ``integrator``, ``K``, ``alpha``, ``max_overlap``,
+            ``remove_drift``, ``flush_seconds``: the fields of the same names.
+
+        Returns
+        -------
+        RunSpec
+
+        Raises
+        ------
+        ValueError
+            Naming the parameter and its allowed range: checked here, before anything
+            runs (bins that hit no grain, a step beyond t_c/10, ``remove_drift`` in an
+            open box, wavenumbers beyond the bins' Nyquist limit, ...).
+        """
+        from .plugin import resolve
+        from .system import get_platform, platform_name, platform_precision
+
+        unknown = set(options) - {f.name for f in dataclasses.fields(cls)}
+        if unknown:
+            raise TypeError(f"RunSpec.build() got unknown parameter(s) {sorted(unknown)}")
+        if bins is None:
+            bins = Bins.for_packing(packing) if bin_width is None else Bins.covering(
+                packing, bin_width)
+        K, alpha = options.get("K", 1.0), options.get("alpha", HERTZ_ALPHA)
+        impact_speed = _finite("impact_speed", impact_speed, lambda v: v > 0, "> 0 (σ/τ)")
+        dt = default_timestep(impact_speed, packing.masses, K=K, alpha=alpha) if dt is None \
+            else dt
+        check_timestep(dt, impact_speed, packing.masses, K=K, alpha=alpha)
+        if steps is None:
+            duration = 0.8 * crossing_time(packing, impact_speed) if duration is None \
+                else _finite("duration", duration, lambda v: v > 0, "a finite time > 0 (τ)")
+            steps = int(np.ceil(duration / dt))
+        steps = _steps("steps", steps)
+        interval = max(1, steps // DEFAULT_REPORTS) if interval is None else interval
+        platform = platform_name(platform)
+        _, properties = get_platform(platform, precision=precision, threads=threads)
+        spec = cls(impact_speed=impact_speed, dt=float(dt), steps=steps, bins=bins,
+                   interval=interval, thermo_interval=thermo_interval or interval,
+                   current_interval=current_interval or interval,
+                   trajectory_interval=trajectory_interval or interval,
+                   checkpoint_interval=checkpoint_interval or max(1, steps // 10),
+                   platform=platform, precision=platform_precision(platform, properties),
+                   threads=threads, contact_force=resolve(contact_force, platform),
+                   **options)
+        spec.check(packing)
+        return spec
+
+    def check(self, packing):
+        """Refuse a spec that cannot run on ``packing`` (ValueError naming the parameter)."""
+        impulse_velocities(packing, self.impact_speed, bins=self.bins)  # bin 0 holds grains
+        if self.remove_drift and not packing.periodic[0]:
+            raise ValueError("remove_drift=True needs a packing periodic in x: with an open "
+                             "end the impulse's momentum is carried off, not a drift")
+        if self.n_max is not None:  # the wavenumbers against the bins' Nyquist limit
+            CurrentDensityReporter(None, self.current_interval, packing.box[0], self.n_max,
+                                   bin_width=self.bins.width)
+
+    def initial_velocities(self, packing):
+        """The velocities right after the impulse (σ/τ), boosted if ``remove_drift``."""
+        v0 = impulse_velocities(packing, self.impact_speed, bins=self.bins)
+        return remove_drift(v0, packing.masses) if self.remove_drift else v0
+
+    @property
+    def duration(self):
+        """Simulated time, in τ."""
+        return self.steps * self.dt
+
+    def parameters(self):
+        """The parameters as a run file records them (``bins`` as three numbers)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+               if f.name != "bins"}
+        out.update(bin_width=float(self.bins.width), bin_origin=float(self.bins.origin),
+                   bin_count=int(self.bins.count))
+        return out
+
+    def identity(self):
+        """The parameters that decide the run's result (its store key): all but how it
+        is written (``flush_seconds``, ``checkpoint_interval``, the trajectory's path)."""
+        out = self.parameters()
+        for name in ("flush_seconds", "checkpoint_interval"):
+            out.pop(name)
+        out["trajectory"] = self.trajectory is not None
+        return out
+
+    @classmethod
+    def from_parameters(cls, parameters):
+        """The spec a run file's ``/parameters`` records (unknown keys are ignored)."""
+        p = {k: v for k, v in parameters.items() if not k.endswith("_units")}
+        bins = Bins(p.pop("bin_origin"), p.pop("bin_width"), p.pop("bin_count"))
+        names = {f.name for f in dataclasses.fields(cls)}
+        return cls(bins=bins, **{k: v for k, v in p.items() if k in names})
+
+    def simulation(self, packing):
+        """An ``openmm.app.Simulation`` of ``packing`` for this spec, at rest."""
+        from .system import FIXED_PRECISION
+
+        return make_simulation(packing, dt=self.dt, platform=self.platform,
+                               precision=None if self.platform in FIXED_PRECISION
+                               else self.precision, threads=self.threads,
+                               integrator=self.integrator, K=self.K, alpha=self.alpha,
+                               max_overlap=self.max_overlap, contact_force=self.contact_force)
+
+
+def run_impulse(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, spec=None, output=None,
+                overwrite=False, progress=False, **parameters):
+    """Hit the leftmost bin of a packing at speed U_p and integrate, streaming the results.
+
+    Parameters
+    ----------
+    packing : Packing
+    impact_speed : float
+        U_p, in σ/τ (ignored with ``spec``).
+    spec : RunSpec, optional
+        The run; default ``RunSpec.build(packing, impact_speed, **parameters)``.
+    output : str or Path, optional
+        Run file to write (see ``docs/run-format.md``); none: the streams stay in memory.
+    overwrite : bool
+        Allow replacing ``output``.
+    progress : bool
+        Show a tqdm progress bar (quiet when stderr is not a terminal).
+    **parameters
+        Passed to :meth:`RunSpec.build` (``duration``, ``dt``, ``platform``, ``n_max``,
+        ...; reduced units).
+
+    Returns
+    -------
+    Run
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> run = g.run_impulse(g.hexagonal(20, 4), 0.01, steps=200, platform="Reference")
+    >>> run.streams["bins"]["vx"].shape[1] == run.bins.count
+    True
+    """
+    if spec is None:
+        spec = RunSpec.build(packing, impact_speed, **parameters)
+    elif parameters:
+        raise TypeError(f"run_impulse: give a spec or its parameters, not both "
+                        f"({sorted(parameters)})")
+    else:
+        spec.check(packing)
+    if output is not None and Path(output).exists() and not overwrite:
+        raise FileExistsError(f"{output} exists; pass overwrite=True to replace it, or "
+                              f"resume_run() it")
+    simulation = spec.simulation(packing)
+    set_velocities(simulation, spec.initial_velocities(packing))
+    writer = (MemoryWriter() if output is None else
+              RunWriter(output, packing, overwrite=overwrite, flush_seconds=spec.flush_seconds))
+    writer.write_parameters(spec.parameters(), UNITS)
+    reporters = _Reporters(packing, spec, output)
+    return _execute(simulation, writer, reporters, progress, first_report=True)
+
+
+class _Reporters:
+    """The reporters of a run, built from its spec (the same for a resume)."""
+
+    def __init__(self, packing, spec, output):
+        self.spec, self.packing, self.output = spec, packing, output
+
+    def build(self, writer, *, trajectory=True):
+        s, packing = self.spec, self.packing
+        self.thermo = ThermoReporter(writer, s.thermo_interval, packing)
+        data = [BinnedVelocityReporter(writer, s.interval, s.bins), self.thermo]
+        if s.n_max is not None:
+            data.append(CurrentDensityReporter(writer, s.current_interval, packing.box[0],
+                                               s.n_max, bin_width=s.bins.width))
+        extra = []
+        if trajectory and s.trajectory is not None:
+            extra.append(TrajectoryReporter(s.trajectory, s.trajectory_interval))
+        if self.output is not None:
+            extra.append(CheckpointReporter(checkpoint_path(self.output),
+                                            s.checkpoint_interval, writer))
+        self.all = data + extra  # checkpoints last: after the rows of their step
+        return data
+
+
+def _integrate(simulation, reporters, steps, dt, progress):
+    """Step to ``steps`` in chunks of the shortest report interval, with a progress bar."""
+    chunk = min(r.interval for r in reporters.all)
+    thermo = reporters.thermo
+    # disable=None: tqdm stays quiet when stderr is not a terminal (logs, CI)
+    with tqdm(total=steps, initial=simulation.currentStep, unit="step",
+              disable=None if progress else True, desc="impulse") as bar:
+        while simulation.currentStep < steps:
+            n = min(chunk, steps - simulation.currentStep)
+            simulation.step(n)
+            bar.update(n)
+            bar.set_postfix(t=f"{simulation.currentStep * dt:.4g}",
+                            dE=f"{thermo.last_drift:.1e}", overlap=f"{thermo.max_overlap:.3g}")
+
+
+def _execute(simulation, writer, reporters, progress, *, first_report, restore=None):
+    spec = reporters.spec
+    try:
+        data = reporters.build(writer, trajectory=first_report)
+        if first_report:  # a resumed file has its streams already
+            for reporter in data:
+                reporter.declare()
+        if restore is not None:
+            reporters.thermo.restore(restore)
+        writer.start()
+        simulation.reporters += reporters.all
+        start = _time.perf_counter()
+        if first_report:  # the initial state, at step 0
+            state = simulation.context.getState(getPositions=True, getVelocities=True,
+                                                getForces=True, getEnergy=True)
+            for reporter in data:
+                reporter.report(simulation, state)
+        _integrate(simulation, reporters, spec.steps, spec.dt, progress)
+        wall = _time.perf_counter() - start
+        snap = read_state(simulation)
+        final = dict(positions=snap.positions, velocities=snap.velocities,
+                     time=float(snap.time), step=int(simulation.currentStep))
+        writer.finish(final)  # the last state, then the completion mark
+    finally:
+        writer.close()
+        for reporter in getattr(reporters, "all", []):
+            if isinstance(reporter, TrajectoryReporter):
+                reporter.close()
+    output = reporters.output
+    if output is None:
+        return Run(reporters.packing, spec.parameters(), writer.arrays(), final=final,
+                   wall_seconds=wall, attrs=dict(complete=True))
+    checkpoint_path(output).unlink(missing_ok=True)
+    run = RunFile.read_path(output)
+    return dataclasses.replace(run, wall_seconds=wall)
+
+
+def resume_run(path, *, progress=False):
+    """Continue an interrupted run file from its last checkpoint, to its planned end.
+
+    The run is rebuilt from the spec and packing stored in the file, on the same
+    platform; the checkpoint restores positions, velocities and step exactly, every row
+    written after the checkpoint is dropped and recomputed, and the file is continued in
+    place.  On the Reference platform the result equals an uninterrupted run.
+
+    Parameters
+    ----------
+    path : str or Path
+        A run file written by :func:`run_impulse`.
+    progress : bool
+        Show a tqdm progress bar.
+
+    Returns
+    -------
+    Run
+    """
+    path = Path(path)
+    with RunFile(path) as f:
+        if f.complete:
+            raise ValueError(f"{path} is a complete run; nothing to resume")
+        chk = checkpoint_path(path)
+        if not chk.exists():
+            raise FileNotFoundError(f"{path} has no checkpoint {chk}; it cannot be resumed")
+        spec = RunSpec.from_parameters(f.parameters)
+        packing = f.packing
+        thermo = f.stream("thermo")
+        steps_of = {name: f.stream(name, columns=("step",))["step"]
+                    for name in ("bins", "thermo", "currents") if name in f.streams}
+    if spec.trajectory is not None:
+        raise ValueError("resume does not continue the mdtraj trajectory of a run; start "
+                         "the run again, or run it without a trajectory")
+    simulation = spec.simulation(packing)
+    simulation.loadCheckpoint(str(chk))
+    step = int(simulation.context.getState().getStepCount())
+    simulation.currentStep = step
+    keep = {name: int(np.count_nonzero(steps <= step)) for name, steps in steps_of.items()}
+    writer = RunWriter.reopen(path, keep, flush_seconds=spec.flush_seconds)
+    thermo_rows = {k: v[:keep["thermo"]] for k, v in thermo.items()}
+    return _execute(simulation, writer, _Reporters(packing, spec, path), progress,
+                    first_report=False, restore=thermo_rows)

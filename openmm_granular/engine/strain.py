@@ -1,0 +1,352 @@
+"""Strain through the periodic box (OpenMM triclinic box vectors): the experiment.
+
+A simple shear γ is applied affinely, x → x + γ y, together with the box: the second box
+vector becomes b = (γ L_y, L_y).  OpenMM accepts it in its reduced form only, |b_x| <=
+a_x/2, so |γ| <= L_x/(2 L_y).  :func:`step_strain` records the shear stress σ_xy before
+and after one step of strain; :func:`square_strain` switches the strain 0, γ, 0, … many
+times (a lock-in at the switching period).  Both return a :class:`StrainRecord`: the
+stress against time and the strain schedule, which the analysis turns into a modulus
+(:func:`openmm_granular.analysis.shear.step_modulus`, :func:`~openmm_granular.analysis.
+shear.square_modulus`).  Records are saved to HDF5 and read back by
+:func:`save_strain` and :func:`load_strain`.
+
+σ is the package's pressure tensor (positive in compression, :func:`~openmm_granular.
+engine.observables.stress_tensor`: the Cauchy shear stress is -σ_xy), its kinetic and
+contact parts both included.  The contacts of the sheared box are found in sheared
+coordinates (s, y) = (x - γ y, y), where the box is rectangular: a pair closer than r_c
+in real space is closer than r_c (1 + |γ|) along each sheared axis, so a cKDTree search
+with that (∞-norm) radius finds them all, and the real separation is rebuilt from the
+sheared minimum image.
+
+Reduced units: σ, m, K, τ; stresses in K/σ².
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from .contacts import Contacts
+from .observables import stress_tensor
+from .simulation import read_state
+
+__all__ = ["check_shear", "sheared_contacts", "shear_stress", "StrainRecord", "step_strain",
+           "square_strain", "save_strain", "load_strain"]
+
+
+def check_shear(box, gamma):
+    """Refuse a strain outside OpenMM's reduced box form, |γ| L_y <= L_x / 2."""
+    lx, ly = float(box[0]), float(box[1])
+    if not np.isfinite(gamma):
+        raise ValueError(f"gamma={gamma!r} must be a finite strain")
+    if abs(gamma) * ly > 0.5 * lx:
+        raise ValueError(f"gamma={gamma:g} tilts the box by {abs(gamma) * ly:.4g} σ, beyond "
+                         f"OpenMM's reduced form |γ| L_y <= L_x/2 = {0.5 * lx:.4g} σ; use "
+                         f"|γ| <= {0.5 * lx / ly:.4g}")
+    return float(gamma)
+
+
+def sheared_contacts(positions, radii, box, gamma):
+    """Every pair in contact in a fully periodic box sheared by γ.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n, 2)
+        In σ (any periodic image).
+    radii : ndarray, shape (n,)
+        In σ.
+    box : array_like, shape (2,)
+        (L_x, L_y) of the unsheared box, in σ.
+    gamma : float
+        The shear, b = (γ L_y, L_y).
+
+    Returns
+    -------
+    Contacts
+    """
+    from scipy.spatial import cKDTree
+
+    gamma = check_shear(box, gamma)
+    lx, ly = float(box[0]), float(box[1])
+    x = np.asarray(positions, float)
+    r = np.asarray(radii, float)
+    sheared = np.column_stack([np.mod(x[:, 0] - gamma * x[:, 1], lx), np.mod(x[:, 1], ly)])
+    reach = 2.0 * r.max() * (1.0 + abs(gamma))
+    tree = cKDTree(sheared, boxsize=[lx, ly])
+    pairs = tree.query_pairs(reach, p=np.inf, output_type="ndarray")
+    i, j = (pairs[:, 0], pairs[:, 1]) if pairs.size else (np.zeros(0, int),) * 2
+    d = sheared[j] - sheared[i]
+    d[:, 1] -= ly * np.round(d[:, 1] / ly)
+    d[:, 0] -= lx * np.round(d[:, 0] / lx)
+    separation = np.column_stack([d[:, 0] + gamma * d[:, 1], d[:, 1]])
+    separation[:, 0] -= lx * np.round(separation[:, 0] / lx)
+    distance = np.hypot(separation[:, 0], separation[:, 1])
+    sigma = r[i] + r[j]
+    touch = distance < sigma
+    order = np.lexsort((j[touch], i[touch]))
+    return Contacts(i[touch][order], j[touch][order], distance[touch][order],
+                    sigma[touch][order], separation[touch][order])
+
+
+def shear_stress(positions, velocities, masses, radii, box, gamma, law):
+    """σ_xy (kinetic + contact) of a sheared periodic box, in K/σ² (positive in compression).
+
+    Parameters
+    ----------
+    positions, velocities : ndarray, shape (n, 2)
+        In σ and σ/τ.
+    masses, radii : ndarray, shape (n,)
+    box : array_like, shape (2,)
+        Unsheared (L_x, L_y), in σ.
+    gamma : float
+    law : ContactLaw
+        The pair law (:func:`openmm_granular.forces.contact_law`).
+    """
+    contacts = sheared_contacts(positions, radii, box, gamma)
+    _, force = law.pair_terms(contacts)
+    kinetic, contact = stress_tensor(velocities, masses, contacts, force, box[0] * box[1])
+    return float(0.5 * (kinetic[0, 1] + kinetic[1, 0] + contact[0, 1] + contact[1, 0]))
+
+
+@dataclass(frozen=True)
+class StrainRecord:
+    """What a strain experiment recorded: σ_xy against time and the strain schedule.
+
+    Attributes
+    ----------
+    kind : {"step", "square"}
+    time, stress, strain : ndarray, shape (n_reports,)
+        Every report: time (τ), σ_xy (K/σ², positive in compression) and the strain then.
+    gamma : float
+        The strain amplitude.
+    interval : int
+        Steps between reports.
+    dt : float
+        Time step, in τ.
+    settle : int
+        Steps after each switch to leave out of the averages.
+    half_period : int
+        Steps at each strain (a square wave; for a step: the steps after it).
+    affine_stress : float
+        σ_xy of the sheared configuration at the instant of the (first) switch, K/σ²:
+        the affine response before any relaxation.
+    """
+
+    kind: str
+    time: np.ndarray
+    stress: np.ndarray
+    strain: np.ndarray
+    gamma: float
+    interval: int
+    dt: float
+    settle: int
+    half_period: int
+    affine_stress: float
+
+
+def _recorder(simulation, packing, law, interval):
+    """A function ``record(steps, gamma)``: σ_xy every ``interval`` steps while it runs."""
+    def record(steps, gamma):
+        times, values = [], []
+        for _ in range(steps // interval):
+            simulation.step(interval)
+            s = read_state(simulation)
+            times.append(s.time)
+            values.append(shear_stress(s.positions, s.velocities, packing.masses,
+                                       packing.radii, packing.box, gamma, law))
+        return np.array(times), np.array(values)
+
+    return record
+
+
+def _affine(simulation, packing, gamma, law):
+    now = read_state(simulation)
+    return shear_stress(now.positions, now.velocities, packing.masses, packing.radii,
+                        packing.box, gamma, law)
+
+
+def _shear_box(simulation, packing, old, new):
+    """Take the context from shear ``old`` to ``new``: box tilted, positions mapped affinely.
+
+    x → x + (new - old) y maps every periodic image of the old box onto the same image of
+    the new one, so OpenMM's unwrapped positions can be mapped as they are.
+    """
+    import openmm
+
+    context = simulation.context
+    state = context.getState(getPositions=True)
+    a, _, c = state.getPeriodicBoxVectors(asNumpy=True)
+    x = state.getPositions(asNumpy=True).value_in_unit(openmm.unit.nanometer).copy()
+    x[:, 0] += (new - old) * x[:, 1]
+    ly = float(packing.box[1])
+    context.setPeriodicBoxVectors(a, openmm.Vec3(new * ly, ly, 0.0), c)
+    context.setPositions(x)
+
+
+def _check_steps(**steps):
+    for name, value in steps.items():
+        if int(value) != value or value < 1:
+            raise ValueError(f"{name}={value!r} must be a number of steps >= 1")
+
+
+def _check_box(packing, gamma):
+    if not all(packing.periodic):
+        raise ValueError("a strain through the box needs a packing periodic in x and y")
+    return check_shear(packing.box, gamma)
+
+
+def _law(simulation, law):
+    from .forces import contact_law
+
+    return law or contact_law(simulation.system)
+
+
+def step_strain(simulation, packing, gamma, *, before, after, interval, law=None, settle=0):
+    """Record σ_xy, shear the box by γ, record again.
+
+    Parameters
+    ----------
+    simulation : openmm.app.Simulation
+        Of ``packing`` (fully periodic, unsheared), at any state (e.g. the fluctuating
+        state).
+    packing : Packing
+    gamma : float
+        The step strain (small: 1e-3…1e-2).
+    before, after : int
+        Steps recorded before and after the step.
+    interval : int
+        Steps between stress reports.
+    law : ContactLaw, optional
+        Default: the simulation's (:func:`~openmm_granular.engine.forces.contact_law`).
+    settle : int
+        Steps after the step to leave out of the average (the transient).
+
+    Returns
+    -------
+    StrainRecord
+        ``kind="step"``; :func:`openmm_granular.analysis.shear.step_modulus` gives G.
+    """
+    gamma = _check_box(packing, gamma)
+    _check_steps(before=before, after=after, interval=interval)
+    if settle >= after:
+        raise ValueError(f"settle={settle} must be shorter than after={after} steps")
+    law = _law(simulation, law)
+    record = _recorder(simulation, packing, law, interval)
+    t0, s0 = record(before, 0.0)
+    _shear_box(simulation, packing, 0.0, gamma)
+    affine = _affine(simulation, packing, gamma, law)
+    t1, s1 = record(after, gamma)
+    dt = simulation.integrator.getStepSize()._value
+    return StrainRecord("step", np.concatenate([t0, t1]), np.concatenate([s0, s1]),
+                        np.concatenate([np.zeros(t0.size), np.full(t1.size, gamma)]),
+                        gamma, int(interval), float(dt), int(settle), int(after), affine)
+
+
+def square_strain(simulation, packing, gamma, *, half_period, cycles, interval, settle=0,
+                  law=None):
+    """Switch the strain 0 → γ → 0 → … (2 ``cycles`` + 1 half-periods), recording σ_xy.
+
+    A fluctuating state's σ_xy noise can swamp the jump γG of one step; the lock-in
+    (:func:`openmm_granular.analysis.shear.square_modulus`) fits every half-period's
+    mean instead.
+
+    Parameters
+    ----------
+    simulation : openmm.app.Simulation
+        Of ``packing`` (fully periodic, unsheared), at any state.
+    packing : Packing
+    gamma : float
+        Strain amplitude, within OpenMM's reduced box form (:func:`check_shear`).
+    half_period : int
+        Steps at each strain (a multiple of ``interval``).
+    cycles : int
+        Strained half-periods (>= 2).
+    interval : int
+        Steps between stress reports.
+    settle : int
+        Steps after each switch to leave out of the half-period means.
+    law : ContactLaw, optional
+        Default: the simulation's.
+
+    Returns
+    -------
+    StrainRecord
+        ``kind="square"``.
+    """
+    gamma = _check_box(packing, gamma)
+    _check_steps(half_period=half_period, interval=interval)
+    if int(cycles) != cycles or cycles < 2:
+        raise ValueError(f"cycles={cycles!r} must be an integer >= 2")
+    if half_period % interval:
+        raise ValueError(f"half_period={half_period} must be a multiple of interval={interval}")
+    if not 0 <= settle < half_period - interval:
+        raise ValueError(f"settle={settle} must be in [0, half_period - interval = "
+                         f"{half_period - interval}) steps")
+    law = _law(simulation, law)
+    record = _recorder(simulation, packing, law, interval)
+    strains = [gamma * (i % 2) for i in range(2 * int(cycles) + 1)]
+    times, stresses, previous, affine = [], [], 0.0, float("nan")
+    for strain in strains:
+        if strain != previous:
+            _shear_box(simulation, packing, previous, strain)
+            if np.isnan(affine):
+                affine = _affine(simulation, packing, strain, law)
+            previous = strain
+        t, s = record(half_period, strain)
+        times.append(t)
+        stresses.append(s)
+    reports = len(times[0])
+    dt = simulation.integrator.getStepSize()._value
+    return StrainRecord("square", np.concatenate(times), np.concatenate(stresses),
+                        np.repeat(strains, reports), gamma, int(interval), float(dt),
+                        int(settle), int(half_period), affine)
+
+
+def save_strain(record, path, **attrs):
+    """Write a :class:`StrainRecord` to HDF5 (arrays as datasets, the rest as attributes,
+    ``attrs`` beside them); written to a temporary file and renamed, so a kill leaves no
+    half file."""
+    import os
+
+    import h5py
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(path.name + ".partial")
+    with h5py.File(partial, "w") as f:
+        f.attrs["format"] = "openmm-granular strain record"
+        for field in fields(record):
+            value = getattr(record, field.name)
+            if isinstance(value, np.ndarray):
+                f.create_dataset(field.name, data=value)
+            else:
+                f.attrs[field.name] = value
+        for key, value in attrs.items():
+            f.attrs[f"key_{key}"] = value
+    os.replace(partial, path)
+    return path
+
+
+def load_strain(path, **attrs):
+    """A :class:`StrainRecord` saved by :func:`save_strain` with these ``attrs``; None
+    when the file is absent or was made with other ones."""
+    import h5py
+
+    path = Path(path)
+    if not path.exists():
+        return None
+    with h5py.File(path, "r") as f:
+        for key, value in attrs.items():
+            have = f.attrs.get(f"key_{key}")
+            if have is None or not np.array_equal(have, value):
+                return None
+        values = {}
+        for field in fields(StrainRecord):
+            if field.name in f:
+                values[field.name] = f[field.name][()]
+            else:
+                value = f.attrs[field.name]
+                values[field.name] = value.item() if isinstance(value, np.generic) else value
+    return StrainRecord(**values)

@@ -1,0 +1,202 @@
+"""The 1D chain checks of the paper's appendix: a solitary wave across one mass interface.
+
+A Nesterenko solitary wave launched in a uniform chain (masses 1) meets beads of mass A
+from ``interface`` on.  The quasi-particle collision model predicts that the leading
+transmitted wave carries T_E/T_0 = 4A/(1+A)² of the incident energy and the reflected one
+((1-A)/(1+A))².  Measured here: T_0 and T_E as the pulse energy (kinetic + potential in a
+window around the tracked leading pulse, median over the stated stretches of the path),
+and the energy left behind the interface at the end of the run (the reflected wave, plus
+the small trailing train of the initial impulse, which the uniform case A = 1 measures).
+
+Disordered chains: masses m_i = 1 + ε ξ_i; the ensemble-mean pulse energy ⟨T_n⟩ against
+the grains travelled n is fitted by exp(-rate n) over ``fit_range``, and compared with the
+collision model evaluated on the same realised masses (fitted the same way) and with its
+small-disorder form ε²/2 (= ε_A²/4, ε_A² = 2ε² the variance of neighbouring mass ratios);
+the exponent of rate against ε is fitted across ε.
+
+Output: a table on stdout, ``<out>/chain_1d.json`` (``chain_1d-quick.json``) with every
+number, and ``<out>/chain_1d_interface.png``.  Reduced units throughout: σ, m, K, τ.
+
+Usage::
+
+    python protocols/chain_1d.py [--quick] [--config FILE] [--out runs/chain_1d]
+"""
+
+from __future__ import annotations
+
+
+import numpy as np
+
+from .. import engine as g
+from .. import __version__
+from .figures import pyplot, save
+from . import protocol
+from ..analysis.ensemble import combined_error, mean_and_error
+from ..analysis.fits import fit_exponential, fit_power_law
+from ..analysis.fronts import track_pulse
+from ..analysis.theory import (collision_model_energy, collision_model_rate, nesterenko_speed,
+                                    reflected_energy, transmitted_energy)
+
+
+#: Keys of each table and their types.
+KEYS = {
+    "interface": dict(ratios=list, beads=int, interface=int, impact_speed=float,
+                      duration=float, interval=int, incident=list, transmitted=list,
+                      window=float, platform=str),
+    "disorder": dict(epsilons=list, seeds=int, beads=int, impact_speed=float, interval=int,
+                     fit_range=list, platform=str),
+}
+
+#: The table of --quick overrides for each table.
+QUICK = {"interface": "quick", "disorder": "quick_disorder"}
+
+
+def load_parameters(path, *, quick=False, table="interface"):
+    """One table of the parameter file, updated by its quick table, checked key by key."""
+    return protocol.load_parameters(path, KEYS[table], table=table, quick=quick,
+                                    quick_table=QUICK[table])
+
+
+def interface_run(ratio, p):
+    """Energies of the incident, transmitted and left-behind waves for one ratio A."""
+    base = g.chain(p["beads"], room=(1.0, 20.0))
+    masses = np.ones(p["beads"])
+    masses[p["interface"]:] = ratio
+    packing = base.with_masses(masses)
+    run = g.run_impulse(packing, p["impact_speed"], duration=p["duration"],
+                        interval=p["interval"], platform=p["platform"])
+    b = run.streams["bins"]
+    x = run.bins.centers
+    track = track_pulse(x, b["time"], b["vx"], kinetic=b["kinetic_bin"],
+                        potential=b["potential_bin"], window=p["window"])
+    travelled = track.position - packing.positions[0, 0]
+
+    def median_energy(stretch):
+        inside = (travelled > stretch[0]) & (travelled < stretch[1])
+        if not inside.any():
+            raise RuntimeError(f"the pulse never crossed {stretch} grains; run longer")
+        return float(np.nanmedian(track.energy[inside]))
+
+    t0 = median_energy(p["incident"])
+    te = median_energy(p["transmitted"])
+    energy = b["kinetic_bin"][-1] + b["potential_bin"][-1]
+    behind = float(energy[x < packing.positions[p["interface"], 0] - 0.5].sum())
+    return dict(ratio=ratio, incident=t0, transmitted=te / t0, behind=behind / t0,
+                model_transmitted=float(transmitted_energy(ratio)),
+                model_reflected=float(reflected_energy(ratio)),
+                max_overlap=run.max_overlap, energy_drift=run.energy_drift)
+
+
+def disorder_run(eps, p):
+    """Ensemble-mean pulse energy against grains travelled, measured and modelled."""
+    lo, hi = p["fit_range"]
+    grid = np.arange(lo, hi + 1.0, 5.0)
+    measured, modelled, overlap = [], [], 0.0
+    for seed in range(p["seeds"]):
+        # room on the left too: waves reflected by the disorder kick the first beads back
+        packing = g.chain(p["beads"], mass_disorder=eps, seed=seed, room=(30.0, 10.0))
+        duration = (hi + 20.0) / float(nesterenko_speed(0.6 * p["impact_speed"]))
+        run = g.run_impulse(packing, p["impact_speed"], duration=duration,
+                            interval=p["interval"], platform=p["platform"])
+        overlap = max(overlap, run.max_overlap)
+        b = run.streams["bins"]
+        track = track_pulse(run.bins.centers, b["time"], b["vx"], kinetic=b["kinetic_bin"],
+                            potential=b["potential_bin"])
+        n = track.position - packing.positions[0, 0]
+        ok = np.isfinite(n) & np.isfinite(track.energy)
+        if n[ok].max() < hi:
+            raise RuntimeError(f"ε={eps}: the pulse reached {n[ok].max():.0f} < {hi} grains")
+        measured.append(np.interp(grid, n[ok], track.energy[ok]))
+        modelled.append(collision_model_energy(packing.masses)[grid.astype(int)])
+    per_seed = np.array([fit_exponential(grid, e).value for e in measured])
+    sem = mean_and_error(per_seed)[1]
+    measured, modelled = np.mean(measured, axis=0), np.mean(modelled, axis=0)
+    fit = fit_exponential(grid, measured)
+    model = fit_exponential(grid, modelled)
+    # the uncertainty: the larger of the fit's and the seed-to-seed standard error
+    error = combined_error(fit.error, sem)
+    return dict(epsilon=eps, rate=fit.value, rate_error=error, rate_fit_error=fit.error,
+                rate_seed_sem=sem, seed_rates=per_seed.tolist(),
+                rate_over_eps2=fit.value / eps**2, rate_over_eps2_error=error / eps**2,
+                model_rate=model.value, small_disorder_rate=float(collision_model_rate(eps)),
+                ratio_to_model=fit.value / model.value, max_overlap=overlap,
+                grid=grid.tolist(), energy=(measured / measured[0]).tolist(),
+                model_energy=(modelled / modelled[0]).tolist())
+
+
+def plot_disorder(rows, path):
+    """⟨T_n⟩/T_n0 against n for each ε, with the collision model on the same masses."""
+    plt = pyplot()
+
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for r in rows:
+        line, = ax.semilogy(r["grid"], r["energy"], "-", label=f"ε = {r['epsilon']:g}: "
+                            f"rate {r['rate']:.2e} ± {r['rate_error']:.1e}")
+        ax.semilogy(r["grid"], r["model_energy"], "--", color=line.get_color())
+    ax.set_xlabel("grains travelled n")
+    ax.set_ylabel(r"$\langle T_n\rangle / \langle T_{n_0}\rangle$")
+    ax.set_title("Disordered chains: measured (—), collision model (--)", fontsize=10)
+    ax.legend(fontsize=8)
+    save(fig, path)
+
+
+def plot(rows, path):
+    """Transmitted and left-behind energy against A, with the model curves."""
+    plt = pyplot()
+
+    a = np.array([r["ratio"] for r in rows])
+    grid = np.linspace(min(a.min(), 0.75), max(a.max(), 1.3), 200)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(5, 6), sharex=True)
+    top.plot(grid, transmitted_energy(grid), "k-", label="model 4A/(1+A)²")
+    top.plot(a, [r["transmitted"] for r in rows], "ro", label="measured: leading pulse")
+    top.set_ylabel("T_E / T_0")
+    top.legend()
+    bottom.plot(grid, reflected_energy(grid), "k-", label="model ((1−A)/(1+A))²")
+    bottom.plot(a, [r["behind"] for r in rows], "bs", label="measured: left behind")
+    bottom.set_xlabel("mass ratio A = m₂/m₁")
+    bottom.set_ylabel("energy / T_0")
+    bottom.legend()
+    fig.suptitle("Solitary wave across one mass interface (1D Hertz chain)")
+    save(fig, path)
+
+
+def main(name="chain_1d", argv=None):
+    """Run the interface check; print the table, write the JSON and the figure."""
+    args = protocol.parser(name, quick_help="two ratios, three ε, two seeds (~1 min)").parse_args(argv)
+    p = load_parameters(args.config, quick=args.quick)
+    d = load_parameters(args.config, quick=args.quick, table="disorder")
+    rows = [interface_run(a, p) for a in p["ratios"]]
+    print(f"{'A':>6} {'T_E/T_0':>9} {'model':>9} {'rel.diff':>9} {'behind/T_0':>11} "
+          f"{'model refl.':>11} {'max δ/σ':>8}")
+    for r in rows:
+        print(f"{r['ratio']:>6.3f} {r['transmitted']:>9.5f} {r['model_transmitted']:>9.5f} "
+              f"{r['transmitted'] / r['model_transmitted'] - 1:>+9.2%} {r['behind']:>11.5f} "
+              f"{r['model_reflected']:>11.5f} {r['max_overlap']:>8.4f}")
+    disorder = [disorder_run(eps, d) for eps in d["epsilons"]]
+    eps = np.array([r["epsilon"] for r in disorder])
+    # 1/rate ∝ ε^{-r}: fit_power_law returns the growth exponent r of the rate
+    rates = np.array([r["rate"] for r in disorder])
+    growth = fit_power_law(eps, 1.0 / rates,  # each rate's error, carried to 1/rate
+                           y_error=np.array([r["rate_error"] for r in disorder]) / rates**2)
+    print(f"\n{'ε':>6} {'rate/grain':>11} {'± err':>9} {'rate/ε²':>8} {'model (same masses)':>20}"
+          f" {'ε²/2':>9} {'measured/model':>15}")
+    for r in disorder:
+        print(f"{r['epsilon']:>6.3f} {r['rate']:>11.3e} {r['rate_error']:>9.1e} "
+              f"{r['rate_over_eps2']:>8.4f} {r['model_rate']:>20.3e} "
+              f"{r['small_disorder_rate']:>9.2e} {r['ratio_to_model']:>15.3f}")
+    print(f"rate ∝ ε^{growth.value:.2f} ± {growth.error:.2f} (collision model: ε^2)")
+    args.out.mkdir(parents=True, exist_ok=True)
+    name = protocol.output_name("chain_1d", args.quick)
+    plot(rows, args.out / f"{name}_interface.png")
+    plot_disorder(disorder, args.out / f"{name}_disorder.png")
+    protocol.write_summary(args.out / f"{name}.json", dict(
+        protocol="chain_1d", quick=args.quick, parameters=dict(interface=p, disorder=d),
+        version=__version__,
+        units=dict(incident="K", impact_speed="sigma/tau", duration="tau",
+                   rate="1/grain", epsilon="1"),
+        interface=rows, disorder=disorder,
+        rate_exponent=dict(value=growth.value, error=growth.error, model=2.0)), config=args.config)
+    print(f"-> {args.out / name}.json, {args.out / name}_interface.png, "
+          f"{args.out / name}_disorder.png")
+    return 0
+

@@ -1,0 +1,181 @@
+"""The one registry of the paper's protocols: figure, parameter file, outputs and claims.
+
+Every other part of the package that lists protocols reads this table: ``reproduce``
+(what to run, in which order, into which folder), the report (the order of its sections,
+the figure each belongs to), the claims (which rule reads each summary) and the
+command line (``openmm-granular run NAME``).
+
+A protocol is a ``main(name, argv, **options)`` of one module of this package (the Fig. 2
+protocols share :mod:`.figure2`, the Fig. 3 ones :mod:`.figure3`: one study each, its
+panels drawn apart) and a parameter file shipped as package data in ``config/``, so an
+installed package runs every protocol from any folder.
+
+Reduced units throughout (σ, m, K, τ) in every parameter file.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+__all__ = ["Protocol", "PROTOCOLS", "get", "select", "config_path", "run", "names"]
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """One protocol of the paper.
+
+    Attributes
+    ----------
+    name : str
+        ``openmm-granular run <name>``; its summary is ``<name>[-quick].json``.
+    figure : str
+        Where the paper shows it (``"Fig. 2a"``, ``"Appendix (1D)"``, ``""``: none).
+    title : str
+        One line: what it measures.
+    config : str
+        Its parameter file: a name in the package's ``config/`` folder, or a path.
+    folder : str
+        Output sub-folder of ``reproduce`` (the Fig. 3 protocols share one, and its runs).
+    module : str
+        The module (dotted name) whose ``main(name, argv, **options)`` runs it.
+    options : dict
+        Keywords of that ``main`` for this protocol.
+    outputs : tuple of str
+        What it writes into its folder (``{stem}`` is ``<name>[-quick]``).
+    claims : str or None
+        The rule of :mod:`.claims` that reads its summary (None: it tests no claim).
+    quick_seconds : float
+        Typical ``--quick`` wall time on 2 cores (for the ETA only).
+    """
+
+    name: str
+    figure: str
+    title: str
+    config: str
+    folder: str
+    module: str
+    options: dict = field(default_factory=dict)
+    outputs: tuple = ("{stem}.json", "{stem}.png")
+    claims: str | None = None
+    quick_seconds: float = 30.0
+
+
+_HERE = __name__.rpartition(".")[0]  # this package: the protocols' modules live here
+
+#: Every protocol, in the order ``reproduce`` runs them and the report shows them
+#: (fluid_state before fig3a-c: it runs the Fig. 3 study that they read from its files).
+PROTOCOLS = (
+    Protocol("snapshots", "Fig. 1", "grains coloured by speed as the wave crosses",
+             "snapshots.toml", "snapshots", f"{_HERE}.snapshots",
+             outputs=("{stem}.json", "{stem}.png", "{stem}.gif"), quick_seconds=40),
+    Protocol("fig2a", "Fig. 2a", "weak disorder: exponential, then power-law decay",
+             "fig2a.toml", "fig2a", f"{_HERE}.figure2", claims="fig2", quick_seconds=40),
+    Protocol("fig2a_inset", "Fig. 2a inset", "solitary-wave energy rate against ε²",
+             "fig2a_inset.toml", "fig2a_inset", f"{_HERE}.figure2", dict(inset=True),
+             claims="inset", quick_seconds=60),
+    Protocol("fig2b", "Fig. 2b", "strong disorder: the power law x^{-1/2} and t_f(x_f)",
+             "fig2b.toml", "fig2b", f"{_HERE}.figure2", claims="fig2", quick_seconds=70),
+    Protocol("fig2c", "Fig. 2c", "a jammed packing at P ≈ 1e-6: a power law from the start",
+             "fig2c.toml", "fig2c", f"{_HERE}.figure2", dict(jammed_packing=True), claims="fig2",
+             quick_seconds=90),
+    Protocol("chain_1d", "Appendix (1D)", "a solitary wave across one mass interface, "
+             "and in disordered chains", "chain_1d.toml", "chain_1d", f"{_HERE}.chain_1d",
+             outputs=("{stem}.json", "chain_1d_interface.png"), claims="chain",
+             quick_seconds=60),
+    Protocol("orientation", "", "which way the hexagonal lattice faces the impact",
+             "orientation.toml", "orientation", f"{_HERE}.orientation", outputs=("{stem}.json",),
+             quick_seconds=10),
+    Protocol("fluid_state", "Fig. 3", "the fluctuating state: pressure, sound, G",
+             "fig3.toml", "fig3", f"{_HERE}.figure3", claims="fig3", quick_seconds=300),
+    Protocol("fig3a", "Fig. 3", "the longitudinal current spectrum P_l(k, ω)",
+             "fig3.toml", "fig3", f"{_HERE}.figure3", claims="fig3", quick_seconds=5),
+    Protocol("fig3b", "Fig. 3", "dispersion; c_L against E_SW",
+             "fig3.toml", "fig3", f"{_HERE}.figure3", claims="fig3", quick_seconds=5),
+    Protocol("fig3c", "Fig. 3", "half-widths Γ(k) and their exponent",
+             "fig3.toml", "fig3", f"{_HERE}.figure3", claims="fig3", quick_seconds=5),
+)
+_BY_NAME = {p.name: p for p in PROTOCOLS}
+
+#: The protocols ``reproduce`` runs by default (orientation is a check of the lattice's
+#: default, not a claim of the paper; run it with ``--only orientation``).
+DEFAULT = tuple(p.name for p in PROTOCOLS if p.name != "orientation")
+
+
+def names():
+    """Every protocol name, in registry order."""
+    return tuple(_BY_NAME)
+
+
+def get(name):
+    """The :class:`Protocol` called ``name``.
+
+    Raises
+    ------
+    ValueError
+        Naming the unknown protocol and every known one.
+    """
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise ValueError(f"unknown protocol {name!r}; choose from {', '.join(_BY_NAME)}") \
+            from None
+
+
+def select(only=None):
+    """The protocols of ``only`` (comma-separated names or a list), in registry order.
+
+    ``None``: the default set (:data:`DEFAULT`).
+    """
+    if only is None:
+        return [p for p in PROTOCOLS if p.name in DEFAULT]
+    wanted = [n.strip() for n in (only.split(",") if isinstance(only, str) else only)]
+    unknown = [n for n in wanted if n not in _BY_NAME]
+    if unknown or not wanted:
+        raise ValueError(f"only={only!r}: unknown protocol(s) {unknown}; choose from "
+                         f"{', '.join(_BY_NAME)}")
+    return [p for p in PROTOCOLS if p.name in wanted]
+
+
+def _protocol(protocol):
+    return protocol if isinstance(protocol, Protocol) else get(protocol)
+
+
+def config_path(protocol):
+    """The parameter file of a protocol (a name or a :class:`Protocol`): a real file.
+
+    A bare name is looked up in the package's ``config/`` folder (package data, so it is
+    there in an installed package too).
+    """
+    p = _protocol(protocol)
+    if Path(p.config).is_absolute():
+        path = Path(p.config)
+    else:
+        path = Path(str(resources.files(__package__).joinpath("config", p.config)))
+    if not path.is_file():
+        raise FileNotFoundError(f"the parameter file {p.config} of {p.name} is missing "
+                                f"({path})")
+    return path
+
+
+def module_name(protocol):
+    """The dotted name of the module that runs a protocol (a name or a :class:`Protocol`)."""
+    return _protocol(protocol).module
+
+
+def run(protocol, argv=None):
+    """Run a protocol with command-line arguments ``argv``; its exit status.
+
+    Parameters
+    ----------
+    protocol : str or Protocol
+        A registry name (:func:`names`), or a protocol of one's own.
+    argv : list of str, optional
+        ``--quick``, ``--config FILE``, ``--out DIR`` (default ``sys.argv[1:]``); the
+        default config is the protocol's (:func:`config_path`).
+    """
+    p = _protocol(protocol)
+    module = importlib.import_module(p.module)
+    return int(module.main(p.name, argv, **p.options) or 0)

@@ -1,0 +1,181 @@
+"""The paper end to end: every protocol, then the report (``openmm-granular reproduce``).
+
+Each protocol of the registry (:mod:`.registry`) runs in this process (or in a worker
+process with ``workers > 1``, the groups of output folders side by side on Dask
+workers), writing into ``<out>/<folder>/``.  Its parameter file is the one in that
+folder: copied from the package the first time (with ``platform`` replaced when one is
+asked for), kept afterwards, so an edit there is what the next run uses.
+
+A protocol whose summary is there and carries today's key
+(:func:`.protocol.summary_key`: the parameter file's text, the code of its module and
+of everything it imports, what ``"auto"`` stands for here) is reused; otherwise it runs
+again, and the log says which ingredient changed.  Its products (packings, run files,
+strain records) are reused by the store whenever their own keys match: a killed
+``reproduce`` resumes where it stopped.
+
+``quick`` (the default) applies every parameter file's ``[quick]`` table: smaller
+systems and fewer seeds through the same code, about 3 minutes on 2 CPU cores; the full
+sizes (N = 4000, long records) are for a GPU or a cluster.
+
+Reduced units throughout (σ, m, K, τ).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from pathlib import Path
+
+from . import protocol, registry
+from .report import write_report
+
+__all__ = ["reproduce", "status"]
+
+
+def _summary_path(out, p, quick):
+    return Path(out) / p.folder / f"{protocol.output_name(p.name, quick)}.json"
+
+
+def status(out, p, quick):
+    """Whether protocol ``p``'s summary in ``out`` can be reused: (bool, reason)."""
+    path = _summary_path(out, p, quick)
+    config = Path(out) / p.folder / Path(p.config).name
+    try:
+        summary = json.loads(path.read_text())
+    except FileNotFoundError:
+        return False, "no summary yet"
+    except (OSError, ValueError):
+        return False, f"its summary {path} is unreadable"
+    if not config.is_file():
+        return False, f"no parameter file {config}"
+    key = protocol.summary_key(p.name, config, quick=quick, module=p.module)
+    if summary.get("key") == key.digest:
+        return True, f"done already ({path})"
+    changed = key.differences(summary.get("made_from"))
+    return False, f"its summary was made from other {', '.join(changed) or 'inputs'}"
+
+
+def _config(source, target, platform):
+    """The parameter file of an output folder: copied from ``source`` if absent, kept
+    otherwise (a user's edit there is the folder's parameters); ``platform = "..."``
+    replaced in it when one is asked for."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    text = target.read_text() if target.is_file() else Path(source).read_text()
+    if platform is not None:
+        text = re.sub(r'(?m)^(platform\s*=\s*)"[^"]*"', rf'\g<1>"{platform}"', text)
+    if not target.is_file() or target.read_text() != text:
+        target.write_text(text)
+    return target
+
+
+def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler=None,
+              protocols=None):
+    """Run every protocol not yet done in ``out``, then write the report.
+
+    Parameters
+    ----------
+    out : str or Path
+        Output folder (one sub-folder per protocol; the report at its top).
+    quick : bool
+        The ``[quick]`` tables (default) or the full sizes.
+    only : str or list of str, optional
+        Protocol names (comma-separated string or list); default: every protocol of the
+        paper (:data:`.registry.DEFAULT`).
+    platform : str, optional
+        OpenMM platform replacing each parameter file's ``platform``.
+    workers : int
+        Protocol groups (output folders) run at once, on a Dask ``LocalCluster`` of that
+        many single-threaded worker processes (1: in this process, no Dask).
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:8786``): the groups run on its
+        workers instead, the same code path; they must see ``out`` at the same path (a
+        shared file system) and have this package installed.
+    protocols : sequence of Protocol, optional
+        Protocols of one's own to run instead of the registry's (``only`` is ignored).
+
+    Returns
+    -------
+    dict
+        :func:`~openmm_granular.paper.report.write_report`'s result, plus ``ran`` and
+        ``skipped`` (protocol names).
+    """
+    if int(workers) != workers or workers < 1:
+        raise ValueError(f"workers={workers!r} must be an integer >= 1")
+    chosen = list(protocols) if protocols is not None else registry.select(only)
+    if platform is not None:
+        from ..engine.system import available_platforms
+
+        if platform != "auto" and platform not in available_platforms():
+            raise ValueError(f"platform={platform!r} is not available here; available: "
+                             f"{', '.join(available_platforms())}")
+    out = Path(out)
+    todo, skipped, jobs = [], [], []
+    for p in chosen:
+        config = _config(registry.config_path(p), out / p.folder / Path(p.config).name,
+                         platform)
+        done, reason = status(out, p, quick)
+        protocol.say(f"{p.name}: {reason}" + ("" if done else "; running it (products "
+                                                             "whose keys match are reused)"))
+        if done:
+            skipped.append(p)
+            continue
+        todo.append(p)
+        argv = ["--out", str(out / p.folder), "--config", str(config)]
+        jobs.append((p, argv + (["--quick"] if quick else [])))
+    _run_all(jobs, workers, scheduler, quick)
+    result = write_report(out)
+    result.update(ran=[p.name for p in todo], skipped=[p.name for p in skipped])
+    return result
+
+
+def _run_all(jobs, workers, scheduler, quick):
+    """Run the jobs (one folder after another within a group), with progress and ETA."""
+    total = sum(p.quick_seconds for p, _ in jobs)
+    start, done_estimate = time.time(), 0.0
+
+    def report(p, seconds, i):
+        nonlocal done_estimate
+        done_estimate += p.quick_seconds
+        elapsed = time.time() - start
+        eta = (elapsed / done_estimate * (total - done_estimate)) if done_estimate else 0
+        protocol.say(f"[{i}/{len(jobs)}] {p.name}: finished in {seconds:.0f} s; "
+                     + (f"about {eta / 60:.0f} min left" if i < len(jobs) else "all done"))
+
+    if workers == 1 and scheduler is None:
+        for i, (p, argv) in enumerate(jobs, 1):
+            protocol.say(f"[{i}/{len(jobs)}] {p.name}: running ({'quick' if quick else 'full'})")
+            t = time.time()
+            _check(p, registry.run(p, argv))
+            report(p, time.time() - t, i)
+        return
+    groups = {}
+    for job in jobs:
+        groups.setdefault(job[0].folder, []).append(job)
+    from distributed import as_completed
+
+    from ..workflow.cluster import client as dask_client
+
+    with dask_client(workers, scheduler) as client:
+        futures = {client.submit(_run_group, group, pure=False): group
+                   for group in groups.values()}
+        i = 0
+        for future in as_completed(futures):
+            for (p, _), (code, seconds) in zip(futures[future], future.result()):
+                i += 1
+                _check(p, code)
+                report(p, seconds, i)
+
+
+def _run_group(group):
+    """Run one folder's protocols in order (in a worker process)."""
+    results = []
+    for p, argv in group:
+        t = time.time()
+        results.append((registry.run(p, argv), time.time() - t))
+    return results
+
+
+def _check(p, status):
+    if status != 0:
+        raise RuntimeError(f"protocol {p.name} exited with status {status}")

@@ -1,0 +1,163 @@
+"""The products every study makes, through the store: packings, run files, strain records.
+
+Each function takes a :class:`~.store.Store` and the full description of its product,
+and returns the product: reused when the store holds one with the same key, made (and
+published atomically) otherwise.  The key of each:
+
+* a packing: its builder's name and every argument (seed included), and the code of the
+  builder's module (:mod:`~openmm_granular.engine.jamming` for a jammed packing);
+* a run file: the packing's digest (its arrays), the run's
+  :meth:`~openmm_granular.engine.run.RunSpec.identity` and the code of
+  :mod:`~openmm_granular.engine.run`.  A run killed on the way resumes from its last
+  checkpoint (its partial file is named by the key, so only a run of the same key is
+  ever continued);
+* a strain record: the digest of the state it starts from, its own parameters, and the
+  code of :mod:`~openmm_granular.engine.strain`.
+
+Reduced units throughout: σ, m, K, τ.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+
+from .store import Key, code_digest
+
+__all__ = ["packing_digest", "jammed_packing", "run_file", "strain_record"]
+
+
+def packing_digest(packing):
+    """A digest of a packing's arrays (positions, radii, masses, box, periodicity)."""
+    digest = hashlib.sha256()
+    for array in (packing.positions, packing.radii, packing.masses, packing.box,
+                  np.asarray(packing.periodic, bool)):
+        data = np.ascontiguousarray(array)
+        digest.update(str(data.dtype).encode() + str(data.shape).encode() + data.tobytes())
+    return digest.hexdigest()
+
+
+def jammed_packing(store, n, pressure, *, seed, progress=False, **options):
+    """A jammed periodic packing (:func:`~openmm_granular.engine.jamming.jammed`).
+
+    Parameters
+    ----------
+    store : Store
+    n : int
+        Grains.
+    pressure : float
+        Target pressure, in K/σ².
+    seed : int
+        Seed of the preparation (part of the key: give it explicitly).
+    progress : bool
+        Show the preparation's progress (not part of the key).
+    **options
+        Other keywords of ``jammed`` (``aspect``, ``force_tolerance``, ...).
+
+    Returns
+    -------
+    Packing
+    """
+    from ..engine.jamming import jammed
+    from ..engine.packing import load_packing, save_packing
+
+    params = dict(builder="jammed", n=int(n), pressure=float(pressure), seed=int(seed),
+                  **options)
+    key = Key("packing", f"jammed-n{int(n)}-P{float(pressure):g}-seed{int(seed)}", params,
+              code=code_digest("openmm_granular.engine.jamming"))
+    packing, _, _ = store.fetch(
+        key, lambda: jammed(n, pressure, seed=seed, progress=progress, **options),
+        suffix=".h5", load=load_packing, save=save_packing)
+    return packing
+
+
+def run_key(packing, spec, label):
+    """The store key of the run of ``spec`` on ``packing``."""
+    return Key("run", label, spec.identity(), inputs=(packing_digest(packing),),
+               code=code_digest("openmm_granular.engine.run"))
+
+
+def run_file(store, packing, spec, *, label, progress=False):
+    """The complete run of ``spec`` on ``packing``: reused, resumed or run; and how.
+
+    Parameters
+    ----------
+    store : Store
+    packing : Packing
+    spec : RunSpec
+    label : str
+        Readable stem of the file name.
+    progress : bool
+        A progress bar while it runs.
+
+    Returns
+    -------
+    (Run, str)
+        The run (:func:`~openmm_granular.engine.runfile.load_run` of its file) and
+        ``"reused"``, ``"ran"``, ``"resumed"`` or ``"finished"`` (complete, killed
+        before it was published).
+    """
+    from openmm import OpenMMException
+
+    from ..engine.run import resume_run, run_impulse
+    from ..engine.runfile import RunFile, checkpoint_path, load_run
+
+    key = run_key(packing, spec, label)
+    final = store.path(key, ".h5")
+    if final.is_file():
+        store.log(f"run {label}: reused ({final})")
+        return load_run(final), "reused"
+    final.parent.mkdir(parents=True, exist_ok=True)
+    partial = store.partial(key, ".h5")
+    status = "ran"
+    if partial.is_file():
+        try:
+            with RunFile(partial) as f:
+                complete = f.complete
+            if complete:
+                status = "finished"
+            elif checkpoint_path(partial).exists():
+                store.log(f"run {label}: resuming {partial.name} from its checkpoint")
+                resume_run(partial, progress=progress)
+                status = "resumed"
+        except (ValueError, OSError, KeyError, OpenMMException) as exc:
+            store.log(f"run {label}: its partial file cannot be continued ({exc}); rerun")
+            status = "ran"
+    if status == "ran":
+        store.log(f"run {label}: {spec.steps} steps of dt = {spec.dt:.4g} τ "
+                  f"({final.name})")
+        run_impulse(packing, spec=spec, output=partial, overwrite=True, progress=progress)
+    checkpoint_path(partial).unlink(missing_ok=True)
+    store.publish(key, ".h5", partial)
+    return load_run(final), status
+
+
+def strain_record(store, make, *, label, state, params):
+    """A strain record made by ``make()`` (a :class:`~openmm_granular.engine.strain.
+    StrainRecord`), reused when made from the same ``state`` with the same ``params``.
+
+    Parameters
+    ----------
+    store : Store
+    make : callable
+        ``make()`` runs the strain and returns its record.
+    label : str
+    state : tuple of ndarray
+        The arrays of the state it starts from (positions, velocities, masses, radii).
+    params : dict
+        Its parameters (strain, periods, steps, dt, platform).
+
+    Returns
+    -------
+    StrainRecord
+    """
+    from ..engine.strain import load_strain, save_strain
+
+    digest = hashlib.sha256(b"".join(np.ascontiguousarray(q, float).tobytes()
+                                     for q in state)).hexdigest()
+    key = Key("strain", label, params, inputs=(digest,),
+              code=code_digest("openmm_granular.engine.strain"))
+    record, _, _ = store.fetch(key, make, suffix=".h5", load=load_strain,
+                               save=save_strain)
+    return record
