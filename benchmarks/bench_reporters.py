@@ -15,7 +15,7 @@ platform with the same thread count:
   (``Bins.covering(packing)``), :class:`~openmm_granular.engine.reporters.ThermoReporter` every
   100 steps and :class:`~openmm_granular.engine.reporters.CurrentDensityReporter` every 20 steps
   with n_max = 64 (``length = packing.box[0]``), writing into a real
-  :class:`~openmm_granular.engine.runfile.RunWriter` in a temporary folder (default
+  :class:`~openmm_granular.engine.runwriter.RunWriter` in a temporary folder (default
   ``flush_seconds``), then ``simulation.step(steps)``;
 * ``bins``, ``thermo``, ``currents``: each reporter alone, at the same interval, into its
   own RunWriter (case (c); ``--no-alone`` skips them).
@@ -79,7 +79,8 @@ from openmm_granular.engine.integrators import default_timestep
 from openmm_granular.engine.lattices import hexagonal
 from openmm_granular.engine.reporters import (BinnedVelocityReporter, CurrentDensityReporter,
                                        ThermoReporter)
-from openmm_granular.engine.runfile import RunWriter, load_run
+from openmm_granular.engine.runfile import load_run
+from openmm_granular.engine.runwriter import RunWriter
 from openmm_granular.engine.simulation import make_simulation, set_velocities
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -94,7 +94,7 @@ def strong_disorder(tmp_path_factory):
         return g.hexagonal(120, 4, mass_disorder=0.4, mass_distribution="truncated",
                            seed=seed, room=(30.0, 20.0))
 
-    duration = 1.6 * g.run.crossing_time(make(0), 0.01)
+    duration = 1.6 * g.engine.impulse.crossing_time(make(0), 0.01)
     case = Case("layers-eps0.4", make, 0.01, (0, 1), duration=duration, interval=100,
                 platform="CPU", parameters=dict(epsilon=0.4))
     summary, profiles = run_case(case, out)
@@ -144,7 +144,7 @@ def test_a_seed_whose_packing_cannot_be_prepared_is_left_out_and_recorded(tmp_pa
             raise JammingError("FIRE did not converge (a test)", None)
         return g.hexagonal(60, 3, mass_disorder=0.1, seed=seed, room=(30.0, 20.0))
 
-    case = Case("flaky", make, 0.01, (0, 1), duration=g.run.crossing_time(make(0), 0.01),
+    case = Case("flaky", make, 0.01, (0, 1), duration=g.engine.impulse.crossing_time(make(0), 0.01),
                 interval=100, platform="CPU")
     with pytest.warns(UserWarning, match="seed 1 left out"):
         summary, profiles = run_case(case, tmp_path)

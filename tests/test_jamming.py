@@ -14,18 +14,27 @@ PRESSURES = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
 
 @pytest.fixture(scope="module")
 def cache(tmp_path_factory):
-    return tmp_path_factory.mktemp("jammed")
+    """A store of packings shared by the tests of this module."""
+    from openmm_granular.workflow.store import Store
+
+    return Store(tmp_path_factory.mktemp("jammed"), log=lambda message: None)
+
+
+def _jammed(store, n, pressure, **options):
+    from openmm_granular.workflow.products import jammed_packing
+
+    return jammed_packing(store, n, pressure, **options)
 
 
 @pytest.fixture(scope="module")
 def ladder(cache):
     """One seed at every pressure of the ladder."""
-    return {p: jammed(N, p, seed=1, cache=cache) for p in PRESSURES}
+    return {p: _jammed(cache, N, p, seed=1) for p in PRESSURES}
 
 
 def _net_forces(packing):
     c = packing.contacts()
-    law = g.forces.ContactLaw(packing.radii, 1.0, 2.5, True)
+    law = g.ContactLaw(packing.radii, 1.0, 2.5, True)
     _, f = law.pair_terms(c)
     net = np.zeros((packing.n, 2))
     np.add.at(net, c.j, f)
@@ -48,7 +57,7 @@ def test_pressure_on_target_and_every_grain_in_force_balance(ladder, pressure):
 
 
 def test_packing_fraction_at_marginal_pressure_is_near_jamming(ladder, cache):
-    phis = [ladder[1e-6].params["phi"]] + [jammed(N, 1e-6, seed=s, cache=cache).params["phi"]
+    phis = [ladder[1e-6].params["phi"]] + [_jammed(cache, N, 1e-6, seed=s).params["phi"]
                                             for s in (2, 3)]
     assert 0.83 < np.mean(phis) < 0.85, phis
 
@@ -87,10 +96,19 @@ def test_rattlers_are_removed_iteratively():
     assert rattlers(p.contacts(), 5, minimum=2).tolist() == [False, False, False, True, True]
 
 
-def test_cache_returns_the_same_packing(cache, ladder):
-    again = jammed(N, 1e-2, seed=1, cache=cache)
+def test_the_store_returns_the_same_packing_and_remakes_another(cache, ladder, monkeypatch):
+    from openmm_granular.workflow import products
+
+    monkeypatch.setattr("openmm_granular.engine.jamming.jammed",
+                        lambda *a, **k: pytest.fail("jammed again"))
+    again = _jammed(cache, N, 1e-2, seed=1)  # reused: no jamming
     np.testing.assert_array_equal(again.positions, ladder[1e-2].positions)
-    assert len(list(cache.glob("*.h5"))) >= len(PRESSURES)
+    assert len(list(cache.root.glob("packing/*.h5"))) >= len(PRESSURES)
+    assert not list(cache.root.rglob("*.partial*"))
+    monkeypatch.undo()
+    other = _jammed(cache, 32, 1e-2, seed=1, force_tolerance=1e-4)  # another key: made
+    assert other.n == 32 and products.jammed_packing(cache, 32, 1e-2, seed=1,
+                                                      force_tolerance=1e-4).n == 32
 
 
 def test_open_x_gives_an_impulse_geometry_that_runs(ladder):

@@ -114,7 +114,7 @@ def test_fig2c_quick(tmp_path):
     record = _check_fig2(tmp_path, "fig2c-quick", ["jammed-P1e-06"])
     case = record["cases"][0]
     assert 0.8 < case["parameters"]["phi"] < 0.87  # a marginal packing near φ_J
-    assert len(list((tmp_path / "packings").glob("*.h5"))) == 2  # cached for the next run
+    assert len(list((tmp_path / "store" / "packing").glob("*.h5"))) == 2  # kept for a rerun
 
 
 @pytest.mark.slow

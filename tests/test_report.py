@@ -218,7 +218,7 @@ def _stubs(tmp_path, monkeypatch):
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join(
         [str(tmp_path)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
     protocols = []
-    for name in ("fig2a", "chain_1d"):
+    for name in ("alpha", "beta"):
         (tmp_path / f"stub_{name}.py").write_text(_STUB)
         config = tmp_path / f"{name}.toml"
         config.write_text('[run]\nplatform = "CPU"   # a comment\n')
@@ -233,17 +233,17 @@ def test_reproduce_runs_groups_side_by_side_and_applies_the_platform(tmp_path, m
     stubs = _stubs(tmp_path, monkeypatch)
     out = tmp_path / "out"
     result = reproduce(out, platform="Reference", workers=2, protocols=stubs)
-    assert sorted(result["ran"]) == ["chain_1d", "fig2a"] and result["skipped"] == []
-    summary = json.loads((out / "fig2a" / "fig2a-quick.json").read_text())
+    assert sorted(result["ran"]) == ["alpha", "beta"] and result["skipped"] == []
+    summary = json.loads((out / "alpha" / "alpha-quick.json").read_text())
     assert 'platform = "Reference"   # a comment' in summary["text"]
     again = reproduce(out, protocols=stubs)
-    assert again["ran"] == [] and sorted(again["skipped"]) == ["chain_1d", "fig2a"]
+    assert again["ran"] == [] and sorted(again["skipped"]) == ["alpha", "beta"]
     # a summary whose key is not today's (made by other code, say) is made again
-    path = out / "fig2a" / "fig2a-quick.json"
+    path = out / "alpha" / "alpha-quick.json"
     summary = json.loads(path.read_text())
     path.write_text(json.dumps(dict(summary, key="older")))
     again = reproduce(out, protocols=stubs)
-    assert again["ran"] == ["fig2a"] and again["skipped"] == ["chain_1d"]
+    assert again["ran"] == ["alpha"] and again["skipped"] == ["beta"]
     assert json.loads(path.read_text())["key"] == summary["key"]
     # a running scheduler's workers: the same code path as the local cluster
     from distributed import LocalCluster
@@ -251,8 +251,8 @@ def test_reproduce_runs_groups_side_by_side_and_applies_the_platform(tmp_path, m
     with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
         result = reproduce(tmp_path / "remote", protocols=stubs[:1],
                            scheduler=cluster.scheduler_address)
-    assert result["ran"] == ["fig2a"]
-    assert (tmp_path / "remote" / "fig2a" / "fig2a-quick.json").exists()
+    assert result["ran"] == ["alpha"]
+    assert (tmp_path / "remote" / "alpha" / "alpha-quick.json").exists()
 
 
 def test_a_changed_parameter_or_protocol_module_remakes_that_summary_only(tmp_path,
@@ -263,18 +263,18 @@ def test_a_changed_parameter_or_protocol_module_remakes_that_summary_only(tmp_pa
 
     stubs = _stubs(tmp_path, monkeypatch)
     out = tmp_path / "out"
-    assert sorted(reproduce(out, protocols=stubs)["ran"]) == ["chain_1d", "fig2a"]
-    config = out / "chain_1d" / "chain_1d.toml"
+    assert sorted(reproduce(out, protocols=stubs)["ran"]) == ["alpha", "beta"]
+    config = out / "beta" / "beta.toml"
     config.write_text(config.read_text() + "ratios = [0.8, 1.25, 2.0]\n")
     capsys.readouterr()
     result = reproduce(out, protocols=stubs)
-    assert result["ran"] == ["chain_1d"] and result["skipped"] == ["fig2a"]
-    assert "chain_1d: its summary was made from other params.config" in capsys.readouterr().err
-    assert "2.0" in json.loads((out / "chain_1d" / "chain_1d-quick.json").read_text())["text"]
+    assert result["ran"] == ["beta"] and result["skipped"] == ["alpha"]
+    assert "beta: its summary was made from other params.config" in capsys.readouterr().err
+    assert "2.0" in json.loads((out / "beta" / "beta-quick.json").read_text())["text"]
     # the folder's edited file is kept (not overwritten by the protocol's own)
     assert "2.0" in config.read_text()
-    module = tmp_path / "stub_fig2a.py"
+    module = tmp_path / "stub_alpha.py"
     module.write_text(module.read_text() + "\n# a change to the protocol's code\n")
     result = reproduce(out, protocols=stubs)
-    assert result["ran"] == ["fig2a"] and result["skipped"] == ["chain_1d"]
-    assert "fig2a: its summary was made from other code" in capsys.readouterr().err
+    assert result["ran"] == ["alpha"] and result["skipped"] == ["beta"]
+    assert "alpha: its summary was made from other code" in capsys.readouterr().err

@@ -5,7 +5,7 @@ import pytest
 
 import openmm_granular as g
 from openmm_granular.engine.observables import stress_tensor
-from openmm_granular.engine.runfile import MemoryWriter
+from openmm_granular.engine.runwriter import MemoryWriter
 from openmm_granular.engine.simulation import read_state
 
 
@@ -134,7 +134,7 @@ def test_stress_function_is_symmetric_for_central_forces():
     rng = np.random.default_rng(2)
     c = g.find_contacts(p.positions + 0.02 * rng.standard_normal((p.n, 2)), p.radii, p.box,
                         p.periodic)
-    law = g.forces.ContactLaw(p.radii, 1.0, 2.5, True)
+    law = g.ContactLaw(p.radii, 1.0, 2.5, True)
     _, force = law.pair_terms(c)
     _, contact = stress_tensor(np.zeros((p.n, 2)), p.masses, c, force, 1.0)
     np.testing.assert_allclose(contact, contact.T, rtol=1e-12)
@@ -191,10 +191,10 @@ def test_xarray_view_of_a_run(tmp_path):
     g.run_impulse(p, 0.01, steps=200, interval=50, n_max=5, platform="Reference",
                   output=tmp_path / "r.h5")
     run = g.load_run(tmp_path / "r.h5")
-    ds = g.runfile.to_xarray(run, "currents")
+    ds = g.engine.runfile.to_xarray(run, "currents")
     assert isinstance(ds, xr.Dataset) and ds["j"].dims == ("time", "k", "axis")
     np.testing.assert_allclose(ds["k"], 2 * np.pi * np.arange(1, 6) / p.box[0])
-    assert g.runfile.to_xarray(run, "bins")["vx"].dims == ("time", "bin")
+    assert g.engine.runfile.to_xarray(run, "bins")["vx"].dims == ("time", "bin")
 
 
 def test_current_densities_match_the_definition():

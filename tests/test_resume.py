@@ -36,7 +36,7 @@ def test_sigkill_leaves_a_readable_file_and_resume_matches_an_uninterrupted_run(
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
             time.sleep(0.05)
-            if g.run.checkpoint_path(out).exists():
+            if g.engine.runfile.checkpoint_path(out).exists():
                 rows = g.load_run(out, streams=["bins"])["bins"]["step"]
                 if rows.size and rows[-1] >= 1000:
                     break

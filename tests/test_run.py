@@ -35,7 +35,9 @@ def test_bin_profile_of_the_impulse_and_its_propagation():
     p = g.hexagonal(30, 4)
     run = g.run_impulse(p, 0.01, steps=2000, interval=1000, platform="Reference")
     bins = run.streams["bins"]
-    np.testing.assert_array_equal(bins["count"][0][:3], [8, 4, 4])  # layers at 0, .87 in bin 0
+    # the default bins (Bins.for_packing): one layer each, so the impulse hits one layer
+    np.testing.assert_array_equal(bins["count"][0][:3], [4, 4, 4])
+    assert run.bins.width == pytest.approx(np.sqrt(3) / 2)
     np.testing.assert_allclose(bins["vx"][0][0], 0.01)
     np.testing.assert_array_equal(bins["vx"][0][1:][bins["count"][0][1:] > 0], 0.0)
     assert np.nanargmax(bins["vx"][-1]) > 5  # the pulse has moved right
@@ -51,7 +53,7 @@ def test_reporters_work_in_a_plain_simulation_next_to_openmm_and_mdtraj(tmp_path
     p = g.hexagonal(12, 4)
     sim = g.make_simulation(p, dt=0.01, platform="Reference")
     g.set_velocities(sim, g.impulse_velocities(p, 0.01))
-    writer = g.runfile.MemoryWriter()
+    writer = g.engine.runwriter.MemoryWriter()
     sim.reporters += [
         g.BinnedVelocityReporter(writer, 10, g.Bins.covering(p)),
         g.ThermoReporter(writer, 25, p),

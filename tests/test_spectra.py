@@ -116,7 +116,7 @@ def test_compressed_lattice_phonons_match_lattice_dynamics(orientation):
     """
     import openmm_granular as g
     from openmm_granular.engine.reporters import CurrentDensityReporter
-    from openmm_granular.engine.runfile import MemoryWriter
+    from openmm_granular.engine.runwriter import MemoryWriter
     from openmm_granular.analysis.spectra import dispersion, sound_speed
     from openmm_granular.analysis.theory import lattice_frequencies
 

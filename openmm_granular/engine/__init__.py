@@ -20,6 +20,7 @@ time τ = σ (m/K)^{1/2}.
 """
 
 import importlib
+import importlib.util
 
 #: Every public name of the engine and the module that defines it.
 EXPORTS = {
@@ -49,8 +50,12 @@ __all__ = list(EXPORTS)
 
 def __getattr__(name):
     module = EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    if module is None:  # a room of the engine, imported on first use
+        if importlib.util.find_spec(f"{__name__}.{name}") is None:
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+        value = importlib.import_module(f"{__name__}.{name}")
+        globals()[name] = value
+        return value
     value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
     globals()[name] = value
     return value

@@ -129,7 +129,7 @@ def hertz_force(radii, *, K=1.0, alpha=HERTZ_ALPHA, periodic=False, cutoff=None)
 
 @dataclass(frozen=True)
 class ContactLaw:
-    """The Hertz law of a System, read back from its force.
+    """The Hertz law of a System: what build_system made its force from, carried with it.
 
     Attributes
     ----------
@@ -172,7 +172,12 @@ class ContactLaw:
 
 
 def contact_law(system):
-    """Read the Hertz law back from a System built by this package (either implementation).
+    """The Hertz law of a System built by this package (either implementation).
+
+    :func:`~openmm_granular.engine.system.build_system` attaches the law it built the
+    force from (``system.granular_contact_law``): that is what is returned.  A System
+    made otherwise (deserialised from XML, say) with a ``CustomNonbondedForce`` named
+    ``HertzContact`` has its law read from the force's public parameters.
 
     Parameters
     ----------
@@ -185,14 +190,12 @@ def contact_law(system):
     Raises
     ------
     ValueError
-        If the System has no ``HertzContact`` force.
+        If the System carries no law and has no ``HertzContact`` custom force.
     """
-    from .plugin import read_plugin_force
-
+    law = getattr(system, "granular_contact_law", None)
+    if law is not None:
+        return law
     for force in system.getForces():
-        native = read_plugin_force(force)
-        if native is not None:
-            return ContactLaw(native["radii"], native["K"], native["alpha"], native["periodic"])
         if isinstance(force, openmm.CustomNonbondedForce) and force.getName() == "HertzContact":
             params = {force.getGlobalParameterName(k): force.getGlobalParameterDefaultValue(k)
                       for k in range(force.getNumGlobalParameters())}
@@ -200,4 +203,5 @@ def contact_law(system):
                               for k in range(force.getNumParticles())])
             periodic = force.getNonbondedMethod() == openmm.CustomNonbondedForce.CutoffPeriodic
             return ContactLaw(radii, params["granular_K"], params["granular_alpha"], periodic)
-    raise ValueError("the System has no HertzContact force (build it with build_system)")
+    raise ValueError("the System carries no contact law and has no HertzContact custom force "
+                     "(build it with openmm_granular.build_system)")

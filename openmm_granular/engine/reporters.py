@@ -6,7 +6,7 @@ and mdtraj's own.  Each turns the State into the synchronous
 :class:`~openmm_granular.simulation.Snapshot` (one per State, shared by all reporters due
 at that step, with its pair forces computed once) and hands one row to its writer.
 
-With a :class:`~openmm_granular.runfile.RunWriter`, call every reporter's
+With a :class:`~openmm_granular.engine.runwriter.RunWriter`, call every reporter's
 ``declare()`` before ``writer.start()`` (``run_impulse`` does this).
 
 Reduced units throughout: σ, m, K, τ; stresses in K/σ².

@@ -28,7 +28,8 @@ from .impulse import (DEFAULT_IMPACT_SPEED, Bins, crossing_time, impulse_velocit
 from .integrators import check_timestep, default_timestep
 from .reporters import (BinnedVelocityReporter, CheckpointReporter, CurrentDensityReporter,
                         ThermoReporter, TrajectoryReporter)
-from .runfile import FLUSH_SECONDS, MemoryWriter, Run, RunFile, RunWriter, checkpoint_path
+from .runfile import FLUSH_SECONDS, Run, RunFile, checkpoint_path
+from .runwriter import MemoryWriter, RunWriter
 from .simulation import INTEGRATORS, make_simulation, read_state, set_velocities
 
 __all__ = ["RunSpec", "Run", "ImpulseRun", "run_impulse", "resume_run", "crossing_time",

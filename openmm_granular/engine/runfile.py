@@ -9,35 +9,24 @@ Layout (see ``docs/run-format.md``)::
                       along its first axis (one row per report)
     /<stream>/rows    scalar: how many rows are complete and flushed
 
-Crash safety: the file is written in HDF5's single-writer/multiple-reader (SWMR) mode,
-whose on-disk structure is consistent at every moment, and flushed at least every
-``flush_seconds``; ``rows`` is updated only after the data it counts have been flushed.
-A run killed at any point (even SIGKILL) leaves a file that :func:`load_run` opens (it
-reads in SWMR mode) with every flushed row, monotonic in time, and no half-written row.
-Readers may open the file while the run goes.
-
-Writers are plain classes usable without OpenMM; reporters only feed them.  The writer
-closes a run with :meth:`RunWriter.finish` (``/final``, then ``complete``); readers use
-:class:`RunFile` (a context manager: slices of a stream, the final state) or
-:func:`load_run` (everything, as a :class:`Run`).
+The writers (:mod:`.runwriter`) append in HDF5's SWMR mode, so a file is readable at
+every moment, also while the run goes and after a crash; readers use :class:`RunFile` (a
+context manager: slices of a stream, the final state) or :func:`load_run` (everything,
+as a :class:`Run`).  Neither needs OpenMM.
 """
 
 from __future__ import annotations
 
 import json
-import os
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import h5py
 import numpy as np
 
-from .. import __version__
-from .packing import load_packing, save_packing
+from .packing import load_packing
 
-__all__ = ["Run", "RunFile", "RunWriter", "MemoryWriter", "load_run", "to_xarray",
-           "checkpoint_path", "RUN_FORMAT"]
+__all__ = ["Run", "RunFile", "load_run", "to_xarray", "checkpoint_path", "RUN_FORMAT"]
 
 RUN_FORMAT = "openmm-granular run"
 RUN_FORMAT_VERSION = 2
@@ -45,7 +34,8 @@ RUN_FORMAT_VERSION = 2
 #: Default longest time between two flushes of a run file, in wall-clock seconds.
 FLUSH_SECONDS = 2.0
 
-_ROWS = "rows"
+#: The dataset of each stream that counts its complete rows.
+ROWS = _ROWS = "rows"
 #: Groups of a run file that are not streams.
 _META = ("packing", "parameters", "final")
 
@@ -149,247 +139,6 @@ class Run:
 
     def get(self, name, default=None):
         return self[name] if name in self else default
-
-
-class MemoryWriter:
-    """Collects streams in memory, with the interface of :class:`RunWriter`."""
-
-    def __init__(self):
-        self.streams: dict[str, dict[str, list]] = {}
-        self.coords: dict[str, dict[str, np.ndarray]] = {}
-        self.parameters: dict = {}
-
-    def write_parameters(self, parameters, units=None):
-        self.parameters.update(parameters)
-
-    def declare(self, stream, coords=None, **columns):
-        self.streams.setdefault(stream, {c: [] for c in columns})
-        self.coords[stream] = {k: np.asarray(v) for k, (v, _) in (coords or {}).items()}
-
-    def start(self):
-        pass
-
-    def append(self, stream, **columns):
-        table = self.streams.setdefault(stream, {})
-        for name, value in columns.items():
-            table.setdefault(name, []).append(np.asarray(value))
-
-    def flush(self):
-        pass
-
-    def finish(self, final):
-        self.final = final
-
-    def arrays(self):
-        """The streams as ``{stream: {column: ndarray}}`` (rows stacked on axis 0)."""
-        return {s: {**{c: np.stack(v) for c, v in cols.items() if v}, **self.coords.get(s, {})}
-                for s, cols in self.streams.items()}
-
-    def close(self):
-        pass
-
-
-def _encode(value):
-    if value is None or isinstance(value, (dict, list, tuple)):
-        return json.dumps(value)
-    return value
-
-
-class RunWriter:
-    """Writes a run file in SWMR mode; rows become visible at every flush.
-
-    Usage: create, :meth:`write_parameters`, :meth:`declare` every stream, :meth:`start`
-    (no new datasets after that: SWMR), then :meth:`append` rows and :meth:`close`.
-
-    Parameters
-    ----------
-    path : str or Path
-        File to create.
-    packing : Packing
-        Stored under ``/packing``.
-    overwrite : bool
-        Replace an existing file (default: refuse, so a finished run is never lost).
-    flush_seconds : float
-        Longest wall-clock time between flushes (0: flush every row).
-    """
-
-    def __init__(self, path, packing, *, overwrite=False, flush_seconds=FLUSH_SECONDS):
-        self.path = Path(path)
-        if self.path.exists() and not overwrite:
-            raise FileExistsError(f"{self.path} exists; pass overwrite=True to replace it "
-                                  f"(or resume it)")
-        if not (np.isfinite(flush_seconds) and flush_seconds >= 0):
-            raise ValueError(f"flush_seconds={flush_seconds!r} must be a time >= 0 (s)")
-        import openmm  # its version is recorded; reading a run file needs no OpenMM
-
-        self.flush_seconds = float(flush_seconds)
-        self.file = h5py.File(self.path, "w", libver="latest")
-        self.file.attrs.update(format=RUN_FORMAT, format_version=RUN_FORMAT_VERSION,
-                               program="openmm-granular", version=__version__,
-                               openmm_version=openmm.__version__)
-        save_packing(packing, self.file)
-        self.file.create_group("parameters")
-        self._rows: dict[str, int] = {}
-        self._buffer: dict[str, dict[str, list]] = {}
-        self._pending: dict[str, int] = {}
-        self._last_flush = time.monotonic()
-
-    @classmethod
-    def reopen(cls, path, keep_rows, *, flush_seconds=FLUSH_SECONDS):
-        """Continue a (possibly crashed) run file, each stream cut to ``keep_rows``.
-
-        The file is copied into a new one (a file killed in SWMR mode can only be opened
-        for reading), which then atomically replaces it: at every moment ``path`` holds a
-        readable run.
-
-        Parameters
-        ----------
-        path : str or Path
-        keep_rows : dict
-            ``{stream: number of rows to keep}``.
-        flush_seconds : float
-
-        Returns
-        -------
-        RunWriter
-            Ready to :meth:`start` and :meth:`append`.
-        """
-        path = Path(path)
-        tmp = path.with_name(path.name + ".resume-tmp")
-        out = h5py.File(tmp, "w", libver="latest")
-        rows = {}
-        with h5py.File(path, "r", libver="latest", swmr=True) as f:
-            out.attrs.update(dict(f.attrs))
-            for name in ("packing", "parameters"):
-                f.copy(f[name], out, name=name)
-            for stream, group in f.items():
-                if stream in ("packing", "parameters"):
-                    continue
-                n = rows[stream] = int(min(keep_rows.get(stream, 0), group[_ROWS][()]))
-                new = out.create_group(stream)
-                new.create_dataset(_ROWS, data=np.int64(n))
-                for col, data in group.items():
-                    if col == _ROWS:
-                        continue
-                    coordinate = data.attrs.get("kind") == "coordinate"
-                    values = data[()] if coordinate else data[:n]
-                    d = new.create_dataset(col, data=values, chunks=data.chunks,
-                                           maxshape=None if coordinate else data.maxshape)
-                    d.attrs.update(dict(data.attrs))
-        out.flush()
-        os.replace(tmp, path)
-        self = cls.__new__(cls)
-        self.path, self.file, self._rows = path, out, rows
-        self.flush_seconds = float(flush_seconds)
-        self._buffer, self._pending = {}, {}
-        self._last_flush = time.monotonic()
-        return self
-
-    def write_parameters(self, parameters, units=None):
-        """Store run parameters as attributes of ``/parameters`` (with ``<name>_units``)."""
-        group = self.file["parameters"]
-        for key, value in parameters.items():
-            group.attrs[key] = _encode(value)
-        for key, unit in (units or {}).items():
-            group.attrs[f"{key}_units"] = unit
-
-    def declare(self, stream, coords=None, **columns):
-        """Create the datasets of a stream before :meth:`start`.
-
-        Parameters
-        ----------
-        stream : str
-        coords : dict, optional
-            Constant coordinate arrays of the stream (e.g. ``k``), ``name=(values, units)``.
-        **columns
-            ``column=(shape, dtype[, units])``, the shape of one row.
-        """
-        group = self.file.require_group(stream)
-        for name, (values, units) in (coords or {}).items():
-            data = group.create_dataset(name, data=np.asarray(values))
-            data.attrs.update(kind="coordinate", units=units)
-        for name, spec in columns.items():
-            shape, dtype = tuple(spec[0]), np.dtype(spec[1])
-            rows_per_chunk = max(1, min(1024, (1 << 16) // max(1, int(np.prod(shape)) * dtype.itemsize)))
-            data = group.create_dataset(name, shape=(0,) + shape, maxshape=(None,) + shape,
-                                        dtype=dtype, chunks=(rows_per_chunk,) + shape)
-            if len(spec) > 2:
-                data.attrs["units"] = spec[2]
-        group.create_dataset(_ROWS, data=np.int64(0))
-        self._rows[stream] = 0
-
-    def start(self):
-        """Enter SWMR mode: from here on the file is readable at every instant."""
-        self.file.flush()
-        self.file.swmr_mode = True
-
-    def append(self, stream, **columns):
-        """Queue one row of ``stream``; write and flush if ``flush_seconds`` have passed.
-
-        Rows are buffered in memory and written in blocks (one resize and one write per
-        column), so a report costs microseconds; at most ``flush_seconds`` of rows are
-        lost in a crash.
-        """
-        buffer = self._buffer.setdefault(stream, {})
-        for name, value in columns.items():
-            buffer.setdefault(name, []).append(value)
-        self._pending[stream] = self._pending.get(stream, 0) + 1
-        if time.monotonic() - self._last_flush >= self.flush_seconds:
-            self.flush()
-
-    def flush(self):
-        """Write the queued rows, flush them, then the row counts that make them visible."""
-        if not self._pending:
-            return
-        for stream, k in self._pending.items():
-            group = self.file[stream]
-            n = self._rows[stream]
-            for name, values in self._buffer[stream].items():
-                data = group[name]
-                data.resize(n + k, axis=0)
-                data[n:n + k] = np.stack([np.asarray(v) for v in values])
-                data.flush()
-            self._rows[stream] = n + k
-        for stream in self._pending:
-            rows = self.file[stream][_ROWS]
-            rows[()] = self._rows[stream]
-            rows.flush()
-        self._buffer.clear()
-        self._pending.clear()
-        self._last_flush = time.monotonic()
-
-    def finish(self, final):
-        """Close a run that reached its end: ``/final`` (the last state), then ``complete``.
-
-        Parameters
-        ----------
-        final : dict
-            ``positions`` (σ) and ``velocities`` (σ/τ, synchronous) arrays, ``time`` (τ)
-            and ``step`` of the last step.
-        """
-        self.flush()
-        self.file.close()  # SWMR allows no new objects: finish in a plain session
-        with h5py.File(self.path, "r+") as f:
-            group = f.require_group("final")
-            for name in ("positions", "velocities"):
-                if name in group:
-                    del group[name]
-                group.create_dataset(name, data=final[name])
-                group[name].attrs["units"] = "sigma" if name == "positions" else "sigma/tau"
-            group.attrs["time"], group.attrs["step"] = final["time"], final["step"]
-            f.attrs["complete"] = True
-
-    def close(self):
-        """Flush and close (safe to call twice)."""
-        if self.file.id.valid:
-            self.flush()
-            self.file.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def _decode(value):

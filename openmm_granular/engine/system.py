@@ -14,7 +14,7 @@ import numpy as np
 import openmm
 from openmm import app
 
-from .forces import HERTZ_ALPHA, hertz_force
+from .forces import HERTZ_ALPHA, ContactLaw, hertz_force
 from .plugin import plugin_force, resolve
 
 __all__ = ["build_system", "box_vectors", "get_platform", "platform_name", "PLATFORMS",
@@ -84,7 +84,9 @@ def build_system(packing, *, K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1, contact_
     Returns
     -------
     system : openmm.System
-        Particles with the packing's masses and one Hertz force named ``HertzContact``.
+        Particles with the packing's masses and one Hertz force named ``HertzContact``;
+        its :class:`~openmm_granular.engine.forces.ContactLaw` rides along as
+        ``system.granular_contact_law`` (carried forward from here, never read back).
     topology : openmm.app.Topology
         One chain, one residue ``GRN`` with one atom ``G`` per grain, and the box, so that
         ``openmm.app.Simulation``, its reporters and mdtraj work unchanged.
@@ -106,6 +108,8 @@ def build_system(packing, *, K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1, contact_
     else:
         force = hertz_force(packing.radii, K=K, alpha=alpha, periodic=periodic)
     system.addForce(force)
+    system.granular_contact_law = ContactLaw(np.array(packing.radii, float), float(K),
+                                             float(alpha), periodic)
     topology = app.Topology()
     chain = topology.addChain("A")
     for k in range(packing.n):

@@ -17,7 +17,7 @@ bin of every seed's packing; :func:`~openmm_granular.study.run_case` measures th
 disturbance, averages over seeds, and fits the exponential and power-law regimes
 (automatic ranges unless the parameter file gives them) and t_f ~ n^β.  The outputs:
 
-- ``<out>/runs/<case>-seed<k>.h5``: every run file (reused when complete, so a killed
+- ``<out>/store/run/<case>-seed<k>-<key>.h5``: every run file (reused when its key matches, so a killed
   protocol resumes);
 - ``<out>/<name>.json``: every fitted number with its uncertainty, the paper's value and
   the theory's, the verdicts, the largest overlap δ/σ (the impact strength in the paper's
@@ -143,7 +143,7 @@ def _figures(name, cases, summaries, out):
     fig, axes = plt.subplots(len(cases), 1, figsize=(7, 2.6 * len(cases)), squeeze=False)
     for ax, case, s in zip(axes[:, 0], cases, summaries):
         first = s["parameters"]["seeds"][0]  # the first seed that could be prepared
-        run = load_run(out / "runs" / f"{case.label}-seed{first}.h5", streams=["bins"])
+        run = load_run(s["runs"][0], streams=["bins"])
         b, par = run["bins"], run["parameters"]
         x = par["bin_origin"] + par["bin_width"] * (np.arange(par["bin_count"]) + 0.5)
         spacing = par["bin_width"]

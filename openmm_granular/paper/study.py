@@ -162,7 +162,7 @@ def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAUL
         One per seed (for figures).
     """
     store = out if isinstance(out, Store) else Store(out)
-    profiles, packings, health = [], [], []
+    profiles, packings, health, paths = [], [], [], []
     failed, used = {}, []
     for seed in case.seeds:
         try:
@@ -178,6 +178,7 @@ def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAUL
                        float(np.max(np.abs(thermo["drift"]))), data["parameters"]))
         profiles.append(profile_of_run(data, spacing=grain_spacing(packing), skip=skip))
         packings.append(packing)
+        paths.append(data.path)
     if not used:
         raise RuntimeError(f"case {case.label!r}: no seed could be prepared: {failed}")
     # a common grid: the first seed's bins (the same lattice for every seed of a hexagonal
@@ -221,7 +222,7 @@ def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAUL
     energy = _energy(case, profiles, packings, grid, result)
     u = case.impact_speed
     summary = dict(
-        label=case.label, failed_seeds=failed,
+        label=case.label, failed_seeds=failed, runs=paths,
         parameters=dict(case.parameters, impact_speed=u, seeds=used, n=packings[0].n,
                         dt=health[0][2]["dt"], steps=health[0][2]["steps"],
                         platform=health[0][2]["platform"],
