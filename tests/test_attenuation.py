@@ -123,17 +123,21 @@ def test_strong_disorder_study_decays_faster_than_its_own_noise(strong_disorder)
 
 def test_study_reuses_complete_runs_and_redoes_changed_ones(strong_disorder):
     case, out, s, _ = strong_disorder
-    files = sorted(out.glob("*.h5"))
-    assert [f.name for f in files] == ["layers-eps0.4-seed0.h5", "layers-eps0.4-seed1.h5"]
+    files = sorted(out.glob("run/*.h5"))  # the store of the runs: <label>-<key>.h5
+    assert [f.name[:len("layers-eps0.4-seed0")] for f in files] == ["layers-eps0.4-seed0",
+                                                                   "layers-eps0.4-seed1"]
+    assert [str(f) for f in files] == sorted(s["runs"])
     stamps = [f.stat().st_mtime_ns for f in files]
     again, _ = run_case(case, out)
     assert [f.stat().st_mtime_ns for f in files] == stamps  # nothing recomputed
-    assert again["amplitude"] == s["amplitude"]
+    assert again["amplitude"] == s["amplitude"] and again["runs"] == s["runs"]
     import dataclasses
 
     longer = dataclasses.replace(case, seeds=(0,), duration=case.duration + 5.0)
-    run_case(longer, out)
-    assert files[0].stat().st_mtime_ns != stamps[0]  # a different duration is a new run
+    redone, _ = run_case(longer, out)
+    assert redone["runs"][0] not in s["runs"]  # a different duration is a new run ...
+    assert [f.stat().st_mtime_ns for f in files] == stamps  # ... beside the old ones
+    assert len(list(out.glob("run/*.h5"))) == 3
 
 
 def test_a_seed_whose_packing_cannot_be_prepared_is_left_out_and_recorded(tmp_path):

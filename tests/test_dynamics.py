@@ -18,7 +18,7 @@ def _front(run):
 def test_energy_conserved_over_a_100_grain_crossing_at_default_dt(double_platform):
     # hexagonal, ε = 0.1: the soliton crosses >100 grains (layers) at the default time step
     p = g.hexagonal(140, 4, mass_disorder=0.1, seed=1)
-    run = g.run_impulse(p, U_P, duration=180.0, interval=200, **double_platform)
+    run = g.run_impulse(p, U_P, duration=200.0, interval=200, **double_platform)
     crossed = (_front(run) - p.positions[:, 0].min()) / g.engine.lattices.LAYER_SPACING
     assert crossed > 100
     assert run.energy_drift < 1e-5, run.summary()

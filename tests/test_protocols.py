@@ -2,6 +2,7 @@
 
 import json
 import time
+from pathlib import Path
 
 import pytest
 
@@ -81,8 +82,11 @@ def _check_fig2(out, stem, labels):
     assert [c["label"] for c in record["cases"]] == labels
     for case in record["cases"]:
         seeds = case["parameters"]["seeds"]
-        for seed in seeds:
-            assert (out / "runs" / f"{case['label']}-seed{seed}.h5").exists()
+        assert len(case["runs"]) == len(seeds)
+        for seed, run in zip(seeds, case["runs"]):
+            run = Path(run)  # in the protocol's store, named by case, seed and key
+            assert run.parent == out / "store" / "run" and run.is_file()
+            assert run.name.startswith(f"{case['label']}-seed{seed}-")
         assert case["max_overlap"] < 0.1  # small-strain range, stated as δ/σ
         assert case["energy_drift"] < 1e-3
         fits = case["fits"]

@@ -219,10 +219,11 @@ def _stubs(tmp_path, monkeypatch):
         [str(tmp_path)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
     protocols = []
     for name in ("alpha", "beta"):
-        (tmp_path / f"stub_{name}.py").write_text(_STUB)
+        module = f"stub_{name}_{tmp_path.name}"  # a name of this test's own
+        (tmp_path / f"{module}.py").write_text(_STUB)
         config = tmp_path / f"{name}.toml"
         config.write_text('[run]\nplatform = "CPU"   # a comment\n')
-        protocols.append(Protocol(name, "", "a stub", str(config), name, f"stub_{name}"))
+        protocols.append(Protocol(name, "", "a stub", str(config), name, module))
     return protocols
 
 
@@ -273,7 +274,7 @@ def test_a_changed_parameter_or_protocol_module_remakes_that_summary_only(tmp_pa
     assert "2.0" in json.loads((out / "beta" / "beta-quick.json").read_text())["text"]
     # the folder's edited file is kept (not overwritten by the protocol's own)
     assert "2.0" in config.read_text()
-    module = tmp_path / "stub_alpha.py"
+    module = tmp_path / f"{stubs[0].module}.py"
     module.write_text(module.read_text() + "\n# a change to the protocol's code\n")
     result = reproduce(out, protocols=stubs)
     assert result["ran"] == ["alpha"] and result["skipped"] == ["beta"]

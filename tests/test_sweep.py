@@ -147,7 +147,7 @@ def test_the_command_prints_the_exponents_it_writes(tmp_path, capsys):
     spec.write_text('[sweep]\nout = "out"\nseeds = [0]\n[base]\npacking = "hexagonal"\n'
                     'nx = 40\nny = 4\nimpact_speed = 0.01\nduration = 60.0\n'
                     'platform = "Reference"\ninterval = 50\n'
-                    '[vary]\nmass_disorder = [0.1, 0.2, 0.3]\n')
+                    '[vary]\nmass_disorder = [0.2, 0.3, 0.4]\n')
     assert cli.main(["sweep", str(spec), "--workers", "1"]) == 0
     printed = capsys.readouterr().out
     with open(tmp_path / "out" / "index.csv") as f:
@@ -165,7 +165,7 @@ def test_the_command_prints_the_exponents_it_writes(tmp_path, capsys):
             in printed)
     assert (tmp_path / "out" / "scaling.png").stat().st_size > 10_000  # a panel per exponent
     # two values scale nothing: the file of the earlier spec goes, the runs are reused
-    spec.write_text(spec.read_text().replace("[0.1, 0.2, 0.3]", "[0.1, 0.2]"))
+    spec.write_text(spec.read_text().replace("[0.2, 0.3, 0.4]", "[0.2, 0.3]"))
     assert cli.main(["sweep", str(spec), "--workers", "1"]) == 0
     assert "(2 reused)" in capsys.readouterr().out
     assert not (tmp_path / "out" / "scaling.csv").exists()

@@ -175,9 +175,10 @@ def contact_law(system):
     """The Hertz law of a System built by this package (either implementation).
 
     :func:`~openmm_granular.engine.system.build_system` attaches the law it built the
-    force from (``system.granular_contact_law``): that is what is returned.  A System
-    made otherwise (deserialised from XML, say) with a ``CustomNonbondedForce`` named
-    ``HertzContact`` has its law read from the force's public parameters.
+    force from (``system.granular_contact_law``): that is what is returned.  Only a
+    System that lost it (deserialised from XML, or copied from a Context) has its law
+    read from its ``HertzContact`` force: the custom force's parameters, or the native
+    force's serialised form (:func:`~openmm_granular.engine.plugin.read_plugin_force`).
 
     Parameters
     ----------
@@ -195,7 +196,12 @@ def contact_law(system):
     law = getattr(system, "granular_contact_law", None)
     if law is not None:
         return law
+    from .plugin import read_plugin_force
+
     for force in system.getForces():
+        native = read_plugin_force(force)
+        if native is not None:
+            return ContactLaw(native["radii"], native["K"], native["alpha"], native["periodic"])
         if isinstance(force, openmm.CustomNonbondedForce) and force.getName() == "HertzContact":
             params = {force.getGlobalParameterName(k): force.getGlobalParameterDefaultValue(k)
                       for k in range(force.getNumGlobalParameters())}
@@ -203,5 +209,5 @@ def contact_law(system):
                               for k in range(force.getNumParticles())])
             periodic = force.getNonbondedMethod() == openmm.CustomNonbondedForce.CutoffPeriodic
             return ContactLaw(radii, params["granular_K"], params["granular_alpha"], periodic)
-    raise ValueError("the System carries no contact law and has no HertzContact custom force "
+    raise ValueError("the System carries no contact law and has no HertzContact force "
                      "(build it with openmm_granular.build_system)")

@@ -1,0 +1,74 @@
+"""The ``openmm-granular`` command.
+
+::
+
+    openmm-granular impulse [options]   hit a packing with an impulse, write a run file
+    openmm-granular resume RUN          continue an interrupted run from its checkpoint
+    openmm-granular platforms           list the OpenMM platforms that load here
+    openmm-granular reproduce [options] every protocol of the paper, then the report
+    openmm-granular sweep SPEC          parameters × seeds on Dask, an index of results
+    openmm-granular report DIR          rebuild the report from DIR without rerunning
+    openmm-granular render RUN          pictures (and an animation) of a run's grains
+    openmm-granular --version
+
+User errors (a bad value, an unavailable platform, a time step beyond the stability
+limit, an existing output file) end with one line ``openmm-granular: error: ...`` on
+stderr and exit status 2; the package's own ``ValueError`` messages (``PackingError``,
+``PlatformError``, ...) are printed unchanged.  A run that fails once started (a grain
+leaves the domain, OpenMM fails) exits with status 1; the run file keeps the reports
+written up to then.
+
+Reduced units throughout: lengths in σ (mean diameter), masses in m (mean mass),
+energies in K, time in τ = σ (m/K)^{1/2}, velocities in σ/τ.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from .. import __version__
+from . import paper, runs, tools
+from .common import EXIT_USAGE, PROG, Parser
+
+__all__ = ["main"]
+
+
+def _parser():
+    import openmm
+
+    parser = Parser(prog=PROG, description="Fragile granular matter (Hertzian disks at "
+                    "zero pressure) simulated with OpenMM.  Reduced units: σ (mean "
+                    "diameter), m (mean mass), K (contact stiffness), τ = σ (m/K)^{1/2}.")
+    parser.add_argument("--version", action="version",
+                        version=f"%(prog)s {__version__} (OpenMM {openmm.__version__})")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
+                                     parser_class=Parser)
+    for room in (runs, tools, paper):
+        room.add(commands)
+    return parser
+
+
+def main(argv=None):
+    """Run the ``openmm-granular`` command.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments after the program name (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status: 0 on success (and for ``--help``, ``--version``), 2 for a usage error
+        or a bad input, 1 for a run that failed once started, 130 when interrupted.
+    """
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:  # --help, --version and usage errors
+        code = exc.code
+        return 0 if code is None else code if isinstance(code, int) else EXIT_USAGE
+    return args.handler(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

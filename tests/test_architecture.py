@@ -1,0 +1,122 @@
+"""The shape of the package: layers that import downwards only, no cycles, small rooms."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import openmm_granular
+from openmm_granular.workflow import store
+
+PACKAGE = Path(openmm_granular.__file__).resolve().parent
+#: The layers, bottom first: a module may import its own layer and the ones below.
+LAYERS = ("engine", "analysis", "workflow", "paper", "cli")
+#: Limits of a module and of a function (lines of code: no docstring, blanks, comments).
+MODULE_LINES, FUNCTION_LINES = 500, 80
+
+
+def _modules():
+    out = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = path
+    return out
+
+
+def _graph():
+    modules = _modules()
+    return {name: {d for d in store._imports(path, name) if d in modules and d != name}
+            for name, path in modules.items()}
+
+
+def _layer(module):
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 and parts[1] in LAYERS else None
+
+
+def test_no_module_imports_in_a_cycle():
+    graph, seen, done = _graph(), set(), set()
+
+    def visit(node, path):
+        if node in path:
+            pytest.fail(f"import cycle: {' -> '.join(path[path.index(node):] + [node])}")
+        if node in done:
+            return
+        for dep in sorted(graph[node]):
+            visit(dep, path + [node])
+        done.add(node)
+
+    for node in sorted(graph):
+        visit(node, [])
+    assert len(done) == len(graph) > 40
+
+
+def test_every_layer_imports_only_its_own_and_the_ones_below():
+    upward = []
+    for module, deps in _graph().items():
+        mine = _layer(module)
+        for dep in deps:
+            theirs = _layer(dep)
+            if mine and theirs and LAYERS.index(theirs) > LAYERS.index(mine):
+                upward.append(f"{module} -> {dep}")
+    assert upward == []
+
+
+@pytest.mark.parametrize("modules", [
+    ["analysis.attenuation", "analysis.fits", "analysis.fluid", "analysis.fronts",
+     "analysis.spectra", "analysis.theory", "analysis.shear", "analysis.ensemble",
+     "analysis.render"],
+    ["engine.packing", "engine.lattices", "engine.contacts", "engine.observables",
+     "engine.impulse", "engine.runfile"],
+    ["paper.report", "paper.claims", "paper.registry"],
+])
+def test_analysis_run_files_and_the_report_need_no_openmm(modules):
+    """Reading and analysing what a run wrote, and rebuilding the report, load no OpenMM."""
+    code = ("import sys\n" + "".join(f"import openmm_granular.{m}\n" for m in modules)
+            + "print(sorted(m for m in sys.modules if m.split('.')[0] == 'openmm'))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "[]"
+
+
+def _code_lines(path, node):
+    body = node.body
+    first = body[0]
+    start = first.lineno
+    if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(
+            first.value.value, str):
+        start = first.end_lineno + 1  # the docstring does not count
+    lines = path.read_text().splitlines()[start - 1:node.end_lineno]
+    return sum(1 for line in lines if line.strip() and not line.strip().startswith("#"))
+
+
+def test_modules_and_functions_stay_small_unless_a_reason_is_written():
+    """≤ 500 lines a module, ≤ 80 lines of code a function, or ``# long: <reason>`` on
+    the function's first lines."""
+    too_long = []
+    for name, path in _modules().items():
+        text = path.read_text()
+        if text.count("\n") > MODULE_LINES:
+            too_long.append(f"module {name}: {text.count(chr(10))} lines")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                head = "\n".join(text.splitlines()[node.lineno - 1:node.lineno + 2])
+                if _code_lines(path, node) > FUNCTION_LINES and "# long:" not in head:
+                    too_long.append(f"{name}.{node.name}: {_code_lines(path, node)} lines")
+    assert too_long == []
+
+
+def test_the_top_level_names_are_the_engines_and_all_resolve():
+    from openmm_granular import engine
+
+    assert openmm_granular.__all__ == engine.__all__
+    for name in openmm_granular.__all__:
+        assert getattr(openmm_granular, name) is getattr(engine, name)
+    for sub in ("engine", "analysis", "workflow", "paper"):
+        assert getattr(openmm_granular, sub).__doc__.strip()  # each names its rooms
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        openmm_granular.nothing
