@@ -6,7 +6,7 @@ prints wall time, FIRE force evaluations, pressure-control iterations, φ, measu
 the backbone contact number.  ``--loop`` also times one force evaluation of the numba loop
 against the same loop in vectorised numpy at each N (the measurement behind using numba).
 ``--compare`` prepares each packing twice, side by side: with FIRE's step capped by the
-stability bound (``jamming.STABLE_STEP``, the default) and with FIRE 2.0's own cap alone
+stability bound (``fire.STABLE_STEP``, the default) and with FIRE 2.0's own cap alone
 (the algorithm before 2026-12-13); ``--max-steps`` bounds the FIRE steps per
 minimisation (the old algorithm may not converge at N = 4000, P = 1e-6).
 
@@ -23,8 +23,10 @@ import time
 
 import numpy as np
 
-import openmm_granular.engine.jamming as jamming
-from openmm_granular.engine.jamming import JammingError, _State, jammed
+import openmm_granular.engine.fire as fire
+from openmm_granular.engine.fire import State as _State
+from openmm_granular.engine.fire import _forces
+from openmm_granular.engine.jamming import JammingError, jammed
 
 
 def time_force_loops(n, repeats=50):
@@ -32,7 +34,6 @@ def time_force_loops(n, repeats=50):
     p = jammed(n, 1e-2, seed=1)
     state = _State(p.positions.copy(), p.radii, p.box.copy(), 2.5)
     pi, pj = state._pairs(0.1)
-    from openmm_granular.engine.jamming import _forces
     f = np.zeros_like(state.x)
     _forces(state.x, state.radii, state.box, pi, pj, 2.5, f)
     t = time.perf_counter()
@@ -57,8 +58,8 @@ def time_force_loops(n, repeats=50):
 
 def prepare(n, pressure, stable_step, max_steps):
     """One preparation with the given step cap; (wall s, params or the error message)."""
-    saved = jamming.STABLE_STEP
-    jamming.STABLE_STEP = stable_step
+    saved = fire.STABLE_STEP
+    fire.STABLE_STEP = stable_step
     try:
         t = time.perf_counter()
         try:
@@ -67,7 +68,7 @@ def prepare(n, pressure, stable_step, max_steps):
             params = str(error).splitlines()[0]
         return time.perf_counter() - t, params
     finally:
-        jamming.STABLE_STEP = saved
+        fire.STABLE_STEP = saved
 
 
 def main(argv=None):
@@ -81,7 +82,7 @@ def main(argv=None):
                         help="FIRE steps per minimisation (jammed's max_steps)")
     args = parser.parse_args(argv)
     jammed(16, 1e-2, seed=0)  # compile the numba kernels outside the timings
-    caps = [("stability cap", jamming.STABLE_STEP)]
+    caps = [("stability cap", fire.STABLE_STEP)]
     if args.compare:
         caps.append(("FIRE cap only", float("inf")))
     print("| N | P | FIRE step | wall (s) | force evaluations | iterations | φ | P measured "

@@ -39,7 +39,7 @@ def _layer(module):
 
 
 def test_no_module_imports_in_a_cycle():
-    graph, seen, done = _graph(), set(), set()
+    graph, done = _graph(), set()
 
     def visit(node, path):
         if node in path:

@@ -140,7 +140,7 @@ def test_failure_to_converge_raises_with_the_last_state():
 
 def _hessian(packing):
     """The dynamical matrix of the Hertz packing (unit masses), by central differences."""
-    from openmm_granular.engine.jamming import _State, _forces
+    from openmm_granular.engine.fire import State as _State, _forces
 
     state = _State(packing.positions.copy(), packing.radii, packing.box.copy(), 2.5)
     pi, pj = state._pairs(0.0)
@@ -160,7 +160,7 @@ def _hessian(packing):
 
 def test_fire_step_bound_is_above_the_highest_mode():
     """The Gershgorin bound that caps FIRE's step holds the true highest frequency."""
-    from openmm_granular.engine.jamming import _max_frequency
+    from openmm_granular.engine.fire import _max_frequency
 
     for pressure in (1e-6, 1e-2):
         packing = jammed(64, pressure, seed=2)

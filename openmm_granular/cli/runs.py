@@ -19,19 +19,30 @@ DEFAULT_NX, DEFAULT_NY, DEFAULT_N = 60, 8, 100
 
 def add(commands):
     """Register ``impulse`` and ``resume``."""
-    from ..engine.impulse import DEFAULT_IMPACT_SPEED
-    from ..engine.integrators import MIN_STEPS_PER_COLLISION, STEPS_PER_COLLISION
-    from ..engine.lattices import ORIENTATIONS
-    from ..engine.plugin import CONTACT_FORCES
-    from ..engine.simulation import INTEGRATORS
-    from ..engine.system import PRECISIONS
-
     p = commands.add_parser(
         "impulse", help="hit the leftmost bin of a packing and integrate (writes a run file)",
         description="Give every grain of the leftmost bin the speed U_p along x, integrate "
         "the Newtonian (energy-conserving) dynamics with OpenMM and stream the bin-averaged "
         "velocity profile and the energies into an HDF5 run file.  Reduced units: σ, m, K, τ.")
-    g = p.add_argument_group("packing")
+    _packing_options(p.add_argument_group("packing"))
+    _run_options(p.add_argument_group("run"))
+    _output_options(p.add_argument_group("output"))
+    p.set_defaults(handler=_impulse)
+
+    p = commands.add_parser(
+        "resume", help="continue an interrupted run file from its last checkpoint",
+        description="Rebuild an interrupted run from the packing and parameters in its run "
+        "file, restore its last checkpoint (<RUN>.chk), drop the rows written after it and "
+        "continue the same file to the planned end.")
+    p.add_argument("run", metavar="RUN", help="run file written by 'openmm-granular impulse'")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(handler=_resume)
+
+
+def _packing_options(g):
+    """The options that build the packing of ``impulse``."""
+    from ..engine.lattices import ORIENTATIONS
+
     g.add_argument("--packing", choices=("hexagonal", "chain"), default="hexagonal",
                    help="hexagonal lattice periodic in y, or 1D chain along x (default: "
                    "hexagonal)")
@@ -52,7 +63,15 @@ def add(commands):
     g.add_argument("--seed", type=SEED, help="seed of the masses (default: drawn, and "
                    "recorded in the run file)")
 
-    g = p.add_argument_group("run")
+
+def _run_options(g):
+    """The options of the run itself (impulse, time step, platform, force)."""
+    from ..engine.impulse import DEFAULT_IMPACT_SPEED
+    from ..engine.integrators import MIN_STEPS_PER_COLLISION, STEPS_PER_COLLISION
+    from ..engine.plugin import CONTACT_FORCES
+    from ..engine.simulation import INTEGRATORS
+    from ..engine.system import PRECISIONS
+
     g.add_argument("--up", type=POSITIVE, default=DEFAULT_IMPACT_SPEED, metavar="U_P",
                    help=f"impact speed U_p in σ/τ (default {DEFAULT_IMPACT_SPEED:g})")
     length = g.add_mutually_exclusive_group()
@@ -79,7 +98,9 @@ def add(commands):
                    "or auto (the plugin on Reference and CPU when it builds, and on GPU "
                    "platforms with its device kernel; default: $GRANULAR_CONTACT_FORCE or auto)")
 
-    g = p.add_argument_group("output")
+
+def _output_options(g):
+    """The options of what is written, and how often."""
     g.add_argument("--bin-width", type=POSITIVE, default=None, metavar="W",
                    help="bin width along x in σ, bins from the leftmost grain (default: one "
                    "grain spacing, √3/2 σ in 'layers' and 1 σ otherwise, centred on the "
@@ -103,17 +124,6 @@ def add(commands):
                    help="run file to write (default: impulse.h5)")
     g.add_argument("--overwrite", action="store_true", help="replace an existing run file")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(handler=_impulse)
-
-
-    p = commands.add_parser(
-        "resume", help="continue an interrupted run file from its last checkpoint",
-        description="Rebuild an interrupted run from the packing and parameters in its run "
-        "file, restore its last checkpoint (<RUN>.chk), drop the rows written after it and "
-        "continue the same file to the planned end.")
-    p.add_argument("run", metavar="RUN", help="run file written by 'openmm-granular impulse'")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(handler=_resume)
 
 
 def _packing(args):

@@ -248,127 +248,149 @@ def _reference(states):
     return next((r for r in states if r["energy_factor"] == 1.0), states[-1])
 
 
-def _figure(name, summary, analyses, path):
-    plt = pyplot()
+def _fig3a(plt, summary, main, analyses):
+    """P_l(k, ω) of the reference state as a map, with the fitted peaks."""
+    data, result = analyses[main["label"]]
+    cu = data["currents"]
+    on = cu["time"] >= main["t_start"]
+    spectrum = power_spectrum(longitudinal(cu["j"][on]), float(np.mean(np.diff(
+        cu["time"]))), segment=summary["parameters"]["segment"])
+    w, power = spectrum.folded()
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    top = w <= 2.5 * np.nanmax(main["longitudinal"]["omega"])
+    mesh = ax.pcolormesh(cu["k"], w[top], np.log10(power[top]), shading="nearest")
+    fig.colorbar(mesh, label=r"$\log_{10} P_l(k,\omega)$")
+    ax.plot(cu["k"], main["longitudinal"]["omega"], "w.", label="fitted peaks")
+    ax.set_xlabel(r"$k$ (1/σ)")
+    ax.set_ylabel(r"$\omega$ (1/τ)")
+    ax.set_title(f"fluctuating state, E_SW = E_PC = {summary['E_PC']:.3g} K, U_p = "
+                 f"{main['impact_speed']:.3g}; Δω = {spectrum.resolution:.2g}", fontsize=8)
+    ax.legend(fontsize=7)
+    return fig
+
+
+def _fig3b(plt, summary, main, analyses):
+    """Dispersion of the fluctuating and compressed states; c_L against E_SW."""
     states = summary["fragile"]
-    main = _reference(states)
-    if name == "fig3a":
-        data, result = analyses[main["label"]]
-        cu = data["currents"]
-        on = cu["time"] >= main["t_start"]
-        spectrum = power_spectrum(longitudinal(cu["j"][on]), float(np.mean(np.diff(
-            cu["time"]))), segment=summary["parameters"]["segment"])
-        w, power = spectrum.folded()
-        fig, ax = plt.subplots(figsize=(6, 4.5))
-        top = w <= 2.5 * np.nanmax(main["longitudinal"]["omega"])
-        mesh = ax.pcolormesh(cu["k"], w[top], np.log10(power[top]), shading="nearest")
-        fig.colorbar(mesh, label=r"$\log_{10} P_l(k,\omega)$")
-        ax.plot(cu["k"], main["longitudinal"]["omega"], "w.", label="fitted peaks")
-        ax.set_xlabel(r"$k$ (1/σ)")
-        ax.set_ylabel(r"$\omega$ (1/τ)")
-        ax.set_title(f"fluctuating state, E_SW = E_PC = {summary['E_PC']:.3g} K, U_p = "
-                     f"{main['impact_speed']:.3g}; Δω = {spectrum.resolution:.2g}", fontsize=8)
-        ax.legend(fontsize=7)
-    elif name == "fig3b":
-        fig, (ax, inset) = plt.subplots(1, 2, figsize=(10, 4))
-        for r, marker in ((main, "o"), (summary["compressed"], "s")):
-            for branch, color in (("longitudinal", "r"), ("transverse", "b")):
-                b = r[branch]
-                prop = np.asarray(b["propagating"], bool)
-                k, w = np.asarray(b["k"]), np.asarray(b["omega"])
-                ax.plot(k[prop], w[prop], marker, color=color, mfc=color if marker == "s"
-                        else "none", label=f"{r['label']} {branch}")
-        ax.set_xlabel(r"$k$ (1/σ)")
-        ax.set_ylabel(r"peak $\omega$ (1/τ)")
-        ax.set_title("dispersion (propagating peaks only)", fontsize=9)
-        ax.legend(fontsize=7)
-        pts = [(r["injected_energy"], r["longitudinal"]["sound_speed"]) for r in states
-               if r["longitudinal"]["sound_speed"] is not None]
-        if pts:
-            e = np.array([q[0] for q in pts])
-            c = np.array([q[1] for q in pts])
-            inset.errorbar(e, c[:, 0], yerr=c[:, 1], fmt="ko", label="measured c_L")
-            inset.plot(e, c[0, 0] * (e / e[0]) ** SOUND_ENERGY_EXPONENT, "r-",
-                       label="E^{1/10} (paper)")
-            m = summary["measured"].get("sound_exponent")
-            if m:
-                inset.set_title(f"c ∝ E^{m['value']:.3f} ± {m['error']:.3f}: {m['verdict']}",
-                                fontsize=9)
-            inset.set_xscale("log")
-            inset.set_yscale("log")
-            inset.set_xlabel("injected energy E_SW (K)")
-            inset.set_ylabel("sound speed c_L (σ/τ)")
-            inset.legend(fontsize=7)
-    elif name == "fig3c":
-        fig, ax = plt.subplots(figsize=(5.5, 4))
-        b = main["longitudinal"]
-        k, gam, err = (np.asarray(b[q]) for q in ("k", "half_width", "half_width_error"))
-        prop = np.asarray(b["propagating"], bool)
-        ax.errorbar(k[prop], gam[prop], yerr=err[prop], fmt="ko", label="measured Γ_L")
-        z = b["half_width_exponent"]
-        if z is not None and prop.any():
-            k0, g0 = k[prop][0], gam[prop][0]
-            for (label, zz), style in zip(HALF_WIDTH_EXPONENTS.items(), ("r-", "b--")):
-                ax.plot(k[prop], g0 * (k[prop] / k0) ** zz, style, label=label)
-            halves = z["comparison"].get("halves", [np.nan, np.nan])
-            ax.set_title(f"Γ ∝ k^{z['value']:.2f} ± {z['error']:.2f} (fit) ± "
-                         f"{z['comparison'].get('systematic', np.nan):.2f} (halves: "
-                         f"{halves[0]:.2f}, {halves[1]:.2f}); favours "
-                         f"{z['comparison']['favoured']}", fontsize=8)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel(r"$k$ (1/σ)")
-        ax.set_ylabel(r"half-width $\Gamma_l$ (1/τ)")
-        ax.legend(fontsize=7)
-    else:
-        fig, (ax, bar, relax) = plt.subplots(1, 3, figsize=(15, 4))
-        e = np.array([r["injected_energy"] for r in states])
-        for part, key, color, name in (
-                ("pressure", "pressure_exponent", "k", "P"),
-                ("contact_pressure", "contact_pressure_exponent", "C0", "P_contact")):
-            if not all(part in r for r in states):
-                continue
-            pr = np.array([r[part] for r in states])
-            ax.errorbar(e, pr[:, 0], yerr=pr[:, 1], fmt="o", color=color,
-                        label=f"{name}, fluctuating state")
-            m = summary["measured"].get(key)
-            if m:
-                ax.plot(e, pr[0, 0] * (e / e[0]) ** m["value"], "--", color=color, zorder=3,
-                        label=f"fit: {name} ∝ E^{m['value']:.3f} ± {m['error']:.3f}")
-            if part == "contact_pressure":  # under the fit: they may coincide
-                ax.plot(e, pr[0, 0] * (e / e[0]) ** PRESSURE_ENERGY_EXPONENT, "r-", lw=3,
-                        alpha=0.4, zorder=1, label="E^{3/5} (E ~ P^{5/3}, scaling)")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.xaxis.set_minor_formatter(plt.NullFormatter())  # minor labels collide
-        ax.set_xlabel("injected energy E_SW (K)")
-        ax.set_ylabel("pressure (K/σ²)")
-        ax.legend(fontsize=7)
-        g = [main["shear_modulus"], summary["compressed"]["shear_modulus"],
-             summary["compressed_at_rest"]["shear_modulus"]]
-        bar.bar([0, 1, 2], [q[0] for q in g], yerr=[q[1] for q in g],
-                color=["C0", "C1", "C2"])
-        bar.set_xticks([0, 1, 2], ["fluctuating\n(P ≈ 1e-6 packing)",
-                                   "compressed,\nsame E_SW", "compressed\nat rest"])
-        bar.axhline(0, color="k", lw=0.8)
-        bar.set_ylabel("shear modulus G (K/σ²)")
-        bar.set_title(f"G_fluid: {summary['measured']['shear_modulus']['verdict']} with 0",
-                      fontsize=9)
-        for r, color, label in ((main, "C0", "fluctuating"),
-                                (summary["compressed"], "C1", "compressed, same E_SW"),
-                                (summary["compressed_at_rest"], "C2", "compressed at rest")):
-            q = r["relaxation"]
-            t, gt, err = (np.asarray(q[key], float) for key in ("time", "modulus", "error"))
-            relax.plot(t, gt, color=color, label=f"{label} (γ = {r['shear_strain']:g})")
-            relax.fill_between(t, gt - err, gt + err, color=color, alpha=0.25, lw=0)
-        relax.axhline(0, color="k", lw=0.8)
-        relax.set_xscale("log")
-        relax.set_xlabel("time since the strain switched (τ)")
-        relax.set_ylabel(r"$G(t) = -\langle\Delta\sigma_{xy}(t)\rangle/\Delta\gamma$ (K/σ²)")
-        relax.set_title(f"stress relaxation, mean of {main['shear_switches']} switches "
-                        f"(band: ±1 s.e.)", fontsize=9)
-        relax.legend(fontsize=7)
-    save(fig, path)
+    fig, (ax, inset) = plt.subplots(1, 2, figsize=(10, 4))
+    for r, marker in ((main, "o"), (summary["compressed"], "s")):
+        for branch, color in (("longitudinal", "r"), ("transverse", "b")):
+            b = r[branch]
+            prop = np.asarray(b["propagating"], bool)
+            k, w = np.asarray(b["k"]), np.asarray(b["omega"])
+            ax.plot(k[prop], w[prop], marker, color=color, mfc=color if marker == "s"
+                    else "none", label=f"{r['label']} {branch}")
+    ax.set_xlabel(r"$k$ (1/σ)")
+    ax.set_ylabel(r"peak $\omega$ (1/τ)")
+    ax.set_title("dispersion (propagating peaks only)", fontsize=9)
+    ax.legend(fontsize=7)
+    pts = [(r["injected_energy"], r["longitudinal"]["sound_speed"]) for r in states
+           if r["longitudinal"]["sound_speed"] is not None]
+    if pts:
+        e = np.array([q[0] for q in pts])
+        c = np.array([q[1] for q in pts])
+        inset.errorbar(e, c[:, 0], yerr=c[:, 1], fmt="ko", label="measured c_L")
+        inset.plot(e, c[0, 0] * (e / e[0]) ** SOUND_ENERGY_EXPONENT, "r-",
+                   label="E^{1/10} (paper)")
+        m = summary["measured"].get("sound_exponent")
+        if m:
+            inset.set_title(f"c ∝ E^{m['value']:.3f} ± {m['error']:.3f}: {m['verdict']}",
+                            fontsize=9)
+        inset.set_xscale("log")
+        inset.set_yscale("log")
+        inset.set_xlabel("injected energy E_SW (K)")
+        inset.set_ylabel("sound speed c_L (σ/τ)")
+        inset.legend(fontsize=7)
+    return fig
+
+
+def _fig3c(plt, summary, main, analyses):
+    """Half-widths Γ_L(k) with the fitted exponent and the references."""
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    b = main["longitudinal"]
+    k, gam, err = (np.asarray(b[q]) for q in ("k", "half_width", "half_width_error"))
+    prop = np.asarray(b["propagating"], bool)
+    ax.errorbar(k[prop], gam[prop], yerr=err[prop], fmt="ko", label="measured Γ_L")
+    z = b["half_width_exponent"]
+    if z is not None and prop.any():
+        k0, g0 = k[prop][0], gam[prop][0]
+        for (label, zz), style in zip(HALF_WIDTH_EXPONENTS.items(), ("r-", "b--")):
+            ax.plot(k[prop], g0 * (k[prop] / k0) ** zz, style, label=label)
+        halves = z["comparison"].get("halves", [np.nan, np.nan])
+        ax.set_title(f"Γ ∝ k^{z['value']:.2f} ± {z['error']:.2f} (fit) ± "
+                     f"{z['comparison'].get('systematic', np.nan):.2f} (halves: "
+                     f"{halves[0]:.2f}, {halves[1]:.2f}); favours "
+                     f"{z['comparison']['favoured']}", fontsize=8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(r"$k$ (1/σ)")
+    ax.set_ylabel(r"half-width $\Gamma_l$ (1/τ)")
+    ax.legend(fontsize=7)
+    return fig
+
+
+def _fluid_state(plt, summary, main, analyses):
+    """Pressure against E_SW, the shear moduli and G(t)."""
+    states = summary["fragile"]
+    fig, (ax, bar, relax) = plt.subplots(1, 3, figsize=(15, 4))
+    e = np.array([r["injected_energy"] for r in states])
+    for part, key, color, label in (
+            ("pressure", "pressure_exponent", "k", "P"),
+            ("contact_pressure", "contact_pressure_exponent", "C0", "P_contact")):
+        if not all(part in r for r in states):
+            continue
+        pr = np.array([r[part] for r in states])
+        ax.errorbar(e, pr[:, 0], yerr=pr[:, 1], fmt="o", color=color,
+                    label=f"{label}, fluctuating state")
+        m = summary["measured"].get(key)
+        if m:
+            ax.plot(e, pr[0, 0] * (e / e[0]) ** m["value"], "--", color=color, zorder=3,
+                    label=f"fit: {label} ∝ E^{m['value']:.3f} ± {m['error']:.3f}")
+        if part == "contact_pressure":  # under the fit: they may coincide
+            ax.plot(e, pr[0, 0] * (e / e[0]) ** PRESSURE_ENERGY_EXPONENT, "r-", lw=3,
+                    alpha=0.4, zorder=1, label="E^{3/5} (E ~ P^{5/3}, scaling)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.xaxis.set_minor_formatter(plt.NullFormatter())  # minor labels collide
+    ax.set_xlabel("injected energy E_SW (K)")
+    ax.set_ylabel("pressure (K/σ²)")
+    ax.legend(fontsize=7)
+    g = [main["shear_modulus"], summary["compressed"]["shear_modulus"],
+         summary["compressed_at_rest"]["shear_modulus"]]
+    bar.bar([0, 1, 2], [q[0] for q in g], yerr=[q[1] for q in g],
+            color=["C0", "C1", "C2"])
+    bar.set_xticks([0, 1, 2], ["fluctuating\n(P ≈ 1e-6 packing)",
+                               "compressed,\nsame E_SW", "compressed\nat rest"])
+    bar.axhline(0, color="k", lw=0.8)
+    bar.set_ylabel("shear modulus G (K/σ²)")
+    bar.set_title(f"G_fluid: {summary['measured']['shear_modulus']['verdict']} with 0",
+                  fontsize=9)
+    for r, color, label in ((main, "C0", "fluctuating"),
+                            (summary["compressed"], "C1", "compressed, same E_SW"),
+                            (summary["compressed_at_rest"], "C2", "compressed at rest")):
+        q = r["relaxation"]
+        t, gt, err = (np.asarray(q[key], float) for key in ("time", "modulus", "error"))
+        relax.plot(t, gt, color=color, label=f"{label} (γ = {r['shear_strain']:g})")
+        relax.fill_between(t, gt - err, gt + err, color=color, alpha=0.25, lw=0)
+    relax.axhline(0, color="k", lw=0.8)
+    relax.set_xscale("log")
+    relax.set_xlabel("time since the strain switched (τ)")
+    relax.set_ylabel(r"$G(t) = -\langle\Delta\sigma_{xy}(t)\rangle/\Delta\gamma$ (K/σ²)")
+    relax.set_title(f"stress relaxation, mean of {main['shear_switches']} switches "
+                    f"(band: ±1 s.e.)", fontsize=9)
+    relax.legend(fontsize=7)
+    return fig
+
+
+#: The figure of each Fig. 3 protocol.
+_PANELS = dict(fig3a=_fig3a, fig3b=_fig3b, fig3c=_fig3c, fluid_state=_fluid_state)
+
+
+def _figure(name, summary, analyses, path):
+    """Draw protocol ``name``'s figure from the study's summary and analyses."""
+    plt = pyplot()
+    main = _reference(summary["fragile"])
+    save(_PANELS[name](plt, summary, main, analyses), path)
 
 
 def main(name, argv=None):

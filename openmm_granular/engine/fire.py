@@ -1,0 +1,244 @@
+"""FIRE 2.0 energy minimisation of a periodic disk packing, compiled with numba.
+
+The minimiser of :func:`~openmm_granular.engine.jamming.jammed`: a Verlet neighbour list
+from scipy's cKDTree (rebuilt when a grain has moved half the skin), the Hertz forces in a
+numba loop, and FIRE 2.0's velocity mixing and step control (Guénolé et al. 2020), with
+the largest step capped at :data:`STABLE_STEP`/ω_max (a Gershgorin bound on the highest
+normal-mode frequency, renewed with each neighbour list).
+
+Reduced units throughout: σ (mean diameter), m, K; pressure in K/σ² (2D).
+
+References
+----------
+E. Bitzek, P. Koskinen, F. Gähler, M. Moseler, P. Gumbsch, Phys. Rev. Lett. 97, 170201
+(2006), doi:10.1103/PhysRevLett.97.170201.
+J. Guénolé, W. G. Nöhring, A. Vaid, F. Houllé, Z. Xie, A. Prakash, E. Bitzek, Comput.
+Mater. Sci. 175, 109584 (2020), doi:10.1016/j.commatsci.2020.109584.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .contacts import _candidate_pairs
+
+__all__ = ["FIRE", "STABLE_STEP", "State"]
+
+#: FIRE 2.0 parameters (Guénolé et al. 2020, Table 1).
+FIRE = dict(n_delay=5, f_inc=1.1, f_dec=0.5, a_start=0.25, f_a=0.99, dt_max_factor=10.0,
+            dt_min_factor=0.02)
+
+#: Largest FIRE step times ω_max, the Gershgorin bound on the packing's highest normal-mode
+#: frequency (semi-implicit Euler is stable for ω Δt < 2; the bound is above the true
+#: ω_max, tested).  FIRE's own cap, 10 dt_0 with dt_0 = 0.1/ω at the typical overlap, is
+#: ~4/ω_max in a packing at P = 1e-6 (grains with 5-6 contacts at the larger overlaps): the
+#: stiffest modes then grow until FIRE resets, over and over.  Measured on one N = 1000
+#: (aspect 10) state, the last decade of the force tolerance (1e-9 → 1e-10 K/σ) took
+#: 339 803 FIRE steps with FIRE's cap alone, 6500 with 1.0/ω_max, 4820 with 1.5, 4568
+#: with 2.0 and 338 533 with 3.0; over 33 packings (N = 256 and 1000, P = 1e-6 and 0.1)
+#: 1.5 needed 0.7-0.8 of 1.0's force evaluations (measured with a numba copy of this bound;
+#: the vectorised one sums in another order, so FIRE's path and the counts differ slightly).
+STABLE_STEP = 1.5
+
+
+@numba.njit(cache=True)
+def _forces(x, radii, box, pi, pj, alpha, f):
+    """Hertz forces (K = 1) on every grain; returns energy, virial Σ r·f, contacts."""
+    f[:] = 0.0
+    energy = 0.0
+    virial = 0.0
+    contacts = 0
+    for p in range(pi.shape[0]):
+        i = pi[p]
+        j = pj[p]
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        dx -= box[0] * np.rint(dx / box[0])
+        dy -= box[1] * np.rint(dy / box[1])
+        s = radii[i] + radii[j]
+        r2 = dx * dx + dy * dy
+        if r2 < s * s:
+            r = np.sqrt(r2)
+            d = 1.0 - r / s
+            if alpha == 2.5:  # d > 0 here: no derivative at contact to worry about
+                root = np.sqrt(d)
+                energy += d * d * root
+                mag = 2.5 / s * d * root
+            elif alpha == 2.0:
+                energy += d * d
+                mag = 2.0 / s * d
+            else:
+                energy += d**alpha
+                mag = alpha / s * d ** (alpha - 1.0)
+            fx = mag * dx / r
+            fy = mag * dy / r
+            f[j, 0] += fx
+            f[j, 1] += fy
+            f[i, 0] -= fx
+            f[i, 1] -= fy
+            virial += mag * r
+            contacts += 1
+    return energy, virial, contacts
+
+
+def _max_frequency(x, radii, box, pi, pj, alpha):
+    """Gershgorin bound on the highest normal-mode frequency (unit masses, K = 1).
+
+    λ_max ≤ max_i 2.414 Σ_j (k_ij + t_ij), with k = α(α-1) d^(α-2)/σ² the normal and
+    t = |f|/r the tangential stiffness of contact ij (2.414 = 1 + √2 bounds a row of the
+    2 × 2 blocks); 0 if nothing touches.  Vectorised over the neighbour list (it is renewed
+    with the list, not every step).
+    """
+    d = x[pj] - x[pi]
+    d -= box * np.rint(d / box)
+    r = np.sqrt((d**2).sum(1))
+    s = radii[pi] + radii[pj]
+    touching = r < s
+    r, s, strain = r[touching], s[touching], 1.0 - r[touching] / s[touching]
+    pair = (alpha * (alpha - 1.0) / s**2 * strain ** (alpha - 2.0)
+            + alpha / s * strain ** (alpha - 1.0) / r)
+    n = len(radii)
+    stiffness = (np.bincount(pi[touching], pair, minlength=n)
+                 + np.bincount(pj[touching], pair, minlength=n))
+    return float(np.sqrt((1.0 + np.sqrt(2.0)) * stiffness.max())) if n > 0 else 0.0
+
+
+@numba.njit(cache=True)
+def _fire(x, v, radii, box, pi, pj, alpha, ftol, frel, state, x_ref, half_skin, max_steps,
+          n_delay, f_inc, f_dec, a_start, f_a, dt_max, dt_min):
+    """FIRE 2.0 (semi-implicit Euler, unit masses) until converged, out of skin or budget.
+
+    Converged: max |F| < max(ftol, frel · P), P the current virial pressure.  ``state`` =
+    [dt, a, n_positive, steps_done] is carried between calls.  Returns 0 if converged,
+    1 if the neighbour list must be rebuilt, 2 if ``max_steps`` ran out.
+    """
+    n = x.shape[0]
+    f = np.zeros_like(x)
+    area2 = 2.0 * box[0] * box[1]
+    virial = _forces(x, radii, box, pi, pj, alpha, f)[1]
+    dt, a, npos = state[0], state[1], state[2]
+    for step in range(max_steps):
+        fmax2 = 0.0
+        for i in range(n):
+            q = f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1]
+            if q > fmax2:
+                fmax2 = q
+        tol = max(ftol, frel * virial / area2)
+        if fmax2 < tol * tol:
+            state[0], state[1], state[2] = dt, a, npos
+            state[3] += step
+            return 0
+        power = 0.0
+        for i in range(n):
+            power += f[i, 0] * v[i, 0] + f[i, 1] * v[i, 1]
+        if power > 0:
+            npos += 1
+            if npos > n_delay:
+                dt = min(dt * f_inc, dt_max)
+                a *= f_a
+        else:
+            npos = 0
+            dt = max(dt * f_dec, dt_min)
+            a = a_start
+            for i in range(n):
+                x[i, 0] -= 0.5 * dt * v[i, 0]
+                x[i, 1] -= 0.5 * dt * v[i, 1]
+                v[i, 0] = 0.0
+                v[i, 1] = 0.0
+        vnorm = 0.0
+        fnorm = 0.0
+        for i in range(n):
+            v[i, 0] += dt * f[i, 0]
+            v[i, 1] += dt * f[i, 1]
+            vnorm += v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1]
+            fnorm += f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1]
+        scale = a * np.sqrt(vnorm / fnorm) if fnorm > 0 else 0.0
+        moved = 0.0
+        for i in range(n):
+            v[i, 0] = (1.0 - a) * v[i, 0] + scale * f[i, 0]
+            v[i, 1] = (1.0 - a) * v[i, 1] + scale * f[i, 1]
+            x[i, 0] += dt * v[i, 0]
+            x[i, 1] += dt * v[i, 1]
+            dx = x[i, 0] - x_ref[i, 0]
+            dy = x[i, 1] - x_ref[i, 1]
+            if dx * dx + dy * dy > moved:
+                moved = dx * dx + dy * dy
+        virial = _forces(x, radii, box, pi, pj, alpha, f)[1]
+        if moved > half_skin * half_skin:
+            state[0], state[1], state[2] = dt, a, npos
+            state[3] += step + 1
+            return 1
+    state[0], state[1], state[2] = dt, a, npos
+    state[3] += max_steps
+    return 2
+
+
+@dataclass
+class State:
+    """The packing being prepared."""
+
+    x: np.ndarray
+    radii: np.ndarray
+    box: np.ndarray
+    alpha: float
+    force_evaluations: int = 0
+
+    @property
+    def phi(self):
+        return float(np.pi * np.sum(self.radii**2) / np.prod(self.box))
+
+    def measure(self):
+        """Energy per grain, pressure, max net force, contacts (one force evaluation)."""
+        pi, pj = self._pairs(0.0)
+        f = np.zeros_like(self.x)
+        energy, virial, contacts = _forces(self.x, self.radii, self.box, pi, pj, self.alpha, f)
+        self.force_evaluations += 1
+        return dict(energy=energy / len(self.radii), pressure=virial / (2.0 * np.prod(self.box)),
+                    max_force=float(np.sqrt((f**2).sum(1)).max()), contacts=contacts)
+
+    def _pairs(self, skin):
+        i, j = _candidate_pairs(self.x, self.box, (True, True), 2.0 * self.radii.max() + skin)
+        return i.astype(np.int64), j.astype(np.int64)
+
+    def rescale(self, phi):
+        """Change the packing fraction by an affine scaling of box and positions."""
+        s = np.sqrt(self.phi / phi)
+        self.x *= s
+        self.box = self.box * s
+
+    def minimise(self, ftol, max_steps, frel=0.0):
+        """FIRE 2.0 to max |F| < max(ftol, frel P); returns True when converged."""
+        dt0 = 0.1 * _vibration_time(self)
+        state = np.array([dt0, FIRE["a_start"], 0.0, 0.0])
+        v = np.zeros_like(self.x)
+        skin = 0.1 * 2.0 * self.radii.min()
+        done = 0
+        while done < max_steps:
+            pi, pj = self._pairs(skin)
+            # FIRE's cap, and the stability of the stiffest mode (its overlaps change, so
+            # the bound is renewed with the neighbour list)
+            dt_max = FIRE["dt_max_factor"] * dt0
+            omega = _max_frequency(self.x, self.radii, self.box, pi, pj, self.alpha)
+            if omega > 0:
+                dt_max = max(min(dt_max, STABLE_STEP / omega), FIRE["dt_min_factor"] * dt0)
+            state[0] = min(state[0], dt_max)
+            code = _fire(self.x, v, self.radii, self.box, pi, pj, self.alpha, ftol, frel, state,
+                         self.x.copy(), 0.5 * skin, max_steps - done, FIRE["n_delay"],
+                         FIRE["f_inc"], FIRE["f_dec"], FIRE["a_start"], FIRE["f_a"],
+                         dt_max, FIRE["dt_min_factor"] * dt0)
+            done = int(state[3])
+            if code == 0:
+                break
+        self.force_evaluations += done
+        return code == 0
+
+
+def _vibration_time(state):
+    """1/ω of a contact at the packing's typical overlap (or 1e-4 σ if none)."""
+    pressure = max(state.measure()["pressure"], 0.0)
+    strain = max((pressure / state.alpha) ** (1.0 / (state.alpha - 1.0)), 1e-4)
+    stiffness = state.alpha * (state.alpha - 1.0) * strain ** (state.alpha - 2.0)
+    return 1.0 / np.sqrt(stiffness)
