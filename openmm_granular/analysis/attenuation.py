@@ -4,15 +4,15 @@ From the ``bins`` stream of one impulse run (bin-averaged v_x(x, t) and the per-
 energies) this module measures, against the distance travelled n in grains:
 
 - the amplitude of the leading disturbance, the largest bin-averaged v_x that passes each
-  bin (:func:`~openmm_granular.fronts.arrivals`): the solitary wave's peak while it
+  bin (:func:`~openmm_granular.analysis.fronts.arrivals`): the solitary wave's peak while it
   exists, the velocity jump at the front of the triangular shock later (the shock's
   velocity rises towards its front, φ ~ (x/t)^5);
 - the time it arrives there, t_f(x_f), for the shock scaling t_f ~ x_f^{11/10};
 - the solitary-wave energy T_n (kinetic + potential within a window around the tracked
-  leading pulse, :func:`~openmm_granular.fronts.track_pulse`);
+  leading pulse, :func:`~openmm_granular.analysis.fronts.track_pulse`);
 
 and fits the decay laws (:func:`analyse`): exponential and power-law regimes, chosen
-automatically (:func:`~openmm_granular.fits.fit_regimes`) or in given ranges.
+automatically (:func:`~openmm_granular.analysis.fits.fit_regimes`) or in given ranges.
 
 Reduced units: x in σ, n in grains (x / grain spacing), t in τ, v in σ/τ, energies in K.
 """
@@ -149,13 +149,13 @@ def profile(x, time, vx, *, kinetic=None, potential=None, spacing=1.0, front_lev
 
 
 def profile_of_run(run, *, spacing=1.0, **options):
-    """:func:`profile` of an :class:`~openmm_granular.run.ImpulseRun` or a loaded run file.
+    """:func:`profile` of an :class:`~openmm_granular.engine.runfile.Run` or a loaded run file.
 
     Parameters
     ----------
     run : ImpulseRun or dict
-        What :func:`~openmm_granular.run.run_impulse` returns or
-        :func:`~openmm_granular.runfile.load_run` reads.
+        What :func:`~openmm_granular.engine.run.run_impulse` returns or
+        :func:`~openmm_granular.engine.runfile.load_run` reads.
     spacing : float
         Grain spacing along x, in σ (see :func:`profile`).
     **options
@@ -190,10 +190,10 @@ class Attenuation:
         (n = 0, t = 0) as in the paper's similarity solution: ``value`` is β.
     shock_time_free_origin : Fit or None
         The same with t_0 free, t_f = t_0 + A n^{β}
-        (:func:`~openmm_granular.fits.fit_arrival_times`); it removes the bias of a
+        (:func:`~openmm_granular.analysis.fits.fit_arrival_times`); it removes the bias of a
         delayed origin but is ill-conditioned over short ranges (None if it fails).
     automatic : bool
-        True if the ranges were chosen by :func:`~openmm_granular.fits.fit_regimes`.
+        True if the ranges were chosen by :func:`~openmm_granular.analysis.fits.fit_regimes`.
     """
 
     regimes: Regimes
@@ -228,7 +228,7 @@ def analyse(distance, amplitude, arrival=None, *, exponential_range=None, power_
         Arrival time there, in τ, for the shock scaling t_f ∝ n^β.
     exponential_range, power_range : tuple of float, optional
         Fit ranges in grains.  If both are None they are chosen automatically
-        (:func:`~openmm_granular.fits.fit_regimes`); if either is given, each given range
+        (:func:`~openmm_granular.analysis.fits.fit_regimes`); if either is given, each given range
         is fitted and the other law is left out.
     min_points : int
         Fewest points in each automatic regime.

@@ -143,7 +143,7 @@ def analyse(run, *, t_start=None, segment=None, k_max=None, blocks=10):
         ``contact_pressure`` and ``kinetic_pressure`` (mean, error; K/σ²: the two parts
         of ``pressure``, tr σ/2 of the thermo stream's ``stress_contact`` and
         ``stress_kinetic``; the contact part is the one E ~ P^{5/3} speaks of),
-        ``longitudinal`` and ``transverse``: the :class:`~openmm_granular.spectra.
+        ``longitudinal`` and ``transverse``: the :class:`~openmm_granular.analysis.spectra.
         Dispersion`, the sound speed (c, error) or the reason there is none, and the
         half-width exponent fit or the reason there is none.
     """

@@ -154,7 +154,7 @@ class ContactLaw:
         Parameters
         ----------
         contacts : Contacts
-            From :func:`openmm_granular.contacts.find_contacts`.
+            From :func:`openmm_granular.engine.contacts.find_contacts`.
 
         Returns
         -------

@@ -4,7 +4,7 @@ Two routes give the same trajectory (positions agree to round-off):
 
 * OpenMM's ``VerletIntegrator`` is leapfrog: its ``State`` velocities lag the positions
   by half a step, v(t - dt/2).  The package synchronises them where they are read,
-  v(t) = v(t - dt/2) + (dt/2) f(t)/m (:func:`openmm_granular.simulation.read_state`).
+  v(t) = v(t - dt/2) + (dt/2) f(t)/m (:func:`openmm_granular.engine.simulation.read_state`).
 * :class:`VelocityVerletIntegrator` (a ``CustomIntegrator``) keeps v(t) synchronous
   directly, at a measured extra cost per step (see ``benchmarks/``).
 
@@ -76,7 +76,7 @@ def velocity_lag(integrator):
     ----------
     integrator : openmm.Integrator
         ``VerletIntegrator`` or the plugin's leapfrog
-        (:func:`openmm_granular.plugin.verlet_integrator`): lag dt/2;
+        (:func:`openmm_granular.engine.plugin.verlet_integrator`): lag dt/2;
         :class:`VelocityVerletIntegrator`: lag 0.
 
     Returns

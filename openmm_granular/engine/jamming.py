@@ -2,7 +2,7 @@
 
 The standard model of jamming (O'Hern et al. 2003): a 50:50 bidisperse mixture of disks
 with diameter ratio 1.4 (mean diameter 1), the one-sided Hertz law of
-:mod:`openmm_granular.forces`, a periodic box.  From random positions, the energy is
+:mod:`openmm_granular.engine.forces`, a periodic box.  From random positions, the energy is
 minimised with FIRE 2.0 (Guénolé et al. 2020) in double precision; the packing fraction φ
 is then adjusted (secant on P^{1/(α-1)}, which is linear in φ - φ_J near jamming, with a
 bisection safeguard), each time rescaling the box affinely and minimising again, until the

@@ -1,9 +1,9 @@
 """The native Hertz force: a C++ OpenMM plugin, built on first use, with a portable fallback.
 
-The one-sided Hertz law of :mod:`openmm_granular.forces` has two implementations:
+The one-sided Hertz law of :mod:`openmm_granular.engine.forces` has two implementations:
 
 ``"custom"``
-    An OpenMM ``CustomNonbondedForce`` (:func:`openmm_granular.forces.hertz_force`): runs
+    An OpenMM ``CustomNonbondedForce`` (:func:`openmm_granular.engine.forces.hertz_force`): runs
     on every platform with OpenMM's own kernels, and is the reference the plugin is tested
     against.
 ``"plugin"``

@@ -3,7 +3,7 @@
 They follow OpenMM 8's reporter protocol (``describeNextReport`` returning the dict form,
 ``report(simulation, state)``), so they sit in ``Simulation.reporters`` next to OpenMM's
 and mdtraj's own.  Each turns the State into the synchronous
-:class:`~openmm_granular.simulation.Snapshot` (one per State, shared by all reporters due
+:class:`~openmm_granular.engine.simulation.Snapshot` (one per State, shared by all reporters due
 at that step, with its pair forces computed once) and hands one row to its writer.
 
 With a :class:`~openmm_granular.engine.runwriter.RunWriter`, call every reporter's
@@ -164,7 +164,7 @@ class ThermoReporter(_Periodic):
 
     Stream ``thermo``: ``step``, ``time`` (τ), ``kinetic``, ``potential``, ``total`` (K),
     ``drift`` ((E - E_0)/|E_0|), ``stress_kinetic`` and ``stress_contact`` (2×2, K/σ²,
-    positive in compression; see :func:`openmm_granular.observables.stress_tensor`),
+    positive in compression; see :func:`openmm_granular.engine.observables.stress_tensor`),
     ``pressure`` (tr σ / 2, K/σ²), ``contact_number`` (Z), ``momentum`` (m σ/τ),
     ``max_overlap`` (largest δ/σ) and ``max_abs_z`` (largest |z|, |v_z|: stays 0).
     The area is the packing's box (L_x L_y; along an open axis, its domain).

@@ -3,7 +3,7 @@
 Layout (see ``docs/run-format.md``)::
 
     /                 attrs: format, format_version, program, version, openmm_version
-    /packing          the Packing (openmm_granular.packing.save_packing)
+    /packing          the Packing (openmm_granular.engine.packing.save_packing)
     /parameters       attrs: every run parameter; attrs "<name>_units" give units
     /<stream>/<col>   one group per stream, each column a chunked, resizable dataset
                       along its first axis (one row per report)

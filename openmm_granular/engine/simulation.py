@@ -219,27 +219,27 @@ def make_simulation(packing, *, dt, platform=DEFAULT_PLATFORM, precision=None, t
     ----------
     packing : Packing
     dt : float
-        Time step, in τ (see :func:`openmm_granular.integrators.default_timestep`).
+        Time step, in τ (see :func:`openmm_granular.engine.integrators.default_timestep`).
     platform : str
         OpenMM platform name (Reference, CPU, OpenCL, CUDA, HIP), or ``"auto"`` (default:
-        :func:`openmm_granular.system.platform_name`).
+        :func:`openmm_granular.engine.system.platform_name`).
     precision : {"single", "mixed", "double"}, optional
-        See :func:`openmm_granular.system.get_platform`.
+        See :func:`openmm_granular.engine.system.get_platform`.
     threads : int, optional
         CPU threads.
     integrator : {"verlet", "velocity-verlet"}
         Leapfrog Verlet (velocities synchronised when read) or
         :class:`VelocityVerletIntegrator`.  Both give the same trajectory.  With the
         plugin's force on Reference or CPU, leapfrog runs in the plugin
-        (:func:`openmm_granular.plugin.verlet_integrator`: the scheme of
+        (:func:`openmm_granular.engine.plugin.verlet_integrator`: the scheme of
         ``openmm.VerletIntegrator``, a few times cheaper per step); otherwise it is
         ``openmm.VerletIntegrator``.
     K, alpha : float
-        The contact law (see :func:`openmm_granular.forces.hertz_force`).
+        The contact law (see :func:`openmm_granular.engine.forces.hertz_force`).
     max_overlap : float
         Largest accepted relative overlap in the packing.
     contact_force : {"auto", "custom", "plugin"}, optional
-        The Hertz force's implementation (:func:`openmm_granular.plugin.resolve`; default
+        The Hertz force's implementation (:func:`openmm_granular.engine.plugin.resolve`; default
         ``$GRANULAR_CONTACT_FORCE`` or ``"auto"``: the native plugin on Reference and CPU,
         with the plugin's leapfrog for ``integrator="verlet"``).
 

@@ -102,7 +102,7 @@ def shear_stress(positions, velocities, masses, radii, box, gamma, law):
         Unsheared (L_x, L_y), in σ.
     gamma : float
     law : ContactLaw
-        The pair law (:func:`openmm_granular.forces.contact_law`).
+        The pair law (:func:`openmm_granular.engine.forces.contact_law`).
     """
     contacts = sheared_contacts(positions, radii, box, gamma)
     _, force = law.pair_terms(contacts)

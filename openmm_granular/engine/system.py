@@ -5,7 +5,7 @@ at z = 0 with v_z = 0; all pair separations then lie in the plane, so f_z = 0 ex
 z, v_z stay exactly 0 for ever.  No thermostat, barostat or centre-of-mass remover is
 added: the dynamics is Newtonian and conserves energy.
 
-Reduced units throughout (σ, m, K; see :mod:`openmm_granular.forces`).
+Reduced units throughout (σ, m, K; see :mod:`openmm_granular.engine.forces`).
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def build_system(packing, *, K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1, contact_
         :meth:`Packing.check_overlaps`.
     contact_force : {"custom", "plugin", "auto"}
         The Hertz force: OpenMM's ``CustomNonbondedForce`` or the native plugin
-        (:mod:`openmm_granular.plugin`); ``"auto"`` as :func:`openmm_granular.plugin.resolve`
+        (:mod:`openmm_granular.engine.plugin`); ``"auto"`` as :func:`openmm_granular.engine.plugin.resolve`
         decides for the CPU platform.
     threads : int
         Threads of the plugin's pair loop (the custom force takes the platform's).

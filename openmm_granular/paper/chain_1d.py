@@ -19,7 +19,7 @@ number, and ``<out>/chain_1d_interface.png``.  Reduced units throughout: σ, m, 
 
 Usage::
 
-    python protocols/chain_1d.py [--quick] [--config FILE] [--out runs/chain_1d]
+    openmm-granular run chain_1d [--quick] [--config FILE] [--out runs/chain_1d]
 """
 
 from __future__ import annotations

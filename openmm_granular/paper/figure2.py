@@ -13,7 +13,7 @@ Four protocols share this code (``protocols/fig2a.py``, ``fig2a_inset.py``, ``fi
 - ``fig2c``: jammed bidisperse packings at P ≈ 1e-6, cut open in x.
 
 For each case (ε and orientation, or the jammed packing) the impulse U_p hits the leftmost
-bin of every seed's packing; :func:`~openmm_granular.study.run_case` measures the leading
+bin of every seed's packing; :func:`~openmm_granular.paper.study.run_case` measures the leading
 disturbance, averages over seeds, and fits the exponential and power-law regimes
 (automatic ranges unless the parameter file gives them) and t_f ~ n^β.  The outputs:
 
@@ -104,7 +104,7 @@ def _ranges(p):
 
 
 def hexagonal_cases(p):
-    """One :class:`~openmm_granular.study.Case` per (ε, orientation) of a ``[run]`` table."""
+    """One :class:`~openmm_granular.paper.study.Case` per (ε, orientation) of a ``[run]`` table."""
     cases = []
     for orientation in p["orientations"]:
         for eps in p["epsilons"]:

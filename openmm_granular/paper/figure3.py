@@ -13,9 +13,9 @@ files under ``<out>/runs`` (reused when complete, so the four reuse one another'
    resulting U_p is of order 1 and the first collisions overlap grains by a sizeable
    fraction of a diameter; the largest overlap is reported.
 3. Each run: the impulse, drift removed, in the periodic box; the fluctuating state from
-   the disintegration time on (:func:`~openmm_granular.fluid.disintegration_time`);
+   the disintegration time on (:func:`~openmm_granular.analysis.fluid.disintegration_time`);
    pressure and granular temperature (block averages), the current spectra and their
-   peaks (:func:`~openmm_granular.fluid.analyse`), and a square-wave strain from the
+   peaks (:func:`~openmm_granular.analysis.fluid.analyse`), and a square-wave strain from the
    last state (:func:`~openmm_granular.engine.strain.square_strain`: the strain switched
    0, γ, 0, … ``shear_cycles`` times, ``shear_half_period`` τ at each; a lock-in version
    of the step strain, since one step's jump γG drowns in a hot state's σ_xy noise: on

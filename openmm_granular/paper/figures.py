@@ -1,6 +1,6 @@
 """Figures of the decay studies (matplotlib, headless).
 
-Each function draws on axes it is given, from a :func:`~openmm_granular.study.run_case`
+Each function draws on axes it is given, from a :func:`~openmm_granular.paper.study.run_case`
 summary (measured curves and fits) and, for the waterfall, a run's bin stream, so a
 figure can be rebuilt from the JSON summaries and run files alone.  Every figure shows
 the measured values, the fitted laws over their fit ranges, and the paper's or the theory's

@@ -15,7 +15,7 @@ path is single precision: the native plugin computes in double on both).  In "ro
 perturbations grown from round-off, and both numbers come out larger.  This is why
 ``hexagonal(orientation="layers")`` is the default.
 
-Parameters come from ``orientation.toml`` (beside this script); ``--quick`` applies its
+Parameters come from ``config/orientation.toml`` (package data); ``--quick`` applies its
 ``[quick]`` table, a run of about ten seconds.  Output: a table on stdout and
 ``<out>/orientation.json`` (``orientation-quick.json`` with ``--quick``).
 
@@ -23,7 +23,7 @@ Reduced units throughout: σ, m, K, τ; velocities in σ/τ.
 
 Usage::
 
-    python protocols/orientation.py [--quick] [--config FILE] [--out runs/orientation]
+    openmm-granular run orientation [--quick] [--config FILE] [--out runs/orientation]
 """
 
 from __future__ import annotations

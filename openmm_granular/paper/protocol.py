@@ -43,7 +43,7 @@ def load_parameters(path, keys, *, table, quick=False, quick_table="quick"):
     -------
     dict
         A ``platform`` key of ``"auto"`` is replaced by the platform it stands for
-        (:func:`openmm_granular.system.platform_name`).
+        (:func:`openmm_granular.engine.system.platform_name`).
     """
     with open(path, "rb") as f:
         config = tomllib.load(f)

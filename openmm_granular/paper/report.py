@@ -2,7 +2,7 @@
 
 :func:`write_report` reads the protocol summaries under a folder (the JSON files the
 protocols write, found recursively), builds the claims table with
-:func:`~openmm_granular.claims.claims_of` (verdicts recomputed from the numbers), and
+:func:`~openmm_granular.paper.claims.claims_of` (verdicts recomputed from the numbers), and
 writes ``report.md`` and a self-contained ``report.html`` (figures embedded as base64
 PNG) beside them.  Each figure's caption says what was run, read from its summary: N, ε,
 U_p, seeds, platform, time step, the largest energy drift.  Nothing is rerun:
@@ -179,7 +179,7 @@ def write_report(folder, *, title="Soliton attenuation and emergent hydrodynamic
     tally = ", ".join(f"{n} {w}" for w, n in sorted(counts.items()))
     intro = (f"openmm-granular {__version__}, {stamp}. {len(rows)} claims: {tally}. "
              "Reduced units: σ (mean diameter), m (mean mass), K, τ = σ(m/K)^{1/2}. "
-             "Verdicts are recomputed from the measured numbers (openmm_granular.claims); "
+             "Verdicts are recomputed from the measured numbers (openmm_granular.paper.claims); "
              "'inconclusive' means our uncertainty cannot tell the claim from its rivals.")
     md = [f"# {title}", "", intro, "", "| " + " | ".join(_HEAD) + " |",
           "|" + "---|" * len(_HEAD)]

@@ -11,7 +11,7 @@ each with an mdtraj trajectory beside its run file (``openmm-granular render RUN
 Parameters come from ``snapshots.toml``; ``--quick`` applies its ``[quick]`` table.
 Reduced units: σ, m, K, τ.  Usage::
 
-    python protocols/snapshots.py [--quick] [--config FILE] [--out runs/snapshots]
+    openmm-granular run snapshots [--quick] [--config FILE] [--out runs/snapshots]
 """
 
 from pathlib import Path
@@ -23,7 +23,7 @@ from .. import __version__
 from . import protocol
 from ..engine.impulse import crossing_time
 from ..engine.jamming import open_x
-from ..workflow.products import jammed_packing
+from ..workflow.products import jammed_packing, run_file
 from ..workflow.store import Store
 from ..analysis.render import snapshots
 
@@ -46,19 +46,17 @@ def load_parameters(path, table, *, quick=False):
                                     quick_table=QUICK[table])
 
 
-def _run(name, packing, p, out):
-    """The impulse run of one packing, with its trajectory; the run file's path."""
+def _run(name, packing, p, store):
+    """The impulse run of one packing, with its trajectory, from the store; its path."""
     duration = p["duration_factor"] * crossing_time(packing, p["impact_speed"])
     dt = g.default_timestep(p["impact_speed"], packing.masses)
     steps = int(np.ceil(duration / dt))
     every = max(1, steps // p["frames"])
-    path, trajectory = out / f"{name}.h5", out / f"{name}-trajectory.h5"
-    trajectory.unlink(missing_ok=True)
-    protocol.say(f"snapshots: {name}, N = {packing.n}, {steps} steps")
-    g.run_impulse(packing, p["impact_speed"], steps=steps, dt=dt, interval=every,
-                  platform=p["platform"], trajectory=trajectory, trajectory_interval=every,
-                  output=path, overwrite=True, progress=True)
-    return path
+    spec = g.RunSpec.build(packing, p["impact_speed"], steps=steps, dt=dt, interval=every,
+                           platform=p["platform"], trajectory="trajectory.h5",
+                           trajectory_interval=every)
+    run, _ = run_file(store, packing, spec, label=name, progress=True)
+    return Path(run.path)
 
 
 def main(name="snapshots", argv=None):
@@ -77,14 +75,15 @@ def main(name="snapshots", argv=None):
                                     force_tolerance=j["force_tolerance"]),
                      room=tuple(j["room"]))
     records = {}
+    store = Store(out / "store")
     for name, p, q in (("hexagonal", lattice, h), ("jammed", packing, j)):
-        run = _run(f"{stem}-{name}", p, q, out)
+        run = _run(f"{stem}-{name}", p, q, store)
         label = (f"hexagonal {h['nx']}×{h['ny']}, ε = {h['epsilon']:g}" if name == "hexagonal"
                  else f"jammed, N = {packing.n}, P = {j['pressure']:g}")
         times = snapshots(run, out / f"{stem}_{name}.png",
                           title=f"{label}, U_p = {q['impact_speed']:g}: the solitary wave, "
                                 f"its decay, the noisy state")
-        records[name] = dict(run=run.name, n=p.n, times=times)
+        records[name] = dict(run=str(run.relative_to(out)), n=p.n, times=times)
     protocol.write_summary(out / f"{stem}.json", dict(
         protocol="snapshots", quick=args.quick, version=__version__,
         parameters=dict(hexagonal=h, jammed=j), units=dict(times="tau"), runs=records), config=args.config)

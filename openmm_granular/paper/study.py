@@ -4,19 +4,19 @@ A :class:`Case` is a packing recipe (a function of the seed: a mass-disorder rea
 or a jammed packing) and an impact speed.  :func:`run_case` runs it once per seed, each run
 writing its own run file (reused when already complete, so an interrupted study resumes),
 measures the leading disturbance of every run
-(:func:`~openmm_granular.attenuation.profile_of_run`), averages the amplitude and the
+(:func:`~openmm_granular.analysis.attenuation.profile_of_run`), averages the amplitude and the
 solitary-wave energy over the seeds on a common grid of grains travelled, and fits:
 
-- the amplitude: exponential and power-law regimes (:func:`~openmm_granular.attenuation.analyse`:
+- the amplitude: exponential and power-law regimes (:func:`~openmm_granular.analysis.attenuation.analyse`:
   automatic ranges unless given), and the front's arrival time t_f ~ n^β over the
   power-law range;
 - the energy T_n/T_0: an exponential rate over the exponential range (or the whole usable
   range when no exponential regime is identified), beside the quasi-particle collision
   model evaluated on the same realised masses along the lattice's lanes
-  (:func:`~openmm_granular.lattices.lanes`) and fitted over the same range.
+  (:func:`~openmm_granular.engine.lattices.lanes`) and fitted over the same range.
 
 Every fitted number carries the larger of its fit error and the seed-to-seed standard
-error (:func:`~openmm_granular.ensemble.combined_error`), added in quadrature to a
+error (:func:`~openmm_granular.analysis.ensemble.combined_error`), added in quadrature to a
 systematic error from the fit range (the largest change when either end of the range
 moves in by a fifth of it).  The summary is a plain dict
 (JSON-ready) with the measured values, the paper's and the theory's, side by side.
@@ -64,7 +64,7 @@ class Case:
     interval : int, optional
         Steps between bin reports.
     platform : str
-        OpenMM platform, or ``"auto"`` (:func:`openmm_granular.system.platform_name`).
+        OpenMM platform, or ``"auto"`` (:func:`openmm_granular.engine.system.platform_name`).
     parameters : dict
         Extra numbers to record in the summary (ε, orientation, N, ...).
     """
@@ -145,7 +145,7 @@ def run_case(case, out, *, exponential_range=None, power_range=None, skip=DEFAUL
         The store of the run files (a folder: a store there).
     exponential_range, power_range : tuple of float, optional
         Fit ranges of the amplitude, in grains travelled; default: chosen automatically
-        (:func:`~openmm_granular.fits.fit_regimes` on the ensemble mean).
+        (:func:`~openmm_granular.analysis.fits.fit_regimes` on the ensemble mean).
     skip : tuple of float
         Grains left out at the start and at the far end.
     progress : bool
@@ -250,7 +250,7 @@ def _front_jump(profiles, x_range):
     """Cross-check of r: the jump at the leading edge against the edge's position, per seed.
 
     The edge is where v_x first exceeds 2 % of the run's largest v_x, the jump the
-    largest v_x within 5 bins behind it (:func:`~openmm_granular.fronts.track_front`),
+    largest v_x within 5 bins behind it (:func:`~openmm_granular.analysis.fronts.track_front`),
     both at every report: a measurement independent of the bin-by-bin maxima.
     """
     values = []

@@ -6,7 +6,7 @@ published atomically) otherwise.  The key of each:
 
 * a packing: its builder's name and every argument (seed included), and the code of the
   builder's module (:mod:`~openmm_granular.engine.jamming` for a jammed packing);
-* a run file: the packing's digest (its arrays), the run's
+* a run file (and its trajectory, if any): the packing's digest (its arrays), the run's
   :meth:`~openmm_granular.engine.run.RunSpec.identity` and the code of
   :mod:`~openmm_granular.engine.run`.  A run killed on the way resumes from its last
   checkpoint (its partial file is named by the key, so only a run of the same key is
@@ -91,6 +91,13 @@ def run_file(store, packing, spec, *, label, progress=False):
     progress : bool
         A progress bar while it runs.
 
+    Notes
+    -----
+    A spec with a ``trajectory`` gets it beside the run file (``<stem>-trajectory.h5``,
+    whatever path it named): a trajectory is not continued by a resume, so such a run,
+    once interrupted, runs again.  One writer per key at a time (two processes asking
+    for the same run at once would share its partial file).
+
     Returns
     -------
     (Run, str)
@@ -103,8 +110,13 @@ def run_file(store, packing, spec, *, label, progress=False):
     from ..engine.run import resume_run, run_impulse
     from ..engine.runfile import RunFile, checkpoint_path, load_run
 
+    import dataclasses
+
     key = run_key(packing, spec, label)
     final = store.path(key, ".h5")
+    if spec.trajectory is not None:  # beside the run file, named by the same key
+        spec = dataclasses.replace(spec, trajectory=str(final.with_name(
+            f"{final.stem}-trajectory.h5")))
     if final.is_file():
         store.log(f"run {label}: reused ({final})")
         return load_run(final), "reused"

@@ -35,10 +35,10 @@ def scaling(rows, x, quantities, *, by=()):
     """Power-law exponents q ∝ x^a over the runs of each seed, averaged over seeds.
 
     Each seed's runs (with the same values of the ``by`` keys) give one weighted fit
-    (:func:`~openmm_granular.fits.fit_power_law` in log q against log x, weighted by the
+    (:func:`~openmm_granular.analysis.fits.fit_power_law` in log q against log x, weighted by the
     rows' ``q_error`` where every point has one, else unweighted); the exponents are then
     averaged over seeds.  The error quoted is, as for every ensemble fit here
-    (:func:`~openmm_granular.ensemble.combined_error`), the larger of the standard error
+    (:func:`~openmm_granular.analysis.ensemble.combined_error`), the larger of the standard error
     over seeds (the packing-to-packing scatter, which a single fit cannot see) and the
     per-seed fit error divided by √(seeds) (what the fits' own errors allow).
 

@@ -3,26 +3,26 @@
 A sweep is a base run, parameters to vary and seeds: one task per (combination, seed).
 The task's kind is the base key ``task``:
 
-- ``"impulse"`` (default): an impulse run (:func:`~openmm_granular.run.run_impulse`) into
+- ``"impulse"`` (default): an impulse run (:func:`~openmm_granular.engine.run.run_impulse`) into
   a packing open in x, a hexagonal lattice or a jammed packing cut open
-  (:func:`~openmm_granular.jamming.open_x`); its row has the amplitude decay rate over
+  (:func:`~openmm_granular.engine.jamming.open_x`); its row has the amplitude decay rate over
   the usable bins, and the regime-selected decay fits
-  (:func:`~openmm_granular.attenuation.analyse`: exponential rate, power-law exponent,
+  (:func:`~openmm_granular.analysis.attenuation.analyse`: exponential rate, power-law exponent,
   shock-time exponent, the chosen model and crossover) of that one run.  Ensemble: the
   Fig. 2 inset, rate against ε.
 - ``"fluid"``: a fluctuating-state run exactly as the Fig. 3 study makes one
-  (:mod:`~openmm_granular.figure3`): a periodic jammed packing (``n``, ``pressure``,
+  (:mod:`~openmm_granular.paper.figure3`): a periodic jammed packing (``n``, ``pressure``,
   ``aspect``, ``force_tolerance``), hit at ``impact_speed`` or with the energy
   E_SW = ``energy_factor`` × E_PC (E_PC: the potential energy of the packing of the same
-  n, aspect and seed jammed at ``compressed_pressure``; :func:`~openmm_granular.figure3.
+  n, aspect and seed jammed at ``compressed_pressure``; :func:`~openmm_granular.paper.figure3.
   impact_speed_for`), the drift removed, the currents j(k) recorded
-  (:func:`~openmm_granular.figure3.run_settings`), then
-  :func:`~openmm_granular.fluid.analyse`.  Its row has ``impact_speed`` (U_p, σ/τ),
+  (:func:`~openmm_granular.workflow.tasks.fluid_spec`), then
+  :func:`~openmm_granular.analysis.fluid.analyse`.  Its row has ``impact_speed`` (U_p, σ/τ),
   ``injected_energy`` (E_SW, K), ``E_PC`` (K), ``t_start`` (τ, the disintegration time),
   ``state_pressure`` (P, K/σ²), its ``contact_pressure`` part and ``temperature`` (K per
   grain), block averages with their ``_error``, the longitudinal ``sound_speed`` (c_L, σ/τ) and
   ``half_width_exponent`` (z of Γ_L ∝ k^z) with their fit errors, z's fit-range
-  ``half_width_systematic`` (:func:`~openmm_granular.spectra.half_width_exponent`), the number of
+  ``half_width_systematic`` (:func:`~openmm_granular.analysis.spectra.half_width_exponent`), the number of
   propagating transverse peaks (``transverse_propagating``), ``largest_overlap`` (δ/σ;
   ``max_overlap`` is the parameter here) and ``note`` (why a number is missing).
   Ensemble: the Fig. 3b inset, c_L against E_SW over packings.  The square-wave strain
@@ -89,7 +89,7 @@ exactly one), ``compressed_pressure`` = 0.1, ``duration`` (τ, required),
 small boxes need fewer), ``segment`` (reports per Welch segment; default an eighth of
 the record), ``k_max`` (1/σ, end of the sound regime; default the lowest quarter of k),
 ``max_overlap`` = 1.0, ``platform`` = "auto" (Reference with the native plugin, else
-CPU: :func:`openmm_granular.system.platform_name`), ``threads``.  Every key is checked before
+CPU: :func:`openmm_granular.engine.system.platform_name`), ``threads``.  Every key is checked before
 anything runs: its type, its range, and that it belongs to the task.
 
 Threads: each OpenMM CPU context uses ``threads`` (a base or varied key, default 1), so

@@ -68,7 +68,7 @@ def check_wavenumbers(n, aspect, n_max):
     """Refuse an ``n_max`` that no jammed box of n grains can resolve, before any jamming.
 
     The currents j(k), k = 2πn/L_x, are limited by the Nyquist wavenumber π/σ of the
-    1 σ bins (:class:`~openmm_granular.reporters.CurrentDensityReporter`): n_max ≤ L_x/2.
+    1 σ bins (:class:`~openmm_granular.engine.reporters.CurrentDensityReporter`): n_max ≤ L_x/2.
     L_x is known only after jamming, but n disks of diameters 1:1.4 (mean 1) at aspect
     L_x/L_y and packing fraction φ > 0.75 have L_x² < aspect n a / 0.75, a the mean
     disk area: an ``n_max`` beyond that bound cannot run with any seed.
@@ -280,7 +280,7 @@ def _fluid_task(p, seed, label, store):
 
 
 def _fluid_numbers(data, p):
-    """The numbers of :func:`~openmm_granular.fluid.analyse` a row keeps (NaN: none)."""
+    """The numbers of :func:`~openmm_granular.analysis.fluid.analyse` a row keeps (NaN: none)."""
     from ..analysis.fluid import analyse
 
     nan = math.nan
