@@ -175,9 +175,9 @@ def test_pressure_control_survives_a_rearrangement(monkeypatch):
     7e-8) when tightened; the search then looped on a bracket mixing two basins for 100
     iterations.  Now it tightens in place, goes back to the state above once, drops an
     inverted bracket, and finds the pressure (this seed and step cap hit exactly that)."""
-    import openmm_granular.engine.jamming as jamming
+    import openmm_granular.engine.fire as fire
 
-    monkeypatch.setattr(jamming, "STABLE_STEP", 1.0)
+    monkeypatch.setattr(fire, "STABLE_STEP", 1.0)
     packing = jammed(256, 1e-6, seed=3)
     assert abs(packing.params["measured_pressure"] / 1e-6 - 1) < 0.01
     assert packing.params["max_force"] < 1e-6 * 1e-6
