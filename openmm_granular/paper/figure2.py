@@ -1,7 +1,7 @@
 """The paper's Fig. 2: a solitary wave attenuating in hexagonal and jammed packings.
 
-Four protocols share this code (``protocols/fig2a.py``, ``fig2a_inset.py``, ``fig2b.py``,
-``fig2c.py``, each with its parameter file):
+Four protocols of the registry share this code (``fig2a``, ``fig2a_inset``, ``fig2b``,
+``fig2c``, each with its parameter file in ``config/``):
 
 - ``fig2a``: hexagonal lattices with weak Gaussian mass disorder ε (standard deviation of
   the relative mass), both orientations ("layers" perpendicular to the impact, "rows"
@@ -17,8 +17,8 @@ bin of every seed's packing; :func:`~openmm_granular.paper.study.run_case` measu
 disturbance, averages over seeds, and fits the exponential and power-law regimes
 (automatic ranges unless the parameter file gives them) and t_f ~ n^β.  The outputs:
 
-- ``<out>/store/run/<case>-seed<k>-<key>.h5``: every run file (reused when its key matches, so a killed
-  protocol resumes);
+- ``<out>/store/run/<case>-seed<k>-<key>.h5``: every run file (reused when its key
+  matches, so a killed protocol resumes; jammed packings in ``<out>/store/packing``);
 - ``<out>/<name>.json``: every fitted number with its uncertainty, the paper's value and
   the theory's, the verdicts, the largest overlap δ/σ (the impact strength in the paper's
   dimensionless terms) and the energy drift;

@@ -1,13 +1,14 @@
 """The paper's Fig. 3: the fluctuating state left by the solitary wave, as a fluid.
 
-One study serves four protocols (``protocols/fig3a.py``, ``fig3b.py``, ``fig3c.py``,
-``fluid_state.py``), which share the parameter file ``protocols/fig3.toml`` and the run
-files under ``<out>/runs`` (reused when complete, so the four reuse one another's runs):
+One study serves four protocols (``fluid_state``, ``fig3a``, ``fig3b``, ``fig3c``), which
+share the parameter file ``config/fig3.toml`` and the store ``<out>/store`` (packings, run
+files, strain records, each reused when its key matches, so the four reuse one another's
+products):
 
 1. Two jammed packings of the same N, seed and box shape (periodic): the fragile one at
    P ≈ 1e-6 and the compressed one at P ≈ 1e-1, whose potential energy is E_PC.
 2. The paper chose its impact so that the injected energy E_SW equals E_PC: U_p follows
-   from E_SW = ½ M_0 U_p² (1 - M_0/M) (:func:`impact_speed_for`: the impulse on the grains
+   from E_SW = ½ M_0 U_p² (1 - M_0/M) (:func:`~openmm_granular.engine.impulse.impact_speed_for`: the impulse on the grains
    of bin 0, mass M_0, then boosted to the centre-of-mass frame), for E_SW = f E_PC with
    each factor f of the parameter file (f = 1: the paper's choice).  In K = σ = m = 1 the
    resulting U_p is of order 1 and the first collisions overlap grains by a sizeable

@@ -14,7 +14,7 @@ The task's kind is the base key ``task``:
   (:mod:`~openmm_granular.paper.figure3`): a periodic jammed packing (``n``, ``pressure``,
   ``aspect``, ``force_tolerance``), hit at ``impact_speed`` or with the energy
   E_SW = ``energy_factor`` × E_PC (E_PC: the potential energy of the packing of the same
-  n, aspect and seed jammed at ``compressed_pressure``; :func:`~openmm_granular.paper.figure3.
+  n, aspect and seed jammed at ``compressed_pressure``; :func:`~openmm_granular.engine.impulse.
   impact_speed_for`), the drift removed, the currents j(k) recorded
   (:func:`~openmm_granular.workflow.tasks.fluid_spec`), then
   :func:`~openmm_granular.analysis.fluid.analyse`.  Its row has ``impact_speed`` (U_p, σ/τ),
@@ -32,23 +32,25 @@ The tasks run on ``dask.distributed``: a ``LocalCluster`` of ``workers`` single-
 processes by default, or the workers of a running scheduler at ``scheduler`` (they must
 see the output folder at the same path), one code path.
 
-Each task writes its run file under a temporary name and renames it when the run is
-complete, so a run file with the final name is always complete; a task whose file is
-there (made with the same parameters and packing) is not recomputed, and one that was
-interrupted resumes from its checkpoint (kept only if the resumed file matches the
-task's parameters).  A worker that dies mid-task has the task retried (Dask's
-``retries``); since a file appears only when its run is complete, the sweep ends with
-every run exactly once.  Jammed packings are cached under ``<out>/packings`` (written
-under a temporary name, then renamed), so a rerun does not jam them again.  Each task
-returns a small summary row; the sweep writes ``index.csv`` (one row per run:
-parameters, seed, status, measured numbers, path; ``pandas.read_csv`` opens it,
-``xarray.Dataset.from_dataframe`` from there) and ``ensemble.csv`` (per combination:
-``seeds``, and for each measured quantity ``q`` the mean over seeds, ``q_error`` its
-standard error s/√n and ``q_seeds`` the n seeds that gave a value; in the index,
-``q_error`` is the fit's own error instead), and, where a varied key takes three or more
-values, ``scaling.csv`` (:func:`scaling`: the exponent a of q ∝ x^a fitted to each seed's
-runs, its mean over seeds and error, and each seed's value: the Fig. 2 inset's rate ∝
-ε^a, the Fig. 3b inset's c_L ∝ E_SW^a) with ``scaling.png`` (:func:`plot_scaling`).
+Every product goes through the sweep's store, ``<out>/store`` (:mod:`.store`,
+:mod:`.products`): a run file appears under its final name
+(``store/run/<label>-<key>.h5``, the label naming the varied values and the seed) only
+once the run is complete; a task whose run is there with the same key (packing, every run
+parameter, the code) is not recomputed, and one that was interrupted resumes from its
+checkpoint (its partial file is named by the same key, so a partial run of other
+parameters is never passed off as this one).  A worker that dies mid-task has the task
+retried (Dask's ``retries``); the sweep ends with every run exactly once.  Jammed
+packings are products too (``store/packing/``), so a rerun does not jam them again.  Each
+task returns a small summary row (:func:`~.tasks.run_task`); the sweep writes
+``index.csv`` (one row per run: parameters, seed, label, status, measured numbers, path;
+``pandas.read_csv`` opens it, ``xarray.Dataset.from_dataframe`` from there) and
+``ensemble.csv`` (per combination: ``seeds``, and for each measured quantity ``q`` the
+mean over seeds, ``q_error`` its standard error s/√n and ``q_seeds`` the n seeds that
+gave a value; in the index, ``q_error`` is the fit's own error instead), and, where a
+varied key takes three or more values, ``scaling.csv`` (:func:`~.scaling.scaling`: the
+exponent a of q ∝ x^a fitted to each seed's runs, its mean over seeds and error, and
+each seed's value: the Fig. 2 inset's rate ∝ ε^a, the Fig. 3b inset's c_L ∝ E_SW^a) with
+``scaling.png`` (:func:`~.scaling.plot_scaling`).
 
 Spec (TOML or dict)::
 
@@ -82,7 +84,7 @@ A fluid sweep (the Fig. 3b inset: c_L against E_SW)::
     energy_factor = {start = 0.1, stop = 1.0, num = 4, log = true}
 
 Keys of a fluid task beside the packing's, with their defaults (those of
-``protocols/fig3.toml``): ``impact_speed`` (σ/τ) or ``energy_factor`` (E_SW/E_PC, > 0;
+``fig3.toml``): ``impact_speed`` (σ/τ) or ``energy_factor`` (E_SW/E_PC, > 0;
 exactly one), ``compressed_pressure`` = 0.1, ``duration`` (τ, required),
 ``timestep_divisor`` = 100 (dt = t_c/divisor at U_p, >= 10), ``interval`` = 200,
 ``current_interval`` = 20, ``n_max`` = 24 (k = 2πn/L_x up to the bins' Nyquist limit:
