@@ -10,15 +10,20 @@ from openmm_granular.paper import registry
 
 
 def test_orientation_quick(tmp_path, capsys):
+    """The physics of the default orientation, on the double-precision Reference platform
+    only: nothing here depends on which vector unit the CPU platform picks."""
     assert registry.run("orientation", ["--quick", "--out", str(tmp_path)]) == 0
     assert "layers" in capsys.readouterr().out
     results = json.loads((tmp_path / "orientation-quick.json").read_text())["results"]
     layers, rows = results["layers"], results["rows"]
     assert layers["max_vy"]["Reference"] == 0.0  # a planar wave in "layers" is exactly 1D
-    # round-off grows transverse motion in "rows" (measured: ~50x more than in "layers")
-    assert rows["max_vy"]["CPU"] > 10 * layers["max_vy"]["CPU"]
-    # NOTE: max_dvx (CPU against Reference) is not compared between the orientations: the
-    # CPU platform's round-off depends on the vector unit it picks (AVX-512: rows < layers)
+    # a seeded transverse perturbation (rms 1e-6 U_p): the planar wave is unstable in
+    # "rows" and not in "layers" (measured at this size: growth 4.0e6 against 18)
+    assert rows["transverse"]["growth"] > 1e4
+    assert layers["transverse"]["growth"] < 1e3
+    assert rows["transverse"]["growth"] > 1e3 * layers["transverse"]["growth"]
+    # the platform comparison is reported, not tested (round-off of the CPU platform)
+    assert set(rows["max_dvx"]) == {"CPU"} and rows["max_dvx"]["CPU"] >= 0
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,15 @@ In "layers" a planar wave is one-dimensional by symmetry: v_y stays at round-off
 0 on Reference) and the platforms differ only by the CPU platform's accumulated
 single-precision force error (so the runs use the ``CustomNonbondedForce``, whose CPU
 path is single precision: the native plugin computes in double on both).  In "rows" the planar wave is unstable to transverse
-perturbations grown from round-off, and both numbers come out larger.  This is why
+perturbations grown from round-off, and both numbers come out larger.  Those round-off
+amplitudes depend on the CPU's vector unit, so they are reported, not tested.
+
+The instability itself is measured apart, on the Reference platform (double precision):
+every grain gets a seeded random transverse velocity of rms ``perturbation`` × U_p on
+top of the impulse, and the transverse kinetic energy T_y(t) = Σ m v_y²/2 (from the
+kinetic stress) is followed for ``transverse_steps``: its growth max T_y / T_y(0) is of
+order 10 in "layers" (the seed's energy redistributed, no instability) and 10⁴-10⁷ in
+"rows" (measured, 60 × 8 over 200 τ: 12 against 1.5e7).  This is why
 ``hexagonal(orientation="layers")`` is the default.
 
 Parameters come from ``config/orientation.toml`` (package data); ``--quick`` applies its
@@ -41,7 +49,8 @@ from ..engine.lattices import ORIENTATIONS
 
 #: Keys of the ``[run]`` table and their types.
 KEYS = dict(nx=int, ny=int, impact_speed=float, dt=float, steps=int, interval=int,
-            platforms=list, threads=int, contact_force=str)
+            platforms=list, threads=int, contact_force=str, perturbation=float,
+            perturbation_seed=int, transverse_steps=int)
 
 
 def load_parameters(path, *, quick=False):
@@ -88,6 +97,51 @@ def compare(orientation, p):
     return out
 
 
+def transverse_growth(orientation, p):
+    """The growth of a seeded transverse perturbation on the Reference platform.
+
+    Parameters
+    ----------
+    orientation : {"layers", "rows"}
+    p : dict
+        The run parameters (``perturbation``: rms v_y of the seed in U_p;
+        ``perturbation_seed``; ``transverse_steps``; ``dt``, ``interval``).
+
+    Returns
+    -------
+    dict
+        ``time`` (τ) and ``transverse_energy`` (T_y, K) at every report, and ``growth``:
+        max T_y / T_y(0).
+    """
+    from ..engine.runwriter import MemoryWriter
+    from ..engine.reporters import ThermoReporter
+    from ..engine.run import RunSpec
+    from ..engine.simulation import set_velocities
+
+    packing = hexagonal(p["nx"], p["ny"], orientation=orientation)
+    u = p["impact_speed"]
+    spec = RunSpec.build(packing, u, dt=p["dt"], steps=p["transverse_steps"],
+                         interval=p["interval"], platform="Reference")
+    simulation = spec.simulation(packing)
+    v0 = spec.initial_velocities(packing)
+    rng = np.random.default_rng(p["perturbation_seed"])
+    v0[:, 1] += p["perturbation"] * u * rng.standard_normal(packing.n)
+    set_velocities(simulation, v0)
+    writer = MemoryWriter()
+    thermo = ThermoReporter(writer, p["interval"], packing)
+    thermo.declare()
+    state = simulation.context.getState(getPositions=True, getVelocities=True,
+                                        getForces=True, getEnergy=True)
+    thermo.report(simulation, state)
+    simulation.reporters.append(thermo)
+    simulation.step(spec.steps)
+    rows = writer.arrays()["thermo"]
+    area = float(np.prod(packing.box))
+    energy = 0.5 * area * rows["stress_kinetic"][:, 1, 1]  # Σ m v_y² / 2
+    return dict(time=rows["time"].tolist(), transverse_energy=energy.tolist(),
+                growth=float(energy.max() / energy[0]))
+
+
 def main(name="orientation", argv=None):
     """Run the comparison; print the table and write the JSON file.
 
@@ -104,6 +158,8 @@ def main(name="orientation", argv=None):
     first, *others = p["platforms"]
 
     results = {o: compare(o, p) for o in ORIENTATIONS}
+    for o in ORIENTATIONS:
+        results[o]["transverse"] = transverse_growth(o, p)
 
     print(f"{p['nx']}×{p['ny']} hexagonal, U_p = {p['impact_speed']:g} σ/τ, "
           f"dt = {p['dt']:g} τ, {p['steps']} steps (t = {p['steps'] * p['dt']:.4g} τ); "
@@ -120,11 +176,17 @@ def main(name="orientation", argv=None):
                   f"{r['max_vy'][name]:>13.2e} {r['drift'][name]:>10.2e} "
                   f"{r['wall'][name]:>9.1f}")
 
+    print(f"\nseeded transverse perturbation, rms v_y = {p['perturbation']:g} U_p, Reference, "
+          f"{p['transverse_steps']} steps (t = {p['transverse_steps'] * p['dt']:.4g} τ):")
+    for o, r in results.items():
+        print(f"{o:<12} growth of T_y = Σ m v_y²/2: {r['transverse']['growth']:.3g}")
+
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / f"{protocol.output_name('orientation', args.quick)}.json"
     record = dict(protocol="orientation", quick=args.quick, parameters=p,
                   units=dict(impact_speed="sigma/tau", dt="tau", t_max_dvx="tau",
-                             max_dvx="U_p", max_vy="U_p", wall="s"),
+                             max_dvx="U_p", max_vy="U_p", wall="s", time="tau",
+                             transverse_energy="K", perturbation="U_p"),
                   version=__version__, openmm_version=openmm.__version__,
                   results=results)
     protocol.write_summary(path, record, config=args.config)
