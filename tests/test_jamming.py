@@ -125,11 +125,20 @@ def test_open_x_gives_an_impulse_geometry_that_runs(ladder):
     (dict(n=1), "n=1 must be an integer >= 2"),
     (dict(ratio=1.0), "ratio=1.0 must be a diameter ratio > 1"),
     (dict(force_tolerance=1e-16), "force_tolerance=1e-16 is unreachable"),
+    # too few grains for a valid periodic box: refused at once (n = 2 used to run 2e6
+    # FIRE steps before its JammingError)
+    (dict(n=2), r"n=2 grains .* narrower than twice the largest diameter .* use n >= 7"),
+    (dict(n=7, pressure=0.1), r"use n >= 8"),
+    (dict(n=40, aspect=10.0), r"aspect=10 .* use n >= 61"),
 ])
 def test_bad_input(kwargs, message):
+    import time
+
     args = dict(n=16, pressure=1e-3) | kwargs
+    start = time.time()
     with pytest.raises(g.PackingError, match=message):
         jammed(args.pop("n"), args.pop("pressure"), **args)
+    assert time.time() - start < 1.0  # before any minimisation
 
 
 def test_failure_to_converge_raises_with_the_last_state():

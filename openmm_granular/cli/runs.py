@@ -187,9 +187,9 @@ def _impulse(args):
     except FileExistsError:  # the run file is created once every input has been checked
         return fail(f"--out {out} exists; pass --overwrite to replace it, or choose "
                      f"another --out", EXIT_USAGE)
-    except (DomainError, openmm.OpenMMException) as exc:
+    except (DomainError, openmm.OpenMMException, OSError) as exc:  # OSError: a full disk
         return fail(f"{exc} (reports up to the failure are in {out})"
-                     if out.exists() else exc, EXIT_FAILURE)
+                    if out.exists() else exc, EXIT_FAILURE)
     except KeyboardInterrupt:
         return fail(f"interrupted; reports up to then are in {out}" if out.exists()
                      else "interrupted", 130)
@@ -207,7 +207,7 @@ def _resume(args):
         run = resume_run(args.run, progress=not args.no_progress)
     except (ValueError, FileNotFoundError) as exc:
         return fail(exc, EXIT_USAGE)
-    except (DomainError, openmm.OpenMMException) as exc:
+    except (DomainError, openmm.OpenMMException, OSError) as exc:
         return fail(f"{exc} (reports up to the failure are in {args.run})", EXIT_FAILURE)
     except KeyboardInterrupt:
         return fail(f"interrupted; reports up to then are in {args.run}", 130)

@@ -51,7 +51,7 @@ from .fire import State as _State
 from .forces import HERTZ_ALPHA
 from .packing import Packing, PackingError
 
-__all__ = ["jammed", "rattlers", "open_x", "JammingError", "bidisperse_radii"]
+__all__ = ["jammed", "rattlers", "open_x", "JammingError", "bidisperse_radii", "smallest_jammed"]
 
 #: Default force tolerance, in units of the typical contact force P σ.
 FORCE_TOLERANCE = 1e-6
@@ -140,6 +140,53 @@ def _check(n, pressure, ratio, alpha, aspect, force_tolerance, pressure_toleranc
             f">= {MIN_FORCE_TOLERANCE:g} (in units of the contact force P σ)")
     if not (np.isfinite(pressure_tolerance) and 0 < pressure_tolerance < 1):
         raise PackingError(f"pressure_tolerance={pressure_tolerance!r} must be in (0, 1)")
+    smallest = smallest_jammed(pressure, ratio=ratio, aspect=aspect)
+    if n < smallest:
+        raise PackingError(
+            f"n={n} grains at pressure={pressure:g} and aspect={aspect:g} make a periodic box "
+            f"narrower than twice the largest diameter ({2 * ratio * 2 / (1 + ratio):.3g} σ), "
+            f"where a grain would touch two images of another: use n >= {smallest}")
+
+
+#: φ_J of the 1:1.4 disks (O'Hern et al. 2003: 0.84) and the compression law above it,
+#: φ - φ_J ≈ P^{2/3} for the Hertz law (fitted here: 0.21 at P = 0.1, N = 16 … 4000), with
+#: 0.05 to spare: the densest a jammed packing at P gets, for :func:`smallest_jammed`.
+DENSEST_JAMMED = (0.84, 1.0, 0.05)
+
+
+def smallest_jammed(pressure, *, ratio=1.4, aspect=1.0):
+    """The fewest grains whose jammed periodic box at ``pressure`` is a valid periodic box.
+
+    A box side shorter than twice the largest diameter lets a grain touch two periodic
+    images of another (the minimum-image convention of the contacts and of OpenMM
+    fails): FIRE then never converges (n = 2 ran 2 000 000 steps before giving up) or
+    converges to a meaningless state.  The side is bounded below through the densest
+    packing fraction expected at ``pressure`` (:data:`DENSEST_JAMMED`).
+
+    Parameters
+    ----------
+    pressure : float
+        Target pressure, in K/σ².
+    ratio : float
+        Diameter ratio of the 50:50 mixture.
+    aspect : float
+        L_x / L_y.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> smallest_jammed(1e-6), smallest_jammed(0.1), smallest_jammed(1e-6, aspect=10.0)
+    (7, 8, 61)
+    """
+    small = 2.0 / (1.0 + ratio)
+    area = np.pi / 8.0 * (small**2 + (ratio * small) ** 2)  # mean disk area, σ²
+    phi_j, c, spare = DENSEST_JAMMED
+    densest = phi_j + c * float(pressure) ** (2.0 / 3.0) + spare
+    side = 2.0 * ratio * small  # twice the largest diameter
+    return int(np.ceil(side**2 * max(aspect, 1.0 / aspect) * densest / area))
 
 
 def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,

@@ -24,6 +24,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from .integrity import check
 from .packing import load_packing
 
 __all__ = ["Run", "RunFile", "load_run", "to_xarray", "checkpoint_path", "RUN_FORMAT"]
@@ -166,7 +167,11 @@ class RunFile:
     FileNotFoundError
         No such file.
     ValueError
-        A file that is not an openmm-granular run file (or not HDF5 at all).
+        A file that is not an openmm-granular run file (or not HDF5 at all), or
+        :class:`~openmm_granular.engine.integrity.RunFileDamaged` (a ValueError): a file
+        HDF5 cannot read whole, checked in a child process first
+        (:func:`~openmm_granular.engine.integrity.check`), so a damaged file is refused
+        within seconds instead of hanging the reader.
 
     Examples
     --------
@@ -182,6 +187,7 @@ class RunFile:
         self.path = Path(path)
         if not self.path.is_file():
             raise FileNotFoundError(f"run file {self.path} does not exist")
+        check(self.path)  # in a child process: damaged metadata can make HDF5 loop forever
         try:
             self.file = h5py.File(self.path, "r", libver="latest", swmr=True)
         except OSError as exc:

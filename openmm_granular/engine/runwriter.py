@@ -13,8 +13,10 @@ Plain classes usable without OpenMM; reporters only feed them.
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import shutil
 import time
 from pathlib import Path
 
@@ -22,10 +24,26 @@ import h5py
 import numpy as np
 
 from .. import __version__
+from .integrity import trust
 from .packing import save_packing
 from .runfile import FLUSH_SECONDS, RUN_FORMAT, RUN_FORMAT_VERSION, ROWS as _ROWS
 
-__all__ = ["RunWriter", "MemoryWriter"]
+__all__ = ["RunWriter", "MemoryWriter", "WriteFailed"]
+
+
+class WriteFailed(OSError):
+    """A run file could not be written (a full disk, a lost mount); what was flushed
+    before is kept, and ``openmm-granular resume`` continues it once the cause is gone."""
+
+    def __init__(self, path, cause):
+        text = str(cause).splitlines()[0] if str(cause) else type(cause).__name__
+        full = "No space left on device" in str(cause) or getattr(cause, "errno", None) == 28
+        super().__init__(28 if full else getattr(cause, "errno", None),
+                         f"writing {path} failed: "
+                         + ("the disk is full (No space left on device)" if full else text)
+                         + f"; every row flushed before is kept in it, and `openmm-granular "
+                           f"resume {path}` continues it from its last checkpoint once "
+                           f"there is room")
 
 
 class MemoryWriter:
@@ -110,6 +128,7 @@ class RunWriter:
         self._buffer: dict[str, dict[str, list]] = {}
         self._pending: dict[str, int] = {}
         self._last_flush = time.monotonic()
+        self._failed = None
 
     @classmethod
     def reopen(cls, path, keep_rows, *, flush_seconds=FLUSH_SECONDS):
@@ -160,6 +179,7 @@ class RunWriter:
         self.flush_seconds = float(flush_seconds)
         self._buffer, self._pending = {}, {}
         self._last_flush = time.monotonic()
+        self._failed = None
         return self
 
     def write_parameters(self, parameters, units=None):
@@ -215,9 +235,61 @@ class RunWriter:
             self.flush()
 
     def flush(self):
-        """Write the queued rows, flush them, then the row counts that make them visible."""
+        """Write the queued rows, flush them, then the row counts that make them visible.
+
+        Raises
+        ------
+        WriteFailed
+            The write failed (a full disk, say).  The file keeps every row flushed
+            before; the writer is closed and refuses further rows.
+        """
+        if self._failed is not None:
+            raise self._failed
         if not self._pending:
             return
+        short = self._room()
+        if short is not None:  # refused before HDF5 writes a byte: the file stays whole
+            self._failed = WriteFailed(self.path, short)
+            self._abandon()
+            raise self._failed
+        failure = None
+        try:
+            self._write()
+        except (OSError, RuntimeError) as exc:  # h5py reports a failed write as either
+            failure = WriteFailed(self.path, exc)
+        if failure is not None:
+            # raised out here, so that the failed write's frames (and the HDF5 objects
+            # they hold) are gone before the file is closed
+            self._failed = failure
+            self._abandon()
+            raise failure
+
+    def _room(self):
+        """An ENOSPC error if the disk cannot take the queued rows, else None.
+
+        HDF5 left in the middle of a failed write can crash the process when it is
+        closed (measured: a segmentation fault at exit), so the space is checked first:
+        the new chunks the rows fill (HDF5 allocates whole chunks) and 64 KiB for the
+        metadata.
+        """
+        need = 1 << 16
+        for stream, k in self._pending.items():
+            n = self._rows[stream]
+            for name in self._buffer[stream]:
+                data = self.file[stream][name]
+                rows = data.chunks[0]
+                chunk = int(np.prod(data.chunks)) * data.dtype.itemsize
+                need += chunk * (-(-(n + k) // rows) - -(-n // rows))
+        try:
+            free = shutil.disk_usage(self.path.parent).free
+        except OSError:
+            return None
+        if free < need:
+            return OSError(errno.ENOSPC, f"No space left on device ({free} bytes free, "
+                                         f"{need} needed for the next rows)")
+        return None
+
+    def _write(self):
         for stream, k in self._pending.items():
             group = self.file[stream]
             n = self._rows[stream]
@@ -255,12 +327,25 @@ class RunWriter:
                 group[name].attrs["units"] = "sigma" if name == "positions" else "sigma/tau"
             group.attrs["time"], group.attrs["step"] = final["time"], final["step"]
             f.attrs["complete"] = True
+        trust(self.path)  # written whole by this process: no check when read back
 
     def close(self):
-        """Flush and close (safe to call twice)."""
+        """Flush and close (safe to call twice; after a failed write, only closes)."""
+        if self._failed is not None:
+            self._abandon()
+            return
         if self.file.id.valid:
             self.flush()
             self.file.close()
+            trust(self.path)
+
+    def _abandon(self):
+        """Close the HDF5 file after a failed write without writing anything more."""
+        try:
+            if self.file.id.valid:
+                self.file.close()
+        except (OSError, RuntimeError):  # the close's own flush fails the same way
+            pass
 
     def __enter__(self):
         return self

@@ -18,6 +18,7 @@ import html
 import json
 import math
 import time
+import warnings
 from pathlib import Path
 
 from . import registry
@@ -28,12 +29,23 @@ __all__ = ["collect", "describe", "write_report", "print_claims"]
 
 
 def collect(folder):
-    """Every protocol summary under ``folder``: a list of (path, summary), in report order."""
+    """Every protocol summary under ``folder``: a list of (path, summary), in report order.
+
+    A JSON file that cannot be read (damaged, truncated, not JSON) is left out with a
+    warning naming it; JSON files of other kinds (the store's key records) are skipped.
+    """
     found = []
+    if not Path(folder).is_dir():
+        raise FileNotFoundError(f"{folder} is not a folder: give the folder that "
+                                f"'reproduce' wrote")
     for path in sorted(Path(folder).rglob("*.json")):
+        if path.parent.name in ("packing", "run", "strain") and path.name.endswith(".h5.json"):
+            continue  # the store's record of a product's key
         try:
             summary = json.loads(path.read_text())
-        except (OSError, ValueError):
+        except (OSError, ValueError) as exc:
+            warnings.warn(f"{path} is unreadable ({type(exc).__name__}: {exc}); left out of "
+                          f"the report", stacklevel=2)
             continue
         if isinstance(summary, dict) and "protocol" in summary:
             found.append((path, summary))
