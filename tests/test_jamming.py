@@ -131,14 +131,14 @@ def test_open_x_gives_an_impulse_geometry_that_runs(ladder):
     (dict(n=7, pressure=0.1), r"use n >= 8"),
     (dict(n=40, aspect=10.0), r"aspect=10 .* use n >= 61"),
 ])
-def test_bad_input(kwargs, message):
-    import time
+def test_bad_input(kwargs, message, monkeypatch):
+    from openmm_granular.engine import fire
 
+    # refused before any minimisation starts
+    monkeypatch.setattr(fire.State, "minimise", lambda *a, **k: pytest.fail("minimised"))
     args = dict(n=16, pressure=1e-3) | kwargs
-    start = time.time()
     with pytest.raises(g.PackingError, match=message):
         jammed(args.pop("n"), args.pop("pressure"), **args)
-    assert time.time() - start < 1.0  # before any minimisation
 
 
 def test_failure_to_converge_raises_with_the_last_state():

@@ -1,7 +1,6 @@
 """Each protocol's smallest mode runs, and its numbers say what the protocol claims."""
 
 import json
-import time
 from pathlib import Path
 
 import pytest
@@ -177,16 +176,17 @@ def test_fig3_impact_speed_injects_the_asked_energy():
         impact_speed_for(p, 0.0, bins)
 
 
-def test_fig3_refuses_unresolvable_wavenumbers_before_jamming(tmp_path):
+def test_fig3_refuses_unresolvable_wavenumbers_before_jamming(tmp_path, monkeypatch):
     """n_max = 24 at the quick size (N = 256, aspect 4: L_x ≈ 31 σ) is refused at once."""
     config = tmp_path / "fig3.toml"
     config.write_text(registry.config_path("fluid_state").read_text().replace(
         "[quick]", "[quick]\nn_max = 24", 1).replace("\nn_max = 8", "", 1))
-    start = time.time()
+    monkeypatch.setattr("openmm_granular.engine.jamming.jammed",
+                        lambda *a, **k: pytest.fail("jammed before the check"))
     with pytest.raises(ValueError, match=r"fig3.toml: key n_max = 24 is beyond the bins' "
                                          r"Nyquist limit .* n = 256 .* n_max <= 16"):
         registry.run("fluid_state", ["--quick", "--config", str(config), "--out", str(tmp_path)])
-    assert time.time() - start < 10 and not (tmp_path / "store").exists()
+    assert not (tmp_path / "store").exists()
 
 
 @pytest.mark.slow
