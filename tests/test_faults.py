@@ -156,3 +156,195 @@ def test_a_full_disk_stops_the_run_with_a_clear_error_and_resume_finishes_it(tmp
         np.testing.assert_array_equal(finished["bins"]["step"], np.arange(0, 6001, 10))
     finally:
         subprocess.run(["umount", "-l", str(disk)], capture_output=True)
+
+
+# --- a real Dask cluster: a scheduler and workers in their own processes ---
+
+def _dask(*args):
+    """Start ``dask <args>`` as a process of its own (killed by the test)."""
+    command = Path(sys.executable).with_name("dask")
+    return subprocess.Popen([str(command), *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+
+
+def _free_port():
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait(condition, what, processes=(), limit=120.0):
+    """Poll ``condition`` (a safety limit only: the test fails, it never hangs)."""
+    import time
+
+    deadline = time.monotonic() + limit
+    while not condition():
+        if time.monotonic() > deadline or any(p.poll() is not None for p in processes):
+            pytest.fail(f"{what} did not happen")
+        time.sleep(0.1)
+
+
+def _sweep_spec(out):
+    return dict(sweep=dict(out=str(out), seeds=[0, 1, 2]),
+                base=dict(packing="hexagonal", nx=60, ny=4, impact_speed=0.01,
+                          duration=120.0, platform="Reference", interval=50),
+                vary=dict(mass_disorder=[0.1, 0.2]))
+
+
+def _scheduler():
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    port = address.rsplit(":", 1)[1]
+    scheduler = _dask("scheduler", "--host", "127.0.0.1", "--port", port, "--no-dashboard")
+    return scheduler, address
+
+
+def _worker(address):
+    return _dask("worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard")
+
+
+def _stop(*processes):
+    for p in processes:
+        if p.poll() is None:
+            p.kill()
+        p.wait(timeout=30)
+
+
+def _complete_runs(out):
+    return sorted(p for p in (out / "store" / "run").glob("*-seed*.h5")
+                  if ".partial" not in p.name)
+
+
+@pytest.mark.slow
+def test_a_worker_killed_on_a_real_cluster_leaves_every_run_once_and_equal(tmp_path):
+    """``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1; one worker is
+    SIGKILLed while both run: every run ends once, complete, equal to an in-process run."""
+    import signal
+    import threading
+
+    from openmm_granular.workflow.sweep import load_spec, run_task, sweep, tasks
+
+    scheduler, address = _scheduler()
+    workers = []
+    try:
+        _wait(lambda: _connectable(address), "the scheduler listening", [scheduler])
+        workers = [_worker(address), _worker(address)]
+        out = tmp_path / "k"
+        result = {}
+        thread = threading.Thread(target=lambda: result.update(
+            rows=sweep(_sweep_spec(out), scheduler=address, progress=False)))
+        thread.start()
+        _wait(lambda: len(list(out.glob("store/run/*.partial.h5"))) >= 2,
+              "two runs under way", workers)
+        os.kill(workers[0].pid, signal.SIGKILL)
+        thread.join(timeout=600)
+        assert not thread.is_alive() and "rows" in result
+    finally:
+        _stop(*workers, scheduler)
+    rows = result["rows"]
+    assert len(rows) == 6 and len({r["path"] for r in rows}) == 6
+    assert [str(p) for p in _complete_runs(out)] == sorted(r["path"] for r in rows)
+    assert all(g.load_run(r["path"]).complete for r in rows)
+    assert not list(out.rglob("*.partial*"))  # the killed worker's partial was finished
+    # a run made on the cluster equals the same run made here
+    params, seed, label = tasks(load_spec(_sweep_spec(out)))[0]
+    here = run_task(params, seed, label, tmp_path / "here")
+    there = g.load_run(next(r["path"] for r in rows if r["label"] == label))
+    np.testing.assert_array_equal(g.load_run(here["path"])["bins"]["vx"], there["bins"]["vx"])
+
+
+def _connectable(address):
+    import socket
+
+    host, port = address.removeprefix("tcp://").rsplit(":", 1)
+    try:
+        with socket.create_connection((host, int(port)), timeout=1):
+            return True
+    except OSError:
+        return False
+
+
+@pytest.mark.slow
+def test_a_scheduler_lost_mid_sweep_is_a_clear_error_and_the_rerun_finishes(tmp_path):
+    spec = tmp_path / "spec.toml"
+    out = tmp_path / "out"
+    spec.write_text('[sweep]\nout = "out"\nseeds = [0, 1, 2]\n[base]\npacking = "hexagonal"\n'
+                    'nx = 60\nny = 4\nimpact_speed = 0.01\nduration = 120.0\n'
+                    'platform = "Reference"\ninterval = 50\n'
+                    '[vary]\nmass_disorder = [0.1, 0.2]\n')
+    scheduler, address = _scheduler()
+    worker = None
+    try:
+        _wait(lambda: _connectable(address), "the scheduler listening", [scheduler])
+        worker = _worker(address)
+        command = [sys.executable, "-m", "openmm_granular", "sweep", str(spec),
+                   "--scheduler", address]
+        run = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+        _wait(lambda: len(_complete_runs(out)) >= 1, "a first complete run", [run])
+        scheduler.kill()
+        _, err = run.communicate(timeout=300)
+        assert run.returncode == 1
+        last = err.strip().splitlines()[-1]  # (above it: distributed's own reconnect log)
+        assert last.startswith("openmm-granular: error: the sweep lost its Dask scheduler")
+        assert "run the sweep again" in last
+    finally:
+        _stop(*([worker] if worker else []), scheduler)
+    kept = _complete_runs(out)
+    assert 1 <= len(kept) < 6 and all(g.load_run(p).complete for p in kept)
+    stamps = {p: p.stat().st_mtime_ns for p in kept}
+    # the rerun, on a cluster of its own: the complete runs reused, the rest made
+    again = subprocess.run(command[:-2] + ["--workers", "1"], capture_output=True,
+                           text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert f"({len(kept)} reused" in again.stdout or f"{len(kept)} reused" in again.stdout
+    assert len(_complete_runs(out)) == 6
+    assert {p: p.stat().st_mtime_ns for p in kept} == stamps
+
+
+def test_two_processes_building_the_plugin_at_once_both_get_a_working_one(tmp_path):
+    """An empty plugin cache, two processes building at the same moment: both load a
+    working plugin, and the cache holds one whole library (each build publishes by rename)."""
+    if shutil.which("cmake") is None:
+        pytest.skip("no cmake: the plugin cannot be built here")
+    env = dict(os.environ, GRANULAR_PLUGIN_CACHE=str(tmp_path / "cache"))
+    code = ("import numpy as np, openmm_granular as g\n"
+            "from openmm_granular.engine import plugin\n"
+            "plugin.load()\n"
+            "run = g.run_impulse(g.hexagonal(20, 4), 0.01, steps=200, platform='Reference',"
+            " contact_force='plugin')\n"
+            "print(plugin.status()); print(repr(float(run.streams['thermo']['total'][-1])))\n")
+    builds = [subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outputs = [b.communicate(timeout=900) for b in builds]
+    for b, (out, err) in zip(builds, outputs):
+        assert b.returncode == 0, err[-3000:]
+    energies = {out.strip().splitlines()[-1] for out, _ in outputs}
+    assert len(energies) == 1  # the same library, the same run
+    from openmm_granular.engine import plugin
+
+    libraries = list((tmp_path / "cache").rglob(plugin.LIBRARY))
+    assert len(libraries) == 1
+    assert not [p for p in (tmp_path / "cache").rglob("build-*") if p.is_dir()]
+    # and a third process loads it from the cache without building
+    again = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                           text=True, timeout=300)
+    assert again.returncode == 0 and again.stdout.strip().splitlines()[-1] in energies
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--up", "50"], "impact_speed=50 .* pass through one another; use impact_speed <= 3"),
+    (["--nx", "1"], "nx=1 must be an integer >= 2"),
+    (["--packing", "chain", "--n", "1"], "n=1 must be an integer >= 2"),
+    (["--n-max", "500"], "n_max=500 .* beyond the Nyquist limit"),
+    (["--dt", "1"], "dt=1 τ is beyond the stability limit"),
+    (["--threads", "0"], "threads=0 must be an integer >= 1"),
+])
+def test_impulses_that_cannot_work_are_refused_before_any_file(tmp_path, capsys, argv, message):
+    import re
+
+    out = tmp_path / "run.h5"
+    assert cli.main(["impulse", *argv, "--no-progress", "--out", str(out)]) == 2
+    assert re.search(message, capsys.readouterr().err)
+    assert not out.exists()

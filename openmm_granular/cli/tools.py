@@ -8,7 +8,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .common import EXIT_USAGE, PROG, checked, dask_options, fail
+from .common import EXIT_FAILURE, EXIT_USAGE, PROG, checked, dask_options, fail
 
 __all__ = ["add"]
 
@@ -108,6 +108,8 @@ def _sweep(args):
         return fail(exc, EXIT_USAGE)
     except KeyboardInterrupt:
         return fail("interrupted; complete runs are kept (rerun to resume)", 130)
+    except RuntimeError as exc:  # SweepInterrupted: the scheduler was lost
+        return fail(exc, EXIT_FAILURE)
     counts = {}
     for r in rows:
         counts[r["status"]] = counts.get(r["status"], 0) + 1

@@ -20,13 +20,20 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["Bins", "impulse_velocities", "remove_drift", "injected_energy", "impact_speed_for",
-           "nesterenko_speed", "crossing_time", "DEFAULT_IMPACT_SPEED", "OVERLAP_WARNING"]
+           "nesterenko_speed", "crossing_time", "DEFAULT_IMPACT_SPEED", "OVERLAP_WARNING",
+           "MAX_IMPACT_SPEED"]
 
 #: Default impact speed U_p, in σ/τ.
 DEFAULT_IMPACT_SPEED = 0.01
 
 #: Relative overlap δ/σ above which a run warns that the Hertz law is stretched.
 OVERLAP_WARNING = 0.1
+
+#: The largest impact speed accepted, in σ/τ: a chain's solitary wave overlaps its beads
+#: by 0.74 σ U_p^{4/5} (scale invariance from 0.74 σ at U_p = 1), 1.8 σ at U_p = 3: the
+#: grains would pass through one another.  (The Fig. 3 impulses, E_SW = E_PC, reach
+#: U_p = 1.38 at N = 4000 with a largest overlap of 0.66 σ: the 2D impulse spreads.)
+MAX_IMPACT_SPEED = 3.0
 
 
 @dataclass(frozen=True)
@@ -157,6 +164,11 @@ def impulse_velocities(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, bins=None)
     """
     if not (np.isfinite(impact_speed) and impact_speed > 0):
         raise ValueError(f"impact_speed={impact_speed!r} must be a finite speed > 0 (in σ/τ)")
+    if impact_speed > MAX_IMPACT_SPEED:
+        raise ValueError(
+            f"impact_speed={impact_speed:g} σ/τ makes overlaps of ~{0.74 * impact_speed**0.8:.2g} "
+            f"σ (0.74 σ U_p^(4/5)): the grains would pass through one another; use "
+            f"impact_speed <= {MAX_IMPACT_SPEED:g} (the Hertz law wants U_p << 1)")
     bins = Bins.covering(packing) if bins is None else bins
     hit = bins.index(packing.positions[:, 0]) == 0
     if not hit.any():

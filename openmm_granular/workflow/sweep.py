@@ -110,6 +110,7 @@ import itertools
 import math
 import os
 import tomllib
+from concurrent.futures import CancelledError
 from pathlib import Path
 
 import numpy as np
@@ -118,7 +119,7 @@ from .scaling import SCALED, SCALING_COLUMNS, plot_scaling, scalings
 from .tasks import (DEFAULTS, FLUID_KEYS, PACKING_KEYS, QUANTITIES, RUN_KEYS, TASKS,
                     check_wavenumbers, run_task)
 
-__all__ = ["load_spec", "tasks", "sweep", "TASKS", "PACKING_KEYS", "RUN_KEYS", "FLUID_KEYS",
+__all__ = ["load_spec", "tasks", "sweep", "SweepInterrupted", "TASKS", "PACKING_KEYS", "RUN_KEYS", "FLUID_KEYS",
            "DEFAULTS", "QUANTITIES", "SCALED", "SCALING_COLUMNS", "run_task"]
 
 _REQUIRED = dict(impulse=("packing", "impact_speed", "duration"),
@@ -306,6 +307,10 @@ def _write_csv(path, rows):
     return path
 
 
+class SweepInterrupted(RuntimeError):
+    """A sweep that could not finish (its scheduler was lost); its complete runs are kept."""
+
+
 def _ensemble(rows, varied, quantities):
     """Per combination of the varied keys: each quantity's mean over seeds, its standard
     error and the seeds that gave a value."""
@@ -370,13 +375,20 @@ def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress
                    for params, seed, label in todo]
         with tqdm(total=len(futures), unit="run", disable=None if progress else True,
                   desc="sweep") as bar:
-            for future in as_completed(futures):
-                row = future.result()
-                rows[row["label"]] = row
-                if row["status"] == "failed":
-                    tqdm.write(f"sweep: seed {row['seed']} of {row['label']} failed "
-                               f"({row['note']}); the others go on")
-                bar.update(1)
+            try:
+                for future in as_completed(futures):
+                    row = future.result()
+                    rows[row["label"]] = row
+                    if row["status"] == "failed":
+                        tqdm.write(f"sweep: seed {row['seed']} of {row['label']} failed "
+                                   f"({row['note']}); the others go on")
+                    bar.update(1)
+            except CancelledError as exc:  # the scheduler went away: no worker can finish
+                reason = (str(exc).splitlines() or [type(exc).__name__])[0]
+                raise SweepInterrupted(
+                    f"the sweep lost its Dask scheduler ({reason}); every run completed "
+                    f"before is kept in {store}: run the sweep again to finish the rest "
+                    f"(complete runs are reused)") from None
     ordered = [rows[label] for _, _, label in todo]
     _write_csv(Path(spec["out"]) / "index.csv", ordered)
     _write_csv(Path(spec["out"]) / "ensemble.csv", _ensemble(
