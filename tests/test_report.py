@@ -88,8 +88,11 @@ def test_report_table_lists_every_claim(tmp_path):
     summary = _fluid_summary(0.05, 0.007)
     summary["measured"]["contact_pressure_exponent"] = dict(value=0.61, error=0.01)
     (tmp_path / "fig3" / "fluid_state.json").write_text(json.dumps(summary))
+    with pytest.raises(FileNotFoundError, match="is not a folder"):
+        write_report(tmp_path / "fig3" / "absent")
+    (tmp_path / "empty").mkdir()
     with pytest.raises(FileNotFoundError, match="no protocol summaries"):
-        write_report(tmp_path / "fig3" / "empty")
+        write_report(tmp_path / "empty")
     result = write_report(tmp_path)
     text = result["markdown"].read_text()
     assert text.count("| Fig. 3 |") == len(result["claims"]) == 5

@@ -36,8 +36,8 @@ def collect(folder):
     """
     found = []
     if not Path(folder).is_dir():
-        raise FileNotFoundError(f"{folder} is not a folder: give the folder that "
-                                f"'reproduce' wrote")
+        raise FileNotFoundError(f"{folder} is not a folder (absent, or a file): give the "
+                                f"folder that 'reproduce' wrote")
     for path in sorted(Path(folder).rglob("*.json")):
         if path.parent.name in ("packing", "run", "strain") and path.name.endswith(".h5.json"):
             continue  # the store's record of a product's key

@@ -19,6 +19,7 @@ Reduced units throughout: σ, m, K, τ.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 
 import numpy as np
@@ -91,26 +92,24 @@ def run_file(store, packing, spec, *, label, progress=False):
     progress : bool
         A progress bar while it runs.
 
-    Notes
-    -----
-    A spec with a ``trajectory`` gets it beside the run file (``<stem>-trajectory.h5``,
-    whatever path it named): a trajectory is not continued by a resume, so such a run,
-    once interrupted, runs again.  One writer per key at a time (two processes asking
-    for the same run at once would share its partial file).
-
     Returns
     -------
     (Run, str)
         The run (:func:`~openmm_granular.engine.runfile.load_run` of its file) and
         ``"reused"``, ``"ran"``, ``"resumed"`` or ``"finished"`` (complete, killed
         before it was published).
+
+    Notes
+    -----
+    A spec with a ``trajectory`` gets it beside the run file (``<stem>-trajectory.h5``,
+    whatever path it named): a trajectory is not continued by a resume, so such a run,
+    once interrupted, runs again.  One writer per key at a time (two processes asking
+    for the same run at once would share its partial file).
     """
     from openmm import OpenMMException
 
     from ..engine.run import resume_run, run_impulse
     from ..engine.runfile import RunFile, checkpoint_path, load_run
-
-    import dataclasses
 
     key = run_key(packing, spec, label)
     final = store.path(key, ".h5")
