@@ -128,8 +128,7 @@ class SquareStrain:
 
 
 def square_modulus(record):
-    """G by the lock-in fit of a square-wave record (:func:`~openmm_granular.engine.strain.
-    square_strain`).
+    """G by the lock-in fit of a square-wave record (``engine.strain.square_strain``).
 
     The mean σ_xy of each half-period (its first ``settle`` steps left out) is fitted by
     least squares as

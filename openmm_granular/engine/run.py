@@ -32,8 +32,7 @@ from .runfile import FLUSH_SECONDS, Run, RunFile, checkpoint_path
 from .runwriter import MemoryWriter, RunWriter
 from .simulation import INTEGRATORS, make_simulation, read_state, set_velocities
 
-__all__ = ["RunSpec", "Run", "ImpulseRun", "run_impulse", "resume_run", "crossing_time",
-           "checkpoint_path", "DEFAULT_REPORTS"]
+__all__ = ["RunSpec", "run_impulse", "resume_run", "DEFAULT_REPORTS"]
 
 #: Default number of reports over a run.
 DEFAULT_REPORTS = 200

@@ -145,8 +145,10 @@ def run_file(store, packing, spec, *, label, progress=False):
 
 
 def strain_record(store, make, *, label, state, params):
-    """A strain record made by ``make()`` (a :class:`~openmm_granular.engine.strain.
-    StrainRecord`), reused when made from the same ``state`` with the same ``params``.
+    """A strain record made by ``make()``, reused when made from the same ``state``.
+
+    The record is a :class:`~openmm_granular.engine.strain.StrainRecord`; its key holds
+    the state's digest and ``params``.
 
     Parameters
     ----------

@@ -1,0 +1,31 @@
+"""
+A sweep on a Dask cluster
+=========================
+
+:func:`~openmm_granular.workflow.sweep.sweep` runs every combination of varied parameters
+over seeds on Dask: a local cluster of worker processes, or the workers of a running
+scheduler (the same code path: here a ``LocalCluster`` stands in for a remote one).
+Every run goes through the sweep's store, so a rerun reuses what is complete.
+Reduced units: σ, m, K, τ.
+"""
+
+import tempfile
+
+from distributed import LocalCluster
+
+from openmm_granular.workflow.sweep import sweep
+
+out = tempfile.mkdtemp()
+spec = dict(sweep=dict(out=out, seeds=[0, 1]),
+            base=dict(packing="hexagonal", nx=40, ny=4, impact_speed=0.01, duration=60.0,
+                      platform="Reference", interval=50),
+            vary=dict(mass_disorder=[0.2, 0.4]))
+rows = sweep(spec, workers=2, progress=False)
+for r in rows:
+    print(r["label"], r["status"], f"{r['amplitude_rate']:.4f} per grain")
+
+# %%
+# The same spec on a scheduler's workers: everything is reused.
+with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
+    again = sweep(spec, scheduler=cluster.scheduler_address, progress=False)
+print({r["status"] for r in again})

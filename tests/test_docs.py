@@ -1,0 +1,67 @@
+"""The documentation site as a reader sees it: built, its figures rendered in a browser.
+
+The site is built by ``.ci/run`` (``sphinx-build -W --keep-going``, the tutorials executed)
+before the tests; here headless Chromium opens the index and the first tutorial and the
+screenshots must show the figures' lines.  Set ``GRANULAR_REQUIRE_DOCS=1`` (as CI does)
+to make a missing build a failure instead of a skip.
+"""
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+SITE = Path(__file__).resolve().parents[1] / "docs" / "_build" / "html"
+#: matplotlib's second and third default colours (C1 orange, C2 green): the site's own
+#: colours are blue links on white, so these pixels come from the figures alone.
+LINE_COLOURS = np.array([[255, 127, 14], [44, 160, 44]]) / 255.0
+
+
+@pytest.fixture(scope="module")
+def site():
+    if not (SITE / "index.html").exists():
+        if os.environ.get("GRANULAR_REQUIRE_DOCS") == "1":
+            pytest.fail(f"the documentation is not built ({SITE}): sphinx-build -W "
+                        f"--keep-going -b html docs docs/_build/html")
+        pytest.skip("the documentation is not built (pip install '.[docs]'; sphinx-build ...)")
+    return SITE
+
+
+def _browser():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        if shutil.which(name):
+            return shutil.which(name)
+    if os.environ.get("GRANULAR_REQUIRE_CHROMIUM") == "1":
+        pytest.fail("no headless Chromium (apt-get install chromium)")
+    pytest.skip("no headless Chromium")
+
+
+def _figure_pixels(page, png):
+    subprocess.run([_browser(), "--headless", "--no-sandbox", "--disable-gpu",
+                    "--hide-scrollbars", f"--screenshot={png}", "--window-size=1200,1600",
+                    page.resolve().as_uri()], check=True, capture_output=True, timeout=120)
+    from matplotlib.image import imread
+
+    pixels = imread(png)[..., :3]
+    near = np.abs(pixels[..., None, :] - LINE_COLOURS).max(axis=-1) < 0.08
+    return near.any(axis=-1).mean()
+
+
+@pytest.mark.parametrize("page", ["index.html", "gallery/t01_first_impulse.html",
+                                  "gallery/t04_spectra.html"])
+def test_pages_show_their_figures(site, page, tmp_path):
+    assert _figure_pixels(site / page, tmp_path / "page.png") > 2e-4
+
+
+def test_every_tutorial_ran_and_the_api_is_there(site):
+    tutorials = sorted((site.parent.parent / "tutorials").glob("t??_*.py"))
+    assert len(tutorials) >= 6
+    for script in tutorials:
+        text = (site / "gallery" / f"{script.stem}.html").read_text()
+        assert "Total running time of the script" in text and "Traceback" not in text
+    api = (site / "api.html").read_text()
+    for name in ("RunSpec", "run_impulse", "load_run", "jammed"):
+        assert name in api
