@@ -68,7 +68,7 @@ def test_every_layer_imports_only_its_own_and_the_ones_below():
 
 @pytest.mark.parametrize("modules", [
     ["analysis.attenuation", "analysis.fits", "analysis.fluid", "analysis.fronts",
-     "analysis.spectra", "analysis.theory", "analysis.shear", "analysis.ensemble",
+     "analysis.spectra", "analysis.modes", "analysis.theory", "analysis.shear", "analysis.ensemble",
      "analysis.render"],
     ["engine.packing", "engine.lattices", "engine.contacts", "engine.observables",
      "engine.impulse", "engine.runfile"],
@@ -120,3 +120,26 @@ def test_the_top_level_names_are_the_engines_and_all_resolve():
         assert getattr(openmm_granular, sub).__doc__.strip()  # each names its rooms
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
         openmm_granular.nothing
+
+
+def test_every_public_function_and_class_of_engine_and_analysis_has_an_example():
+    """Each has an ``Examples`` section (run as a doctest by ``--doctest-modules``)."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    missing = []
+    for layer in ("engine", "analysis"):
+        package = importlib.import_module(f"openmm_granular.{layer}")
+        for info in pkgutil.iter_modules(package.__path__):
+            module = importlib.import_module(f"{package.__name__}.{info.name}")
+            for name in getattr(module, "__all__", []):
+                obj = getattr(module, name)
+                if not (inspect.isfunction(obj) or inspect.isclass(obj)):
+                    continue  # constants
+                if obj.__module__ != module.__name__:
+                    continue  # documented where it is defined
+                doc = inspect.getdoc(obj) or ""
+                if "Examples\n--------" not in doc or ">>>" not in doc:
+                    missing.append(f"{module.__name__}.{name}")
+    assert missing == []

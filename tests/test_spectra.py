@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from openmm_granular.analysis.spectra import (autocorrelation, fit_peak, longitudinal, power_spectrum,
-                                     transverse)
+from openmm_granular.analysis.modes import fit_peak
+from openmm_granular.analysis.spectra import (autocorrelation, longitudinal, power_spectrum,
+                                              transverse)
 
 
 def _oscillator(rng, omega, gamma, n, dt):
@@ -73,13 +74,13 @@ def test_in_2d_the_transverse_current_is_j_y_alone():
 
 
 def test_no_sound_speed_without_propagating_peaks():
-    from openmm_granular.analysis.spectra import Dispersion, sound_speed
+    from openmm_granular.analysis.modes import Dispersion, sound_speed
 
     none = Dispersion(np.array([0.1, 0.2]), np.array([0.0, 0.0]), np.ones(2), np.ones(2),
                       np.ones(2), np.array([False, False]), 0.01)
     with pytest.raises(ValueError, match="0 propagating peaks"):
         sound_speed(none)
-    from openmm_granular.analysis.spectra import half_width_exponent
+    from openmm_granular.analysis.modes import half_width_exponent
 
     with pytest.raises(ValueError, match="0 propagating peaks with resolved widths"):
         half_width_exponent(none)
@@ -117,7 +118,7 @@ def test_compressed_lattice_phonons_match_lattice_dynamics(orientation):
     import openmm_granular as g
     from openmm_granular.engine.reporters import CurrentDensityReporter
     from openmm_granular.engine.runwriter import MemoryWriter
-    from openmm_granular.analysis.spectra import dispersion, sound_speed
+    from openmm_granular.analysis.modes import dispersion, sound_speed
     from openmm_granular.analysis.theory import lattice_frequencies
 
     compression = 0.01
@@ -166,7 +167,7 @@ def test_peak_width_does_not_depend_on_the_spectrum_noise():
 
 
 def test_half_width_exponent_says_which_reference_it_favours():
-    from openmm_granular.analysis.spectra import Dispersion, half_width_exponent
+    from openmm_granular.analysis.modes import Dispersion, half_width_exponent
 
     k = np.linspace(0.1, 1.0, 10)
     rng = np.random.default_rng(2)
@@ -183,7 +184,7 @@ def test_half_width_exponent_says_which_reference_it_favours():
 
 
 def test_half_width_exponent_carries_the_fit_range_systematic():
-    from openmm_granular.analysis.spectra import Dispersion, half_width_exponent
+    from openmm_granular.analysis.modes import Dispersion, half_width_exponent
 
     k = np.linspace(0.1, 1.2, 12)  # Γ ∝ k^1.8 below k = 0.6, k^1.4 above (continuous)
     gamma = np.where(k < 0.6, k**1.8, 0.6**0.4 * k**1.4)

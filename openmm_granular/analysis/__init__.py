@@ -3,9 +3,9 @@
 Rooms: ``fronts`` (the leading pulse and its arrival times in bin profiles), ``fits``
 (exponential and power-law fits with errors, the choice of regimes), ``attenuation``
 (the decay of the solitary wave in one run), ``ensemble`` (means and errors over seeds),
-``spectra`` (current correlations, P(k, ω), dispersion and half-widths), ``fluid`` (the
-fluctuating state: pressure, temperature, sound), ``shear`` (the shear modulus from a
-strain record), ``theory`` (Nesterenko's wave, the quasi-particle collision model, shock
+``spectra`` (current correlations, P(k, ω)), ``modes`` (their peaks: dispersion, sound
+speed, half-widths), ``fluid`` (the fluctuating state: pressure, temperature, sound),
+``shear`` (the shear modulus from a strain record), ``theory`` (Nesterenko's wave, the quasi-particle collision model, shock
 and energy scalings), ``render`` (pictures of grains from run files and trajectories) and
 ``plotting`` (the matplotlib set-up every figure shares).
 

@@ -66,6 +66,16 @@ class Profile:
     span : float
         Grains travelled at the packing's last grain (NaN if unknown: then the end is
         the last bin with an amplitude).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.attenuation import profile
+    >>> x, time = np.arange(200.0), np.arange(0.0, 150.0, 0.25)
+    >>> vx = 0.01 * np.exp(-0.02 * x) * np.exp(-(x - time[:, None]) ** 2 / 4.5)
+    >>> p = profile(x, time, vx)
+    >>> p.skip, float(p.distance[p.usable].min()), float(p.distance[p.usable].max())
+    ((10.0, 20.0), 10.0, 131.0)
     """
 
     distance: np.ndarray
@@ -128,6 +138,24 @@ def profile(x, time, vx, *, kinetic=None, potential=None, spacing=1.0, front_lev
     Returns
     -------
     Profile
+
+    Examples
+    --------
+    A Gaussian pulse moving at 1 σ/τ along 200 bins 1 σ wide, its amplitude decaying as
+    0.01 e^{-0.02 n}:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.attenuation import profile
+    >>> x, time = np.arange(200.0), np.arange(0.0, 150.0, 0.25)
+    >>> vx = 0.01 * np.exp(-0.02 * x) * np.exp(-(x - time[:, None]) ** 2 / 4.5)
+    >>> p = profile(x, time, vx)
+    >>> u = p.usable
+    >>> bool(np.allclose(p.amplitude[u], 0.01 * np.exp(-0.02 * p.distance[u])))
+    True
+    >>> bool(np.allclose(p.arrival[u], p.distance[u], atol=1e-3))  # t = x / (1 σ/τ)
+    True
+    >>> bool(np.allclose(p.pulse_distance[100:], time[100:], atol=0.5))
+    True
     """
     x = np.asarray(x, float)
     if not (np.isfinite(spacing) and spacing > 0):
@@ -160,6 +188,21 @@ def profile_of_run(run, *, spacing=1.0, **options):
         Grain spacing along x, in σ (see :func:`profile`).
     **options
         Passed to :func:`profile`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> from openmm_granular.analysis.attenuation import profile_of_run
+    >>> run = g.run_impulse(g.hexagonal(30, 4), 0.01, steps=400, interval=20,
+    ...                     platform="Reference")
+    >>> p = profile_of_run(run, spacing=np.sqrt(3) / 2)
+    >>> p.distance.size == run.bins.count, p.time.size == run.streams["bins"]["time"].size
+    (True, True)
+    >>> round(float(p.span), 4)  # the last of 30 layers
+    29.0
+    >>> bool(p.front_distance[-1] > p.front_distance[0])  # the front has moved on
+    True
     """
     if isinstance(run, dict):
         b, p, packing = run["bins"], run["parameters"], run["packing"]
@@ -194,6 +237,17 @@ class Attenuation:
         delayed origin but is ill-conditioned over short ranges (None if it fails).
     automatic : bool
         True if the ranges were chosen by :func:`~openmm_granular.analysis.fits.fit_regimes`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.attenuation import analyse
+    >>> n = np.arange(10.0, 200.0)
+    >>> result = analyse(n, np.exp(-0.02 * n))
+    >>> result.automatic, result.regimes.model, round(result.exponential.value, 6)
+    (True, 'exponential', 0.02)
+    >>> result.power is None, result.as_dict()["model"]
+    (True, 'exponential')
     """
 
     regimes: Regimes
@@ -236,6 +290,25 @@ def analyse(distance, amplitude, arrival=None, *, exponential_range=None, power_
     Returns
     -------
     Attenuation
+
+    Examples
+    --------
+    A power-law decay n^{-1/2} with shock-like arrival times t_f = 0.5 n^{1.1}:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.attenuation import analyse
+    >>> n = np.arange(10.0, 200.0)
+    >>> result = analyse(n, n**-0.5, 0.5 * n**1.1)
+    >>> result.regimes.model, round(result.power.value, 6), round(result.shock_time.value, 6)
+    ('power', 0.5, 1.1)
+    >>> round(result.shock_time_free_origin.value, 4)
+    1.1
+
+    A given range fits that law only:
+
+    >>> result = analyse(n, np.exp(-0.02 * n), exponential_range=(20, 100))
+    >>> result.automatic, result.exponential.x_range, round(result.exponential.value, 6)
+    (False, (20.0, 100.0), 0.02)
     """
     automatic = exponential_range is None and power_range is None
     if automatic:

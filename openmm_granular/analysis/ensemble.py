@@ -30,6 +30,13 @@ class Mean:
         Standard error of the mean, s/√n_i (NaN where fewer than two realisations).
     count : ndarray of int
         n_i, the realisations contributing at each point.
+
+    Examples
+    --------
+    >>> from openmm_granular.analysis.ensemble import ensemble_mean
+    >>> m = ensemble_mean([[1.0, 2.0], [3.0, 4.0]])
+    >>> m.mean.tolist(), m.error.tolist(), m.count.tolist()
+    ([2.0, 3.0], [1.0, 1.0], [2, 2])
     """
 
     mean: np.ndarray
@@ -50,6 +57,12 @@ def on_grid(x, y, grid):
     Returns
     -------
     ndarray, shape (m,)
+
+    Examples
+    --------
+    >>> from openmm_granular.analysis.ensemble import on_grid
+    >>> on_grid([2.0, 0.0, 1.0], [20.0, 0.0, 10.0], [0.5, 1.5, 3.0]).tolist()
+    [5.0, 15.0, nan]
     """
     x = np.asarray(x, float)
     y = np.asarray(y, float)
@@ -77,6 +90,18 @@ def ensemble_mean(curves) -> Mean:
     Returns
     -------
     Mean
+
+    Examples
+    --------
+    Two realisations, the second one reaching further:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.ensemble import ensemble_mean
+    >>> m = ensemble_mean([[1.0, 2.0, np.nan], [3.0, 4.0, 5.0]])
+    >>> m.mean.tolist(), m.count.tolist()
+    ([2.0, 3.0, 5.0], [2, 2, 1])
+    >>> m.error.tolist()  # s/√2 = √2/√2; undefined from one realisation
+    [1.0, 1.0, nan]
     """
     c = np.asarray(curves, float)
     if c.ndim != 2 or c.shape[0] == 0:
@@ -102,6 +127,13 @@ def mean_and_error(values):
     Returns
     -------
     mean, error : float
+
+    Examples
+    --------
+    >>> from openmm_granular.analysis.ensemble import mean_and_error
+    >>> mean, error = mean_and_error([1.0, 2.0, 3.0, float("nan")])
+    >>> mean, round(error, 4)  # s = 1, s/√3
+    (2.0, 0.5774)
     """
     v = np.asarray(values, float).ravel()
     v = v[np.isfinite(v)]
@@ -112,6 +144,13 @@ def mean_and_error(values):
 
 
 def combined_error(fit_error, seed_error):
-    """The uncertainty quoted for an ensemble fit: the larger of the two, ignoring NaN."""
+    """The uncertainty quoted for an ensemble fit: the larger of the two, ignoring NaN.
+
+    Examples
+    --------
+    >>> from openmm_granular.analysis.ensemble import combined_error
+    >>> combined_error(0.1, 0.3), combined_error(0.1, float("nan"))
+    (0.3, 0.1)
+    """
     errors = [e for e in (fit_error, seed_error) if np.isfinite(e)]
     return float(max(errors)) if errors else float("nan")

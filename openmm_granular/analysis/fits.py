@@ -47,6 +47,17 @@ class Fit:
         y_0 of y = y_0 + A x^{β} (:func:`fit_arrival_times`; 0 otherwise).
     offset_error : float
         Its uncertainty.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.fits import fit_exponential
+    >>> n = np.arange(10.0, 200.0)
+    >>> fit = fit_exponential(n, 3.0 * np.exp(-0.02 * n))
+    >>> fit.kind, round(fit.value, 6), round(fit.prefactor, 6), fit.n_points
+    ('exponential', 0.02, 3.0, 190)
+    >>> round(float(fit(50.0)), 4)  # 3 e^{-1}
+    1.1036
     """
 
     kind: str
@@ -80,6 +91,14 @@ def usable_errors(errors):
 
     A point without an error (NaN, 0) would get an infinite or undefined weight, so the
     fit falls back to equal weights rather than to a subset.
+
+    Examples
+    --------
+    >>> from openmm_granular.analysis.fits import usable_errors
+    >>> usable_errors([0.1, 0.2]).tolist()
+    [0.1, 0.2]
+    >>> usable_errors([0.1, 0.0]) is None, usable_errors([0.1, float("nan")]) is None
+    (True, True)
     """
     e = np.asarray(errors, float)
     return e if e.size and np.all(np.isfinite(e) & (e > 0)) else None
@@ -153,6 +172,15 @@ def fit_exponential(x, y, *, x_range=None) -> Fit:
     -------
     Fit
         ``value`` is the rate per unit x.
+
+    Examples
+    --------
+    >>> from openmm_granular.analysis.fits import fit_exponential
+    >>> n = np.arange(10.0, 200.0)
+    >>> round(fit_exponential(n, np.exp(-0.02 * n)).value, 6)
+    0.02
+    >>> fit_exponential(n, np.exp(-0.02 * n), x_range=(50, 100)).n_points
+    51
     """
     u, w, rng = _select(x, y, x_range, positive_x=False)
     slope, intercept, err, rss = _line(u, np.log(w))
@@ -183,6 +211,16 @@ def fit_power_law(x, y, *, x_range=None, growth=False, y_error=None) -> Fit:
     -------
     Fit
         ``value`` is the exponent r (positive for a decay), or β with ``growth=True``.
+
+    Examples
+    --------
+    >>> from openmm_granular.analysis.fits import fit_power_law
+    >>> n = np.arange(10.0, 200.0)
+    >>> round(fit_power_law(n, n**-0.5).value, 6)
+    0.5
+    >>> growth = fit_power_law(n, 0.5 * n**1.1, growth=True)
+    >>> growth.kind, round(growth.value, 6), round(growth.prefactor, 6)
+    ('growth', 1.1, 0.5)
     """
     if y_error is None:
         u, w, rng = _select(x, y, x_range, positive_x=True)
@@ -217,6 +255,20 @@ def fit_arrival_times(x, t, *, x_range=None) -> Fit:
     -------
     Fit
         ``kind="growth"``, ``value`` β with its error, ``offset`` t_0 (τ).
+
+    Examples
+    --------
+    A delayed origin (t_0 = 20 τ) biases the log-log exponent; the free-origin fit
+    recovers both:
+
+    >>> from openmm_granular.analysis.fits import fit_arrival_times, fit_power_law
+    >>> n = np.arange(10.0, 200.0)
+    >>> t = 20.0 + 0.5 * n**1.1
+    >>> fit = fit_arrival_times(n, t)
+    >>> round(fit.value, 4), round(fit.offset, 4), round(fit.prefactor, 4)
+    (1.1, 20.0, 0.5)
+    >>> round(fit_power_law(n, t, growth=True).value, 2)
+    0.74
     """
     from scipy.optimize import curve_fit
 
@@ -263,6 +315,16 @@ class Regimes:
         The first x of the power-law regime when ``model == "both"``.
     bic : dict
         The Bayesian information criterion of each candidate model.
+
+    Examples
+    --------
+    >>> from openmm_granular.analysis.fits import fit_regimes
+    >>> n = np.arange(10.0, 200.0)
+    >>> regimes = fit_regimes(n, n**-0.5)
+    >>> regimes.model, regimes.exponential, regimes.crossover, round(regimes.power.value, 6)
+    ('power', None, None, 0.5)
+    >>> sorted(regimes.bic)
+    ['both', 'exponential', 'power']
     """
 
     model: str
@@ -290,6 +352,17 @@ def effective_samples(residuals):
     The AR(1) estimate; ρ ≤ 0 gives n.  Neighbouring bins of a simulated profile are
     correlated (the pulse spans several grains), so a criterion counting every bin as
     independent would read noise as structure.
+
+    Examples
+    --------
+    White noise is (nearly) all independent samples; a smooth curve is worth a handful:
+
+    >>> from openmm_granular.analysis.fits import effective_samples
+    >>> noise = np.random.default_rng(0).normal(size=1000)
+    >>> abs(effective_samples(noise) / 1000 - 1) < 0.05
+    True
+    >>> round(effective_samples(np.sin(np.linspace(0.0, 3.0, 1000))), 4)
+    5.0251
     """
     r = np.asarray(residuals, float)
     r = r - r.mean()
@@ -362,6 +435,21 @@ def fit_regimes(x, y, *, x_range=None, min_points=5, min_ratio=1.5,
     Returns
     -------
     Regimes
+
+    Examples
+    --------
+    An exponential e^{-0.05 n} up to n = 51, continued by a power law n^{-1.5}:
+
+    >>> from openmm_granular.analysis.fits import fit_regimes
+    >>> n = np.arange(5.0, 400.0, 2.0)
+    >>> y = np.exp(-0.05 * np.minimum(n, 51.0) - 1.5 * np.maximum(0.0, np.log(n / 51.0)))
+    >>> regimes = fit_regimes(n, y)
+    >>> regimes.model, regimes.crossover
+    ('both', 51.0)
+    >>> round(regimes.exponential.value, 4), round(regimes.power.value, 4)
+    (0.05, 1.5)
+    >>> fit_regimes(n, np.exp(-0.02 * n)).model
+    'exponential'
     """
     if int(min_points) != min_points or min_points < 3:
         raise ValueError(f"min_points={min_points!r} must be an integer >= 3")

@@ -31,6 +31,20 @@ def pulse_contrast(vx):
     ----------
     vx : array_like, shape (n_t, n_bins)
         Bin-averaged v_x in the centre-of-mass frame, σ/τ (NaN bins ignored).
+
+    Examples
+    --------
+    One moving bin among 100 at rest gives √100; Gaussian noise gives a few:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.fluid import pulse_contrast
+    >>> pulse = np.zeros((1, 100))
+    >>> pulse[0, 40] = 0.01
+    >>> round(float(pulse_contrast(pulse)[0]), 4)
+    10.0
+    >>> noise = np.random.default_rng(0).normal(size=(3, 100))
+    >>> bool(np.all((pulse_contrast(noise) > 2) & (pulse_contrast(noise) < 4)))
+    True
     """
     v = np.asarray(vx, float)
     rms = np.sqrt(np.nanmean(v**2, axis=1))
@@ -67,6 +81,26 @@ def disintegration_time(time, vx, *, factor=1.5, window=10):
     ------
     ValueError
         If the pulse is still distinguishable at the last report: run longer.
+
+    Examples
+    --------
+    A Gaussian pulse over noise of 10^-4 σ/τ for the first 5 τ, then the noise alone:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.fluid import disintegration_time
+    >>> rng = np.random.default_rng(0)
+    >>> time, x = 0.1 * np.arange(100), np.arange(200.0)
+    >>> vx = 1e-4 * rng.normal(size=(100, 200))
+    >>> vx[:50] += 0.01 * np.exp(-(x - 20.0 - 2.0 * time[:50, None]) ** 2 / 8.0)
+    >>> round(disintegration_time(time, vx, window=1), 4)
+    5.0
+    >>> abs(disintegration_time(time, vx) - 5.0) <= 0.2  # running median of 10 reports
+    True
+    >>> try:
+    ...     disintegration_time(time[:50], vx[:50])
+    ... except ValueError as error:
+    ...     print(str(error).endswith("run longer"))
+    True
     """
     if not (np.isfinite(factor) and factor > 1):
         raise ValueError(f"factor={factor!r} must be > 1")
@@ -104,6 +138,17 @@ def block_average(series, *, blocks=10):
     Returns
     -------
     mean, error : ndarray or float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.fluid import block_average
+    >>> mean, error = block_average(np.full(100, 2.5))
+    >>> round(float(mean), 4), round(float(error), 4)
+    (2.5, 0.0)
+    >>> mean, error = block_average(np.random.default_rng(0).normal(size=10000), blocks=100)
+    >>> abs(float(error) / 0.01 - 1) < 0.2  # white noise: 1/√10000
+    True
     """
     x = np.asarray(series, float)
     if int(blocks) != blocks or blocks < 2:
@@ -146,9 +191,23 @@ def analyse(run, *, t_start=None, segment=None, k_max=None, blocks=10):
         ``longitudinal`` and ``transverse``: the :class:`~openmm_granular.analysis.spectra.
         Dispersion`, the sound speed (c, error) or the reason there is none, and the
         half-width exponent fit or the reason there is none.
+
+    Examples
+    --------
+    A run without the ``currents`` stream (no ``n_max``) is refused, saying why:
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.analysis.fluid import analyse
+    >>> run = g.run_impulse(g.hexagonal(30, 4), 0.01, steps=400, interval=20,
+    ...                     platform="Reference")
+    >>> try:
+    ...     analyse(run)
+    ... except ValueError as error:
+    ...     print(error)
+    the run has no 'currents' stream; run it with n_max=... (currents) in a periodic box
     """
-    from .spectra import (dispersion, half_width_exponent, longitudinal, sound_speed,
-                          transverse)
+    from .modes import dispersion, half_width_exponent, sound_speed
+    from .spectra import longitudinal, transverse
 
     streams = run if isinstance(run, dict) else run.streams
     for name in ("bins", "thermo", "currents"):

@@ -32,6 +32,18 @@ class PulseTrack:
     energy : ndarray, shape (n_t,)
         Kinetic plus potential energy of the bins within ``window`` of the peak, in K
         (NaN when the energies are not given).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.fronts import track_pulse
+    >>> x, t = np.arange(100.0), np.arange(20.0)
+    >>> vx = 0.01 * np.exp(-(x - 10.3 - 2.0 * t[:, None]) ** 2 / 8.0)
+    >>> track = track_pulse(x, t, vx)
+    >>> track.position.shape, round(float(track.amplitude[5]), 6)
+    ((20,), 0.01)
+    >>> bool(np.all(np.isnan(track.energy)))  # no energies given
+    True
     """
 
     time: np.ndarray
@@ -78,6 +90,27 @@ def track_pulse(x, time, vx, *, kinetic=None, potential=None, threshold=0.1, win
     -------
     PulseTrack
         NaN where no pulse is found (e.g. before the impulse has left bin 0).
+
+    Examples
+    --------
+    A Gaussian pulse (amplitude 0.01 σ/τ, standard deviation 2 σ) moving at 2 σ/τ from
+    x = 10.3 σ, between bin centres:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.fronts import track_pulse
+    >>> x, t = np.arange(100.0), np.arange(20.0)
+    >>> vx = 0.01 * np.exp(-(x - 10.3 - 2.0 * t[:, None]) ** 2 / (2 * 2.0**2))
+    >>> track = track_pulse(x, t, vx)
+    >>> bool(np.allclose(track.position, 10.3 + 2.0 * t))
+    True
+    >>> bool(np.allclose(track.amplitude, 0.01))
+    True
+    >>> round(float(track.width[0]), 2)  # FWHM 2√(2 ln 2) × 2 σ = 4.71 σ, between bins
+    4.73
+    >>> e = 0.5 * vx**2  # energies per bin: the window sums them around the peak
+    >>> track = track_pulse(x, t, vx, kinetic=e, potential=e, window=20.0)
+    >>> bool(np.allclose(track.energy, np.sum(vx[0] ** 2)))
+    True
     """
     x = np.asarray(x, float)
     vx = np.asarray(vx, float)
@@ -141,6 +174,21 @@ def track_front(x, vx, *, level):
         (NaN when nothing exceeds it).
     jump : ndarray, shape (n_t,)
         The velocity jump at the front: the largest v_x within 5 bins behind x_f, σ/τ.
+
+    Examples
+    --------
+    A front of 0.01 σ/τ that falls to zero over 4 σ, its foot at 20.3 + 3t σ:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.fronts import track_front
+    >>> x, t = np.arange(100.0), np.arange(20.0)
+    >>> foot = 20.3 + 3.0 * t
+    >>> vx = 0.01 * np.clip((foot[:, None] - x) / 4.0, 0.0, 1.0)
+    >>> position, jump = track_front(x, vx, level=0.005)
+    >>> bool(np.allclose(position, foot - 2.0)), bool(np.allclose(jump, 0.01))
+    (True, True)
+    >>> bool(np.isnan(track_front(x, vx, level=0.02)[0]).all())  # nothing exceeds it
+    True
     """
     x = np.asarray(x, float)
     vx = np.asarray(vx, float)
@@ -182,6 +230,23 @@ def arrivals(time, vx):
     -------
     t_peak, v_peak : ndarray, shape (n_bins,)
         In τ and σ/τ; NaN for empty bins and for maxima at the first or last report.
+
+    Examples
+    --------
+    A Gaussian pulse at 0.9 σ/τ whose amplitude decays as 0.01 e^{-0.02 x}, reported
+    every 0.1 τ:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.fronts import arrivals
+    >>> time, x = np.arange(0.0, 60.0, 0.1), np.arange(50.0)
+    >>> vx = 0.01 * np.exp(-0.02 * x) * np.exp(-(x - 0.9 * time[:, None]) ** 2 / 4.5)
+    >>> t_peak, v_peak = arrivals(time, vx)
+    >>> bool(np.isnan(t_peak[0]))  # bin 0 peaks at the first report
+    True
+    >>> bool(np.allclose(t_peak[1:], x[1:] / 0.9, atol=1e-4))
+    True
+    >>> bool(np.allclose(v_peak[1:], 0.01 * np.exp(-0.02 * x[1:]), rtol=1e-5))
+    True
     """
     time = np.asarray(time, float)
     vx = np.asarray(vx, float)

@@ -9,7 +9,15 @@ __all__ = ["pyplot", "save"]
 
 
 def pyplot():
-    """matplotlib.pyplot on the Agg backend (no display needed)."""
+    """matplotlib.pyplot on the Agg backend (no display needed).
+
+    Examples
+    --------
+    >>> from openmm_granular.analysis.plotting import pyplot
+    >>> plt = pyplot()
+    >>> plt.get_backend().lower()
+    'agg'
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -19,7 +27,19 @@ def pyplot():
 
 
 def save(fig, path):
-    """Save at 120 dpi and close (tight layout unless the figure has a layout engine)."""
+    """Save at 120 dpi and close (tight layout unless the figure has a layout engine).
+
+    Examples
+    --------
+    >>> from openmm_granular.analysis.plotting import pyplot, save
+    >>> plt = pyplot()
+    >>> fig, ax = plt.subplots(figsize=(2, 1))
+    >>> _ = ax.plot([0, 1], [1, 0])
+    >>> path = getfixture("tmp_path") / "line.png"
+    >>> save(fig, path)
+    >>> path.stat().st_size > 0, plt.fignum_exists(fig.number)  # written, and closed
+    (True, False)
+    """
     if fig.get_layout_engine() is None:
         fig.tight_layout()
     fig.savefig(path, dpi=120)

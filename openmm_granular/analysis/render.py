@@ -29,6 +29,20 @@ def load_frames(path):
     path : str or Path
         A run file made with a trajectory (``run_impulse(..., trajectory=PATH)``); a
         relative trajectory path is looked up beside it too.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> tmp = getfixture("tmp_path")
+    >>> run = g.run_impulse(g.hexagonal(30, 4), 0.01, steps=400, interval=20,
+    ...                     platform="Reference", output=tmp / "run.h5",
+    ...                     trajectory=tmp / "t.h5", trajectory_interval=200)
+    >>> from openmm_granular.analysis.render import load_frames
+    >>> run, times, positions, speeds = load_frames(tmp / "run.h5")
+    >>> positions.shape, speeds.shape  # a frame every 200 of the 400 steps, 120 grains
+    ((2, 120, 2), (2, 120))
+    >>> round(float(times[1] / times[0]), 4), run["packing"].radii.size
+    (2.0, 120)
     """
     from mdtraj.formats import HDF5TrajectoryFile
 
@@ -50,7 +64,16 @@ def load_frames(path):
 
 
 def moments(times, fractions=(0.15, 0.5, 1.0)):
-    """Frame indices nearest to the given fractions of the recorded time span."""
+    """Frame indices nearest to the given fractions of the recorded time span.
+
+    Examples
+    --------
+    >>> from openmm_granular.analysis.render import moments
+    >>> moments([0.0, 1.0, 2.0, 3.0, 4.0])
+    [1, 2, 4]
+    >>> moments([0.0, 1.0, 2.0, 3.0, 4.0], fractions=(0.0, 0.75))
+    [0, 3]
+    """
     t = np.asarray(times, float)
     if t.size == 0:
         raise ValueError("the trajectory has no frames")
@@ -101,6 +124,18 @@ def snapshots(run, path, *, fractions=(0.15, 0.5, 1.0), floor=1e-3, title=None):
     -------
     list of float
         The times drawn, τ.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> tmp = getfixture("tmp_path")
+    >>> run = g.run_impulse(g.hexagonal(30, 4), 0.01, steps=400, interval=20,
+    ...                     platform="Reference", output=tmp / "run.h5",
+    ...                     trajectory=tmp / "t.h5", trajectory_interval=200)
+    >>> from openmm_granular.analysis.render import snapshots
+    >>> drawn = snapshots(tmp / "run.h5", tmp / "snapshots.png", fractions=(0.0, 1.0))
+    >>> len(drawn), (tmp / "snapshots.png").stat().st_size > 0
+    (2, True)
     """
     run, times, positions, speed = load_frames(run)
     scale = float(run["parameters"]["impact_speed"])
@@ -131,6 +166,18 @@ def animate(run, path, *, fps=15, floor=1e-3):
     Returns
     -------
     Path
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> tmp = getfixture("tmp_path")
+    >>> run = g.run_impulse(g.hexagonal(30, 4), 0.01, steps=400, interval=20,
+    ...                     platform="Reference", output=tmp / "run.h5",
+    ...                     trajectory=tmp / "t.h5", trajectory_interval=200)
+    >>> from openmm_granular.analysis.render import animate
+    >>> movie = animate(tmp / "run.h5", tmp / "run.gif", fps=5)
+    >>> movie.name, movie.stat().st_size > 0
+    ('run.gif', True)
     """
     from matplotlib import animation
 

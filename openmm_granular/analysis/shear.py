@@ -47,6 +47,23 @@ class StepStrain:
         K/σ²: the affine response before any non-affine relaxation (the last report
         before is up to ``interval`` steps earlier, so in a hot state it carries that
         much noise); a G far below it, or falling with γ, marks rearrangements.
+
+    Examples
+    --------
+    A record whose σ_xy drops by G γ = 0.02 at t = 1 τ (G = 2, γ = 0.01); see
+    :func:`step_modulus`:
+
+    >>> import numpy as np
+    >>> from openmm_granular.engine.strain import StrainRecord
+    >>> from openmm_granular.analysis.shear import StepStrain, step_modulus
+    >>> time = 0.1 * np.arange(1, 21)
+    >>> strain = np.where(time > 1.0, 0.01, 0.0)
+    >>> record = StrainRecord("step", time, 1.0 - 2.0 * strain, strain, gamma=0.01,
+    ...                       interval=10, dt=0.01, settle=0, half_period=100,
+    ...                       affine_stress=0.98)
+    >>> result = step_modulus(record)
+    >>> isinstance(result, StepStrain), round(result.strain_time, 4)
+    (True, 1.0)
     """
 
     time: np.ndarray
@@ -71,6 +88,22 @@ def step_modulus(record, *, blocks=5):
     Returns
     -------
     StepStrain
+
+    Examples
+    --------
+    σ_xy = 1 before the step and 1 - G γ after it, with G = 2 and γ = 0.01:
+
+    >>> import numpy as np
+    >>> from openmm_granular.engine.strain import StrainRecord
+    >>> from openmm_granular.analysis.shear import step_modulus
+    >>> time = 0.1 * np.arange(1, 21)
+    >>> strain = np.where(time > 1.0, 0.01, 0.0)
+    >>> record = StrainRecord("step", time, 1.0 - 2.0 * strain, strain, gamma=0.01,
+    ...                       interval=10, dt=0.01, settle=0, half_period=100,
+    ...                       affine_stress=0.98)
+    >>> result = step_modulus(record)
+    >>> round(result.modulus, 4), round(result.error, 4), round(result.affine, 4)
+    (2.0, 0.0, 2.0)
     """
     if record.kind != "step":
         raise ValueError(f"record.kind={record.kind!r}: step_modulus needs a step strain")
@@ -111,6 +144,25 @@ class SquareStrain:
     affine : float
         G(t) at the first report after a switch (K/σ²).
     switches : int
+
+    Examples
+    --------
+    A solid of G = 2 switched 0, γ, 0, … (see :func:`square_modulus`): its G(t) settles at
+    G at once:
+
+    >>> import numpy as np
+    >>> from openmm_granular.engine.strain import StrainRecord
+    >>> from openmm_granular.analysis.shear import square_modulus
+    >>> time = 0.1 * np.arange(1, 46)
+    >>> strain = 0.01 * (np.arange(45) // 5 % 2)
+    >>> record = StrainRecord("square", time, 1.0 - 2.0 * strain, strain, gamma=0.01,
+    ...                       interval=10, dt=0.01, settle=0, half_period=50,
+    ...                       affine_stress=0.98)
+    >>> result = square_modulus(record)
+    >>> result.relaxation.round(4).tolist(), round(result.affine, 4)
+    ([2.0, 2.0, 2.0, 2.0, 2.0], 2.0)
+    >>> result.relaxation_time.round(4).tolist()
+    [0.1, 0.2, 0.3, 0.4, 0.5]
     """
 
     time: np.ndarray
@@ -151,6 +203,25 @@ def square_modulus(record):
     Returns
     -------
     SquareStrain
+
+    Examples
+    --------
+    Nine half-periods of 5 reports, strained (γ = 0.01) in every other one; σ_xy jumps by
+    -G γ with G = 2 on a slow drift of 0.01 K/σ² per τ, which the fit removes:
+
+    >>> import numpy as np
+    >>> from openmm_granular.engine.strain import StrainRecord
+    >>> from openmm_granular.analysis.shear import square_modulus
+    >>> time = 0.1 * np.arange(1, 46)
+    >>> strain = 0.01 * (np.arange(45) // 5 % 2)
+    >>> stress = 1.0 + 0.01 * time - 2.0 * strain
+    >>> record = StrainRecord("square", time, stress, strain, gamma=0.01, interval=10,
+    ...                       dt=0.01, settle=0, half_period=50, affine_stress=0.98)
+    >>> result = square_modulus(record)
+    >>> round(result.modulus, 4), round(result.half_period, 4), result.switches
+    (2.0, 0.5, 8)
+    >>> result.error < 1e-6
+    True
     """
     if record.kind != "square":
         raise ValueError(f"record.kind={record.kind!r}: square_modulus needs a square wave")

@@ -10,10 +10,9 @@ transverse direction, so no factor 1/2 from averaging two of them as 3D codes do
 - :func:`power_spectrum`: P(k, ω) by Welch's method (scipy.signal.welch): Hann-windowed
   segments overlapping by half, two-sided (j is complex), density scaling, so that
   ∫ P dω / 2π = ⟨|j|²⟩; frequency resolution Δω = 2π/(segment · Δt), stated in the result.
-- :func:`fit_peak`: a Lorentzian A/(1 + ((ω - ω_0)/Γ)²) + B around the peak, ω_0 and the
-  half-width at half maximum Γ (the inverse lifetime) with uncertainties (scipy curve_fit,
-  least squares in log P, where the estimate's noise is the same at the peak and in the
-  wings).
+
+The peaks of these spectra, the dispersion, the sound speed and the half-width exponent
+are in :mod:`.modes`.
 
 Reduced units: k in 1/σ, t in τ, ω in 1/τ, j in σ/τ.
 """
@@ -24,9 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["select_k", "longitudinal", "transverse", "autocorrelation", "Spectrum", "power_spectrum",
-           "Peak", "fit_peak", "Dispersion", "dispersion", "sound_speed",
-           "half_width_exponent", "HALF_WIDTH_EXPONENTS"]
+__all__ = ["select_k", "longitudinal", "transverse", "autocorrelation", "Spectrum",
+           "power_spectrum"]
 
 
 def select_k(k, j, wanted, *, rtol=1e-9):
@@ -44,6 +42,20 @@ def select_k(k, j, wanted, *, rtol=1e-9):
     Returns
     -------
     k, j : the selected wavenumbers and currents.
+
+    Examples
+    --------
+    A stream of k = 2πn/L_x, n = 1 … 4, L_x = 10 σ, over 3 reports:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.spectra import select_k
+    >>> k = 2 * np.pi * np.arange(1, 5) / 10.0
+    >>> j = np.arange(3 * 4 * 2, dtype=float).reshape(3, 4, 2)
+    >>> k_kept, j_kept = select_k(k, j, [k[2]])
+    >>> round(float(k_kept[0]), 4), j_kept.shape
+    (1.885, (3, 1, 2))
+    >>> bool(np.array_equal(j_kept[:, 0], j[:, 2]))
+    True
     """
     k = np.asarray(k, float)
     wanted = np.atleast_1d(np.asarray(wanted, float))
@@ -58,12 +70,32 @@ def select_k(k, j, wanted, *, rtol=1e-9):
 
 
 def longitudinal(j):
-    """j_l(k, t) = j_x: the current along k (k along x), shape (..., n_k)."""
+    """j_l(k, t) = j_x: the current along k (k along x), shape (..., n_k).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.spectra import longitudinal
+    >>> j = np.zeros((3, 4, 2))
+    >>> j[..., 0], j[..., 1] = 1.0, 2.0
+    >>> longitudinal(j).shape, float(longitudinal(j)[0, 0])
+    ((3, 4), 1.0)
+    """
     return np.asarray(j)[..., 0]
 
 
 def transverse(j):
-    """j_t(k, t) = j_y: the one transverse current in 2D (no average over two directions)."""
+    """j_t(k, t) = j_y: the one transverse current in 2D (no average over two directions).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.spectra import transverse
+    >>> j = np.zeros((3, 4, 2))
+    >>> j[..., 0], j[..., 1] = 1.0, 2.0
+    >>> transverse(j).shape, float(transverse(j)[0, 0])
+    ((3, 4), 2.0)
+    """
     return np.asarray(j)[..., 1]
 
 
@@ -81,6 +113,19 @@ def autocorrelation(series, max_lag=None):
     -------
     ndarray, shape (max_lag + 1, ...)
         The unbiased estimate: the sum over the n_t - t origins divided by n_t - t.
+
+    Examples
+    --------
+    A plane wave x(t) = exp(iωt) has ⟨x*(t_0) x(t_0 + t)⟩ = exp(iωt) exactly, and a
+    constant real series a correlation of 1 at every lag:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.spectra import autocorrelation
+    >>> c = autocorrelation(np.exp(0.5j * np.arange(100)), max_lag=3)
+    >>> c.shape, bool(np.allclose(c, np.exp(0.5j * np.arange(4))))
+    ((4,), True)
+    >>> autocorrelation(np.ones(10)).round(4).tolist()
+    [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     """
     x = np.asarray(series)
     n = x.shape[0]
@@ -112,6 +157,23 @@ class Spectrum:
     segments : int
         Number of (half-overlapping) segments averaged.
     window : str
+
+    Examples
+    --------
+    The spectrum of a plane wave at ω = 2/τ (from :func:`power_spectrum`), folded onto
+    ω ≥ 0: the grid steps by the resolution and the peak is within it of 2:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.spectra import power_spectrum
+    >>> t = 0.05 * np.arange(4096)
+    >>> spectrum = power_spectrum(np.exp(2.0j * t), 0.05, segment=512)
+    >>> spectrum.segments, spectrum.window, round(spectrum.resolution, 4)
+    (15, 'hann', 0.2454)
+    >>> omega, power = spectrum.folded()
+    >>> omega.shape, round(float(omega[1]), 4)
+    ((256,), 0.2454)
+    >>> abs(float(omega[np.argmax(power)]) - 2.0) < spectrum.resolution
+    True
     """
 
     omega: np.ndarray
@@ -147,6 +209,22 @@ def power_spectrum(series, dt, *, segment=None, window="hann"):
     Returns
     -------
     Spectrum
+
+    Examples
+    --------
+    A plane wave exp(iω_0 t) at ω_0 = 2/τ peaks at ω_0 (to the resolution), not at -ω_0,
+    and ∫ P dω/2π gives back ⟨|x|²⟩ = 1:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.spectra import power_spectrum
+    >>> dt = 0.05
+    >>> t = dt * np.arange(4096)
+    >>> spectrum = power_spectrum(np.exp(2.0j * t), dt, segment=512)
+    >>> peak = float(spectrum.omega[np.argmax(spectrum.power)])
+    >>> abs(peak - 2.0) < spectrum.resolution
+    True
+    >>> round(float(np.sum(spectrum.power) * spectrum.resolution / (2 * np.pi)), 4)
+    1.0
     """
     from scipy.signal import welch
 
@@ -167,315 +245,3 @@ def power_spectrum(series, dt, *, segment=None, window="hann"):
     segments = 1 + (n - segment) // (segment - segment // 2)
     return Spectrum(2 * np.pi * freq[order], p[order], 2 * np.pi / (segment * dt), segments,
                     window)
-
-
-@dataclass(frozen=True)
-class Peak:
-    """A Lorentzian peak A/(1 + ((ω - ω_0)/Γ)²) + B.
-
-    Attributes
-    ----------
-    omega : float
-        ω_0, in 1/τ.
-    omega_error : float
-    half_width : float
-        Γ, the half-width at half maximum (inverse lifetime), in 1/τ.
-    half_width_error : float
-    height : float
-        A.
-    background : float
-        B.
-    resolved : bool
-        Whether Γ exceeds the spectrum's resolution (otherwise Γ is an upper bound).
-    """
-
-    omega: float
-    omega_error: float
-    half_width: float
-    half_width_error: float
-    height: float
-    background: float
-    resolved: bool
-
-
-def _lorentzian(w, a, w0, gamma, b):
-    return a / (1.0 + ((w - w0) / gamma) ** 2) + b
-
-
-def fit_peak(omega, power, *, window=None, resolution=None):
-    """Fit a Lorentzian to the highest peak of P(ω) (at ω > 0 unless told otherwise).
-
-    Parameters
-    ----------
-    omega : array_like, shape (n,)
-        Frequencies, in 1/τ (e.g. :meth:`Spectrum.folded`).
-    power : array_like, shape (n,)
-    window : tuple of float, optional
-        (ω_min, ω_max) to search and fit in.  Default: around the highest point at ω > 0
-        (a peak at ω = 0 is a diffusive, non-propagating mode, which this function does
-        not fit), first ±6 of the half-widths found by walking down to half maximum, then
-        ω_0 ± 6 Γ of the fit itself (at least ±5 bins), refitted until Γ changes by less
-        than 1 % (at most 5 times).  The walk alone depends on the spectrum's noise (a
-        Welch estimate with fewer segments stops earlier), and the fitted width on the
-        window, since measured lines are not exactly Lorentzian.
-    resolution : float, optional
-        Δω of the spectrum, to flag unresolved peaks.
-
-    Returns
-    -------
-    Peak
-
-    Raises
-    ------
-    ValueError
-        If the range is empty or the fit does not converge.
-    """
-    peak = _fit_peak(omega, power, window=window, resolution=resolution)
-    if window is not None:
-        return peak
-    w = np.asarray(omega, float)
-    step = float(np.min(np.diff(w)))
-    for _ in range(5):  # the window from the fitted width, not from the noisy walk
-        half = max(6.0 * peak.half_width, 5.0 * step)
-        try:
-            again = _fit_peak(w, power, window=(max(peak.omega - half, np.nextafter(0, 1)),
-                                                peak.omega + half), resolution=resolution)
-        except ValueError:  # too few points left: keep the walk's fit
-            break
-        converged = abs(again.half_width - peak.half_width) < 0.01 * peak.half_width
-        peak = again
-        if converged:
-            break
-    return peak
-
-
-def _fit_peak(omega, power, *, window, resolution):
-    """One Lorentzian fit (:func:`fit_peak` without the window iteration)."""
-    from scipy.optimize import curve_fit
-
-    w = np.asarray(omega, float)
-    p = np.asarray(power, float)
-    lo, hi = (np.nextafter(0, 1), np.inf) if window is None else window
-    keep = (w >= lo) & (w <= hi) & np.isfinite(p)
-    if keep.sum() < 5:
-        raise ValueError(f"window={window!r} holds {int(keep.sum())} frequencies; a peak fit "
-                         f"needs >= 5")
-    w, p = w[keep], p[keep]
-    if window is None:  # narrow to the highest peak: the far wings would dominate log P
-        top = int(np.argmax(p))
-        lo_i = hi_i = top
-        while lo_i > 0 and p[lo_i] > p[top] / 2:
-            lo_i -= 1
-        while hi_i < p.size - 1 and p[hi_i] > p[top] / 2:
-            hi_i += 1
-        reach = max(6 * (hi_i - lo_i) // 2, 5)
-        near = slice(max(0, top - reach), min(p.size, top + reach + 1))
-        w, p = w[near], p[near]
-        if w.size < 5:
-            raise ValueError("the highest peak sits at the edge of the spectrum; give window")
-    k = int(np.argmax(p))
-    half = p[k] / 2
-    above = np.flatnonzero(p > half)
-    guess_gamma = max(0.5 * (w[above].max() - w[above].min()), np.min(np.diff(w)))
-    p0 = (p[k] - np.min(p), w[k], guess_gamma, max(np.min(p), 1e-12 * p[k]))
-    if np.any(p <= 0):
-        raise ValueError("power must be > 0 in the fit window (the fit is made in log P)")
-
-    def log_model(v, a, w0, gamma, b):
-        return np.log(_lorentzian(v, a, w0, gamma, b))
-
-    try:
-        # in log P: a Welch estimate's noise is multiplicative (χ² with 2 × segments
-        # degrees of freedom), so equal weights in log P weigh the peak and the wings alike
-        coef, cov = curve_fit(log_model, w, np.log(p), p0=p0, maxfev=20000,
-                              bounds=([0, w.min(), 1e-12, 0], [np.inf, w.max(), np.inf,
-                                                               np.inf]))
-    except RuntimeError as exc:
-        raise ValueError(f"Lorentzian fit did not converge in {window!r}: {exc}") from None
-    err = np.sqrt(np.diag(cov))
-    resolved = True if resolution is None else bool(coef[2] > resolution)
-    return Peak(float(coef[1]), float(err[1]), float(abs(coef[2])), float(err[2]),
-                float(coef[0]), float(coef[3]), resolved)
-
-
-@dataclass(frozen=True)
-class Dispersion:
-    """Peak frequency and half-width of P(k, ω) at each k.
-
-    Attributes
-    ----------
-    k : ndarray, shape (n_k,)
-        In 1/σ.
-    omega, omega_error : ndarray, shape (n_k,)
-        Peak frequency ω_0(k) and its uncertainty, in 1/τ (NaN where no peak was fitted).
-    half_width, half_width_error : ndarray, shape (n_k,)
-        Γ(k), in 1/τ.
-    propagating : ndarray of bool, shape (n_k,)
-        A propagating mode: a peak at ω_0 > 2 Δω, narrower than its frequency
-        (ω_0 > 2Γ), standing above the spectrum at ω = 0 (P(0) < P(ω_0)/2: a sound
-        mode's current spectrum vanishes at ω = 0, a diffusive mode's peaks there).
-    resolved : ndarray of bool, shape (n_k,)
-        Γ larger than the resolution Δω (otherwise Γ is an upper bound).
-    resolution : float
-        Δω of the spectra, in 1/τ.
-    """
-
-    k: np.ndarray
-    omega: np.ndarray
-    omega_error: np.ndarray
-    half_width: np.ndarray
-    half_width_error: np.ndarray
-    propagating: np.ndarray
-    resolution: float
-    resolved: np.ndarray | None = None
-
-
-def dispersion(k, series, dt, *, segment=None, window="hann"):
-    """Fit the peak of the folded spectrum (ω ≥ 0, both directions) at every k.
-
-    Parameters
-    ----------
-    k : array_like, shape (n_k,)
-        Wavenumbers, in 1/σ.
-    series : array_like, shape (n_t, n_k)
-        j_l or j_t against time (e.g. :func:`longitudinal` of the ``currents`` stream).
-    dt : float
-        Time between reports, in τ.
-    segment : int, optional
-        Reports per Welch segment (see :func:`power_spectrum`).
-    window : str
-        The Welch window.
-
-    Returns
-    -------
-    Dispersion
-    """
-    k = np.asarray(k, float)
-    x = np.asarray(series)
-    if x.ndim != 2 or x.shape[1] != k.size:
-        raise ValueError(f"series must have shape (n_t, {k.size}) for {k.size} wavenumbers, "
-                         f"got {x.shape}")
-    spectrum = power_spectrum(x, dt, segment=segment, window=window)
-    w, p = spectrum.folded()
-    out = {name: np.full(k.size, np.nan) for name in ("omega", "omega_error", "half_width",
-                                                      "half_width_error")}
-    propagating = np.zeros(k.size, bool)
-    resolved = np.zeros(k.size, bool)
-    for i in range(k.size):
-        try:
-            peak = fit_peak(w, p[:, i], resolution=spectrum.resolution)
-        except ValueError:
-            continue
-        out["omega"][i], out["omega_error"][i] = peak.omega, peak.omega_error
-        out["half_width"][i], out["half_width_error"][i] = peak.half_width, peak.half_width_error
-        at_peak = np.interp(peak.omega, w, p[:, i])
-        propagating[i] = (peak.omega > max(2 * peak.half_width, 2 * spectrum.resolution)
-                          and p[0, i] < 0.5 * at_peak)
-        resolved[i] = peak.resolved
-    return Dispersion(k, out["omega"], out["omega_error"], out["half_width"],
-                      out["half_width_error"], propagating, spectrum.resolution, resolved)
-
-
-def sound_speed(result, *, k_max=None, min_points=2):
-    """Slope c of ω = c k through the origin over the propagating peaks with k ≤ k_max.
-
-    Weighted least squares (weights 1/σ_ω²); the uncertainty is the larger of the
-    weighted one and the scatter-based one (so a poor straight line is not hidden by
-    small per-peak errors).
-
-    Parameters
-    ----------
-    result : Dispersion
-    k_max : float, optional
-        The end of the linear regime, in 1/σ (default: all k).
-    min_points : int
-        Fewest propagating peaks needed.
-
-    Returns
-    -------
-    c, error : float
-        In σ/τ.
-
-    Raises
-    ------
-    ValueError
-        If fewer than ``min_points`` propagating peaks lie below k_max: there is no
-        sound to measure (e.g. the transverse modes of the fluctuating state).
-    """
-    k_max = np.inf if k_max is None else k_max
-    use = result.propagating & (result.k <= k_max) & np.isfinite(result.omega)
-    if use.sum() < min_points:
-        raise ValueError(f"{int(use.sum())} propagating peaks at k <= {k_max:g}/σ; no sound "
-                         f"speed without at least {min_points}")
-    k, w = result.k[use], result.omega[use]
-    sigma = np.where(result.omega_error[use] > 0, result.omega_error[use], np.nan)
-    weights = 1.0 / np.nan_to_num(sigma, nan=np.nanmax(sigma) if np.isfinite(sigma).any()
-                                  else 1.0) ** 2
-    c = float(np.sum(weights * k * w) / np.sum(weights * k * k))
-    weighted = float(1.0 / np.sqrt(np.sum(weights * k * k)))
-    if k.size > 1:
-        s2 = np.sum(weights * (w - c * k) ** 2) / (k.size - 1)
-        scatter = float(np.sqrt(s2 / np.sum(weights * k * k)))
-    else:
-        scatter = 0.0
-    return c, max(weighted, scatter)
-
-
-#: Half-width exponents Γ ∝ k^z to compare with: 1D mode coupling (the paper's 5/3) and
-#: nonlinear fluctuating hydrodynamics, KPZ class (van Beijeren 2012; Spohn 2014: 3/2).
-HALF_WIDTH_EXPONENTS = {"mode coupling 5/3": 5.0 / 3.0, "KPZ 3/2": 1.5}
-
-
-def half_width_exponent(result, *, k_range=None):
-    """Fit Γ(k) ∝ k^z over the propagating peaks and say which reference exponent it favours.
-
-    Parameters
-    ----------
-    result : Dispersion
-    k_range : tuple of float, optional
-        Inclusive (k_min, k_max) in 1/σ; default all propagating peaks.
-
-    Returns
-    -------
-    fit : Fit
-        ``kind="growth"``, ``value`` z with its error.
-    comparison : dict
-        ``"halves"``: z fitted to the lower and to the upper half of the peaks used (NaN
-        with fewer than 6), ``"systematic"``: half their difference, the fit-range
-        systematic (Γ(k) need not be one power law; for one it is of the order of the
-        halves' statistical errors: conservative), ``"error"``: the fit's error and the
-        systematic in quadrature (the fit's alone with fewer than 6 peaks).  For each of
-        :data:`HALF_WIDTH_EXPONENTS`: the distance (z - z_ref)/error in standard
-        deviations (``"sigmas"``); ``"favoured"``: the reference closer to z, ``"by"``:
-        the ratio of the two distances (how many times closer).
-    """
-    from .fits import fit_power_law, usable_errors
-
-    use = result.propagating & np.isfinite(result.half_width) & (result.half_width > 0)
-    if result.resolved is not None:  # an unresolved width is only an upper bound
-        use &= result.resolved
-    if use.sum() < 3:
-        raise ValueError(f"{int(use.sum())} propagating peaks with resolved widths; a "
-                         f"half-width exponent needs >= 3 (no propagating mode: no Γ(k) law)")
-    errors = usable_errors(result.half_width_error[use])
-    k, gamma = result.k[use], result.half_width[use]
-    fit = fit_power_law(k, gamma, x_range=k_range, growth=True, y_error=errors)
-    lo, hi = fit.x_range
-    inside = np.flatnonzero((k >= lo) & (k <= hi))
-    halves = (np.nan, np.nan)
-    if inside.size >= 6:
-        parts = np.array_split(inside, 2)
-        halves = tuple(fit_power_law(k[j], gamma[j], growth=True,
-                                     y_error=None if errors is None else errors[j]).value
-                       for j in parts)
-    systematic = abs(halves[1] - halves[0]) / 2 if np.all(np.isfinite(halves)) else np.nan
-    error = float(np.hypot(fit.error, systematic)) if np.isfinite(systematic) else fit.error
-    distance = {name: (fit.value - z) / error if error > 0 else np.inf
-                for name, z in HALF_WIDTH_EXPONENTS.items()}
-    ordered = sorted(distance, key=lambda name: abs(distance[name]))
-    closer, farther = ordered
-    comparison = dict(sigmas=distance, favoured=closer,
-                      by=abs(distance[farther]) / max(abs(distance[closer]), 1e-300),
-                      halves=[float(h) for h in halves], systematic=float(systematic),
-                      error=error)
-    return fit, comparison

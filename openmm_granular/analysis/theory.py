@@ -18,7 +18,16 @@ __all__ = ["nesterenko_speed", "nesterenko_width", "NESTERENKO_PREFACTOR",
            "PRESSURE_ENERGY_EXPONENT", "SOUND_ENERGY_EXPONENT"]
 
 def nesterenko_width(*, diameter=1.0):
-    """Full support of Nesterenko's solitary wave, π 5a/√10 ≈ 4.97 a, in σ."""
+    """Full support of Nesterenko's solitary wave, π 5a/√10 ≈ 4.97 a, in σ.
+
+    Examples
+    --------
+    >>> from openmm_granular.analysis.theory import nesterenko_width
+    >>> round(float(nesterenko_width()), 4)
+    4.9673
+    >>> round(float(nesterenko_width(diameter=2.0) / nesterenko_width()), 4)
+    2.0
+    """
     return np.pi * 5.0 * diameter / np.sqrt(10.0)
 
 
@@ -37,6 +46,16 @@ def transmitted_energy(ratio):
     -------
     ndarray
         T_E/T_0 = 4A/(1 + A)².
+
+    Examples
+    --------
+    Equal masses transmit everything; A and 1/A transmit the same fraction, 8/9 for A = 2:
+
+    >>> from openmm_granular.analysis.theory import transmitted_energy
+    >>> round(float(transmitted_energy(1.0)), 12)
+    1.0
+    >>> round(float(transmitted_energy(2.0)), 4), round(float(transmitted_energy(0.5)), 4)
+    (0.8889, 0.8889)
     """
     a = _positive_ratio(ratio)
     return 4.0 * a / (1.0 + a) ** 2
@@ -47,6 +66,20 @@ def reflected_energy(ratio):
 
     Equals 1 - :func:`transmitted_energy`; it is the sensitive part of the model (the
     amplitude ratio U_1f/U_0 = (1 - A)/(1 + A)).
+
+    Examples
+    --------
+    Nothing is reflected between equal masses, and the two fractions add up to 1:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.theory import transmitted_energy, reflected_energy
+    >>> round(float(reflected_energy(1.0)), 12)
+    0.0
+    >>> round(float(transmitted_energy(2.0) + reflected_energy(2.0)), 12)
+    1.0
+    >>> ratios = np.array([0.25, 0.5, 2.0, 4.0])
+    >>> bool(np.allclose(transmitted_energy(ratios) + reflected_energy(ratios), 1.0))
+    True
     """
     a = _positive_ratio(ratio)
     return ((1.0 - a) / (1.0 + a)) ** 2
@@ -64,6 +97,16 @@ def collision_model_energy(masses):
     -------
     ndarray, shape (n + 1,) or (n_seeds, n + 1)
         T_n/T_0 after n interfaces (T_0/T_0 = 1 first).
+
+    Examples
+    --------
+    Only the interface between unequal masses (A = 2, 4A/(1 + A)² = 8/9) costs energy:
+
+    >>> from openmm_granular.analysis.theory import collision_model_energy
+    >>> collision_model_energy([1.0, 1.0, 2.0, 2.0]).round(4).tolist()
+    [1.0, 1.0, 0.8889, 0.8889]
+    >>> collision_model_energy([[1.0, 1.0, 2.0], [1.0, 2.0, 2.0]]).round(4).tolist()
+    [[1.0, 1.0, 0.8889], [1.0, 0.8889, 0.8889]]
     """
     m = np.asarray(masses, float)
     ratios = m[..., 1:] / m[..., :-1]
@@ -91,6 +134,16 @@ def collision_model_rate(mass_disorder):
         Rate per grain of the energy, dimensionless.  The amplitude v_m decays at half
         this rate, since a Nesterenko wave's energy is ∝ v_m² (its width does not depend
         on v_m, its strain is ∝ v_m^{4/5} and its potential energy ∝ δ^{5/2} ∝ v_m²).
+
+    Examples
+    --------
+    The rate is ε²/2: 0.005 per grain for ε = 0.1:
+
+    >>> from openmm_granular.analysis.theory import collision_model_rate
+    >>> round(float(collision_model_rate(0.1)), 12), round(0.1 ** 2 / 2, 12)
+    (0.005, 0.005)
+    >>> collision_model_rate([0.0, 0.2]).round(4).tolist()
+    [0.0, 0.02]
     """
     return 2.0 * np.asarray(mass_disorder, float) ** 2 / 4.0
 
@@ -108,6 +161,20 @@ def ratio_variance(masses):
     float
         Var(A) over all neighbouring pairs of all paths; ≈ 2ε² for independent masses of
         relative standard deviation ε (the convention every plot states).
+
+    Examples
+    --------
+    Alternating masses 1, 2 give the ratios 2, 1/2, 2, of variance 1/2; independent
+    masses of relative spread ε = 0.05 give ≈ 2ε² = 0.005:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.theory import ratio_variance
+    >>> round(ratio_variance([1.0, 2.0, 1.0, 2.0]), 4)
+    0.5
+    >>> rng = np.random.default_rng(0)
+    >>> masses = 1.0 + 0.05 * rng.standard_normal(100_000)
+    >>> abs(ratio_variance(masses) / (2 * 0.05 ** 2) - 1) < 0.05
+    True
     """
     m = np.asarray(masses, float)
     return float(np.var(m[..., 1:] / m[..., :-1]))
@@ -137,6 +204,15 @@ def shock_exponents(alpha=2.5):
     -------
     beta, r : float
         11/10 and 1/2 for α = 5/2.
+
+    Examples
+    --------
+    >>> from openmm_granular.analysis.theory import shock_exponents
+    >>> beta, r = shock_exponents(2.5)
+    >>> round(beta, 4), round(r, 4)
+    (1.1, 0.5)
+    >>> round(shock_exponents(3.0)[0], 4)
+    1.1667
     """
     _check_nonlinear(alpha)
     q = 2.0 / (alpha - 2.0) + 1.0
@@ -166,6 +242,13 @@ def energy_scaling(alpha=2.5):
     -------
     pressure, sound : float
         3/5 and 1/10 for α = 5/2.
+
+    Examples
+    --------
+    >>> from openmm_granular.analysis.theory import energy_scaling
+    >>> pressure, sound = energy_scaling(2.5)
+    >>> round(pressure, 4), round(sound, 4)
+    (0.6, 0.1)
     """
     _check_nonlinear(alpha)
     return (alpha - 1.0) / alpha, (alpha - 2.0) / (2.0 * alpha)
@@ -208,6 +291,25 @@ def lattice_frequencies(k, *, compression, orientation="layers", K=1.0, alpha=2.
     -------
     omega_l, omega_t : ndarray
         In 1/τ (NaN where ω² < 0: a mechanically unstable mode).
+
+    Examples
+    --------
+    At small k both branches are sound waves, ω = c k, with the long-wave speeds above
+    (κ = α(α−1) δ_0^{α−2}, t = −α δ_0^{α−1}/a), for either orientation:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.theory import lattice_frequencies
+    >>> d0 = 0.01
+    >>> a, kappa = 1.0 - d0, 2.5 * 1.5 * d0 ** 0.5
+    >>> t = -2.5 * d0 ** 1.5 / a
+    >>> c_l = np.sqrt(a * a * (9 * kappa + 3 * t) / 8)
+    >>> c_t = np.sqrt(a * a * (3 * kappa + 9 * t) / 8)
+    >>> omega_l, omega_t = lattice_frequencies([1e-3], compression=d0)
+    >>> round(float(omega_l[0] / 1e-3 / c_l), 4), round(float(omega_t[0] / 1e-3 / c_t), 4)
+    (1.0, 1.0)
+    >>> omega_l, omega_t = lattice_frequencies([1e-3], compression=d0, orientation="rows")
+    >>> round(float(omega_l[0] / 1e-3 / c_l), 4), round(float(omega_t[0] / 1e-3 / c_t), 4)
+    (1.0, 1.0)
     """
     if not (np.isfinite(compression) and 0 < compression < 1):
         raise ValueError(f"compression={compression!r} must be an overlap δ_0 in (0, 1) σ")

@@ -31,6 +31,19 @@ class Contacts:
         Contact distance σ_ij = R_i + R_j, in σ.
     separation : ndarray, shape (n_pairs, 2)
         Minimum-image vector r_j - r_i, in σ.
+
+    Examples
+    --------
+    A hexagonal lattice compressed by δ_0 = 0.01 σ: three contacts per grain, each
+    strained by δ/σ = 0.01.
+
+    >>> import openmm_granular as g
+    >>> p = g.hexagonal(4, 4, periodic_x=True, compression=0.01)
+    >>> c = p.contacts()
+    >>> p.n, c.i.size
+    (16, 48)
+    >>> round(c.max_relative_overlap(), 6)
+    0.01
     """
 
     i: np.ndarray
@@ -72,6 +85,15 @@ def minimum_image(delta, box, periodic):
     -------
     ndarray, shape (..., 2)
         The separations folded into [-L/2, L/2) along periodic axes.
+
+    Examples
+    --------
+    In a 10 σ box periodic in x only, a separation of 9 σ along x is -1 σ to the nearest
+    image; the open y axis never wraps.
+
+    >>> from openmm_granular.engine.contacts import minimum_image
+    >>> minimum_image([[9.0, 9.0]], [10.0, 10.0], (True, False)).tolist()
+    [[-1.0, 9.0]]
     """
     delta = np.array(delta, dtype=float, copy=True)
     box = np.asarray(box, dtype=float)
@@ -128,6 +150,21 @@ def find_contacts(positions, radii, box, periodic, *, margin=0.0) -> Contacts:
     Returns
     -------
     Contacts
+
+    Examples
+    --------
+    Two unit disks 0.9 σ apart overlap by 0.1 σ; across the periodic boundary of a 10 σ
+    box, disks at x = 0.2 and 9.7 are 0.5 σ apart.
+
+    >>> import openmm_granular as g
+    >>> c = g.find_contacts([[1.0, 1.0], [1.9, 1.0]], [0.5, 0.5], [10.0, 10.0],
+    ...                     (False, False))
+    >>> int(c.i[0]), int(c.j[0]), round(float(c.overlap[0]), 6)
+    (0, 1, 0.1)
+    >>> c = g.find_contacts([[0.2, 1.0], [9.7, 1.0]], [0.5, 0.5], [10.0, 10.0],
+    ...                     (True, False))
+    >>> round(float(c.distance[0]), 6), c.separation[0].tolist()
+    (0.5, [-0.5, 0.0])
     """
     positions = np.asarray(positions, dtype=float)
     radii = np.asarray(radii, dtype=float)
@@ -153,6 +190,24 @@ class NeighborList:
         Which axes are periodic.
     skin : float
         Extra search distance, in σ (default 0.3).
+
+    Examples
+    --------
+    A small move (less than skin/2) reuses the candidate pairs; the contacts stay those
+    of :func:`find_contacts`.
+
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.contacts import NeighborList
+    >>> p = g.hexagonal(4, 4, periodic_x=True, compression=0.01)
+    >>> nl = NeighborList(p.radii, p.periodic)
+    >>> nl.contacts(p.positions, p.box).i.size
+    48
+    >>> moved = p.positions + 0.05 * np.random.default_rng(0).uniform(-1, 1, (p.n, 2))
+    >>> c = nl.contacts(moved, p.box)
+    >>> ref = g.find_contacts(moved, p.radii, p.box, p.periodic)
+    >>> nl.searches, bool(np.array_equal(np.sort(c.distance), np.sort(ref.distance)))
+    (1, True)
     """
 
     def __init__(self, radii, periodic, *, skin=0.3):

@@ -178,7 +178,22 @@ def _fire(x, v, radii, box, pi, pj, alpha, ftol, frel, state, x_ref, half_skin, 
 
 @dataclass
 class State:
-    """The packing being prepared."""
+    """The packing being prepared.
+
+    Examples
+    --------
+    Two disks overlapping by 0.1 σ in a periodic box are pushed apart by FIRE:
+
+    >>> import numpy as np
+    >>> from openmm_granular.engine.fire import State
+    >>> state = State(np.array([[1.0, 2.0], [1.9, 2.0]]), np.array([0.5, 0.5]),
+    ...               np.array([4.0, 4.0]), alpha=2.5)
+    >>> m = state.measure()
+    >>> m["contacts"], round(float(m["energy"]), 6)  # energy per grain, 0.1^2.5 / 2
+    (1, 0.001581)
+    >>> state.minimise(1e-12, max_steps=10_000), state.measure()["contacts"]
+    (True, 0)
+    """
 
     x: np.ndarray
     radii: np.ndarray

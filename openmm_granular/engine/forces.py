@@ -61,6 +61,16 @@ def hertz_energy(r, sigma, *, K=1.0, alpha=HERTZ_ALPHA):
     -------
     ndarray
         Energy, in K.
+
+    Examples
+    --------
+    Zero at contact and beyond it (no attraction), (δ/σ)^{5/2} in overlap:
+
+    >>> import openmm_granular as g
+    >>> [round(float(e), 6) for e in g.hertz_energy([1.1, 1.0, 0.9], 1.0)]
+    [0.0, 0.0, 0.003162]
+    >>> round(float(g.hertz_energy(0.9, 1.0, alpha=2)), 6)  # harmonic soft disks
+    0.01
     """
     _check_law(K, alpha)
     strain = np.maximum(0.0, 1.0 - np.asarray(r, float) / np.asarray(sigma, float))
@@ -79,6 +89,20 @@ def hertz_force_magnitude(r, sigma, *, K=1.0, alpha=HERTZ_ALPHA):
     -------
     ndarray
         Force magnitude along the line of centres, in K/σ (≥ 0: pushes apart).
+
+    Examples
+    --------
+    The force is minus the derivative of :func:`hertz_energy` (here by central
+    differences), and vanishes at contact:
+
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> r, h = np.array([0.8, 0.9, 0.95]), 1e-6
+    >>> dV = (g.hertz_energy(r + h, 1.0) - g.hertz_energy(r - h, 1.0)) / (2 * h)
+    >>> bool(np.allclose(g.hertz_force_magnitude(r, 1.0), -dV))
+    True
+    >>> float(g.hertz_force_magnitude(1.0, 1.0))
+    0.0
     """
     _check_law(K, alpha)
     sigma = np.asarray(sigma, float)
@@ -107,6 +131,25 @@ def hertz_force(radii, *, K=1.0, alpha=HERTZ_ALPHA, periodic=False, cutoff=None)
     Returns
     -------
     openmm.CustomNonbondedForce
+
+    Examples
+    --------
+    In an OpenMM Context, two unit disks 0.9 σ apart have the energy of
+    :func:`hertz_energy` (OpenMM's kJ/mol is K):
+
+    >>> import openmm
+    >>> import openmm_granular as g
+    >>> system = openmm.System()
+    >>> for _ in range(2):
+    ...     _ = system.addParticle(1.0)
+    >>> _ = system.addForce(g.hertz_force([0.5, 0.5]))
+    >>> context = openmm.Context(system, openmm.VerletIntegrator(0.001),
+    ...                          openmm.Platform.getPlatformByName("Reference"))
+    >>> context.setPositions([[0.0, 0.0, 0.0], [0.9, 0.0, 0.0]])
+    >>> state = context.getState(getEnergy=True)
+    >>> energy = state.getPotentialEnergy().value_in_unit(openmm.unit.kilojoule_per_mole)
+    >>> round(energy, 6), round(float(g.hertz_energy(0.9, 1.0)), 6)
+    (0.003162, 0.003162)
     """
     _check_law(K, alpha)
     radii = np.asarray(radii, float)
@@ -141,6 +184,19 @@ class ContactLaw:
         Exponent.
     periodic : bool
         Whether the force uses periodic boundary conditions (the context's box).
+
+    Examples
+    --------
+    The energy and force of two overlapping disks; the force on j points away from i.
+
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> law = g.ContactLaw(np.full(2, 0.5), K=1.0, alpha=2.5, periodic=False)
+    >>> c = g.find_contacts([[1.0, 1.0], [1.9, 1.0]], law.radii, [10.0, 10.0],
+    ...                     (False, False))
+    >>> energy, force = law.pair_terms(c)
+    >>> round(float(energy[0]), 6), round(float(force[0, 0]), 6), float(force[0, 1])
+    (0.003162, 0.079057, 0.0)
     """
 
     radii: np.ndarray
@@ -192,6 +248,23 @@ def contact_law(system):
     ------
     ValueError
         If the System carries no law and has no ``HertzContact`` custom force.
+
+    Examples
+    --------
+    The law rides along with a built System, and is read back from its force after an
+    XML round trip:
+
+    >>> import openmm
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.forces import contact_law
+    >>> system, _ = g.build_system(g.chain(3))
+    >>> law = contact_law(system)
+    >>> law.K, law.alpha, law.periodic
+    (1.0, 2.5, False)
+    >>> copy = openmm.XmlSerializer.deserialize(openmm.XmlSerializer.serialize(system))
+    >>> law = contact_law(copy)
+    >>> law.alpha, law.radii.tolist()
+    (2.5, [0.5, 0.5, 0.5])
     """
     law = getattr(system, "granular_contact_law", None)
     if law is not None:

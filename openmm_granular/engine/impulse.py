@@ -48,6 +48,22 @@ class Bins:
         Bin width, in σ (default one diameter).
     count : int
         Number of bins.
+
+    Examples
+    --------
+    The default bins of a ``"layers"`` lattice are √3/2 σ wide and hold one layer each:
+
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> p = g.hexagonal(4, 3)
+    >>> bins = g.Bins.for_packing(p)
+    >>> round(bins.width, 6), bins.count
+    (0.866025, 16)
+    >>> count, mean_x = bins.average(p.positions[:, 0], p.positions[:, 0])
+    >>> count[:5].tolist()
+    [3, 3, 3, 3, 0]
+    >>> bool(np.allclose(mean_x[:4], bins.centers[:4]))
+    True
     """
 
     origin: float
@@ -161,6 +177,21 @@ def impulse_velocities(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, bins=None)
     -------
     ndarray, shape (n, 2)
         Velocities, in σ/τ.
+
+    Examples
+    --------
+    The first bead of a chain moves at U_p along x.  In a ``"layers"`` lattice the
+    default 1 σ bin holds two layers (spacing √3/2 σ); its own bins hit the first alone:
+
+    >>> import openmm_granular as g
+    >>> g.impulse_velocities(g.chain(4), 0.01).tolist()
+    [[0.01, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
+    >>> p = g.hexagonal(4, 3)
+    >>> int((g.impulse_velocities(p, 0.01)[:, 0] > 0).sum())
+    6
+    >>> v = g.impulse_velocities(p, 0.01, bins=g.Bins.for_packing(p))
+    >>> int((v[:, 0] > 0).sum()), float(abs(v[:, 1]).max())
+    (3, 0.0)
     """
     if not (np.isfinite(impact_speed) and impact_speed > 0):
         raise ValueError(f"impact_speed={impact_speed!r} must be a finite speed > 0 (in σ/τ)")
@@ -192,6 +223,19 @@ def remove_drift(velocities, masses):
     Returns
     -------
     ndarray, shape (n, 2)
+
+    Examples
+    --------
+    One of two equal grains moving: in the centre-of-mass frame they approach at ±1/2 and
+    the total momentum is zero.
+
+    >>> import numpy as np
+    >>> from openmm_granular.engine.impulse import remove_drift
+    >>> v = remove_drift([[1.0, 0.0], [0.0, 0.0]], [1.0, 1.0])
+    >>> v.tolist()
+    [[0.5, 0.0], [-0.5, 0.0]]
+    >>> bool(np.allclose((np.array([1.0, 1.0])[:, None] * v).sum(axis=0), 0))
+    True
     """
     v = np.asarray(velocities, float)
     m = np.asarray(masses, float)
@@ -230,6 +274,17 @@ def nesterenko_speed(max_velocity, *, K=1.0, mass=1.0):
     ----------
     V. F. Nesterenko, J. Appl. Mech. Tech. Phys. 24, 733 (1983), doi:10.1007/BF00905892;
     V. F. Nesterenko, Dynamics of Heterogeneous Materials (Springer, 2001), ch. 1.
+
+    Examples
+    --------
+    V_s ≈ 1.3195 at v_m = 1, and grows as v_m^{1/5}: a 32 times stronger wave is twice
+    as fast.
+
+    >>> from openmm_granular.engine.impulse import nesterenko_speed
+    >>> round(float(nesterenko_speed(1.0)), 4)
+    1.3195
+    >>> round(float(nesterenko_speed(32.0) / nesterenko_speed(1.0)), 6)
+    2.0
     """
     c2 = 2.5 * K / mass  # A a^{5/2} / m with A = (5/2) K / a^{5/2}
     return (16.0 / 25.0) ** 0.2 * c2**0.4 * np.asarray(max_velocity, float) ** 0.2
@@ -240,6 +295,18 @@ def crossing_time(packing, impact_speed):
 
     The packing's x extent divided by Nesterenko's chain speed for v_m = U_p (an
     estimate only: the lattice wave's speed and amplitude differ by factors of order 1).
+
+    Examples
+    --------
+    A chain of 10 beads (10 σ long) hit at U_p = 0.01: about 19 τ; a weaker impulse is
+    slower, t ∝ U_p^{-1/5}.
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.impulse import crossing_time
+    >>> round(crossing_time(g.chain(10), 0.01), 2)
+    19.04
+    >>> round(crossing_time(g.chain(10), 0.01 / 32) / crossing_time(g.chain(10), 0.01), 6)
+    2.0
     """
     span = float(np.ptp(packing.positions[:, 0])) + 1.0
     return span / float(nesterenko_speed(impact_speed))
@@ -255,13 +322,38 @@ def injected_energy(packing, impact_speed, bins):
         U_p, in σ/τ.
     bins : Bins
         Bin 0 is hit.
+
+    Examples
+    --------
+    One bead of mass 1 hit at U_p = 1 in a chain of total mass 4:
+    E = ½ M_0 U_p² (1 - M_0/M) = 0.375 K.
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.impulse import injected_energy
+    >>> p = g.chain(4)
+    >>> round(injected_energy(p, 1.0, g.Bins.covering(p)), 6)
+    0.375
     """
     v = remove_drift(impulse_velocities(packing, impact_speed, bins=bins), packing.masses)
     return float(0.5 * np.sum(packing.masses[:, None] * v**2))
 
 
 def impact_speed_for(packing, energy, bins):
-    """U_p that injects ``energy`` (K) into bin 0: E = ½ M_0 U_p² (1 - M_0/M), in σ/τ."""
+    """U_p that injects ``energy`` (K) into bin 0: E = ½ M_0 U_p² (1 - M_0/M), in σ/τ.
+
+    Examples
+    --------
+    The inverse of :func:`injected_energy`:
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.impulse import impact_speed_for, injected_energy
+    >>> p = g.chain(4)
+    >>> bins = g.Bins.covering(p)
+    >>> round(impact_speed_for(p, 0.375, bins), 6)
+    1.0
+    >>> round(impact_speed_for(p, injected_energy(p, 0.01, bins), bins), 6)
+    0.01
+    """
     hit = bins.index(packing.positions[:, 0]) == 0
     m0, m = float(packing.masses[hit].sum()), float(packing.masses.sum())
     if not energy > 0:

@@ -51,6 +51,26 @@ class VelocityVerletIntegrator(openmm.CustomIntegrator):
     ----------
     timestep : float
         Time step, in τ.
+
+    Examples
+    --------
+    A head-on collision of two equal beads (300 steps per collision): the velocities
+    are exchanged and the kinetic energy is recovered.
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.integrators import default_timestep
+    >>> p = g.chain(2)
+    >>> sim = g.make_simulation(p, dt=default_timestep(0.1, p.masses), platform="Reference",
+    ...                         integrator="velocity-verlet", contact_force="custom")
+    >>> isinstance(sim.integrator, g.VelocityVerletIntegrator)
+    True
+    >>> g.set_velocities(sim, [[0.1, 0.0], [0.0, 0.0]])
+    >>> sim.step(400)
+    >>> s = g.read_state(sim)
+    >>> bool(abs(s.velocities[0, 0]) < 1e-6), round(float(s.velocities[1, 0]), 6)
+    (True, 0.1)
+    >>> round(s.kinetic_energy, 6), s.potential_energy
+    (0.005, 0.0)
     """
 
     def __init__(self, timestep):
@@ -82,6 +102,15 @@ def velocity_lag(integrator):
     Returns
     -------
     float
+
+    Examples
+    --------
+    >>> import openmm
+    >>> from openmm_granular.engine.integrators import VelocityVerletIntegrator, velocity_lag
+    >>> velocity_lag(openmm.VerletIntegrator(0.002))
+    0.001
+    >>> velocity_lag(VelocityVerletIntegrator(0.002))
+    0.0
     """
     from .plugin import is_native_verlet
 
@@ -117,6 +146,17 @@ def collision_time(speed, *, reduced_mass=0.5, K=1.0, alpha=HERTZ_ALPHA):
     float
         t_c = 2 (δ_max / v) ∫_0^1 du/√(1 - u^α), with δ_max = (μ v²/2K)^{1/α}, in τ.
         For α = 5/2 the integral is 1.4716; t_c ∝ v^{-1/5}.
+
+    Examples
+    --------
+    Two mean grains meeting at 1 σ/τ touch for about 1.69 τ; a collision 32 times slower
+    lasts twice as long:
+
+    >>> import openmm_granular as g
+    >>> round(g.collision_time(1.0), 6)
+    1.690468
+    >>> round(g.collision_time(1.0 / 32) / g.collision_time(1.0), 6)
+    2.0
     """
     if not (np.isfinite(speed) and speed > 0):
         raise ValueError(f"speed={speed!r} must be a finite velocity > 0 (in σ/τ)")
@@ -148,6 +188,17 @@ def default_timestep(speed, masses, *, K=1.0, alpha=HERTZ_ALPHA,
     -------
     float
         Time step, in τ.
+
+    Examples
+    --------
+    For equal unit masses the lightest pair has μ = 1/2, and dt resolves its collision by
+    300 steps:
+
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> dt = g.default_timestep(0.01, np.ones(4))
+    >>> round(float(dt), 6), round(float(g.collision_time(0.01) / dt), 6)
+    (0.014154, 300.0)
     """
     return collision_time(speed, reduced_mass=_min_reduced_mass(masses), K=K,
                           alpha=alpha) / steps_per_collision
@@ -164,6 +215,20 @@ def check_timestep(dt, speed, masses, *, K=1.0, alpha=HERTZ_ALPHA):
     ------
     ValueError
         Naming ``dt``, its value and the allowed range.
+
+    Examples
+    --------
+    At U_p = 0.01 a collision of mean grains lasts t_c ≈ 4.25 τ: dt = 0.1 τ is accepted,
+    dt = 1 τ (fewer than 10 steps per collision) is refused.
+
+    >>> import numpy as np
+    >>> from openmm_granular.engine.integrators import check_timestep
+    >>> check_timestep(0.1, 0.01, np.ones(4))
+    0.1
+    >>> check_timestep(1.0, 0.01, np.ones(4))  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: dt=1 τ is beyond the stability limit: ...
     """
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt={dt!r} must be a finite time step > 0 (in τ)")

@@ -46,7 +46,16 @@ _NOT_PARTS = ("file", "root attributes")
 
 class RunFileDamaged(ValueError):
     """A run file that HDF5 cannot read whole; ``parts`` maps each part to ``"ok"`` or
-    what went wrong with it."""
+    what went wrong with it.
+
+    Examples
+    --------
+    >>> from openmm_granular.engine.integrity import RunFileDamaged
+    >>> issubclass(RunFileDamaged, ValueError)
+    True
+    >>> RunFileDamaged("run.h5 is damaged", {"packing": "ok", "thermo": "OSError"}).parts
+    {'packing': 'ok', 'thermo': 'OSError'}
+    """
 
     def __init__(self, message, parts=None):
         super().__init__(message)
@@ -59,7 +68,25 @@ def _stamp(path):
 
 
 def trust(path):
-    """Mark ``path``, as it is now, as readable without a check (a file just written)."""
+    """Mark ``path``, as it is now, as readable without a check (a file just written).
+
+    Examples
+    --------
+    A trusted file is not even opened by :func:`check` until its size or modification
+    time changes (a text file here, to show it: it is no run file):
+
+    >>> from openmm_granular.engine.integrity import RunFileDamaged, check, trust
+    >>> path = getfixture("tmp_path") / "notes.txt"
+    >>> _ = path.write_text("not a run file")
+    >>> trust(path)
+    >>> check(path)  # trusted as it is: passes unread
+    >>> _ = path.write_text("changed since it was trusted")
+    >>> try:
+    ...     check(path)
+    ... except RunFileDamaged:
+    ...     print("checked again, and refused")
+    checked again, and refused
+    """
     try:
         _TRUSTED[str(Path(path).resolve())] = _stamp(path)
     except OSError:
@@ -174,6 +201,25 @@ def check(path, *, timeout=None):
     RunFileDamaged
         Not an HDF5 file, or a part that HDF5 cannot read or reads forever; the message
         names the part and what is still readable, and ``parts`` has them all.
+
+    Examples
+    --------
+    A run file this process wrote is trusted (no child process); a file that is not
+    HDF5 is refused from its first bytes:
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.integrity import RunFileDamaged, check
+    >>> path = getfixture("tmp_path") / "run.h5"
+    >>> _ = g.run_impulse(g.hexagonal(10, 4), steps=20, platform="Reference", output=path)
+    >>> check(path) is None
+    True
+    >>> text = getfixture("tmp_path") / "notes.txt"
+    >>> _ = text.write_text("not a run file")
+    >>> try:
+    ...     check(text)
+    ... except RunFileDamaged as error:
+    ...     print(isinstance(error, ValueError), "not an HDF5 file" in str(error))
+    True True
     """
     path = Path(path)
     if not path.is_file():
@@ -260,6 +306,30 @@ def salvage(path, target, *, timeout=None):
     ------
     RunFileDamaged
         When nothing is readable, or the packing or the parameters are not.
+
+    Examples
+    --------
+    A readable run file needs no salvage, and a file with no packing and parameters
+    cannot give one:
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.integrity import RunFileDamaged, salvage
+    >>> tmp = getfixture("tmp_path")
+    >>> _ = g.run_impulse(g.hexagonal(10, 4), steps=20, platform="Reference",
+    ...                   output=tmp / "run.h5")
+    >>> try:
+    ...     salvage(tmp / "run.h5", tmp / "copy.h5")
+    ... except ValueError as error:
+    ...     print(str(error).endswith("nothing to salvage"))
+    True
+    >>> _ = (tmp / "notes.txt").write_text("not a run file")
+    >>> try:
+    ...     salvage(tmp / "notes.txt", tmp / "copy.h5")
+    ... except RunFileDamaged as error:
+    ...     print(str(error).split(": ", 1)[1])
+    its packing and parameters cannot be read, so no run can be rebuilt from it
+    >>> (tmp / "copy.h5").exists()
+    False
     """
     path, target = Path(path), Path(target)
     if target.exists():

@@ -66,7 +66,19 @@ COARSE_FORCE_TOLERANCE = 1e-3
 MIN_FORCE_TOLERANCE = 1e-11
 
 class JammingError(RuntimeError):
-    """A preparation that did not converge; ``state`` holds its last packing and numbers."""
+    """A preparation that did not converge; ``state`` holds its last packing and numbers.
+
+    Examples
+    --------
+    Ten FIRE steps are far too few to jam 32 grains:
+
+    >>> import openmm_granular as g
+    >>> try:
+    ...     g.jammed(32, 1e-2, seed=0, max_steps=10)
+    ... except g.JammingError as error:
+    ...     print(error.state["positions"].shape, round(error.state["phi"], 6))
+    (32, 2) 0.9
+    """
 
     def __init__(self, message, state):
         super().__init__(message)
@@ -88,6 +100,14 @@ def bidisperse_radii(n, ratio=1.4, *, rng):
     -------
     ndarray, shape (n,)
         Radii, in σ: small d = 2/(1 + ratio), large d = ratio · small.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.engine.jamming import bidisperse_radii
+    >>> radii = bidisperse_radii(4, rng=np.random.default_rng(0))
+    >>> sorted(round(float(d), 6) for d in 2 * radii), round(float(2 * radii.mean()), 6)
+    ([0.833333, 0.833333, 1.166667, 1.166667], 1.0)
     """
     small = 2.0 / (1.0 + ratio)
     diameters = np.where(np.arange(n) < n // 2, small, ratio * small)
@@ -110,6 +130,17 @@ def rattlers(contacts, n, *, minimum=3):
     -------
     ndarray of bool, shape (n,)
         True for rattlers.
+
+    Examples
+    --------
+    The rattlers of a jammed packing are those its preparation recorded:
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.jamming import rattlers
+    >>> p = g.jammed(32, 1e-2, seed=0)
+    >>> found = rattlers(g.find_contacts(p.positions, p.radii, p.box, p.periodic), p.n)
+    >>> found.nonzero()[0].tolist() == p.params["rattlers"]
+    True
     """
     touching = contacts.overlap > 0
     i, j = contacts.i[touching], contacts.j[touching]
@@ -232,6 +263,17 @@ def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,
     ------
     JammingError
         If it does not converge; ``exc.state`` holds the last packing and its numbers.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> p = g.jammed(32, 1e-2, seed=0)
+    >>> p.n, p.kind, p.periodic
+    (32, 'jammed', (True, True))
+    >>> abs(float(p.params["measured_pressure"]) / 1e-2 - 1) < 0.01  # pressure_tolerance
+    True
+    >>> p.params["max_force"] < 1e-6 * 1e-2  # force_tolerance × P σ
+    True
     """
     _check(n, pressure, ratio, alpha, aspect, force_tolerance, pressure_tolerance)
     n = int(n)
@@ -394,6 +436,16 @@ def open_x(packing, *, room=(1.0, 10.0)):
     -------
     Packing
         Open in x, periodic in y; ``kind`` is kept, ``params["opened_x"] = True``.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> p = g.jammed(32, 1e-2, seed=0)
+    >>> q = g.open_x(p, room=(1.0, 10.0))
+    >>> q.periodic, q.n, q.kind, q.params["opened_x"]
+    ((False, True), 32, 'jammed', True)
+    >>> round(float((q.positions[:, 0] - q.radii).min()), 6)  # the room on the left
+    1.0
     """
     if not packing.periodic[0]:
         raise PackingError("open_x needs a packing periodic in x")

@@ -49,6 +49,21 @@ def draw_masses(n, mass_disorder, *, distribution="normal", bounds=(0.1, 1.9), s
     -------
     ndarray, shape (n,)
         Masses, in m.
+
+    Examples
+    --------
+    Mean mass 1 and relative spread ε; truncation keeps every mass inside the bounds,
+    at the price of a smaller spread than ε:
+
+    >>> from openmm_granular.engine.lattices import draw_masses
+    >>> m = draw_masses(1000, 0.1, seed=0)
+    >>> round(float(m.mean()), 1), round(float(m.std()), 1)
+    (1.0, 0.1)
+    >>> m = draw_masses(1000, 0.5, distribution="truncated", seed=0)
+    >>> bool(m.min() >= 0.1 and m.max() <= 1.9), bool(m.std() < 0.5)
+    (True, True)
+    >>> draw_masses(3, 0.0).tolist()
+    [1.0, 1.0, 1.0]
     """
     if not (np.isfinite(mass_disorder) and mass_disorder >= 0):
         raise PackingError(f"mass_disorder={mass_disorder!r} must be a finite number >= 0")
@@ -214,6 +229,20 @@ def lanes(packing):
     -------
     ndarray of int, shape (n_lanes, n_along)
         ``packing.masses[lanes(p)]`` are the masses along each lane.
+
+    Examples
+    --------
+    Three lanes of four grains; successive grains of a lane touch (distance 1 σ):
+
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.lattices import lanes
+    >>> p = g.hexagonal(4, 3)
+    >>> lanes(p).shape, lanes(p)[0].tolist()
+    ((3, 4), [0, 3, 6, 9])
+    >>> steps = np.diff(p.positions[lanes(p)[0]], axis=0)
+    >>> bool(np.allclose(np.hypot(steps[:, 0], steps[:, 1]), 1.0))
+    True
     """
     if packing.kind != "hexagonal":
         raise PackingError(f"lanes() needs a hexagonal packing, got kind={packing.kind!r}")
@@ -226,6 +255,15 @@ def grain_spacing(packing):
 
     √3/2 for a ``"layers"`` hexagonal lattice, 1 for ``"rows"``, chains and jammed
     packings (their mean diameter).
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.lattices import grain_spacing
+    >>> round(grain_spacing(g.hexagonal(4, 3)), 6)
+    0.866025
+    >>> grain_spacing(g.hexagonal(4, 4, orientation="rows")), grain_spacing(g.chain(3))
+    (1.0, 1.0)
     """
     if packing.kind == "hexagonal" and packing.params.get("orientation") == "layers":
         return float(LAYER_SPACING) * (1.0 - packing.params.get("compression", 0.0))

@@ -27,6 +27,16 @@ def wavenumbers(length, n_max):
     -------
     ndarray, shape (n_max,)
         In 1/σ.
+
+    Examples
+    --------
+    The modes that fit a box of length L: k_n L / 2π = n.
+
+    >>> import numpy as np
+    >>> from openmm_granular.engine.observables import wavenumbers
+    >>> k = wavenumbers(8.0, 3)
+    >>> bool(np.allclose(k * 8.0 / (2 * np.pi), [1, 2, 3]))
+    True
     """
     if int(n_max) != n_max or n_max < 1:
         raise ValueError(f"n_max={n_max!r} must be an integer >= 1")
@@ -51,6 +61,23 @@ def current_densities(positions, velocities, k):
     -------
     ndarray of complex, shape (n_k, 2)
         Column 0: longitudinal j_x(k); column 1: transverse j_y(k); in σ/τ.
+
+    Examples
+    --------
+    Eight grains one σ apart in a box of 8 σ: a longitudinal wave v_x = cos(k_1 x) has a
+    current of modulus √N / 2 = √2 at k_1 and no transverse one; a uniform flow has none.
+
+    >>> import numpy as np
+    >>> from openmm_granular.engine.observables import current_densities, wavenumbers
+    >>> x = np.column_stack([np.arange(8) + 0.5, np.full(8, 0.5)])
+    >>> k = wavenumbers(8.0, 1)
+    >>> wave = np.column_stack([np.cos(k[0] * x[:, 0]), np.zeros(8)])
+    >>> j = current_densities(x, wave, k)
+    >>> round(float(abs(j[0, 0])), 6), round(float(abs(j[0, 1])), 6)
+    (1.414214, 0.0)
+    >>> flow = np.column_stack([np.ones(8), np.zeros(8)])
+    >>> round(float(abs(current_densities(x, flow, k)[0, 0])), 6)
+    0.0
     """
     positions = np.asarray(positions, float)
     velocities = np.asarray(velocities, float)
@@ -118,6 +145,25 @@ def stress_tensor(velocities, masses, contacts, pair_force, area):
     -------
     kinetic, contact : ndarray, shape (2, 2)
         In K/σ².
+
+    Examples
+    --------
+    A hexagonal lattice compressed by δ_0 = 0.01 σ, at rest: an isotropic contact stress
+    (σ_xx = σ_yy = P > 0, no shear stress) and no kinetic part.
+
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.observables import stress_tensor
+    >>> p = g.hexagonal(4, 4, periodic_x=True, compression=0.01)
+    >>> c = p.contacts()
+    >>> _, pair_force = g.ContactLaw(p.radii, 1.0, 2.5, True).pair_terms(c)
+    >>> kinetic, contact = stress_tensor(np.zeros((p.n, 2)), p.masses, c, pair_force,
+    ...                                  float(np.prod(p.box)))
+    >>> pressure = float(np.trace(contact)) / 2
+    >>> round(pressure, 6), bool(np.allclose(contact, pressure * np.eye(2)))
+    (0.004374, True)
+    >>> bool(np.all(kinetic == 0))
+    True
     """
     v = np.asarray(velocities, float)
     kinetic = np.einsum("i,ia,ib->ab", np.asarray(masses, float), v, v) / area
@@ -140,6 +186,18 @@ def particle_energies(n, contacts, pair_energy):
     -------
     ndarray, shape (n,)
         In K; sums to the total potential energy.
+
+    Examples
+    --------
+    Two disks overlapping by 0.1 σ share V = 0.1^{5/2} K; a third, far away, has none.
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.observables import particle_energies
+    >>> c = g.find_contacts([[1.0, 1.0], [1.9, 1.0], [5.0, 5.0]], [0.5, 0.5, 0.5],
+    ...                     [10.0, 10.0], (False, False))
+    >>> e = particle_energies(3, c, g.hertz_energy(c.distance, c.sigma))
+    >>> [round(float(x), 6) for x in e], round(float(e.sum()), 6)
+    ([0.001581, 0.001581, 0.0], 0.003162)
     """
     half = 0.5 * np.asarray(pair_energy, float)
     return np.bincount(contacts.i, half, minlength=n) + np.bincount(contacts.j, half, minlength=n)
@@ -153,5 +211,15 @@ def contact_number(n, contacts):
     n : int
         Number of particles.
     contacts : Contacts
+
+    Examples
+    --------
+    Every grain of a compressed hexagonal lattice touches six others:
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.observables import contact_number
+    >>> p = g.hexagonal(4, 4, periodic_x=True, compression=0.01)
+    >>> contact_number(p.n, p.contacts())
+    6.0
     """
     return 2.0 * float(np.count_nonzero(contacts.overlap > 0)) / n

@@ -21,7 +21,16 @@ FORMAT_VERSION = 1
 
 
 class PackingError(ValueError):
-    """A packing that cannot be simulated as given (bad geometry, masses or radii)."""
+    """A packing that cannot be simulated as given (bad geometry, masses or radii).
+
+    Examples
+    --------
+    A ``ValueError``, so that callers that catch bad input catch it too:
+
+    >>> import openmm_granular as g
+    >>> issubclass(g.PackingError, ValueError)
+    True
+    """
 
 
 def _readonly(array, dtype=float):
@@ -55,6 +64,18 @@ class Packing:
         The builder's parameters (JSON-serialisable), kept for provenance.
     seed : int or None
         Random seed of the builder, if it drew random numbers.
+
+    Examples
+    --------
+    Two unit disks just touching in a periodic 4 σ box: no overlap, and read-only arrays.
+
+    >>> import openmm_granular as g
+    >>> p = g.Packing([[1.0, 1.0], [2.0, 1.0]], [0.5, 0.5], [1.0, 1.0], [4.0, 4.0],
+    ...               (True, True))
+    >>> p.n, p.kind, p.check_overlaps()
+    (2, 'custom', 0.0)
+    >>> p.positions.flags.writeable
+    False
     """
 
     positions: np.ndarray
@@ -164,6 +185,14 @@ def save_packing(packing: Packing, target, name="packing"):
         raises ``FileExistsError``) or an open group to write under.
     name : str
         Name of the group that holds the packing.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> path = getfixture("tmp_path") / "packing.h5"
+    >>> _ = g.save_packing(g.hexagonal(4, 3, mass_disorder=0.1, seed=7), path)
+    >>> g.load_packing(path).n
+    12
     """
     if isinstance(target, (str, Path)):
         with h5py.File(target, "w-") as f:
@@ -192,6 +221,21 @@ def load_packing(source, name="packing") -> Packing:
         A file name or an open group that contains the packing group.
     name : str
         Name of the packing group.
+
+    Examples
+    --------
+    The round trip keeps the geometry, the masses and the provenance:
+
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> path = getfixture("tmp_path") / "packing.h5"
+    >>> p = g.hexagonal(4, 3, mass_disorder=0.1, seed=7)
+    >>> _ = g.save_packing(p, path)
+    >>> q = g.load_packing(path)
+    >>> q.kind, q.seed, q.params["orientation"], q.periodic
+    ('hexagonal', 7, 'layers', (False, True))
+    >>> bool(np.array_equal(q.masses, p.masses) and np.array_equal(q.positions, p.positions))
+    True
     """
     if isinstance(source, (str, Path)):
         with h5py.File(source, "r") as f:

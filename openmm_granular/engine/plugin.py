@@ -3,37 +3,25 @@
 The one-sided Hertz law of :mod:`openmm_granular.engine.forces` has two implementations:
 
 ``"custom"``
-    An OpenMM ``CustomNonbondedForce`` (:func:`openmm_granular.engine.forces.hertz_force`): runs
-    on every platform with OpenMM's own kernels, and is the reference the plugin is tested
-    against.
+    An OpenMM ``CustomNonbondedForce`` (:func:`~.forces.hertz_force`): every platform, and
+    the reference the plugin is tested against.
 ``"plugin"``
-    ``HertzForce`` (``openmm_granular/cpp``): the same law in C++ over a Verlet neighbour
-    list (cells in the plane, rebuilt when a grain has moved half the skin or the box has
-    changed), in double precision.  It is an OpenMM ``CustomCPPForceImpl``, so every
-    platform runs it; on Reference and CPU it works on the platform's own arrays.  On OpenCL,
-    CUDA and HIP it runs in a device kernel (``cpp/CommonHertzKernel.cpp``: the pair law in
-    OpenMM's common-compute nonbonded kernel, radii in the platform's precision) where that
-    platform's device library was built (:func:`device_platforms`); elsewhere positions go
-    to the host and forces back every step.  ``"auto"`` takes the device kernel where there
-    is one and the custom force on a GPU platform without one (see :func:`resolve`).
+    ``HertzForce`` (``engine/cpp``): the same law in C++ over a Verlet neighbour list, in
+    double precision, an OpenMM ``CustomCPPForceImpl`` (so every platform runs it); on
+    OpenCL, CUDA and HIP in a device kernel (``cpp/CommonHertzKernel.cpp``) where that
+    platform's device library was built (:func:`device_platforms`).  ``"auto"`` takes the
+    device kernel where there is one, the custom force on a GPU without (:func:`resolve`).
 
-Each GPU platform's device library (``libGranularHertzOpenCL``, ``...CUDA``, ``...HIP``) is
-built beside the plugin when that platform's OpenMM library and SDK headers are found
-(``CL/opencl.h``: ``apt install opencl-c-headers``; ``cuda.h``: a CUDA toolkit; ROCm's
-``hip/hip_runtime.h``); it is optional, and a platform without it uses the host path.
-
+Each GPU platform's optional device library is built beside the plugin where its OpenMM
+library and SDK headers are found (``CL/opencl.h``, ``cuda.h``, ``hip/hip_runtime.h``).
 The plugin is compiled with CMake against the headers and ``libOpenMM`` of the OpenMM
 that Python imports (a wheel ships them in ``OpenMM.libs``), into a cache folder keyed by
 the sources and the OpenMM version (``$GRANULAR_PLUGIN_CACHE``, default
 ``~/.cache/openmm-granular``), the first time it is asked for; ``openmm-granular
 build-plugin`` does it ahead of time.  Where it cannot be built (no compiler, no CMake,
-no headers) the package says so once and uses the custom force.
-
-``$GRANULAR_CONTACT_FORCE`` (``auto``, ``custom`` or ``plugin``) sets the default of
-:func:`resolve`; ``plugin`` then fails loudly when the plugin cannot be had.
-
-Python creates the force through its XML serialization proxy (no SWIG wrapper needed):
-:func:`plugin_force` writes the XML and ``openmm.XmlSerializer`` makes the C++ object.
+no headers) the package says so once and uses the custom force.  ``$GRANULAR_CONTACT_FORCE``
+(``auto``, ``custom``, ``plugin``: then it fails loudly) sets :func:`resolve`'s default.
+Python makes the force through OpenMM's XML serialisation (no SWIG wrapper needed).
 """
 
 from __future__ import annotations
@@ -74,7 +62,13 @@ _VERLET = "GranularVerletIntegrator"
 
 
 class PluginUnavailable(RuntimeError):
-    """The native Hertz plugin could not be built or loaded here."""
+    """The native Hertz plugin could not be built or loaded here.
+
+    Examples
+    --------
+    >>> issubclass(PluginUnavailable, RuntimeError)
+    True
+    """
 
 
 _state = {"loaded": None, "error": None, "said": False, "said_host": False, "devices": {}}
@@ -136,6 +130,13 @@ def build(*, rebuild=False, verbose=False):
     ------
     PluginUnavailable
         No CMake or compiler, no OpenMM headers, or the build failed (its log attached).
+
+    Examples
+    --------
+    Compiling takes seconds and needs CMake, so the example is not run here:
+
+    >>> build().name  # doctest: +SKIP
+    'libGranularHertz.so'
     """
     target = _cache() / LIBRARY
     if target.exists() and not rebuild:
@@ -185,6 +186,11 @@ def load(*, allow_build=True):
     ------
     PluginUnavailable
         It could not be built or loaded (the reason is kept for :func:`status`).
+
+    Examples
+    --------
+    >>> resolve("auto", "Reference") != "plugin" or load().is_file()  # where it loads
+    True
     """
     if _state["loaded"] is not None:
         return _state["loaded"]
@@ -231,6 +237,11 @@ def device_platforms():
     list of str
         Names of platforms with the plugin's kernel registered (loads the plugin if it
         can; empty where it cannot).
+
+    Examples
+    --------
+    >>> set(device_platforms()) <= set(DEVICE_PLATFORMS)  # which: the machine's GPUs
+    True
     """
     try:
         load()
@@ -261,6 +272,11 @@ def device_kernel_count():
     ------
     PluginUnavailable
         The plugin is not loaded and cannot be.
+
+    Examples
+    --------
+    >>> resolve("auto", "CPU") != "plugin" or device_kernel_count() >= 0  # needs the plugin
+    True
     """
     import ctypes
 
@@ -269,7 +285,13 @@ def device_kernel_count():
 
 
 def status():
-    """Which Hertz force this process gets, in words (loads the plugin if it can)."""
+    """Which Hertz force this process gets, in words (loads the plugin if it can).
+
+    Examples
+    --------
+    >>> status().startswith(("native HertzForce plugin", "CustomNonbondedForce"))
+    True
+    """
     try:
         path = load()
     except PluginUnavailable as error:
@@ -306,14 +328,15 @@ def resolve(contact_force=None, platform="CPU"):
 
     Notes
     -----
-    Why the device kernel rather than the ``CustomNonbondedForce`` on a GPU: both run in
-    OpenMM's tiled nonbonded kernel, but the custom force keeps per-particle parameters in
-    single precision even in double-precision mode (a radius 0.7 σ becomes 0.7 - 1.2e-8 σ,
-    an error of ~1e-4 of the ~1e-4 σ overlaps of a packing at P = 1e-6), and evaluates
-    ``max(0, s)^alpha`` with a run-time power; the device kernel keeps radii in the
-    platform's precision and computes s^{3/2} as s √s.  On OpenCL (pocl, a CPU) it took
-    0.61-0.76 of the custom force's time per step at N = 4000 and 16000
-    (``benchmarks/bench_gpu.py --plugin``).
+    On a GPU the device kernel is preferred: the custom force keeps radii in single
+    precision even in double mode (an error of ~1e-4 of the overlaps at P = 1e-6); the
+    kernel keeps the platform's precision and took 0.61-0.76 of the custom force's time
+    per step on OpenCL (``benchmarks/bench_gpu.py --plugin``; the model page has more).
+
+    Examples
+    --------
+    >>> resolve("custom", "CPU"), resolve("auto", "Reference") in ("custom", "plugin")
+    ('custom', True)
     """
     if contact_force is None:
         contact_force = os.environ.get("GRANULAR_CONTACT_FORCE", "auto")
@@ -376,6 +399,11 @@ def plugin_force(radii, *, K=1.0, alpha=2.5, periodic=False, skin=DEFAULT_SKIN, 
     ------
     PluginUnavailable
         The plugin cannot be built or loaded here.
+
+    Examples
+    --------
+    >>> resolve("auto", "CPU") != "plugin" or plugin_force([0.5]).getName() == "HertzContact"
+    True
     """
     radii = np.asarray(radii, float)
     if not (np.isfinite(skin) and skin > 0):
@@ -405,6 +433,11 @@ def read_plugin_force(force):
     dict or None
         ``radii`` (ndarray, σ), ``K``, ``alpha``, ``periodic``, ``skin``, ``threads``,
         ``device``.
+
+    Examples
+    --------
+    >>> read_plugin_force(openmm.NonbondedForce()) is None  # not a HertzForce
+    True
     """
     if type(force) is not openmm.Force or _state["loaded"] is None:
         return None  # the plugin's force comes back from SWIG as a bare Force
@@ -441,6 +474,11 @@ def verlet_integrator(dt):
     ------
     PluginUnavailable
         The plugin cannot be built or loaded here.
+
+    Examples
+    --------
+    >>> resolve("auto", "CPU") != "plugin" or is_native_verlet(verlet_integrator(0.01))
+    True
     """
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt={dt!r} must be a finite time step > 0 (in τ)")
@@ -450,7 +488,13 @@ def verlet_integrator(dt):
 
 
 def is_native_verlet(integrator):
-    """Whether an integrator is the plugin's leapfrog Verlet (:func:`verlet_integrator`)."""
+    """Whether an integrator is the plugin's leapfrog Verlet (:func:`verlet_integrator`).
+
+    Examples
+    --------
+    >>> is_native_verlet(openmm.VerletIntegrator(0.01))
+    False
+    """
     if type(integrator) is not openmm.Integrator or _state["loaded"] is None:
         return False
     return ET.fromstring(openmm.XmlSerializer.serialize(integrator)).get("type") == _VERLET

@@ -32,7 +32,14 @@ _INCLUDE = ["positions", "velocities", "forces", "energy"]
 
 
 class DomainError(RuntimeError):
-    """A grain left the open domain of its packing (its interactions would wrap)."""
+    """A grain left the open domain of its packing (its interactions would wrap).
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> issubclass(g.DomainError, RuntimeError)
+    True
+    """
 
 
 def _next_report(simulation, interval, include, periodic=None):
@@ -84,6 +91,27 @@ class BinnedVelocityReporter(_Periodic):
         Steps between reports.
     bins : Bins
         Lab-frame bins along x.
+
+    Examples
+    --------
+    An impulse into a lattice of 10 layers of 4 grains, one layer per bin:
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.runwriter import MemoryWriter
+    >>> packing = g.hexagonal(10, 4)
+    >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
+    >>> bins = g.Bins.for_packing(packing)
+    >>> g.set_velocities(simulation, g.impulse_velocities(packing, 0.01, bins=bins))
+    >>> writer = MemoryWriter()
+    >>> reporter = g.BinnedVelocityReporter(writer, 10, bins)
+    >>> reporter.declare()
+    >>> simulation.reporters.append(reporter)
+    >>> simulation.step(20)
+    >>> profile = writer.arrays()["bins"]
+    >>> profile["step"].tolist(), profile["vx"].shape == (2, bins.count)
+    ([10, 20], True)
+    >>> profile["count"][0, :10].tolist(), bool(profile["vx"][0, 0] > 0)
+    ([4, 4, 4, 4, 4, 4, 4, 4, 4, 4], True)
     """
 
     stream = "bins"
@@ -129,6 +157,24 @@ class CurrentDensityReporter(_Periodic):
     bin_width : float
         Coarse-graining length of the analysis, in σ: k_{n_max} must not exceed its
         Nyquist wavenumber π / bin_width.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.runwriter import MemoryWriter
+    >>> packing = g.hexagonal(10, 4, periodic_x=True)
+    >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
+    >>> g.set_velocities(simulation, g.impulse_velocities(packing, 0.01))
+    >>> writer = MemoryWriter()
+    >>> reporter = g.CurrentDensityReporter(writer, 10, packing.box[0], 4, bin_width=0.5)
+    >>> reporter.declare()
+    >>> simulation.reporters.append(reporter)
+    >>> simulation.step(20)
+    >>> currents = writer.arrays()["currents"]
+    >>> currents["j"].shape, currents["j"].dtype.kind  # 2 reports × 4 k × (x, y), complex
+    ((2, 4, 2), 'c')
+    >>> round(float(currents["k"][0] * packing.box[0]), 6)  # k_1 = 2π / L_x
+    6.283185
     """
 
     stream = "currents"
@@ -178,6 +224,26 @@ class ThermoReporter(_Periodic):
         Steps between reports.
     packing : Packing
         Supplies the box, its periodicity and the area.
+
+    Examples
+    --------
+    The energy of an impulse is conserved, and the grains stay in the plane:
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.runwriter import MemoryWriter
+    >>> packing = g.hexagonal(10, 4)
+    >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
+    >>> g.set_velocities(simulation, g.impulse_velocities(packing, 0.01))
+    >>> writer = MemoryWriter()
+    >>> reporter = g.ThermoReporter(writer, 50, packing)
+    >>> reporter.declare()
+    >>> simulation.reporters.append(reporter)
+    >>> simulation.step(200)
+    >>> thermo = writer.arrays()["thermo"]
+    >>> thermo["step"].tolist()
+    [50, 100, 150, 200]
+    >>> bool(abs(thermo["drift"]).max() < 1e-4), float(thermo["max_abs_z"].max())
+    (True, 0.0)
     """
 
     stream = "thermo"
@@ -255,6 +321,21 @@ class TrajectoryReporter:
         File to create (refused if it exists).
     interval : int
         Steps between frames.
+
+    Examples
+    --------
+    >>> import mdtraj
+    >>> import openmm_granular as g
+    >>> packing = g.hexagonal(10, 4)
+    >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
+    >>> path = getfixture("tmp_path") / "trajectory.h5"
+    >>> reporter = g.TrajectoryReporter(path, 25)
+    >>> simulation.reporters.append(reporter)
+    >>> simulation.step(50)
+    >>> reporter.close()
+    >>> frames = mdtraj.load(str(path))
+    >>> frames.n_frames, frames.n_atoms, [round(float(t), 6) for t in frames.time]
+    (2, 40, [0.25, 0.5])
     """
 
     def __init__(self, path, interval):
@@ -305,6 +386,22 @@ class CheckpointReporter:
     interval : int
         Steps between checkpoints (a multiple of the report intervals).
     writer : RunWriter
+
+    Examples
+    --------
+    A new simulation of the packing continues from the checkpoint's step:
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.runwriter import MemoryWriter
+    >>> packing = g.hexagonal(10, 4)
+    >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
+    >>> path = getfixture("tmp_path") / "run.h5.chk"
+    >>> simulation.reporters.append(g.CheckpointReporter(path, 20, MemoryWriter()))
+    >>> simulation.step(50)
+    >>> again = g.make_simulation(packing, dt=0.01, platform="Reference")
+    >>> again.loadCheckpoint(str(path))
+    >>> again.context.getState().getStepCount()
+    40
     """
 
     def __init__(self, path, interval, writer):

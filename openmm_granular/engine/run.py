@@ -107,6 +107,17 @@ class RunSpec:
         The initial velocities boosted to the centre-of-mass frame (periodic x only).
     flush_seconds : float
         Longest wall-clock time between flushes of the run file, in s.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> spec = RunSpec.build(g.hexagonal(20, 4), 0.01, steps=100, platform="Reference")
+    >>> spec.platform, spec.precision, spec.steps, spec.interval, spec.checkpoint_interval
+    ('Reference', 'double', 100, 1, 10)
+    >>> spec.contact_force in ("custom", "plugin")  # "auto" resolved: the plugin if it loads
+    True
+    >>> RunSpec.from_parameters(spec.parameters()) == spec
+    True
     """
 
     impact_speed: float
@@ -445,6 +456,21 @@ def resume_run(path, *, progress=False):
     Returns
     -------
     Run
+
+    Examples
+    --------
+    A complete run has no checkpoint left and nothing to resume (a killed one has both):
+
+    >>> import openmm_granular as g
+    >>> path = getfixture("tmp_path") / "run.h5"
+    >>> _ = g.run_impulse(g.hexagonal(10, 4), steps=50, platform="Reference", output=path)
+    >>> checkpoint_path(path).exists()
+    False
+    >>> try:
+    ...     resume_run(path)
+    ... except ValueError as error:
+    ...     print(str(error).endswith("is a complete run; nothing to resume"))
+    True
     """
     path = Path(path)
     with RunFile(path) as f:

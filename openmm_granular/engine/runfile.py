@@ -42,7 +42,15 @@ _META = ("packing", "parameters", "final")
 
 
 def checkpoint_path(output):
-    """The OpenMM checkpoint beside a run file: ``<output>.chk``."""
+    """The OpenMM checkpoint beside a run file: ``<output>.chk``.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> from openmm_granular.engine.runfile import checkpoint_path
+    >>> checkpoint_path("runs/run.h5") == Path("runs") / "run.h5.chk"
+    True
+    """
     output = Path(output)
     return output.with_name(output.name + ".chk")
 
@@ -74,6 +82,17 @@ class Run:
         The file's root attributes (``format``, ``version``, ``complete``, ...).
     wall_seconds : float
         Wall-clock time of the integration (0 for a run read from a file).
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> run = g.run_impulse(g.hexagonal(20, 4), 0.01, steps=100, platform="Reference")
+    >>> run.complete, run.packing.n, run.final["step"], sorted(run.streams)
+    (True, 80, 100, ['bins', 'thermo'])
+    >>> run.energy_drift < 1e-4, run.max_overlap < 0.1
+    (True, True)
+    >>> run["thermo"] is run.streams["thermo"], "currents" in run
+    (True, False)
     """
 
     packing: object
@@ -296,6 +315,19 @@ def load_run(path, *, streams=None):
     Run
         Each stream cut to its complete rows; ``final`` the last state of a complete
         run.  ``run["bins"]``, ``run["packing"]``, ... read as the dict of before 0.2.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> path = getfixture("tmp_path") / "run.h5"
+    >>> _ = g.run_impulse(g.hexagonal(20, 4), steps=100, platform="Reference", output=path)
+    >>> run = g.load_run(path)
+    >>> run.complete, run.parameters["steps"], run.parameters["dt_units"], run.final["step"]
+    (True, 100, 'tau', 100)
+    >>> run["thermo"]["drift"].shape, run.energy_drift < 1e-4
+    ((101,), True)
+    >>> sorted(g.load_run(path, streams=["thermo"]).streams)
+    ['thermo']
     """
     return RunFile.read_path(path, streams)
 
@@ -316,6 +348,14 @@ def to_xarray(run, stream):
         Columns with one value per row become variables on ``time``; per-row arrays get
         dimensions named ``<column>_dim<k>`` except the known ones (``bin``, ``k``,
         ``axis``).
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> run = g.run_impulse(g.hexagonal(20, 4), steps=100, interval=10, platform="Reference")
+    >>> bins = g.to_xarray(run, "bins")
+    >>> dict(bins.sizes) == {"time": 11, "bin": run.bins.count}, bins["vx"].dims
+    (True, ('time', 'bin'))
     """
     try:
         import xarray as xr

@@ -33,7 +33,18 @@ __all__ = ["RunWriter", "MemoryWriter", "WriteFailed"]
 
 class WriteFailed(OSError):
     """A run file could not be written (a full disk, a lost mount); what was flushed
-    before is kept, and ``openmm-granular resume`` continues it once the cause is gone."""
+    before is kept, and ``openmm-granular resume`` continues it once the cause is gone.
+
+    Examples
+    --------
+    >>> import errno
+    >>> from openmm_granular.engine.runwriter import WriteFailed
+    >>> error = WriteFailed("run.h5", OSError(errno.ENOSPC, "No space left on device"))
+    >>> isinstance(error, OSError), error.errno == errno.ENOSPC
+    (True, True)
+    >>> str(error).split(";")[0]
+    '[Errno 28] writing run.h5 failed: the disk is full (No space left on device)'
+    """
 
     def __init__(self, path, cause):
         text = str(cause).splitlines()[0] if str(cause) else type(cause).__name__
@@ -47,7 +58,20 @@ class WriteFailed(OSError):
 
 
 class MemoryWriter:
-    """Collects streams in memory, with the interface of :class:`RunWriter`."""
+    """Collects streams in memory, with the interface of :class:`RunWriter`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.engine.runwriter import MemoryWriter
+    >>> writer = MemoryWriter()
+    >>> writer.declare("energy", step=((), np.int64, "steps"), total=((), np.float64, "K"))
+    >>> for step in (0, 10, 20):
+    ...     writer.append("energy", step=step, total=1.0)
+    >>> table = writer.arrays()["energy"]
+    >>> table["step"].tolist(), table["total"].shape
+    ([0, 10, 20], (3,))
+    """
 
     def __init__(self):
         self.streams: dict[str, dict[str, list]] = {}
@@ -106,6 +130,27 @@ class RunWriter:
         Replace an existing file (default: refuse, so a finished run is never lost).
     flush_seconds : float
         Longest wall-clock time between flushes (0: flush every row).
+
+    Examples
+    --------
+    A stream written by hand and read back (a finished writer's file is trusted: no
+    check in a child process):
+
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.runwriter import RunWriter
+    >>> path = getfixture("tmp_path") / "run.h5"
+    >>> with RunWriter(path, g.hexagonal(10, 4), flush_seconds=0) as writer:
+    ...     writer.write_parameters(dict(dt=0.01), dict(dt="tau"))
+    ...     writer.declare("energy", step=((), np.int64, "steps"), total=((), np.float64, "K"))
+    ...     writer.start()
+    ...     for step in (0, 10, 20):
+    ...         writer.append("energy", step=step, total=1.0)
+    >>> with g.RunFile(path) as f:
+    ...     print(f.streams, f.rows("energy"), f.stream("energy")["step"].tolist())
+    ...     print(f.parameters)
+    ('energy',) 3 [0, 10, 20]
+    {'dt': 0.01, 'dt_units': 'tau'}
     """
 
     def __init__(self, path, packing, *, overwrite=False, flush_seconds=FLUSH_SECONDS):

@@ -58,6 +58,16 @@ class Snapshot:
         The contact law of the System.
     neighbors : NeighborList
         The simulation's contact search, kept between snapshots.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> simulation = g.make_simulation(g.hexagonal(10, 4), dt=0.01, platform="Reference")
+    >>> snap = g.read_state(simulation)
+    >>> snap.step, snap.positions.shape, snap.velocities.shape, snap.max_abs_z
+    (0, (40, 2), (40, 2), 0.0)
+    >>> [round(float(x), 6) for x in snap.box]  # OpenMM's box: x padded (open), y periodic
+    [21.794229, 4.0]
     """
 
     step: int
@@ -142,6 +152,22 @@ def read_state(simulation, state=None) -> Snapshot:
     Returns
     -------
     Snapshot
+
+    Examples
+    --------
+    Positions, velocities and both energies at the same instant, so that E is conserved:
+
+    >>> import openmm_granular as g
+    >>> packing = g.hexagonal(10, 4)
+    >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
+    >>> g.set_velocities(simulation, g.impulse_velocities(packing, 0.01))
+    >>> start = g.read_state(simulation)
+    >>> simulation.step(100)
+    >>> end = g.read_state(simulation)
+    >>> end.step, round(end.time, 6)
+    (100, 1.0)
+    >>> abs(end.total_energy / start.total_energy - 1) < 1e-4
+    True
     """
     if state is None:
         state = simulation.context.getState(getPositions=True, getVelocities=True,
@@ -193,6 +219,19 @@ def set_velocities(simulation, velocities):
     simulation : openmm.app.Simulation
     velocities : array_like, shape (n, 2)
         In σ/τ.
+
+    Examples
+    --------
+    The velocities read back are the ones set, whatever the integrator stores:
+
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> packing = g.hexagonal(10, 4)
+    >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
+    >>> v = g.impulse_velocities(packing, 0.01)
+    >>> g.set_velocities(simulation, v)
+    >>> bool(np.allclose(g.read_state(simulation).velocities, v, rtol=0, atol=1e-15))
+    True
     """
     velocities = np.asarray(velocities, float)
     reader = _reader(simulation)
@@ -246,6 +285,16 @@ def make_simulation(packing, *, dt, platform=DEFAULT_PLATFORM, precision=None, t
     Returns
     -------
     openmm.app.Simulation
+
+    Examples
+    --------
+    >>> from openmm import unit
+    >>> import openmm_granular as g
+    >>> simulation = g.make_simulation(g.hexagonal(10, 4), dt=0.01, platform="Reference")
+    >>> simulation.context.getPlatform().getName(), simulation.system.getNumParticles()
+    ('Reference', 40)
+    >>> simulation.integrator.getStepSize().value_in_unit(unit.picosecond)  # ps ≡ τ
+    0.01
     """
     if integrator not in INTEGRATORS:
         raise ValueError(f"integrator={integrator!r} is unknown; use one of {INTEGRATORS}")

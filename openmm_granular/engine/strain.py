@@ -37,7 +37,19 @@ __all__ = ["check_shear", "sheared_contacts", "shear_stress", "StrainRecord", "s
 
 
 def check_shear(box, gamma):
-    """Refuse a strain outside OpenMM's reduced box form, |γ| L_y <= L_x / 2."""
+    """Refuse a strain outside OpenMM's reduced box form, |γ| L_y <= L_x / 2.
+
+    Examples
+    --------
+    >>> from openmm_granular.engine.strain import check_shear
+    >>> check_shear([10.0, 4.0], 1.25)
+    1.25
+    >>> try:
+    ...     check_shear([10.0, 4.0], 2.0)
+    ... except ValueError as error:
+    ...     print(str(error).split("; ")[-1])
+    use |γ| <= 1.25
+    """
     lx, ly = float(box[0]), float(box[1])
     if not np.isfinite(gamma):
         raise ValueError(f"gamma={gamma!r} must be a finite strain")
@@ -65,6 +77,17 @@ def sheared_contacts(positions, radii, box, gamma):
     Returns
     -------
     Contacts
+
+    Examples
+    --------
+    Unsheared, the contacts are those of the rectangular box:
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.strain import sheared_contacts
+    >>> p = g.jammed(32, 1e-2, seed=0)
+    >>> touching = g.find_contacts(p.positions, p.radii, p.box, p.periodic).overlap > 0
+    >>> len(sheared_contacts(p.positions, p.radii, p.box, 0.0).i) == int(touching.sum())
+    True
     """
     from scipy.spatial import cKDTree
 
@@ -103,6 +126,23 @@ def shear_stress(positions, velocities, masses, radii, box, gamma, law):
     gamma : float
     law : ContactLaw
         The pair law (:func:`openmm_granular.engine.forces.contact_law`).
+
+    Examples
+    --------
+    A jammed packing resists an affine shear: σ_xy drops by about G γ (σ is positive in
+    compression, so the Cauchy shear stress -σ_xy rises):
+
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.strain import shear_stress
+    >>> p = g.jammed(32, 1e-2, seed=0)
+    >>> law = g.ContactLaw(p.radii, 1.0, 2.5, True)
+    >>> v = np.zeros((p.n, 2))
+    >>> before = shear_stress(p.positions, v, p.masses, p.radii, p.box, 0.0, law)
+    >>> sheared = p.positions + 0.01 * p.positions[:, 1:] * [1.0, 0.0]  # x → x + γ y
+    >>> after = shear_stress(sheared, v, p.masses, p.radii, p.box, 0.01, law)
+    >>> after < before
+    True
     """
     contacts = sheared_contacts(positions, radii, box, gamma)
     _, force = law.pair_terms(contacts)
@@ -132,6 +172,20 @@ class StrainRecord:
     affine_stress : float
         σ_xy of the sheared configuration at the instant of the (first) switch, K/σ²:
         the affine response before any relaxation.
+
+    Examples
+    --------
+    What :func:`step_strain` records (a jammed packing at rest, sheared by γ = 0.01):
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.strain import step_strain
+    >>> p = g.jammed(32, 1e-2, seed=0)
+    >>> simulation = g.make_simulation(p, dt=0.02, platform="Reference")
+    >>> record = step_strain(simulation, p, 0.01, before=20, after=40, interval=10)
+    >>> record.kind, record.gamma, record.interval, record.dt, record.half_period
+    ('step', 0.01, 10, 0.02, 40)
+    >>> record.time.shape, record.stress.shape, record.strain.tolist()
+    ((6,), (6,), [0.0, 0.0, 0.01, 0.01, 0.01, 0.01])
     """
 
     kind: str
@@ -227,6 +281,25 @@ def step_strain(simulation, packing, gamma, *, before, after, interval, law=None
     -------
     StrainRecord
         ``kind="step"``; :func:`openmm_granular.analysis.shear.step_modulus` gives G.
+
+    Examples
+    --------
+    A jammed packing at rest stays at rest until the step; then σ_xy jumps down
+    (positive in compression: the shear stress -σ_xy rises):
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.strain import step_strain
+    >>> p = g.jammed(32, 1e-2, seed=0)
+    >>> simulation = g.make_simulation(p, dt=0.02, platform="Reference")
+    >>> record = step_strain(simulation, p, 0.01, before=20, after=40, interval=10)
+    >>> [round(float(t), 6) for t in record.time]
+    [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]
+    >>> bool(abs(record.stress[1] - record.stress[0]) < 1e-9)  # at rest before the step
+    True
+    >>> bool(record.stress[2] < record.stress[1])  # after it
+    True
+    >>> bool(record.affine_stress < record.stress[0])
+    True
     """
     gamma = _check_box(packing, gamma)
     _check_steps(before=before, after=after, interval=interval)
@@ -274,6 +347,20 @@ def square_strain(simulation, packing, gamma, *, half_period, cycles, interval, 
     -------
     StrainRecord
         ``kind="square"``.
+
+    Examples
+    --------
+    Two strained half-periods between three unstrained ones:
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.strain import square_strain
+    >>> p = g.jammed(32, 1e-2, seed=0)
+    >>> simulation = g.make_simulation(p, dt=0.02, platform="Reference")
+    >>> record = square_strain(simulation, p, 0.01, half_period=20, cycles=2, interval=10)
+    >>> record.kind, record.strain.tolist()
+    ('square', [0.0, 0.0, 0.01, 0.01, 0.0, 0.0, 0.01, 0.01, 0.0, 0.0])
+    >>> bool(record.stress[2] < record.stress[1])  # the first switch to γ
+    True
     """
     gamma = _check_box(packing, gamma)
     _check_steps(half_period=half_period, interval=interval)
@@ -307,7 +394,18 @@ def square_strain(simulation, packing, gamma, *, half_period, cycles, interval, 
 def save_strain(record, path, **attrs):
     """Write a :class:`StrainRecord` to HDF5 (arrays as datasets, the rest as attributes,
     ``attrs`` beside them); written to a temporary file and renamed, so a kill leaves no
-    half file."""
+    half file.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.engine.strain import StrainRecord, save_strain
+    >>> record = StrainRecord("step", np.array([0.2, 0.4]), np.array([0.0, -1e-3]),
+    ...                       np.array([0.0, 0.01]), 0.01, 10, 0.02, 0, 10, -1e-3)
+    >>> path = save_strain(record, getfixture("tmp_path") / "strain" / "step.h5", seed=0)
+    >>> path.name, path.is_file()
+    ('step.h5', True)
+    """
     import os
 
     import h5py
@@ -331,7 +429,21 @@ def save_strain(record, path, **attrs):
 
 def load_strain(path, **attrs):
     """A :class:`StrainRecord` saved by :func:`save_strain` with these ``attrs``; None
-    when the file is absent or was made with other ones."""
+    when the file is absent or was made with other ones.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.engine.strain import StrainRecord, load_strain, save_strain
+    >>> record = StrainRecord("step", np.array([0.2, 0.4]), np.array([0.0, -1e-3]),
+    ...                       np.array([0.0, 0.01]), 0.01, 10, 0.02, 0, 10, -1e-3)
+    >>> path = save_strain(record, getfixture("tmp_path") / "step.h5", seed=0)
+    >>> back = load_strain(path, seed=0)
+    >>> back.kind, back.gamma, back.stress.tolist() == record.stress.tolist()
+    ('step', 0.01, True)
+    >>> load_strain(path, seed=1) is None, load_strain(path.with_name("none.h5")) is None
+    (True, True)
+    """
     import h5py
 
     path = Path(path)

@@ -32,7 +32,19 @@ DEFAULT_PLATFORM = "auto"
 
 
 class PlatformError(ValueError):
-    """An OpenMM platform or precision that is not available here."""
+    """An OpenMM platform or precision that is not available here.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> issubclass(g.PlatformError, ValueError)
+    True
+    >>> try:
+    ...     g.get_platform("Reference", precision="single")
+    ... except g.PlatformError as error:
+    ...     print(error)
+    the Reference platform computes in double precision only; got precision='single'
+    """
 
 
 def _cutoff(packing):
@@ -53,6 +65,18 @@ def box_vectors(packing):
     Returns
     -------
     ndarray, shape (3,)
+
+    Examples
+    --------
+    An open x gets two cutoffs (2 σ) of padding; the periodic y keeps its period:
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.system import box_vectors
+    >>> packing = g.hexagonal(10, 4)
+    >>> [round(float(x), 6) for x in packing.box]
+    [19.794229, 4.0]
+    >>> [round(float(x), 6) for x in box_vectors(packing)]
+    [21.794229, 4.0, 4.0]
     """
     cutoff = _cutoff(packing)
     lengths = [packing.box[a] if packing.periodic[a] else packing.box[a] + 2.0 * cutoff
@@ -90,6 +114,17 @@ def build_system(packing, *, K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1, contact_
     topology : openmm.app.Topology
         One chain, one residue ``GRN`` with one atom ``G`` per grain, and the box, so that
         ``openmm.app.Simulation``, its reporters and mdtraj work unchanged.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> system, topology = g.build_system(g.hexagonal(10, 4))
+    >>> system.getNumParticles(), topology.getNumAtoms()
+    (40, 40)
+    >>> [force.getName() for force in system.getForces()]
+    ['HertzContact']
+    >>> system.granular_contact_law.alpha, system.granular_contact_law.periodic
+    (2.5, True)
     """
     packing.check_overlaps(max_overlap)
     cutoff = _cutoff(packing)
@@ -145,6 +180,16 @@ def platform_name(name=DEFAULT_PLATFORM):
     Returns
     -------
     str
+
+    Examples
+    --------
+    A named platform is kept; ``"auto"`` depends on whether the plugin loads here:
+
+    >>> from openmm_granular.engine.system import platform_name
+    >>> platform_name("CPU")
+    'CPU'
+    >>> platform_name("auto") in ("Reference", "CPU")
+    True
     """
     if name != "auto":
         return name
@@ -174,6 +219,15 @@ def get_platform(name=DEFAULT_PLATFORM, *, precision=None, threads=None):
     platform : openmm.Platform
     properties : dict
         Platform properties to pass to ``openmm.Context``/``Simulation``.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> platform, properties = g.get_platform("Reference")
+    >>> platform.getName(), properties
+    ('Reference', {})
+    >>> g.get_platform("Reference", precision="double")[1]
+    {}
     """
     name = platform_name(name)
     have = available_platforms()

@@ -47,7 +47,8 @@ import numpy as np
 from ..analysis.fits import fit_power_law, usable_errors
 from ..analysis.fluid import analyse
 from ..analysis.shear import square_modulus
-from ..analysis.spectra import HALF_WIDTH_EXPONENTS, longitudinal, power_spectrum
+from ..analysis.modes import HALF_WIDTH_EXPONENTS
+from ..analysis.spectra import longitudinal, power_spectrum
 from ..analysis.theory import PRESSURE_ENERGY_EXPONENT, SOUND_ENERGY_EXPONENT
 from ..engine.impulse import Bins, impact_speed_for
 from ..engine.simulation import make_simulation, set_velocities

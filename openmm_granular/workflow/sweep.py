@@ -22,7 +22,7 @@ The task's kind is the base key ``task``:
   ``state_pressure`` (P, K/σ²), its ``contact_pressure`` part and ``temperature`` (K per
   grain), block averages with their ``_error``, the longitudinal ``sound_speed`` (c_L, σ/τ) and
   ``half_width_exponent`` (z of Γ_L ∝ k^z) with their fit errors, z's fit-range
-  ``half_width_systematic`` (:func:`~openmm_granular.analysis.spectra.half_width_exponent`), the number of
+  ``half_width_systematic`` (:func:`~openmm_granular.analysis.modes.half_width_exponent`), the number of
   propagating transverse peaks (``transverse_propagating``), ``largest_overlap`` (δ/σ;
   ``max_overlap`` is the parameter here) and ``note`` (why a number is missing).
   Ensemble: the Fig. 3b inset, c_L against E_SW over packings.  The square-wave strain
