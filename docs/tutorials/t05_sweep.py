@@ -11,6 +11,7 @@ Reduced units: σ, m, K, τ.
 
 import tempfile
 
+import matplotlib.pyplot as plt
 from distributed import LocalCluster
 
 from openmm_granular.workflow.sweep import sweep
@@ -23,6 +24,17 @@ spec = dict(sweep=dict(out=out, seeds=[0, 1]),
 rows = sweep(spec, workers=2, progress=False)
 for r in rows:
     print(r["label"], r["status"], f"{r['amplitude_rate']:.4f} per grain")
+
+fig, ax = plt.subplots(figsize=(4.5, 3.5))
+for seed, marker in ((0, "o"), (1, "s")):
+    mine = [r for r in rows if r["seed"] == seed]
+    ax.errorbar([r["mass_disorder"] for r in mine], [r["amplitude_rate"] for r in mine],
+                yerr=[r["amplitude_rate_error"] for r in mine], fmt=marker + "-",
+                label=f"seed {seed}")
+ax.set_xlabel("mass disorder ε")
+ax.set_ylabel("amplitude decay rate (1/grain)")
+ax.legend()
+fig.tight_layout()
 
 # %%
 # The same spec on a scheduler's workers: everything is reused.
