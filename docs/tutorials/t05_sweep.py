@@ -18,8 +18,8 @@ from openmm_granular.workflow.sweep import sweep
 
 out = tempfile.mkdtemp()
 spec = dict(sweep=dict(out=out, seeds=[0, 1]),
-            base=dict(packing="hexagonal", nx=40, ny=4, impact_speed=0.01, duration=60.0,
-                      platform="Reference", interval=50),
+            base=dict(packing="hexagonal", nx=40, ny=4, mass_distribution="truncated",
+                      impact_speed=0.01, duration=60.0, platform="Reference", interval=50),
             vary=dict(mass_disorder=[0.2, 0.4]))
 rows = sweep(spec, workers=2, progress=False)
 for r in rows:

@@ -201,6 +201,7 @@ def run_task(params, seed, label, store):
         row = dict(p, seed=seed, label=label, status="failed", path="",  # no file
                    note=f"{type(error).__name__}: {str(error).splitlines()[0]}")
         row.update({q: math.nan for q in QUANTITIES[task]})
+        row.update({f"{q}_error": math.nan for q in QUANTITIES[task]})
     row.update(seconds=time.time() - start)
     return row
 
