@@ -1,19 +1,22 @@
 """The engine: packings, the Hertz contact law in OpenMM, runs and their files.
 
 Data flows one way through its rooms: builders make a :class:`~.packing.Packing`
-(``lattices``: hexagonal lattices and chains; ``jamming``: jammed packings by FIRE), the
-contact law (``forces``: the one-sided Hertz law, its numpy reference and OpenMM
-``CustomNonbondedForce``; ``plugin``: the native Hertz force and Verlet integrator, with
-their C++ in ``cpp/``) and ``system`` turn it into an OpenMM ``System``; ``integrators``
-and ``simulation`` integrate it; ``impulse`` sets the initial kick and the bins;
-``reporters`` stream what the analysis needs into the run file (``runfile``); ``run``
-puts these together into one impulse run (:class:`~.run.RunSpec` → :class:`~.run.Run`);
-``strain`` drives a periodic box through a shear strain.  ``contacts`` and
-``observables`` are the pure-array measurements the reporters make while a run goes.
+(``lattices``: hexagonal lattices and chains; ``jamming``: jammed packings, minimised by
+``fire``), the contact law (``forces``: the one-sided Hertz law, its numpy reference and
+OpenMM ``CustomNonbondedForce``; ``plugin``: the native Hertz force and Verlet
+integrator, with their C++ in ``cpp/``) and ``system`` turn it into an OpenMM
+``System``; ``integrators`` and ``simulation`` integrate it; ``impulse`` sets the
+initial kick and the bins; ``reporters`` stream what the analysis needs into the run
+file (``runwriter`` writes it, ``runfile`` reads it, ``integrity`` checks a file before
+it is read); ``run`` puts these together into one impulse run
+(:class:`~.run.RunSpec` → :class:`~.runfile.Run`); ``strain`` drives a periodic box
+through a shear strain.  ``contacts`` and ``observables`` are the pure-array
+measurements the reporters make while a run goes.
 
 Modules that need no OpenMM (``packing``, ``lattices``, ``contacts``, ``observables``,
-``impulse``, ``runfile``) never import it: the analysis builds on them alone.  Names are
-loaded on first use, so ``import openmm_granular.engine.packing`` does not start OpenMM.
+``impulse``, ``runfile``, ``integrity``) never import it: the analysis builds on them
+alone.  Names are loaded on first use, so ``import openmm_granular.engine.packing`` does
+not start OpenMM.
 
 Reduced units throughout: mean diameter σ = 1, mean mass m = 1, contact stiffness K = 1,
 time τ = σ (m/K)^{1/2}.

@@ -2,9 +2,11 @@
 
 Rooms: ``store`` (products — packings, run files, strain records, summaries — keyed by
 a digest of what made them, published atomically, reused only when the key matches),
-``cluster`` (a local Dask cluster or a running scheduler, one code path), ``tasks`` (one
-run of a sweep and its measurement: an impulse decay or a fluctuating state), ``sweep``
-(a TOML spec of varied parameters over seeds, run on Dask, with its tables).
+``products`` (the packings, run files and strain records every study makes, through the
+store), ``cluster`` (a local Dask cluster or a running scheduler, one code path),
+``tasks`` (one run of a sweep and its measurement: an impulse decay or a fluctuating
+state), ``sweep`` (a TOML spec of varied parameters over seeds, run on Dask, with its
+tables) and ``scaling`` (the exponents of a sweep's quantities over seeds).
 
 Reduced units throughout: σ, m, K, τ.
 """
