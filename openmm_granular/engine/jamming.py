@@ -51,7 +51,8 @@ from .fire import State as _State
 from .forces import HERTZ_ALPHA
 from .packing import Packing, PackingError
 
-__all__ = ["jammed", "rattlers", "open_x", "JammingError", "bidisperse_radii", "smallest_jammed"]
+__all__ = ["jammed", "rattlers", "open_x", "JammingError", "bidisperse_radii", "smallest_jammed",
+           "jammed_box"]
 
 #: Default force tolerance, in units of the typical contact force P σ.
 FORCE_TOLERANCE = 1e-6
@@ -183,6 +184,23 @@ def _check(n, pressure, ratio, alpha, aspect, force_tolerance, pressure_toleranc
 #: φ - φ_J ≈ P^{2/3} for the Hertz law (fitted here: 0.21 at P = 0.1, N = 16 … 4000), with
 #: 0.05 to spare: the densest a jammed packing at P gets, for :func:`smallest_jammed`.
 DENSEST_JAMMED = (0.84, 1.0, 0.05)
+#: A packing fraction below every jammed state of the 1:1.4 disks (N = 4000 gave 0.8446
+#: at P = 1e-6): it bounds the widest box n grains can have (:func:`jammed_box`).
+LOOSEST_JAMMED_FRACTION = 0.75
+
+
+def jammed_box(n, phi, *, ratio=1.4, aspect=1.0):
+    """(L_x, L_y) of the periodic box of n grains of the 50:50 mixture at fraction φ, in σ.
+
+    Examples
+    --------
+    >>> lx, ly = jammed_box(100, 0.84, aspect=4.0)
+    >>> round(lx / ly, 6), round(lx * ly * 0.84 / 100, 4)  # aspect; mean disk area, σ²
+    (4.0, 0.8072)
+    """
+    small = 2.0 / (1.0 + ratio)
+    area = n * np.pi / 8.0 * (small**2 + (ratio * small) ** 2) / phi
+    return float(np.sqrt(area * aspect)), float(np.sqrt(area / aspect))
 
 
 def smallest_jammed(pressure, *, ratio=1.4, aspect=1.0):
@@ -212,12 +230,11 @@ def smallest_jammed(pressure, *, ratio=1.4, aspect=1.0):
     >>> smallest_jammed(1e-6), smallest_jammed(0.1), smallest_jammed(1e-6, aspect=10.0)
     (7, 8, 61)
     """
-    small = 2.0 / (1.0 + ratio)
-    area = np.pi / 8.0 * (small**2 + (ratio * small) ** 2)  # mean disk area, σ²
     phi_j, c, spare = DENSEST_JAMMED
     densest = phi_j + c * float(pressure) ** (2.0 / 3.0) + spare
-    side = 2.0 * ratio * small  # twice the largest diameter
-    return int(np.ceil(side**2 * max(aspect, 1.0 / aspect) * densest / area))
+    side = 2.0 * ratio * 2.0 / (1.0 + ratio)  # twice the largest diameter
+    shortest = min(jammed_box(1, densest, ratio=ratio, aspect=aspect))  # grows as √n
+    return int(np.ceil((side / shortest) ** 2))
 
 
 def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,

@@ -53,7 +53,6 @@ from ..analysis.theory import PRESSURE_ENERGY_EXPONENT, SOUND_ENERGY_EXPONENT
 from ..engine.impulse import Bins, impact_speed_for
 from ..engine.simulation import make_simulation, set_velocities
 from ..engine.strain import square_strain
-from ..engine.system import platform_name
 from ..workflow.products import jammed_packing, run_file, strain_record
 from ..workflow.store import Store, say
 from ..workflow.tasks import BIN_WIDTH, check_wavenumbers, compressed_energy, fluid_spec
@@ -119,7 +118,7 @@ def _shear(store, label, packing, velocities, dt, p, gamma):
                          state=(packing.positions, velocities, packing.masses, packing.radii),
                          params=dict(gamma=float(gamma), half_period=half,
                                      cycles=p["shear_cycles"], interval=interval,
-                                     dt=float(dt), platform=platform_name(p["platform"]))))
+                                     dt=float(dt), platform=p["platform"])))  # resolved on load
 
 
 def _shear_record(shear):

@@ -59,9 +59,6 @@ QUANTITIES = dict(
 
 #: Width of the bins of the fluctuating state's analysis, in σ.
 BIN_WIDTH = 1.0
-#: Packing fraction below every jammed state of the 1:1.4 disks (φ_J ≈ 0.84; N = 4000 gave
-#: 0.8446 at P = 1e-6): it bounds the widest box a packing of n grains can have.
-LOOSEST_JAMMED_FRACTION = 0.75
 
 
 def check_wavenumbers(n, aspect, n_max):
@@ -87,9 +84,9 @@ def check_wavenumbers(n, aspect, n_max):
     ValueError
         Naming ``n_max``, the largest that could run and the box bound.
     """
-    small = 2.0 / (1.0 + 1.4)
-    area = np.pi / 8.0 * (small ** 2 + (1.4 * small) ** 2)
-    widest = float(np.sqrt(aspect * n * area / LOOSEST_JAMMED_FRACTION))
+    from ..engine.jamming import LOOSEST_JAMMED_FRACTION, jammed_box
+
+    widest = jammed_box(n, LOOSEST_JAMMED_FRACTION, aspect=aspect)[0]
     limit = int(widest // (2.0 * BIN_WIDTH))
     if n_max > limit:
         raise ValueError(
