@@ -1,6 +1,7 @@
 """The shape of the package: layers that import downwards only, no cycles, small rooms."""
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -122,13 +123,12 @@ def test_the_top_level_names_are_the_engines_and_all_resolve():
         openmm_granular.nothing
 
 
-def test_every_public_function_and_class_of_engine_and_analysis_has_an_example():
-    """Each has an ``Examples`` section (run as a doctest by ``--doctest-modules``)."""
+def _public_objects():
+    """(qualified name, object) of every public function and class of engine and analysis."""
     import importlib
     import inspect
     import pkgutil
 
-    missing = []
     for layer in ("engine", "analysis"):
         package = importlib.import_module(f"openmm_granular.{layer}")
         for info in pkgutil.iter_modules(package.__path__):
@@ -139,7 +139,56 @@ def test_every_public_function_and_class_of_engine_and_analysis_has_an_example()
                     continue  # constants
                 if obj.__module__ != module.__name__:
                     continue  # documented where it is defined
-                doc = inspect.getdoc(obj) or ""
-                if "Examples\n--------" not in doc or ">>>" not in doc:
-                    missing.append(f"{module.__name__}.{name}")
+                yield f"{module.__name__}.{name}", obj
+
+
+def test_every_public_function_and_class_of_engine_and_analysis_has_an_example():
+    """Each has an ``Examples`` section (run as a doctest by ``--doctest-modules``)."""
+    import inspect
+
+    missing = []
+    for name, obj in _public_objects():
+        doc = inspect.getdoc(obj) or ""
+        if "Examples\n--------" not in doc or ">>>" not in doc:
+            missing.append(name)
     assert missing == []
+
+
+#: A numeric entry (its numpydoc type names a number or an array of numbers).
+NUMERIC = re.compile(r"\b(float|int|ndarray|array_like|complex)\b")
+#: The reduced units (σ = m = K = 1 and the time τ they make); ε is the disorder's width.
+REDUCED = re.compile(r"σ|τ|\bK\b|\bm\b|\bmass(es)?\b|\bε\b")
+#: What a count counts, or a wall-clock or storage unit.
+COUNTED = re.compile(r"(?i)\b(steps?|reports?|grains?|layers?|rows?|bins?|particles?|points?|"
+                     r"blocks?|segments?|contacts?|frames?|realisations?|seeds?|threads?|"
+                     r"count|number of|index|indices|bytes|seconds|s)\b")
+#: A pure number, or one in the units of another input.
+OTHERWISE = re.compile(r"(?i)dimensionless|units of")
+
+
+def test_every_numeric_entry_of_a_public_docstring_names_its_units():
+    """Each number or array among Parameters, Returns, Attributes and Yields says what it is
+    measured in: reduced units (σ, τ, K, m), a count (steps, reports, grains, ...), seconds or
+    bytes, "dimensionless", or "units of" another input; a docstring that takes a physical
+    quantity says the units are reduced."""
+    import inspect
+
+    from numpydoc.docscrape import ClassDoc, FunctionDoc
+
+    unnamed, unreduced = [], []
+    for name, obj in _public_objects():
+        doc = (ClassDoc(obj, config={"show_class_members": False}) if inspect.isclass(obj)
+               else FunctionDoc(obj))
+        physical = False
+        for section in ("Parameters", "Returns", "Yields", "Attributes", "Other Parameters"):
+            for entry in doc[section]:
+                if not NUMERIC.search(entry.type) or "of bool" in entry.type:
+                    continue
+                text = f"{entry.type} {' '.join(entry.desc)}"
+                physical = physical or bool(REDUCED.search(text))
+                if not (REDUCED.search(text) or COUNTED.search(text) or OTHERWISE.search(text)):
+                    unnamed.append(f"{name} {section}: {entry.name or '(unnamed)'}")
+        if physical and "reduced units" not in inspect.getdoc(obj):
+            unreduced.append(name)
+    assert unnamed == []
+    assert unreduced == []
