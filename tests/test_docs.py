@@ -7,6 +7,7 @@ to make a missing build a failure instead of a skip.
 """
 
 import os
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -65,3 +66,30 @@ def test_every_tutorial_ran_and_the_api_is_there(site):
     api = (site / "api.html").read_text()
     for name in ("RunSpec", "run_impulse", "load_run", "jammed"):
         assert name in api
+
+
+def test_every_measured_number_on_the_paper_page_names_the_commit_that_made_it():
+    """Each paragraph of ``docs/paper.md`` with a number ± its error names a commit (a table
+    belongs to the paragraph before it), and each named commit is in this repository."""
+    root = SITE.parents[2]
+    paragraphs = re.split(r"\n\s*\n", (root / "docs" / "paper.md").read_text())
+    commit = re.compile(r"`([0-9a-f]{7,40})`")
+    named, unnamed = set(), []
+    for before, paragraph in zip([""] + paragraphs, paragraphs):
+        own = commit.findall(paragraph)
+        named.update(own)
+        held = own or (paragraph.lstrip().startswith("|") and commit.search(before))
+        if "±" in paragraph and not held:
+            unnamed.append(paragraph[:80])
+    assert unnamed == []
+    assert len(named) >= 10
+    git = shutil.which("git")
+    if git is None or not (root / ".git").exists():
+        pytest.skip("not a git checkout: the commits cannot be looked up")
+    shallow = subprocess.run([git, "rev-parse", "--is-shallow-repository"], cwd=root,
+                             capture_output=True, text=True).stdout.strip()
+    if shallow == "true":
+        pytest.skip("a shallow clone: older commits are not here")
+    missing = [c for c in sorted(named) if subprocess.run(
+        [git, "cat-file", "-e", f"{c}^{{commit}}"], cwd=root, capture_output=True).returncode]
+    assert missing == []
