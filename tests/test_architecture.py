@@ -156,12 +156,14 @@ def test_every_public_function_and_class_of_engine_and_analysis_has_an_example()
 
 #: A numeric entry (its numpydoc type names a number or an array of numbers).
 NUMERIC = re.compile(r"\b(float|int|ndarray|array_like|complex)\b")
-#: The reduced units (σ = m = K = 1 and the time τ they make); ε is the disorder's width.
-REDUCED = re.compile(r"σ|τ|\bK\b|\bm\b|\bmass(es)?\b|\bε\b")
-#: What a count counts, or a wall-clock or storage unit.
-COUNTED = re.compile(r"(?i)\b(steps?|reports?|grains?|layers?|rows?|bins?|particles?|points?|"
-                     r"blocks?|segments?|contacts?|frames?|realisations?|seeds?|threads?|"
-                     r"count|number of|index|indices|bytes|seconds|s)\b")
+#: The reduced units (σ = m = K = 1 and the time τ they make), as a unit: "in m", "K/σ",
+#: "(m)", not the letter m of a shape or a name.
+REDUCED = re.compile(r"σ|τ|\bK\b(?![,_])|\b([Ii]n|of) m\b|1/m\b|\(m\)|\bm σ|\bmass(es)?\b")
+#: What a count counts (in the plural, or "count"/"number of"), or a wall-clock or
+#: storage unit.
+COUNTED = re.compile(r"(?i)\b(steps|reports|grains|layers|rows|bins|particles|points|"
+                     r"blocks|segments|contacts|frames|realisations|seeds|threads|"
+                     r"count|number of|index|indices|seed|bytes|seconds|in s)\b")
 #: A pure number, or one in the units of another input.
 OTHERWISE = re.compile(r"(?i)dimensionless|units of")
 

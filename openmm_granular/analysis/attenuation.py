@@ -41,6 +41,8 @@ DEFAULT_SKIP = (10.0, 20.0)
 class Profile:
     """What one run says about its leading disturbance, bin by bin and report by report.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Attributes
     ----------
     distance : ndarray, shape (n_bins,)
@@ -112,6 +114,8 @@ def profile(x, time, vx, *, kinetic=None, potential=None, spacing=1.0, front_lev
             skip=DEFAULT_SKIP, window=3.0, last_grain=None):
     """Measure the leading disturbance of one run.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     x : ndarray, shape (n_bins,)
@@ -178,6 +182,8 @@ def profile(x, time, vx, *, kinetic=None, potential=None, spacing=1.0, front_lev
 
 def profile_of_run(run, *, spacing=1.0, **options):
     """:func:`profile` of an :class:`~openmm_granular.engine.runfile.Run` or a loaded run file.
+
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -271,6 +277,8 @@ class Attenuation:
 def analyse(distance, amplitude, arrival=None, *, exponential_range=None, power_range=None,
             min_points=5):
     """Fit the decay laws of an amplitude curve against grains travelled.
+
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------

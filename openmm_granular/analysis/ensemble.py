@@ -51,12 +51,13 @@ def on_grid(x, y, grid):
     ----------
     x, y : array_like, shape (n,)
         The curve (NaN points are dropped; x need not be sorted).
-    grid : array_like, shape (m,)
-        Where to evaluate it.
+    grid : array_like, shape (n_grid,)
+        Where to evaluate it, in the units of x.
 
     Returns
     -------
-    ndarray, shape (m,)
+    ndarray, shape (n_grid,)
+        The curve at ``grid``, in the units of y.
 
     Examples
     --------
@@ -84,8 +85,9 @@ def ensemble_mean(curves) -> Mean:
 
     Parameters
     ----------
-    curves : array_like, shape (n_realisations, m)
-        NaN marks a missing point (e.g. a pulse that did not get that far).
+    curves : array_like, shape (n_realisations, n_grid)
+        In the units of the quantity averaged; NaN marks a missing point (e.g. a pulse
+        that did not get that far).
 
     Returns
     -------
@@ -127,6 +129,7 @@ def mean_and_error(values):
     Returns
     -------
     mean, error : float
+        In the units of ``values``.
 
     Examples
     --------

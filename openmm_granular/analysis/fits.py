@@ -32,21 +32,22 @@ class Fit:
         ``"exponential"`` (y = A e^{-rate x}), ``"power"`` (y = A x^{-exponent}) or
         ``"growth"`` (y = A x^{exponent}).
     value : float
-        The decay rate (per unit of x) or the exponent.
+        The decay rate, in units of 1/x, or the exponent (dimensionless).
     error : float
-        Its one-standard-deviation uncertainty.
+        Its one-standard-deviation uncertainty, in the units of ``value``.
     prefactor : float
-        A.
+        A, in the units of y (exponential), y x^{exponent} (power) or y x^{-exponent} (growth).
     x_range : tuple of float
-        The (inclusive) range of x used.
+        The (inclusive) range of x used, in the units of x.
     n_points : int
         Points inside the range.
     residual : float
-        Sum of squared residuals in log y (the quantity :func:`fit_regimes` minimises).
+        Sum of squared residuals in log y, dimensionless (the quantity :func:`fit_regimes`
+        minimises); for :func:`fit_arrival_times`, of y itself, in the units of y².
     offset : float
-        y_0 of y = y_0 + A x^{β} (:func:`fit_arrival_times`; 0 otherwise).
+        y_0 of y = y_0 + A x^{β}, in the units of y (:func:`fit_arrival_times`; 0 otherwise).
     offset_error : float
-        Its uncertainty.
+        Its uncertainty, in the units of y.
 
     Examples
     --------
@@ -164,7 +165,7 @@ def fit_exponential(x, y, *, x_range=None) -> Fit:
     x : array_like, shape (n,)
         E.g. the distance travelled, in grains.
     y : array_like, shape (n,)
-        E.g. the pulse amplitude or energy (> 0 in the range).
+        E.g. the pulse amplitude in σ/τ or energy in K (reduced units), > 0 in the range.
     x_range : tuple of float, optional
         Inclusive (x_min, x_max); default: all points.
 
@@ -194,9 +195,9 @@ def fit_power_law(x, y, *, x_range=None, growth=False, y_error=None) -> Fit:
     Parameters
     ----------
     x : array_like, shape (n,)
-        E.g. the front position, in σ (> 0 in the range).
+        E.g. the front position, in σ (reduced units; > 0 in the range).
     y : array_like, shape (n,)
-        E.g. the velocity jump at the front (> 0 in the range).
+        E.g. the velocity jump at the front, in σ/τ (> 0 in the range).
     x_range : tuple of float, optional
         Inclusive (x_min, x_max); default: all points.
     growth : bool
@@ -241,6 +242,7 @@ def fit_arrival_times(x, t, *, x_range=None) -> Fit:
     forms at some distance, or runs at its own speed before the law sets in, shifts the
     origin and biases β (a front at constant speed seen from t_0 = -9.5 τ over
     x = 50…200 reads β ≈ 1.10, the shock's value).  Freeing t_0 removes that bias.
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -312,7 +314,7 @@ class Regimes:
     power : Fit or None
         The late (or only) power-law fit.
     crossover : float or None
-        The first x of the power-law regime when ``model == "both"``.
+        The first x of the power-law regime when ``model == "both"``, in the units of x.
     bic : dict
         The Bayesian information criterion of each candidate model.
 
@@ -415,22 +417,22 @@ def fit_regimes(x, y, *, x_range=None, min_points=5, min_ratio=1.5,
 
     The stated errors (residual-based) are lower bounds for correlated data: ensemble
     studies quote the seed-to-seed scatter too.  The chosen model and crossover are
-    shown on every plot.
+    shown on every plot.  All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
     x : array_like, shape (n,)
         Distance travelled (> 0), e.g. in grains.
     y : array_like, shape (n,)
-        Amplitude or energy (> 0).
+        Amplitude in σ/τ or energy in K (> 0).
     x_range : tuple of float, optional
-        Restrict the fits to this inclusive range first.
+        Restrict the fits to this inclusive range first, in the units of x.
     min_points : int
         Fewest points in each regime of a split (>= 3).
     min_ratio : float
-        Smallest x_max/x_c of a late power-law regime (> 1).
+        Smallest x_max/x_c of a late power-law regime (> 1), dimensionless.
     min_evidence : float
-        ΔBIC by which two regimes must beat one (>= 0).
+        ΔBIC by which two regimes must beat one (>= 0), dimensionless.
 
     Returns
     -------

@@ -27,6 +27,8 @@ __all__ = ["remove_drift", "disintegration_time", "block_average", "pulse_contra
 def pulse_contrast(vx):
     """max_bins |v_x| / rms_bins v_x at each report: ~√n_bins for one pulse, ~3 for noise.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     vx : array_like, shape (n_t, n_bins)
@@ -60,6 +62,7 @@ def disintegration_time(time, vx, *, factor=1.5, window=10):
     not), stays below ``factor`` × √(2 ln n_bins), the typical largest of n_bins
     independent Gaussian values in units of their rms, from that report on.  A solitary
     wave a few bins wide has contrast ~√n_bins; a fluctuating state ~√(2 ln n_bins).
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -68,7 +71,7 @@ def disintegration_time(time, vx, *, factor=1.5, window=10):
     vx : array_like, shape (n_t, n_bins)
         Bin-averaged v_x in the centre-of-mass frame, in σ/τ.
     factor : float
-        Margin above the Gaussian maximum (> 1).
+        Margin above the Gaussian maximum (> 1), dimensionless.
     window : int
         Reports in the running median (>= 1).
 
@@ -128,16 +131,19 @@ def disintegration_time(time, vx, *, factor=1.5, window=10):
 def block_average(series, *, blocks=10):
     """Mean of a correlated time series and its standard error from block means.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     series : array_like, shape (n_t,) or (n_t, ...)
-        Equally spaced in time along axis 0.
+        Equally spaced in time along axis 0 (e.g. the pressure, in K/σ²).
     blocks : int
         Number of equal blocks (>= 2); each should be longer than the correlation time.
 
     Returns
     -------
     mean, error : ndarray or float
+        In the units of ``series``.
 
     Examples
     --------
@@ -164,6 +170,8 @@ def block_average(series, *, blocks=10):
 
 def analyse(run, *, t_start=None, segment=None, k_max=None, blocks=10):
     """The fluctuating state of one run: when it starts, its pressure, temperature and modes.
+
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------

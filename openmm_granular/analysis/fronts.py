@@ -17,6 +17,8 @@ __all__ = ["PulseTrack", "track_pulse", "track_front", "arrivals"]
 class PulseTrack:
     """The leading pulse at every report.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Attributes
     ----------
     time : ndarray, shape (n_t,)
@@ -69,6 +71,7 @@ def track_pulse(x, time, vx, *, kinetic=None, potential=None, threshold=0.1, win
 
     At each report the pulse is the local maximum nearest behind the front-most bin where
     v_x exceeds ``threshold`` × (largest v_x at that report).
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -81,7 +84,7 @@ def track_pulse(x, time, vx, *, kinetic=None, potential=None, threshold=0.1, win
     kinetic, potential : ndarray, shape (n_t, n_bins), optional
         Per-bin energies, in K (the ``bins`` stream's ``kinetic_bin``, ``potential_bin``).
     threshold : float
-        Relative level (0 < threshold < 1) that marks the front of the disturbance.
+        Relative level (dimensionless, 0 < threshold < 1) that marks the front of the disturbance.
     window : float
         Half-width of the energy window around the peak, in σ (the solitary wave spans
         about 5 grains).
@@ -157,6 +160,8 @@ def track_pulse(x, time, vx, *, kinetic=None, potential=None, threshold=0.1, win
 def track_front(x, vx, *, level):
     """Leading edge of the disturbance: the front-most x where v_x exceeds ``level``.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     x : ndarray, shape (n_bins,)
@@ -218,6 +223,7 @@ def arrivals(time, vx):
     its two neighbours in time: the pulse's arrival time and amplitude there.  With the
     reports a small fraction of the pulse's passage time apart (e.g. every 20 steps at the
     default dt) the amplitude is accurate to ~0.1 %.
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------

@@ -30,18 +30,22 @@ __all__ = ["Peak", "fit_peak", "Dispersion", "dispersion", "sound_speed",
 class Peak:
     """A Lorentzian peak A/(1 + ((ω - ω_0)/Γ)²) + B.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Attributes
     ----------
     omega : float
         ω_0, in 1/τ.
     omega_error : float
+        Its uncertainty, in 1/τ.
     half_width : float
         Γ, the half-width at half maximum (inverse lifetime), in 1/τ.
     half_width_error : float
+        Its uncertainty, in 1/τ.
     height : float
-        A.
+        A, in the units of the spectrum P(ω).
     background : float
-        B.
+        B, in the units of the spectrum P(ω).
     resolved : bool
         Whether Γ exceeds the spectrum's resolution (otherwise Γ is an upper bound).
 
@@ -75,11 +79,14 @@ def _lorentzian(w, a, w0, gamma, b):
 def fit_peak(omega, power, *, window=None, resolution=None):
     """Fit a Lorentzian to the highest peak of P(ω) (at ω > 0 unless told otherwise).
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     omega : array_like, shape (n,)
         Frequencies, in 1/τ (e.g. :meth:`Spectrum.folded`).
     power : array_like, shape (n,)
+        P(ω) there, e.g. of the currents, in (σ/τ)² τ.
     window : tuple of float, optional
         (ω_min, ω_max) to search and fit in.  Default: around the highest point at ω > 0
         (a peak at ω = 0 is a diffusive, non-propagating mode, which this function does
@@ -89,7 +96,7 @@ def fit_peak(omega, power, *, window=None, resolution=None):
         Welch estimate with fewer segments stops earlier), and the fitted width on the
         window, since measured lines are not exactly Lorentzian.
     resolution : float, optional
-        Δω of the spectrum, to flag unresolved peaks.
+        Δω of the spectrum, in 1/τ, to flag unresolved peaks.
 
     Returns
     -------
@@ -186,6 +193,8 @@ def _fit_peak(omega, power, *, window, resolution):
 class Dispersion:
     """Peak frequency and half-width of P(k, ω) at each k.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Attributes
     ----------
     k : ndarray, shape (n_k,)
@@ -229,12 +238,14 @@ class Dispersion:
 def dispersion(k, series, dt, *, segment=None, window="hann"):
     """Fit the peak of the folded spectrum (ω ≥ 0, both directions) at every k.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     k : array_like, shape (n_k,)
         Wavenumbers, in 1/σ.
     series : array_like, shape (n_t, n_k)
-        j_l or j_t against time (e.g. :func:`longitudinal` of the ``currents`` stream).
+        j_l or j_t against time, in σ/τ (e.g. :func:`longitudinal` of the ``currents`` stream).
     dt : float
         Time between reports, in τ.
     segment : int, optional
@@ -298,7 +309,7 @@ def sound_speed(result, *, k_max=None, min_points=2):
 
     Weighted least squares (weights 1/σ_ω²); the uncertainty is the larger of the
     weighted one and the scatter-based one (so a poor straight line is not hidden by
-    small per-peak errors).
+    small per-peak errors).  All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -306,7 +317,7 @@ def sound_speed(result, *, k_max=None, min_points=2):
     k_max : float, optional
         The end of the linear regime, in 1/σ (default: all k).
     min_points : int
-        Fewest propagating peaks needed.
+        Smallest number of propagating peaks needed.
 
     Returns
     -------
@@ -360,6 +371,8 @@ HALF_WIDTH_EXPONENTS = {"mode coupling 5/3": 5.0 / 3.0, "KPZ 3/2": 1.5}
 
 def half_width_exponent(result, *, k_range=None):
     """Fit Γ(k) ∝ k^z over the propagating peaks and say which reference exponent it favours.
+
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------

@@ -107,6 +107,8 @@ def _norm(speed, scale, floor):
 def snapshots(run, path, *, fractions=(0.15, 0.5, 1.0), floor=1e-3, title=None):
     """Three (or more) moments of a run as disks coloured by |v|/U_p; saved to ``path``.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     run : str or Path
@@ -114,10 +116,10 @@ def snapshots(run, path, *, fractions=(0.15, 0.5, 1.0), floor=1e-3, title=None):
     path : str or Path
         The PNG.
     fractions : sequence of float
-        Moments, as fractions of the recorded time span (default: the solitary wave, its
-        decay into smaller waves, the noisy state).
+        Moments, as fractions of the recorded time span (dimensionless; default: the
+        solitary wave, its decay into smaller waves, the noisy state).
     floor : float
-        Lowest |v|/U_p of the colour scale (slower grains get its colour).
+        Lowest |v|/U_p of the colour scale, dimensionless (slower grains get its colour).
     title : str, optional
 
     Returns

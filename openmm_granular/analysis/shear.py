@@ -32,6 +32,8 @@ __all__ = ["StepStrain", "step_modulus", "SquareStrain", "square_modulus"]
 class StepStrain:
     """A step-strain measurement.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Attributes
     ----------
     time : ndarray
@@ -39,7 +41,9 @@ class StepStrain:
     stress : ndarray
         σ_xy, in K/σ² (positive in compression).
     strain_time : float
+        Time of the step (the last report before it), in τ.
     gamma : float
+        The step strain (dimensionless).
     modulus, error : float
         G and its one-standard-deviation uncertainty, in K/σ².
     affine : float
@@ -126,11 +130,14 @@ def step_modulus(record, *, blocks=5):
 class SquareStrain:
     """A square-wave (lock-in) strain measurement: the strain switched 0, γ, 0, γ, …, 0.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Attributes
     ----------
     time, stress, strain : ndarray
         Every report: time (τ), σ_xy (K/σ², positive in compression) and the strain then.
     gamma : float
+        The strain amplitude (dimensionless).
     half_period : float
         τ spent at each strain.
     modulus, error : float
@@ -140,10 +147,11 @@ class SquareStrain:
         (time since the switch, τ; modulus, K/σ²): for a solid it settles at G, for a
         fluid it decays to 0 within its Maxwell time.
     relaxation_error : ndarray
-        Its standard error over the switches.
+        Its standard error over the switches, in K/σ².
     affine : float
         G(t) at the first report after a switch (K/σ²).
     switches : int
+        Number of switches averaged.
 
     Examples
     --------

@@ -30,18 +30,21 @@ __all__ = ["select_k", "longitudinal", "transverse", "autocorrelation", "Spectru
 def select_k(k, j, wanted, *, rtol=1e-9):
     """The currents at the wavenumbers ``wanted``, which the stream must hold.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     k : array_like, shape (n_k,)
         The stream's wavenumbers, in 1/σ.
     j : array_like, shape (n_t, n_k, 2)
-        The ``currents`` stream's ``j``.
+        The ``currents`` stream's ``j``, in σ/τ.
     wanted : array_like
         Wavenumbers to keep, in 1/σ.
 
     Returns
     -------
-    k, j : the selected wavenumbers and currents.
+    k, j : ndarray
+        The selected wavenumbers, in 1/σ, and currents, in σ/τ.
 
     Examples
     --------
@@ -102,17 +105,20 @@ def transverse(j):
 def autocorrelation(series, max_lag=None):
     """⟨x*(t_0) x(t_0 + t)⟩ over all time origins t_0, for lags t = 0 … max_lag, by FFT.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     series : array_like, shape (n_t, ...)
-        Equally spaced in time along axis 0 (e.g. j_l(k, t) with shape (n_t, n_k)).
+        Equally spaced in time along axis 0 (e.g. j_l(k, t), in σ/τ, with shape (n_t, n_k)).
     max_lag : int, optional
         Largest lag in reports (default n_t // 2: beyond it few origins remain).
 
     Returns
     -------
     ndarray, shape (max_lag + 1, ...)
-        The unbiased estimate: the sum over the n_t - t origins divided by n_t - t.
+        The unbiased estimate, in the units of ``series`` squared: the sum over the n_t - t
+        origins divided by n_t - t.
 
     Examples
     --------
@@ -146,12 +152,14 @@ def autocorrelation(series, max_lag=None):
 class Spectrum:
     """A power spectral density P(ω) (one per k along the last axis).
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Attributes
     ----------
     omega : ndarray, shape (n_ω,)
         Angular frequencies, in 1/τ, increasing (negative and positive).
     power : ndarray, shape (n_ω, ...)
-        P(ω), in (σ/τ)² τ: ∫ P dω/2π = ⟨|x|²⟩.
+        P(ω), in the units of x² τ ((σ/τ)² τ for a current): ∫ P dω/2π = ⟨|x|²⟩.
     resolution : float
         Δω = 2π/(segment Δt), in 1/τ.
     segments : int
@@ -194,10 +202,12 @@ class Spectrum:
 def power_spectrum(series, dt, *, segment=None, window="hann"):
     """P(ω) of an equally spaced (complex) series by Welch's method.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     series : array_like, shape (n_t, ...)
-        Along axis 0 in time.
+        Along axis 0 in time (e.g. j_l(k, t), in σ/τ).
     dt : float
         Time between reports, in τ.
     segment : int, optional

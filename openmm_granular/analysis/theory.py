@@ -40,12 +40,12 @@ def transmitted_energy(ratio):
     Parameters
     ----------
     ratio : array_like
-        A = m_2/m_1 > 0.
+        A = m_2/m_1 > 0 (dimensionless).
 
     Returns
     -------
     ndarray
-        T_E/T_0 = 4A/(1 + A)².
+        T_E/T_0 = 4A/(1 + A)² (dimensionless).
 
     Examples
     --------
@@ -88,6 +88,8 @@ def reflected_energy(ratio):
 def collision_model_energy(masses):
     """⟨T_n⟩/T_0 along a realised mass sequence: the product of transmitted fractions.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     masses : array_like, shape (n + 1,) or (n_seeds, n + 1)
@@ -96,7 +98,7 @@ def collision_model_energy(masses):
     Returns
     -------
     ndarray, shape (n + 1,) or (n_seeds, n + 1)
-        T_n/T_0 after n interfaces (T_0/T_0 = 1 first).
+        T_n/T_0 after n interfaces (T_0/T_0 = 1 first), dimensionless.
 
     Examples
     --------
@@ -122,11 +124,12 @@ def collision_model_rate(mass_disorder):
     variance ε_A² ≈ 2ε² (to leading order), so ⟨T_n⟩/T_0 ≈ exp(-n ε_A²/4) =
     exp(-n ε²/2).  The paper writes exp(-n ε²/4) with ε "the variance of the masses";
     with ε read as the standard deviation of A itself the two agree.
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
     mass_disorder : array_like
-        ε, the standard deviation of the relative grain mass.
+        ε, the standard deviation of the relative grain mass (dimensionless).
 
     Returns
     -------
@@ -150,6 +153,8 @@ def collision_model_rate(mass_disorder):
 
 def ratio_variance(masses):
     """ε_A², the variance of neighbouring mass ratios A = m_{i+1}/m_i along paths.
+
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -198,12 +203,12 @@ def shock_exponents(alpha=2.5):
     Parameters
     ----------
     alpha : float
-        Exponent of the contact potential (> 2); 5/2 for Hertz.
+        Exponent of the contact potential (dimensionless, > 2); 5/2 for Hertz.
 
     Returns
     -------
     beta, r : float
-        11/10 and 1/2 for α = 5/2.
+        Exponents (dimensionless): 11/10 and 1/2 for α = 5/2.
 
     Examples
     --------
@@ -236,12 +241,12 @@ def energy_scaling(alpha=2.5):
     Parameters
     ----------
     alpha : float
-        Exponent of the contact potential (> 2); 5/2 for Hertz.
+        Exponent of the contact potential (dimensionless, > 2); 5/2 for Hertz.
 
     Returns
     -------
     pressure, sound : float
-        3/5 and 1/10 for α = 5/2.
+        Exponents (dimensionless): 3/5 and 1/10 for α = 5/2.
 
     Examples
     --------

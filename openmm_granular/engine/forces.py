@@ -55,7 +55,7 @@ def hertz_energy(r, sigma, *, K=1.0, alpha=HERTZ_ALPHA):
     K : float
         Energy scale, in K (1 in reduced units).
     alpha : float
-        Exponent (5/2 Hertz, 2 harmonic).
+        Exponent, dimensionless (5/2 Hertz, 2 harmonic).
 
     Returns
     -------
@@ -79,6 +79,8 @@ def hertz_energy(r, sigma, *, K=1.0, alpha=HERTZ_ALPHA):
 
 def hertz_force_magnitude(r, sigma, *, K=1.0, alpha=HERTZ_ALPHA):
     """Repulsive force -dV/dr = (α K / σ) (max(0, σ - r)/σ)^(α-1).
+
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -113,6 +115,8 @@ def hertz_force_magnitude(r, sigma, *, K=1.0, alpha=HERTZ_ALPHA):
 def hertz_force(radii, *, K=1.0, alpha=HERTZ_ALPHA, periodic=False, cutoff=None):
     """The Hertz law as an OpenMM ``CustomNonbondedForce``.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     radii : array_like, shape (n,)
@@ -120,7 +124,7 @@ def hertz_force(radii, *, K=1.0, alpha=HERTZ_ALPHA, periodic=False, cutoff=None)
     K : float
         Energy scale (global parameter ``granular_K``), in K.
     alpha : float
-        Exponent (global parameter ``granular_alpha``).
+        Exponent, dimensionless (global parameter ``granular_alpha``).
     periodic : bool
         Use ``CutoffPeriodic`` (minimum image in the context's box) rather than
         ``CutoffNonPeriodic``.
@@ -174,6 +178,8 @@ def hertz_force(radii, *, K=1.0, alpha=HERTZ_ALPHA, periodic=False, cutoff=None)
 class ContactLaw:
     """The Hertz law of a System: what build_system made its force from, carried with it.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Attributes
     ----------
     radii : ndarray, shape (n,)
@@ -181,7 +187,7 @@ class ContactLaw:
     K : float
         Energy scale, in K.
     alpha : float
-        Exponent.
+        Exponent (dimensionless).
     periodic : bool
         Whether the force uses periodic boundary conditions (the context's box).
 

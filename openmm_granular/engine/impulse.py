@@ -40,6 +40,8 @@ MAX_IMPACT_SPEED = 3.0
 class Bins:
     """Equal bins along x, fixed in the lab frame.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Attributes
     ----------
     origin : float
@@ -165,6 +167,8 @@ class Bins:
 def impulse_velocities(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, bins=None):
     """Initial velocities: v_x = U_p for every grain in the leftmost bin, all others at rest.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     packing : Packing
@@ -213,6 +217,8 @@ def impulse_velocities(packing, impact_speed=DEFAULT_IMPACT_SPEED, *, bins=None)
 def remove_drift(velocities, masses):
     """Velocities in the centre-of-mass frame: v_i - Σ m_j v_j / Σ m_j.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     velocities : array_like, shape (n, 2)
@@ -223,6 +229,7 @@ def remove_drift(velocities, masses):
     Returns
     -------
     ndarray, shape (n, 2)
+        Velocities in the centre-of-mass frame, in σ/τ.
 
     Examples
     --------
@@ -248,6 +255,8 @@ NESTERENKO_PREFACTOR = (16.0 / 25.0) ** 0.2 * (5.0 / 2.0) ** 0.4
 
 def nesterenko_speed(max_velocity, *, K=1.0, mass=1.0):
     """Speed of Nesterenko's solitary wave in a Hertz chain, long-wavelength theory.
+
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -314,6 +323,8 @@ def crossing_time(packing, impact_speed):
 
 def injected_energy(packing, impact_speed, bins):
     """E_SW: the impulse's kinetic energy in the centre-of-mass frame, in K.
+
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------

@@ -45,7 +45,8 @@ class VelocityVerletIntegrator(openmm.CustomIntegrator):
 
     ``v += dt/2 f/m; x += dt v; v += dt/2 f/m`` (one force evaluation per step).  The
     global variable ``granular_velocity_verlet`` marks it, so that it is recognised even
-    after an XML round trip, when the Python subclass is lost.
+    after an XML round trip, when the Python subclass is lost.  All quantities in
+    reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -92,6 +93,8 @@ def _is_velocity_verlet(integrator):
 def velocity_lag(integrator):
     """How far a ``State``'s velocities lag its positions, in τ.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     integrator : openmm.Integrator
@@ -102,6 +105,7 @@ def velocity_lag(integrator):
     Returns
     -------
     float
+        The lag, in τ.
 
     Examples
     --------
@@ -132,6 +136,8 @@ def _hertz_collision_integral(alpha):
 def collision_time(speed, *, reduced_mass=0.5, K=1.0, alpha=HERTZ_ALPHA):
     """Duration of a two-body collision under V = K (δ/σ)^α, σ = 1.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     speed : float
@@ -139,7 +145,7 @@ def collision_time(speed, *, reduced_mass=0.5, K=1.0, alpha=HERTZ_ALPHA):
     reduced_mass : float
         μ = m_1 m_2/(m_1 + m_2), in m (1/2 for two mean grains).
     K, alpha : float
-        The contact law.
+        The contact law: its energy scale, in K, and its exponent (dimensionless).
 
     Returns
     -------
@@ -173,6 +179,8 @@ def default_timestep(speed, masses, *, K=1.0, alpha=HERTZ_ALPHA,
                      steps_per_collision=STEPS_PER_COLLISION):
     """Time step t_c / ``steps_per_collision`` for the lightest pair hit at ``speed``.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     speed : float
@@ -180,9 +188,9 @@ def default_timestep(speed, masses, *, K=1.0, alpha=HERTZ_ALPHA,
     masses : array_like
         Grain masses, in m; the two lightest set the reduced mass.
     K, alpha : float
-        The contact law.
+        The contact law: its energy scale, in K, and its exponent (dimensionless).
     steps_per_collision : float
-        Resolution of a collision.
+        Resolution of a collision, in steps per t_c.
 
     Returns
     -------

@@ -89,12 +89,14 @@ class JammingError(RuntimeError):
 def bidisperse_radii(n, ratio=1.4, *, rng):
     """Radii of a 50:50 bidisperse mixture with mean diameter 1, in random order.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     n : int
         Number of grains (n//2 small, the rest large).
     ratio : float
-        Diameter ratio large/small (> 1).
+        Diameter ratio large/small (> 1), dimensionless.
     rng : numpy.random.Generator
 
     Returns
@@ -125,7 +127,7 @@ def rattlers(contacts, n, *, minimum=3):
     n : int
         Number of grains.
     minimum : int
-        d + 1 = 3 in 2D.
+        Fewest contacts of a grain that is not a rattler, d + 1 = 3 in 2D.
 
     Returns
     -------
@@ -210,20 +212,22 @@ def smallest_jammed(pressure, *, ratio=1.4, aspect=1.0):
     images of another (the minimum-image convention of the contacts and of OpenMM
     fails): FIRE then never converges (n = 2 ran 2 000 000 steps before giving up) or
     converges to a meaningless state.  The side is bounded below through the densest
-    packing fraction expected at ``pressure`` (:data:`DENSEST_JAMMED`).
+    packing fraction expected at ``pressure`` (:data:`DENSEST_JAMMED`).  All quantities in
+    reduced units (σ = m = K = 1).
 
     Parameters
     ----------
     pressure : float
         Target pressure, in K/σ².
     ratio : float
-        Diameter ratio of the 50:50 mixture.
+        Diameter ratio of the 50:50 mixture (dimensionless).
     aspect : float
-        L_x / L_y.
+        L_x / L_y (dimensionless).
 
     Returns
     -------
     int
+        Number of grains.
 
     Examples
     --------
@@ -242,6 +246,8 @@ def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,
            max_iterations=100, max_steps=2_000_000, progress=False):
     """A jammed bidisperse packing in a periodic box at a target virial pressure.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     n : int
@@ -249,21 +255,21 @@ def jammed(n, pressure, *, ratio=1.4, alpha=HERTZ_ALPHA, aspect=1.0, seed=None,
     pressure : float
         Target virial pressure P, in K/σ² (e.g. 1e-6 marginal, 1e-1 compressed).
     ratio : float
-        Diameter ratio of the 50:50 mixture (default 1.4); mean diameter 1.
+        Diameter ratio of the 50:50 mixture (default 1.4), dimensionless; mean diameter 1.
     alpha : float
         Contact exponent (5/2 Hertz, 2 harmonic); K = 1.
     aspect : float
-        Box aspect ratio L_x/L_y (impulse runs want long boxes, e.g. 10).
+        Box aspect ratio L_x/L_y, dimensionless (impulse runs want long boxes, e.g. 10).
     seed : int, optional
         Seed of radii order and initial positions; drawn and recorded if None.
     force_tolerance : float
         Largest net force on any grain at the end, in units of P σ (default 1e-6).
     pressure_tolerance : float
-        Largest |P/P_target - 1| accepted (default 0.01, inside the 2 % asked for).
+        Largest |P/P_target - 1| accepted (dimensionless; default 0.01, inside the 2 % asked for).
     initial_phi : float
-        Packing fraction of the random start (above jamming, default 0.9).
+        Packing fraction of the random start, dimensionless (above jamming, default 0.9).
     max_iterations : int
-        Pressure-control iterations before giving up.
+        Number of pressure-control iterations before giving up.
     max_steps : int
         FIRE steps per minimisation before giving up.
     progress : bool
@@ -440,7 +446,8 @@ def open_x(packing, *, room=(1.0, 10.0)):
     surfaces with forces ~P σ, slow against an impulse whose forces are
     ~(U_p^{4/5})^{3/2} ≫ P; this is the geometry the protocols use for jammed packings
     (the alternative, keeping the box periodic and stopping before the front wraps,
-    works with :func:`openmm_granular.run_impulse` unchanged).
+    works with :func:`openmm_granular.run_impulse` unchanged).  All quantities in
+    reduced units (σ = m = K = 1).
 
     Parameters
     ----------

@@ -27,6 +27,8 @@ MASS_DISTRIBUTIONS = ("normal", "truncated")
 def draw_masses(n, mass_disorder, *, distribution="normal", bounds=(0.1, 1.9), seed=None):
     """Draw grain masses m_i = 1 + ε ξ_i, with ξ_i standard normal.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     n : int
@@ -119,6 +121,8 @@ def hexagonal(nx, ny, *, orientation="layers", mass_disorder=0.0,
               mass_distribution="normal", seed=None, periodic_x=False, room=(1.0, 10.0),
               compression=0.0):
     """A triangular lattice of touching unit disks, periodic in y, open (or periodic) in x.
+
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -218,7 +222,8 @@ def lanes(packing):
 
     A lane is the path a planar wave's quasi-particle takes, one grain per layer (per
     column), each in contact with the next: a zigzag (y = j, j + 1/2, j, ...) in
-    ``"layers"``, a straight close-packed row in ``"rows"``.
+    ``"layers"``, a straight close-packed row in ``"rows"``.  All quantities in reduced units
+    (σ = m = K = 1).
 
     Parameters
     ----------
@@ -272,6 +277,8 @@ def grain_spacing(packing):
 
 def chain(n, *, mass_disorder=0.0, mass_distribution="normal", seed=None, room=(1.0, 10.0)):
     """A 1D chain of touching unit beads along x (open at both ends).
+
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------

@@ -44,6 +44,7 @@ class Packing:
     """Disks in a 2D box: positions, radii, masses, box and which axes are periodic.
 
     The arrays are copied and made read-only, so a packing never changes once built.
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------

@@ -267,6 +267,7 @@ def device_kernel_count():
     Returns
     -------
     int
+        Number of such Contexts.
 
     Raises
     ------
@@ -377,7 +378,7 @@ def plugin_force(radii, *, K=1.0, alpha=2.5, periodic=False, skin=DEFAULT_SKIN, 
     K : float
         Energy scale, in K (1 in reduced units).
     alpha : float
-        Exponent (5/2 Hertz, 2 harmonic).
+        Exponent, dimensionless (5/2 Hertz, 2 harmonic).
     periodic : bool
         Minimum image in the context's box (its third vector must lie along z).
     skin : float
@@ -458,13 +459,12 @@ def verlet_integrator(dt):
     and the same velocity convention (a State's velocities lag its positions by dt/2), on
     the Reference and CPU platforms only (other platforms, constraints and virtual sites
     are refused when the Context is made).  OpenMM's reference implementation costs
-    ~24 ns per particle and step on a 2-core machine (it supports constraints); this one a
-    few.
+    ~24 ns per particle and step on a 2-core machine (it supports constraints); this one a few.
 
     Parameters
     ----------
     dt : float
-        Time step, in τ.
+        Time step, in τ (reduced units).
 
     Returns
     -------

@@ -69,7 +69,8 @@ class RunSpec:
     """Every parameter of one impulse run, resolved and validated at construction.
 
     Build one with :meth:`build` (defaults derived from the packing) or from a run file's
-    parameters with :meth:`from_parameters`; the fields are final.
+    parameters with :meth:`from_parameters`; the fields are final.  All quantities in
+    reduced units (σ = m = K = 1).
 
     Attributes
     ----------
@@ -87,7 +88,7 @@ class RunSpec:
     checkpoint_interval : int
         Steps between OpenMM checkpoints (written only for a run with a file).
     n_max : int or None
-        Current densities j(k) for k = 2πn/L_x, n = 1 … n_max (None: not streamed).
+        Number of wavenumbers of j(k), k = 2πn/L_x for n = 1 … n_max (None: not streamed).
     trajectory : str or None
         An mdtraj HDF5 trajectory to write beside the run.
     platform : str

@@ -62,7 +62,7 @@ class Run:
     What :func:`~openmm_granular.engine.run.run_impulse` returns and :func:`load_run`
     reads back.  ``run["bins"]``, ``run["packing"]``, ``run["parameters"]``,
     ``run["final"]``, ``run["attrs"]`` and ``"currents" in run`` also work (the dict a
-    run file was read into before 0.2).
+    run file was read into before 0.2).  All quantities in reduced units (σ = m = K = 1).
 
     Attributes
     ----------
@@ -81,7 +81,7 @@ class Run:
     attrs : dict
         The file's root attributes (``format``, ``version``, ``complete``, ...).
     wall_seconds : float
-        Wall-clock time of the integration (0 for a run read from a file).
+        Wall-clock time of the integration, in seconds (0 for a run read from a file).
 
     Examples
     --------

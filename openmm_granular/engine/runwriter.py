@@ -129,7 +129,7 @@ class RunWriter:
     overwrite : bool
         Replace an existing file (default: refuse, so a finished run is never lost).
     flush_seconds : float
-        Longest wall-clock time between flushes (0: flush every row).
+        Longest wall-clock time between flushes, in s (0: flush every row).
 
     Examples
     --------

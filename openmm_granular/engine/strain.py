@@ -63,6 +63,8 @@ def check_shear(box, gamma):
 def sheared_contacts(positions, radii, box, gamma):
     """Every pair in contact in a fully periodic box sheared by γ.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     positions : ndarray, shape (n, 2)
@@ -72,7 +74,7 @@ def sheared_contacts(positions, radii, box, gamma):
     box : array_like, shape (2,)
         (L_x, L_y) of the unsheared box, in σ.
     gamma : float
-        The shear, b = (γ L_y, L_y).
+        The shear strain (dimensionless): b = (γ L_y, L_y).
 
     Returns
     -------
@@ -116,14 +118,18 @@ def sheared_contacts(positions, radii, box, gamma):
 def shear_stress(positions, velocities, masses, radii, box, gamma, law):
     """σ_xy (kinetic + contact) of a sheared periodic box, in K/σ² (positive in compression).
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     positions, velocities : ndarray, shape (n, 2)
         In σ and σ/τ.
     masses, radii : ndarray, shape (n,)
+        In m and σ.
     box : array_like, shape (2,)
         Unsheared (L_x, L_y), in σ.
     gamma : float
+        The shear strain (dimensionless).
     law : ContactLaw
         The pair law (:func:`openmm_granular.engine.forces.contact_law`).
 
@@ -154,13 +160,15 @@ def shear_stress(positions, velocities, masses, radii, box, gamma, law):
 class StrainRecord:
     """What a strain experiment recorded: σ_xy against time and the strain schedule.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Attributes
     ----------
     kind : {"step", "square"}
     time, stress, strain : ndarray, shape (n_reports,)
         Every report: time (τ), σ_xy (K/σ², positive in compression) and the strain then.
     gamma : float
-        The strain amplitude.
+        The strain amplitude (dimensionless).
     interval : int
         Steps between reports.
     dt : float
@@ -267,7 +275,7 @@ def step_strain(simulation, packing, gamma, *, before, after, interval, law=None
         state).
     packing : Packing
     gamma : float
-        The step strain (small: 1e-3…1e-2).
+        The step strain, dimensionless (small: 1e-3…1e-2).
     before, after : int
         Steps recorded before and after the step.
     interval : int
@@ -331,11 +339,11 @@ def square_strain(simulation, packing, gamma, *, half_period, cycles, interval, 
         Of ``packing`` (fully periodic, unsheared), at any state.
     packing : Packing
     gamma : float
-        Strain amplitude, within OpenMM's reduced box form (:func:`check_shear`).
+        Strain amplitude (dimensionless), within OpenMM's reduced box form (:func:`check_shear`).
     half_period : int
         Steps at each strain (a multiple of ``interval``).
     cycles : int
-        Strained half-periods (>= 2).
+        Number of strained half-periods (>= 2).
     interval : int
         Steps between stress reports.
     settle : int

@@ -56,7 +56,8 @@ def box_vectors(packing):
 
     A periodic axis gets its period.  An open axis gets its domain length plus twice the
     contact cutoff, so that no pair of grains inside the domain can interact through the
-    periodic image OpenMM imposes.  z gets four cutoffs (everything is at z = 0).
+    periodic image OpenMM imposes.  z gets four cutoffs (everything is at z = 0).  All
+    quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -65,6 +66,7 @@ def box_vectors(packing):
     Returns
     -------
     ndarray, shape (3,)
+        Box lengths (L_x, L_y, L_z), in σ.
 
     Examples
     --------
@@ -94,7 +96,7 @@ def build_system(packing, *, K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1, contact_
     K : float
         Contact stiffness, in K (1 in reduced units).
     alpha : float
-        Contact exponent (5/2 Hertz, 2 harmonic).
+        Contact exponent, dimensionless (5/2 Hertz, 2 harmonic).
     max_overlap : float
         Largest accepted relative overlap δ/σ in the packing; see
         :meth:`Packing.check_overlaps`.
