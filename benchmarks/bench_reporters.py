@@ -74,6 +74,7 @@ from pathlib import Path
 import numpy as np
 import openmm
 
+from openmm_granular.engine import fastpath
 from openmm_granular.engine.impulse import Bins, impulse_velocities
 from openmm_granular.engine.integrators import default_timestep
 from openmm_granular.engine.lattices import hexagonal
@@ -92,11 +93,19 @@ IMPACT_SPEED = 0.01
 #: Relative mass disorder ε of the benchmark packing.
 MASS_DISORDER = 0.1
 
-#: Report intervals of the protocols, in steps.
-INTERVALS = {"bins": 100, "thermo": 100, "currents": 20}
+#: Report intervals (steps) and number of wavenumbers of each ``--protocol``: ``fig2``
+#: and ``fig3`` are the paper protocols' own (``paper/config/fig2a.toml``: bins and thermo
+#: every 50 steps, no currents; ``fig3.toml``: bins and thermo every 200, currents every 20,
+#: n_max = 24), ``mixed`` the earlier default of this benchmark.
+PROTOCOLS = {"mixed": ({"bins": 100, "thermo": 100, "currents": 20}, 64),
+             "fig2": ({"bins": 50, "thermo": 50}, 0),
+             "fig3": ({"bins": 200, "thermo": 200, "currents": 20}, 24)}
+
+#: Report intervals of the protocol benchmarked, in steps (set by :func:`use_protocol`).
+INTERVALS = dict(PROTOCOLS["mixed"][0])
 
 #: Number of wavenumbers of the current densities, k_n = 2π n / L_x, n = 1 … N_MAX.
-N_MAX = 64
+N_MAX = PROTOCOLS["mixed"][1]
 
 #: Steps taken by every configuration before it is timed (a multiple of every interval).
 WARMUP_STEPS = 200
@@ -104,12 +113,26 @@ WARMUP_STEPS = 200
 #: Longest report interval: timed calls are multiples of it.
 PERIOD = max(INTERVALS.values())
 
-#: Row keys, in table order: no reporters, all three, then each alone.
-CASES = ("none", "all", "bins", "thermo", "currents")
+#: Row keys, in table order: no reporters, all of them (compiled sums), all of them on the
+#: numpy path (``fastpath.COMPILED = False``), then each alone.
+CASES = ("none", "all", "numpy", "bins", "thermo", "currents")
 
 #: Reporters of each configuration.
-REPORTERS = {"none": (), "all": ("bins", "thermo", "currents"), "bins": ("bins",),
+REPORTERS = {"none": (), "all": ("bins", "thermo", "currents"),
+             "numpy": ("bins", "thermo", "currents"), "bins": ("bins",),
              "thermo": ("thermo",), "currents": ("currents",)}
+
+
+def use_protocol(name):
+    """Benchmark the report intervals and n_max of one of :data:`PROTOCOLS`."""
+    global INTERVALS, N_MAX, PERIOD, CASES
+    intervals, N_MAX = PROTOCOLS[name]
+    INTERVALS = dict(intervals)
+    PERIOD = max(INTERVALS.values())
+    for case in ("all", "numpy"):
+        REPORTERS[case] = tuple(r for r in ("bins", "thermo", "currents") if r in INTERVALS)
+    CASES = tuple(c for c in ("none", "all", "numpy", "bins", "thermo", "currents")
+                  if all(r in INTERVALS for r in REPORTERS[c]))
 
 
 def _n_max(packing):
@@ -161,9 +184,11 @@ class _Case:
 
     def time_steps(self, steps):
         start = self.simulation.currentStep
+        fastpath.COMPILED = self.name != "numpy"
         t0 = time.perf_counter()
         self.simulation.step(steps)
         seconds = time.perf_counter() - t0
+        fastpath.COMPILED = True
         self.samples.append(seconds / steps * 1e6)
         self.events.append(_report_events(self.names, start, self.simulation.currentStep))
 
@@ -219,10 +244,12 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
     dt = default_timestep(IMPACT_SPEED, packing.masses)
     bins = Bins.covering(packing)
     v0 = impulse_velocities(packing, IMPACT_SPEED, bins=bins)
-    names = CASES if alone else CASES[:2]
+    names = CASES if alone else CASES[:3]
     cases = [_Case(c, packing, v0, dt, bins, folder, platform, threads) for c in names]
     for case in cases:
+        fastpath.COMPILED = case.name != "numpy"
         case.simulation.step(WARMUP_STEPS)
+        fastpath.COMPILED = True
     for _ in range(repeats):
         for case in cases:  # round robin: same simulated stretch, same load spikes
             case.time_steps(steps)
@@ -246,7 +273,8 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
     return row
 
 
-_LABELS = {"none": "(a) no reporters", "all": "(b) bins + thermo + currents",
+_LABELS = {"none": "(a) no reporters", "all": "(b) all reporters (compiled sums)",
+           "numpy": "(b') all reporters, numpy path",
            "bins": "(c) bins alone", "thermo": "(c) thermo alone",
            "currents": "(c) currents alone"}
 
@@ -288,7 +316,8 @@ def parse_args(argv=None):
     parser.add_argument("--sizes", type=int, nargs="+", default=[4000, 64000],
                         help="numbers of grains N (default: 4000 64000)")
     parser.add_argument("--steps", type=int, default=2000,
-                        help=f"steps per timed call, a multiple of {PERIOD} (default: 2000)")
+                        help="steps per timed call, a multiple of the longest report interval "
+                             "(default: 2000)")
     parser.add_argument("--large-steps", type=int, default=None,
                         help="steps per timed call for N >= --large-n (default: --steps)")
     parser.add_argument("--large-n", type=int, default=20000,
@@ -296,6 +325,10 @@ def parse_args(argv=None):
     parser.add_argument("--repeats", type=int, default=3,
                         help="timed calls per configuration; the median is reported "
                              "(default: 3)")
+    parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="mixed",
+                        help="report intervals and n_max: the Fig. 2 or Fig. 3 protocols' "
+                             "own, or mixed (bins and thermo every 100, currents every 20, "
+                             "n_max 64; default)")
     parser.add_argument("--no-alone", dest="alone", action="store_false",
                         help="skip timing each reporter alone (case (c))")
     parser.add_argument("--platform", default="CPU", help="OpenMM platform (default: CPU)")
@@ -307,6 +340,7 @@ def parse_args(argv=None):
     parser.add_argument("--json", metavar="PATH", default=None,
                         help="also write the results as JSON to PATH")
     args = parser.parse_args(argv)
+    use_protocol(args.protocol)
     if args.large_steps is None:
         args.large_steps = args.steps
     for name in ("steps", "large_steps"):
@@ -348,6 +382,7 @@ def main(argv=None):
         "warmup_steps": WARMUP_STEPS,
         "impact_speed": IMPACT_SPEED,
         "mass_disorder": MASS_DISORDER,
+        "protocol": args.protocol,
         "intervals": INTERVALS,
         "n_max": N_MAX,
         "load_average_before": list(load_before),
@@ -357,15 +392,16 @@ def main(argv=None):
     print(f"Platform: {header['platform']}; threads: {header['threads']} "
           f"(requested: {header['threads_requested']}; {header['cpu_count']} CPUs); "
           f"OpenMM {header['openmm_version']}; median of {args.repeats} timed calls, "
-          f"{WARMUP_STEPS} warm-up steps; reports: bins every {INTERVALS['bins']}, thermo "
-          f"every {INTERVALS['thermo']}, currents every {INTERVALS['currents']} steps "
-          f"(n_max = {N_MAX}), into RunWriter files.")
+          f"{WARMUP_STEPS} warm-up steps; protocol {args.protocol}: "
+          + ", ".join(f"{r} every {i}" for r, i in INTERVALS.items())
+          + f" steps{f' (n_max = {N_MAX})' if 'currents' in INTERVALS else ''}, into "
+          f"RunWriter files.")
     print()
     print(markdown_table(rows))
     print()
     for r in rows:
         if "all_overhead_percent" in r:
-            target = " (design target at N = 4000: < 10 %)" if r["n"] == 4000 else ""
+            target = " (design target: ≤ 10 %)"
             print(f"Overhead (b)/(a) - 1 at N = {r['n']}: {r['all_overhead_percent']:.1f} %"
                   f"{target}")
     print()

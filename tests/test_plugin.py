@@ -380,3 +380,56 @@ def test_a_grain_far_away_does_not_blow_up_the_cell_grid():
     assert e_plugin > 0
     np.testing.assert_allclose(e_plugin, e_custom, rtol=1e-12)
     np.testing.assert_allclose(f_plugin, f_custom, rtol=0, atol=1e-12)
+
+
+def _native_context(packing):
+    system, _ = build_system(packing, contact_force="plugin")
+    integrator = plugin.verlet_integrator(0.005)
+    context = openmm.Context(system, integrator, openmm.Platform.getPlatformByName("Reference"))
+    xyz = np.zeros((packing.n, 3))
+    xyz[:, :2] = packing.positions
+    context.setPositions(xyz)
+    v = np.zeros((packing.n, 3))
+    v[:, :2] = g.impulse_velocities(packing, 1.0)
+    context.setVelocities(v)
+    return context, integrator
+
+
+def _xv(context):
+    state = context.getState(getPositions=True, getVelocities=True)
+    return np.hstack([state.getPositions(asNumpy=True)._value,
+                      state.getVelocities(asNumpy=True)._value])
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_the_forces_a_state_leaves_are_reused_only_while_they_are_the_forces(periodic):
+    """The native leapfrog may reuse the forces of a State taken between steps (ForceMemo):
+    the trajectory is the same to the bit as without States; after setPositions or a new
+    box, or an energy-only State, the next step evaluates the forces again."""
+    packing = _squeezed(periodic, n=64)
+    plain, plain_step = _native_context(packing)
+    probed, probed_step = _native_context(packing)
+    for _ in range(20):
+        plain_step.step(5)
+        probed_step.step(5)
+        probed.getState(getForces=True, getEnergy=True)
+    assert np.array_equal(_xv(plain), _xv(probed))
+    assert np.abs(_xv(plain)[:, 3:5]).max() > 0.1  # grains move
+
+    moved = _xv(probed)[:, :3] + 1e-3 * np.sin(np.arange(3 * packing.n)).reshape(-1, 3)
+    moved[:, 2] = 0
+    changes = {"positions": lambda c: c.setPositions(moved)}
+    if periodic:
+        a, b, c = probed.getState().getPeriodicBoxVectors(asNumpy=True)._value
+        changes["box"] = lambda ctx: ctx.setPeriodicBoxVectors(a * 1.01, b * 1.01, c)
+    for name, change in changes.items():
+        stale, stale_step = _native_context(packing)
+        fresh, fresh_step = _native_context(packing)
+        for ctx, step in ((stale, stale_step), (fresh, fresh_step)):
+            step.step(30)
+        stale.getState(getForces=True)  # forces at the old positions or box
+        change(stale)
+        change(fresh)
+        stale_step.step(1)
+        fresh_step.step(1)
+        assert np.array_equal(_xv(stale), _xv(fresh)), name

@@ -21,6 +21,8 @@ __all__ = ["Contacts", "find_contacts", "minimum_image", "NeighborList"]
 class Contacts:
     """Pairs of disks closer than the sum of their radii (plus an optional margin).
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Attributes
     ----------
     i, j : ndarray of int, shape (n_pairs,)
@@ -72,6 +74,8 @@ class Contacts:
 def minimum_image(delta, box, periodic):
     """Apply the minimum-image convention along the periodic axes.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     delta : ndarray, shape (..., 2)
@@ -84,7 +88,7 @@ def minimum_image(delta, box, periodic):
     Returns
     -------
     ndarray, shape (..., 2)
-        The separations folded into [-L/2, L/2) along periodic axes.
+        The separations folded into [-L/2, L/2) along periodic axes, in σ.
 
     Examples
     --------
@@ -119,7 +123,7 @@ def _candidate_pairs(positions, box, periodic, cutoff):
     shifted = np.where(shifted >= boxsize, 0.0, shifted)
     tree = cKDTree(shifted, boxsize=boxsize, balanced_tree=False, compact_nodes=False)
     pairs = tree.query_pairs(cutoff, output_type="ndarray")
-    return pairs[:, 0], pairs[:, 1]
+    return np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1])
 
 
 def _select(positions, radii, box, periodic, i, j, margin):
@@ -132,6 +136,8 @@ def _select(positions, radii, box, periodic, i, j, margin):
 
 def find_contacts(positions, radii, box, periodic, *, margin=0.0) -> Contacts:
     """Find every pair with r_ij < R_i + R_j + margin.
+
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -180,7 +186,7 @@ class NeighborList:
 
     Candidates are all pairs within 2 max(R) + ``skin``; they are searched again only when
     a grain has moved more than ``skin``/2 since the last search (or the box changed), so
-    every contact is always among them.
+    every contact is always among them.  All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -222,6 +228,14 @@ class NeighborList:
         """The pairs with r_ij < R_i + R_j at these positions (see :func:`find_contacts`)."""
         positions = np.asarray(positions, float)
         box = np.asarray(box, float)
+        return _select(positions, self.radii, box, self.periodic,
+                       *self.candidates(positions, box), 0.0)
+
+    def candidates(self, positions, box):
+        """Indices (i, j) of the candidate pairs, every contact among them; searched again
+        only when a grain moved more than skin/2 or the box changed."""
+        positions = np.asarray(positions, float)
+        box = np.asarray(box, float)
         stale = (self._reference is None or self._reference.shape != positions.shape
                  or not np.array_equal(box, self._box)
                  or np.einsum("ij,ij->i", d := positions - self._reference, d).max()
@@ -231,4 +245,4 @@ class NeighborList:
                                            2.0 * float(self.radii.max()) + self.skin)
             self._reference, self._box = positions.copy(), box.copy()
             self.searches += 1
-        return _select(positions, self.radii, box, self.periodic, *self._pairs, 0.0)
+        return self._pairs

@@ -123,8 +123,8 @@ class Bins:
 
     def index(self, x) -> np.ndarray:
         """Bin index of each x (−1 or ``count`` outside the bins)."""
-        k = np.floor((np.asarray(x, float) - self.origin) / self.width).astype(int)
-        return np.clip(k, -1, self.count)
+        k = np.floor((np.asarray(x, float) - self.origin) / self.width)
+        return np.clip(np.where(np.isfinite(k), k, -1), -1, self.count).astype(int)
 
     def sum(self, x, values):
         """Per-bin sums of ``values`` for particles at ``x``.

@@ -16,6 +16,8 @@ __all__ = ["wavenumbers", "current_densities", "stress_tensor", "particle_energi
 def wavenumbers(length, n_max):
     """k_n = 2π n / L for n = 1 … n_max.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     length : float
@@ -47,6 +49,8 @@ def wavenumbers(length, n_max):
 
 def current_densities(positions, velocities, k):
     """Fourier current densities j_α(k) = N^{-1/2} Σ_i v_iα exp(i k x_i), k along x.
+
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -84,7 +88,8 @@ def current_densities(positions, velocities, k):
     k = np.asarray(k, float)
     n = positions.shape[0]
     x = positions[:, 0]
-    if k.size > 1 and np.allclose(k, k[0] * np.arange(1, k.size + 1), rtol=1e-12, atol=0):
+    harmonic = k[0] * np.arange(1, k.size + 1)
+    if k.size > 1 and np.abs(k - harmonic).max() <= 1e-12 * np.abs(harmonic).max():
         # k_n = n k_1: one complex exponential per grain and the recurrence
         # e^{i k_{n+1} x} = e^{i k_n x} e^{i k_1 x}, exact to ~1e-14, instead of an n_k × N
         # matrix of exponentials (compiled: 4× faster than numpy's recurrence at N = 4000)
@@ -96,8 +101,14 @@ def current_densities(positions, velocities, k):
 @numba.njit(cache=True, fastmath=True)
 def _harmonic_currents(x, velocities, k1, n_k):
     """Σ_i v_i e^{i n k1 x_i} for n = 1 … n_k (SIMD over grains; sums reassociated)."""
-    c = np.cos(k1 * x)
-    s = np.sin(k1 * x)
+    period = 2.0 * np.pi / k1
+    c = np.empty(x.size)
+    s = np.empty(x.size)
+    for i in range(x.size):  # the phase reduced to [-π, π] first: libm's fast path
+        u = x[i] / period
+        phase = 2.0 * np.pi * (u - np.rint(u))
+        c[i] = np.cos(phase)
+        s[i] = np.sin(phase)
     re = c.copy()
     im = s.copy()
     vx = velocities[:, 0].copy()
@@ -127,7 +138,8 @@ def stress_tensor(velocities, masses, contacts, pair_force, area):
     σ^kin_αβ = (1/A) Σ_i m_i v_iα v_iβ,   σ^con_αβ = (1/A) Σ_pairs r_ij,α f_ij,β,
 
     with r_ij = r_j - r_i and f_ij the force on j from i.  Positive in compression (a
-    repulsive contact gives σ^con_xx + σ^con_yy > 0); the pressure is P = tr σ / 2.
+    repulsive contact gives σ^con_xx + σ^con_yy > 0); the pressure is P = tr σ / 2.  All
+    quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -173,6 +185,8 @@ def stress_tensor(velocities, masses, contacts, pair_force, area):
 
 def particle_energies(n, contacts, pair_energy):
     """Potential energy per particle, each pair's energy split half to each grain.
+
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------

@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from .impulse import OVERLAP_WARNING
-from .observables import (contact_number, current_densities, particle_energies,
-                          stress_tensor, wavenumbers)
+from .fastpath import bin_profile, kinetic_sums
+from .observables import current_densities, wavenumbers
 from .simulation import read_state
 
 __all__ = ["BinnedVelocityReporter", "CurrentDensityReporter", "ThermoReporter",
@@ -128,15 +128,11 @@ class BinnedVelocityReporter(_Periodic):
 
     def report(self, simulation, state):
         snap = read_state(simulation, state)
-        contacts, energy, _ = snap.pairs
-        kinetic = 0.5 * snap.masses * np.einsum("ia,ia->i", snap.velocities, snap.velocities)
-        potential = particle_energies(len(snap.masses), contacts, energy)
-        x = snap.positions[:, 0]
-        count, mean = self.bins.average(x, snap.velocities)
-        sums = self.bins.sum(x, np.column_stack([kinetic, potential]))
+        count, mean, kinetic, potential = bin_profile(
+            self.bins, snap.positions, snap.velocities, snap.masses, snap.sums.particle_energy)
         self.writer.append(self.stream, step=snap.step, time=snap.time, count=count,
-                           vx=mean[:, 0], vy=mean[:, 1], kinetic_bin=sums[:, 0],
-                           potential_bin=sums[:, 1])
+                           vx=mean[:, 0], vy=mean[:, 1], kinetic_bin=kinetic,
+                           potential_bin=potential)
 
 
 class CurrentDensityReporter(_Periodic):
@@ -144,6 +140,7 @@ class CurrentDensityReporter(_Periodic):
 
     Stream ``currents``: ``step``, ``time`` (τ), ``j`` (complex, shape (n_max, 2):
     longitudinal α = x and transverse α = y, σ/τ), and the coordinate ``k`` (1/σ).
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -275,21 +272,21 @@ class ThermoReporter(_Periodic):
 
     def report(self, simulation, state):
         snap = read_state(simulation, state)
-        contacts, _, force = snap.pairs
-        n = len(snap.masses)
-        overlap = contacts.max_relative_overlap()
+        sums = snap.sums
+        overlap = sums.max_overlap
         self.max_overlap = max(self.max_overlap, overlap)
         energy = snap.total_energy
         if self.initial_energy is None:
             self.initial_energy = energy
         self.last_drift = (energy - self.initial_energy) / (abs(self.initial_energy) or 1.0)
-        kinetic, contact = stress_tensor(snap.velocities, snap.masses, contacts, force, self.area)
+        kinetic, momentum = kinetic_sums(snap.velocities, snap.masses)
+        kinetic, contact = kinetic / self.area, sums.stress_sum / self.area
         self.writer.append(
             self.stream, step=snap.step, time=snap.time, kinetic=snap.kinetic_energy,
             potential=snap.potential_energy, total=energy, drift=self.last_drift,
             stress_kinetic=kinetic, stress_contact=contact,
             pressure=0.5 * np.trace(kinetic + contact),
-            contact_number=contact_number(n, contacts), momentum=snap.momentum,
+            contact_number=2.0 * sums.contacts / len(snap.masses), momentum=momentum,
             max_overlap=overlap, max_abs_z=snap.max_abs_z)
         if overlap > OVERLAP_WARNING and not self._warned:
             self._warned = True

@@ -19,6 +19,7 @@ import openmm
 from openmm import app, unit
 
 from .contacts import NeighborList
+from .fastpath import PairSums, pair_sums, synchronise
 from .forces import HERTZ_ALPHA, ContactLaw, contact_law
 from .integrators import VelocityVerletIntegrator, velocity_lag
 from .plugin import HOST_PLATFORMS, resolve, verlet_integrator
@@ -34,10 +35,12 @@ INTEGRATORS = ("verlet", "velocity-verlet")
 class Snapshot:
     """The state of the grains at one instant, in the plane.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Attributes
     ----------
     step : int
-        Integration step.
+        Integration step (steps since the context's start).
     time : float
         Time, in τ.
     positions : ndarray, shape (n, 2)
@@ -102,6 +105,13 @@ class Snapshot:
         contacts = self.neighbors.contacts(self.positions, self.box)
         energy, force = self.law.pair_terms(contacts)
         return contacts, energy, force
+
+    @cached_property
+    def sums(self) -> PairSums:
+        """What the reporters need of the contacts (:func:`.fastpath.pair_sums`): energy
+        per grain, stress sum, contact number, largest overlap.  Computed once per
+        snapshot, over the same pairs as :attr:`pairs`, without making them."""
+        return pair_sums(self.positions, self.box, self.law, self.neighbors)
 
     @property
     def momentum(self) -> np.ndarray:
@@ -175,19 +185,18 @@ def read_state(simulation, state=None) -> Snapshot:
     reader = _reader(simulation)
     if reader.last[0] is state:
         return reader.last[1]
-    positions = state.getPositions(asNumpy=True).value_in_unit(unit.nanometer)
-    velocities = state.getVelocities(asNumpy=True).value_in_unit(unit.nanometer / unit.picosecond)
-    forces = state.getForces(asNumpy=True).value_in_unit(unit.kilojoule_per_mole / unit.nanometer)
-    max_abs_z = float(max(np.abs(positions[:, 2]).max(), np.abs(velocities[:, 2]).max()))
+    positions, velocities, forces, kinetic, max_abs_z = synchronise(
+        state.getPositions(asNumpy=True).value_in_unit(unit.nanometer),
+        state.getVelocities(asNumpy=True).value_in_unit(unit.nanometer / unit.picosecond),
+        state.getForces(asNumpy=True).value_in_unit(unit.kilojoule_per_mole / unit.nanometer),
+        reader.lag, reader.inverse_mass, reader.masses)
     box = np.diag(state.getPeriodicBoxVectors(asNumpy=True).value_in_unit(unit.nanometer))[:2]
-    velocities = velocities[:, :2] + reader.lag * forces[:, :2] * reader.inverse_mass
-    kinetic = 0.5 * float(np.sum(reader.masses[:, None] * velocities**2))
     snapshot = Snapshot(
         step=int(state.getStepCount()),
         time=state.getTime().value_in_unit(unit.picosecond),
-        positions=np.array(positions[:, :2]),
+        positions=positions,
         velocities=velocities,
-        forces=np.array(forces[:, :2]),
+        forces=forces,
         kinetic_energy=kinetic,
         potential_energy=_potential_energy(state),
         masses=reader.masses,
@@ -212,7 +221,8 @@ def set_velocities(simulation, velocities):
     """Set synchronous velocities v(t) at the current positions.
 
     For the leapfrog ``VerletIntegrator`` the context stores v(t - dt/2), so the velocities
-    are shifted back by (dt/2) f(t)/m; for velocity Verlet they are stored as given.
+    are shifted back by (dt/2) f(t)/m; for velocity Verlet they are stored as given.  All
+    quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -254,6 +264,8 @@ def make_simulation(packing, *, dt, platform=DEFAULT_PLATFORM, precision=None, t
                     contact_force=None):
     """An ``openmm.app.Simulation`` of a packing, at rest, positions set.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     packing : Packing
@@ -274,9 +286,10 @@ def make_simulation(packing, *, dt, platform=DEFAULT_PLATFORM, precision=None, t
         ``openmm.VerletIntegrator``, a few times cheaper per step); otherwise it is
         ``openmm.VerletIntegrator``.
     K, alpha : float
-        The contact law (see :func:`openmm_granular.engine.forces.hertz_force`).
+        The contact law: its energy scale, in K, and its exponent (dimensionless; see
+        :func:`openmm_granular.engine.forces.hertz_force`).
     max_overlap : float
-        Largest accepted relative overlap in the packing.
+        Largest accepted relative overlap δ_ij/σ_ij in the packing (dimensionless).
     contact_force : {"auto", "custom", "plugin"}, optional
         The Hertz force's implementation (:func:`openmm_granular.engine.plugin.resolve`; default
         ``$GRANULAR_CONTACT_FORCE`` or ``"auto"``: the native plugin on Reference and CPU,

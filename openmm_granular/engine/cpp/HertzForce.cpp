@@ -130,7 +130,7 @@ struct Entry {
  * 2 max(R) + skin wide.  With threads > 1 the pair loop runs on Workers (below), each
  * thread on an equal share of the list into its own force buffer, summed in a fixed order
  * (deterministic for a given count). */
-class HertzForceImpl : public CustomCPPForceImpl {
+class HertzForceImpl : public CustomCPPForceImpl, public ForceMemo {
 public:
     explicit HertzForceImpl(const HertzForce& owner) : CustomCPPForceImpl(owner), owner(owner) {
         int n = owner.getNumParticles();
@@ -161,8 +161,15 @@ public:
         CustomCPPForceImpl::initialize(context);
     }
     double calcForcesAndEnergy(ContextImpl& context, bool includeForces, bool includeEnergy, int groups) override {
-        if (!onDevice)
-            return CustomCPPForceImpl::calcForcesAndEnergy(context, includeForces, includeEnergy, groups);
+        if (!onDevice) {
+            memoValid = false;  // whatever happens now, the earlier forces are gone
+            const bool ours = (groups & (1 << owner.getForceGroup())) != 0;
+            remembering = memoEnabled && !stepping && includeForces && ours;
+            const double energy = CustomCPPForceImpl::calcForcesAndEnergy(context, includeForces, includeEnergy, groups);
+            memoValid = remembering;
+            remembering = false;
+            return energy;
+        }
         if ((groups & (1 << owner.getForceGroup())) == 0)
             return 0.0;
         return device.getAs<CalcGranularHertzForceKernel>().execute(context, includeForces, includeEnergy);
@@ -170,7 +177,19 @@ public:
     /** Contexts whose HertzForce runs in a device kernel (made in this process). */
     static std::atomic<int> deviceKernels;
     double computeForce(ContextImpl& context, const vector<Vec3>& positions, vector<Vec3>& forces);
+    void enableMemo() override { memoEnabled = !onDevice; }
+    void setStepping(bool on) override { stepping = on; }
+    bool holds(ContextImpl& context, const vector<Vec3>& positions, int groups) const override {
+        if (!memoValid || (groups & (1 << owner.getForceGroup())) == 0)
+            return false;
+        Vec3 a, b, c;
+        context.getPeriodicBoxVectors(a, b, c);
+        return a == memoA && b == memoB && c == memoC && positions == memoPositions;
+    }
 private:
+    bool memoEnabled = false, stepping = false, remembering = false, memoValid = false;
+    vector<Vec3> memoPositions;
+    Vec3 memoA, memoB, memoC;
     void readBox(ContextImpl& context);
     bool needsRebuild(const vector<Vec3>& positions) const;
     void build(const vector<Vec3>& positions);
@@ -396,6 +415,10 @@ double HertzForceImpl::pairs(const vector<Vec3>& positions, int first, int last,
 
 double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& positions, vector<Vec3>& forces) {
     readBox(context);
+    if (remembering) {
+        memoPositions = positions;
+        context.getPeriodicBoxVectors(memoA, memoB, memoC);
+    }
     if (needsRebuild(positions))
         build(positions);
     const int n = (int) positions.size();

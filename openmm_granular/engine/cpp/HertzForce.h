@@ -16,9 +16,33 @@
 #define GRANULAR_HERTZ_FORCE_H_
 
 #include "openmm/Force.h"
+#include "openmm/Vec3.h"
 #include <vector>
 
+namespace OpenMM { class ContextImpl; }
+
 namespace GranularPlugin {
+
+/** The force evaluation a State left behind, for the plugin's leapfrog on Reference.
+ *
+ * A reporter's State with forces (synchronous velocities need f(t)) costs one force
+ * evaluation at the positions the next step evaluates again.  The force remembers the
+ * positions and box of an evaluation made outside a step; the integrator asks holds()
+ * before its first evaluation of a step() call and skips it when the context's force
+ * array still holds those forces: the same positions and box to the bit, no evaluation
+ * since, and the force the System's only one (checked by the integrator).  Positions
+ * are copied only for evaluations outside a step (one per report), never per step. */
+class ForceMemo {
+public:
+    virtual ~ForceMemo() = default;
+    /** Start remembering (the integrator that will ask calls this once). */
+    virtual void enableMemo() = 0;
+    /** Bracket the integrator's own evaluations (those are not remembered). */
+    virtual void setStepping(bool stepping) = 0;
+    /** Whether the context's forces are this force's at these positions, for these groups. */
+    virtual bool holds(OpenMM::ContextImpl& context, const std::vector<OpenMM::Vec3>& positions,
+                       int groups) const = 0;
+};
 
 class HertzForce : public OpenMM::Force {
 public:

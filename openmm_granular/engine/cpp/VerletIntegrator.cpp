@@ -4,6 +4,7 @@
 #include "openmm/OpenMMException.h"
 #include "openmm/System.h"
 #include "openmm/internal/ContextImpl.h"
+#include "openmm/internal/ForceImpl.h"
 #include "openmm/reference/ReferencePlatform.h"
 #include "openmm/serialization/SerializationNode.h"
 #include "openmm/serialization/SerializationProxy.h"
@@ -38,6 +39,15 @@ void GranularVerletIntegrator::initialize(ContextImpl& contextRef) {
             throw OpenMMException("GranularVerletIntegrator does not support virtual sites");
     context = &contextRef;
     owner = &contextRef.getOwner();
+    // A reporter's State leaves the forces at the current positions behind: reuse them on
+    // Reference when the HertzForce is the System's only force (see ForceMemo).
+    memo = nullptr;
+    if (name == "Reference" && system.getNumForces() == 1)
+        for (ForceImpl* impl : contextRef.getForceImpls())
+            if ((memo = dynamic_cast<ForceMemo*>(impl)) != nullptr) {
+                memo->enableMemo();
+                break;
+            }
     data = contextRef.getPlatformData();
     inverseMass.resize(system.getNumParticles());
     for (int i = 0; i < system.getNumParticles(); i++) {
@@ -57,8 +67,15 @@ void GranularVerletIntegrator::step(int steps) {
     const double dt = getStepSize();
     const int n = (int) inverseMass.size();
     for (int s = 0; s < steps; s++) {
-        context->updateContextState();
-        context->calcForcesAndEnergy(true, false, getIntegrationForceGroups());
+        const bool changed = context->updateContextState();
+        const int groups = getIntegrationForceGroups();
+        if (s > 0 || changed || memo == nullptr || !memo->holds(*context, *d.positions, groups)) {
+            if (memo != nullptr)
+                memo->setStepping(true);
+            context->calcForcesAndEnergy(true, false, groups);
+            if (memo != nullptr)
+                memo->setStepping(false);
+        }
         vector<Vec3>& x = *d.positions;
         vector<Vec3>& v = *d.velocities;
         const vector<Vec3>& f = *d.forces;

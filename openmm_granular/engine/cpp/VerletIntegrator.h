@@ -12,6 +12,7 @@
 #ifndef GRANULAR_VERLET_INTEGRATOR_H_
 #define GRANULAR_VERLET_INTEGRATOR_H_
 
+#include "HertzForce.h"
 #include "openmm/Integrator.h"
 #include <vector>
 
@@ -31,6 +32,7 @@ protected:
 private:
     std::vector<double> inverseMass;
     void* data = nullptr;  // the context's ReferencePlatform::PlatformData
+    ForceMemo* memo = nullptr;  // the HertzForce whose State forces a step may reuse
 };
 
 } // namespace GranularPlugin

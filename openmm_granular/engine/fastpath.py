@@ -1,0 +1,333 @@
+"""The reporters' per-report sums, compiled: one pass over the grains or the pairs each.
+
+A report of the streaming reporters reduces a State to a few numbers per bin, per
+wavenumber or per run: synchronous velocities and the kinetic energy, the contacts'
+energies, stress, number and largest overlap, the bin sums of the velocity profile.  The
+numpy path (:mod:`.observables`, :mod:`.contacts`, :meth:`.impulse.Bins.sum`) builds an
+array per step of each; here each reduction is one compiled loop (numba) over the same
+candidate pairs and in the same order, so the two agree to round-off (the tests compare
+them on disordered and jammed packings, open and periodic).  Summation order differs
+only where numpy sums pairwise (totals over grains): relative differences of ~1e-16.
+
+``$GRANULAR_COMPILED_REPORTS=0`` (or :data:`COMPILED` set to False) makes every function
+here take the numpy path, e.g. to check a result against it.
+
+Reduced units throughout: lengths σ, masses m, energies K, time τ; stresses K/σ².
+"""
+
+from __future__ import annotations
+
+import os
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from .observables import particle_energies
+
+__all__ = ["COMPILED", "PairSums", "synchronise", "pair_sums", "bin_profile", "kinetic_sums"]
+
+#: Whether the compiled loops are used (``$GRANULAR_COMPILED_REPORTS=0``: numpy path).
+COMPILED = os.environ.get("GRANULAR_COMPILED_REPORTS", "1") != "0"
+
+
+class PairSums(NamedTuple):
+    """What the reporters need of the contacts, summed over the pairs in contact.
+
+    All quantities in reduced units (σ = m = K = 1).
+
+    Attributes
+    ----------
+    particle_energy : ndarray, shape (n,)
+        Potential energy per grain, each pair's V split half to each, in K.
+    stress_sum : ndarray, shape (2, 2)
+        Σ_pairs r_ij,α f_ij,β (r_ij = r_j - r_i, f_ij the force on j), in K; divided by
+        the area it is the contact stress of :func:`.observables.stress_tensor`.
+    contacts : int
+        Number of pairs with overlap δ > 0 (count).
+    max_overlap : float
+        Largest δ_ij/σ_ij, 0 when nothing overlaps (dimensionless).
+
+    Examples
+    --------
+    Two unit disks overlapping by 0.1 σ share V = 0.1^{5/2} K:
+
+    >>> import numpy as np
+    >>> from openmm_granular.engine.contacts import NeighborList
+    >>> from openmm_granular.engine.fastpath import pair_sums
+    >>> from openmm_granular.engine.forces import ContactLaw
+    >>> x = np.array([[0.0, 0.0], [0.9, 0.0]])
+    >>> law = ContactLaw(np.full(2, 0.5), 1.0, 2.5, False)
+    >>> sums = pair_sums(x, np.array([10.0, 10.0]), law, NeighborList(law.radii, (0, 0)))
+    >>> round(float(sums.particle_energy.sum()), 6), sums.contacts, round(sums.max_overlap, 6)
+    (0.003162, 1, 0.1)
+    """
+
+    particle_energy: np.ndarray
+    stress_sum: np.ndarray
+    contacts: int
+    max_overlap: float
+
+
+def synchronise(positions, velocities, forces, lag, inverse_mass, masses):
+    """Synchronous planar positions, velocities and forces of a State, with E_kin and max |z|.
+
+    v(t) = v_state + lag f/m (``lag`` = dt/2 for leapfrog, 0 for velocity Verlet).  All
+    quantities in reduced units (σ = m = K = 1).
+
+    Parameters
+    ----------
+    positions, velocities, forces : ndarray, shape (n, 3)
+        The State's arrays, in σ, σ/τ and K/σ.
+    lag : float
+        How far the State's velocities lag its positions, in τ.
+    inverse_mass : ndarray, shape (n, 1)
+        1/m_i, in 1/m.
+    masses : ndarray, shape (n,)
+        In m.
+
+    Returns
+    -------
+    positions, velocities, forces : ndarray, shape (n, 2)
+        In σ, σ/τ and K/σ.
+    kinetic : float
+        ½ Σ m v², in K.
+    max_abs_z : float
+        Largest |z| or |v_z| (σ, σ/τ).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.engine.fastpath import synchronise
+    >>> x = np.zeros((2, 3)); v = np.array([[1.0, 0, 0], [0, 2.0, 0]]); f = np.ones((2, 3))
+    >>> x2, v2, f2, kinetic, z = synchronise(x, v, f, 0.5, np.ones((2, 1)), np.ones(2))
+    >>> v2.tolist(), kinetic, z
+    ([[1.5, 0.5], [0.5, 2.5]], 4.5, 0.0)
+    """
+    if COMPILED:
+        return _synchronise(np.ascontiguousarray(positions, float),
+                            np.ascontiguousarray(velocities, float),
+                            np.ascontiguousarray(forces, float), float(lag),
+                            np.ascontiguousarray(inverse_mass[:, 0]), masses)
+    max_abs_z = float(max(np.abs(positions[:, 2]).max(), np.abs(velocities[:, 2]).max()))
+    synchronous = velocities[:, :2] + lag * forces[:, :2] * inverse_mass
+    kinetic = 0.5 * float(np.sum(masses[:, None] * synchronous**2))
+    return (np.array(positions[:, :2]), synchronous, np.array(forces[:, :2]), kinetic,
+            max_abs_z)
+
+
+@numba.njit(cache=True)
+def _synchronise(positions, velocities, forces, lag, inverse_mass, masses):
+    n = positions.shape[0]
+    x = np.empty((n, 2))
+    v = np.empty((n, 2))
+    f = np.empty((n, 2))
+    kinetic = 0.0
+    z = 0.0
+    for i in range(n):
+        for a in range(2):
+            x[i, a] = positions[i, a]
+            f[i, a] = forces[i, a]
+            v[i, a] = velocities[i, a] + lag * forces[i, a] * inverse_mass[i]
+            kinetic += masses[i] * v[i, a] ** 2
+        z = max(z, abs(positions[i, 2]), abs(velocities[i, 2]))
+    return x, v, f, 0.5 * kinetic, z
+
+
+def pair_sums(positions, box, law, neighbors):
+    """Energies per grain, stress sum, contact number and largest overlap of the contacts.
+
+    The pairs are the candidates of ``neighbors`` (searched again when a grain moved half
+    its skin), the geometry that of :meth:`.simulation.Snapshot.pairs`.  All quantities in
+    reduced units (σ = m = K = 1).
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n, 2)
+        In σ.
+    box : ndarray, shape (2,)
+        The context's box lengths, in σ.
+    law : ContactLaw
+    neighbors : NeighborList
+
+    Returns
+    -------
+    PairSums
+
+    Examples
+    --------
+    Every grain of a hexagonal lattice compressed by 1 % touches six others:
+
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.contacts import NeighborList
+    >>> from openmm_granular.engine.fastpath import pair_sums
+    >>> from openmm_granular.engine.forces import ContactLaw
+    >>> p = g.hexagonal(6, 4, periodic_x=True)
+    >>> law = ContactLaw(p.radii / 0.99, 1.0, 2.5, True)
+    >>> sums = pair_sums(p.positions, np.asarray(p.box), law, NeighborList(law.radii, (1, 1)))
+    >>> 2 * sums.contacts / p.n, round(sums.max_overlap, 6)
+    (6.0, 0.01)
+    """
+    if COMPILED:
+        i, j = neighbors.candidates(positions, box)
+        periodic = np.array([law.periodic, law.periodic])
+        energy = np.zeros(len(positions))
+        stress, contacts, overlap = _pair_sums(
+            np.ascontiguousarray(positions, float), law.radii, np.asarray(box, float),
+            periodic, i, j, float(law.K), float(law.alpha), energy)
+        return PairSums(energy, stress, int(contacts), float(overlap))
+    contacts = neighbors.contacts(positions, box)
+    energy, force = law.pair_terms(contacts)
+    return PairSums(particle_energies(len(positions), contacts, energy),
+                    np.einsum("pa,pb->ab", contacts.separation, force),
+                    int(np.count_nonzero(contacts.overlap > 0)), contacts.max_relative_overlap())
+
+
+@numba.njit(cache=True)
+def _pair_sums(x, radii, box, periodic, pi, pj, K, alpha, energy):
+    stress = np.zeros((2, 2))
+    contacts = 0
+    overlap = 0.0
+    for p in range(pi.shape[0]):
+        i = pi[p]
+        j = pj[p]
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        if periodic[0]:
+            dx -= box[0] * np.rint(dx / box[0])
+        if periodic[1]:
+            dy -= box[1] * np.rint(dy / box[1])
+        r = np.sqrt(dx * dx + dy * dy)
+        s = radii[i] + radii[j]
+        if r < s:
+            strain = max(0.0, 1.0 - r / s)
+            if alpha == 2.5:  # Hertz: one square root instead of two powers (1 ulp apart)
+                root = np.sqrt(strain)
+                pair, derivative = strain * strain * root, strain * root
+            else:
+                pair, derivative = strain ** alpha, strain ** (alpha - 1.0)
+            half = 0.5 * (K * pair)
+            energy[i] += half
+            energy[j] += half
+            magnitude = alpha * K / s * derivative
+            fx = dx / r * magnitude
+            fy = dy / r * magnitude
+            stress[0, 0] += dx * fx
+            stress[0, 1] += dx * fy
+            stress[1, 0] += dy * fx
+            stress[1, 1] += dy * fy
+            contacts += 1  # r < s: δ = s - r > 0
+            overlap = max(overlap, (s - r) / s)
+    return stress, contacts, overlap
+
+
+def bin_profile(bins, positions, velocities, masses, potential):
+    """Per-bin grain count, mean velocity, and total kinetic and potential energy.
+
+    All quantities in reduced units (σ = m = K = 1).
+
+    Parameters
+    ----------
+    bins : Bins
+    positions, velocities : ndarray, shape (n, 2)
+        In σ and σ/τ.
+    masses : ndarray, shape (n,)
+        In m.
+    potential : ndarray, shape (n,)
+        Potential energy per grain, in K.
+
+    Returns
+    -------
+    count : ndarray of int, shape (bins.count,)
+        Grains per bin.
+    mean : ndarray, shape (bins.count, 2)
+        Mean velocity, in σ/τ (NaN in empty bins).
+    kinetic, potential : ndarray, shape (bins.count,)
+        In K.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.engine.fastpath import bin_profile
+    >>> from openmm_granular.engine.impulse import Bins
+    >>> x = np.array([[0.5, 0], [0.6, 0], [2.5, 0]]); v = np.array([[1.0, 0], [3, 0], [1, 1]])
+    >>> count, mean, kinetic, potential = bin_profile(Bins(0.0, 1.0, 3), x, v, np.ones(3),
+    ...                                               np.zeros(3))
+    >>> count.tolist(), mean[:, 0].tolist(), kinetic.tolist()
+    ([2, 0, 1], [2.0, nan, 1.0], [5.0, 0.0, 1.0])
+    """
+    if COMPILED:
+        count, sums = _bin_profile(np.ascontiguousarray(positions[:, 0]),
+                                   np.ascontiguousarray(velocities), masses, potential,
+                                   float(bins.origin), float(bins.width), int(bins.count))
+    else:
+        x = positions[:, 0]
+        kinetic = 0.5 * masses * np.einsum("ia,ia->i", velocities, velocities)
+        count = bins.sum(x, np.ones(len(x))).round().astype(np.int64)
+        sums = bins.sum(x, np.column_stack([velocities, kinetic, potential]))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = sums[:, :2] / count[:, None]
+    return count, mean, sums[:, 2], sums[:, 3]
+
+
+@numba.njit(cache=True)
+def _bin_profile(x, v, masses, potential, origin, width, n_bins):
+    count = np.zeros(n_bins, np.int64)
+    sums = np.zeros((n_bins, 4))
+    for i in range(x.shape[0]):
+        where = np.floor((x[i] - origin) / width)
+        if not (where >= 0 and where < n_bins):  # NaN positions fall out too
+            continue
+        k = int(where)
+        count[k] += 1
+        sums[k, 0] += v[i, 0]
+        sums[k, 1] += v[i, 1]
+        sums[k, 2] += 0.5 * masses[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
+        sums[k, 3] += potential[i]
+    return count, sums
+
+
+def kinetic_sums(velocities, masses):
+    """Σ m v_α v_β and the total momentum Σ m v.
+
+    All quantities in reduced units (σ = m = K = 1).
+
+    Parameters
+    ----------
+    velocities : ndarray, shape (n, 2)
+        In σ/τ.
+    masses : ndarray, shape (n,)
+        In m.
+
+    Returns
+    -------
+    stress_sum : ndarray, shape (2, 2)
+        In K; divided by the area, the kinetic stress.
+    momentum : ndarray, shape (2,)
+        In m σ/τ.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.engine.fastpath import kinetic_sums
+    >>> stress, momentum = kinetic_sums(np.array([[1.0, 2.0]]), np.array([2.0]))
+    >>> stress.tolist(), momentum.tolist()
+    ([[2.0, 4.0], [4.0, 8.0]], [2.0, 4.0])
+    """
+    if COMPILED:
+        return _kinetic_sums(np.ascontiguousarray(velocities, float), masses)
+    return (np.einsum("i,ia,ib->ab", masses, velocities, velocities),
+            (masses[:, None] * velocities).sum(axis=0))
+
+
+@numba.njit(cache=True)
+def _kinetic_sums(v, masses):
+    stress = np.zeros((2, 2))
+    momentum = np.zeros(2)
+    for i in range(v.shape[0]):
+        for a in range(2):
+            momentum[a] += masses[i] * v[i, a]
+            for b in range(2):
+                stress[a, b] += masses[i] * v[i, a] * v[i, b]
+    return stress, momentum

@@ -1,0 +1,87 @@
+"""The reporters' compiled sums (``engine.fastpath``) against the numpy path.
+
+Every stream of the three streaming reporters, written by the same run once with the
+compiled loops and once with ``fastpath.COMPILED = False``, must agree to round-off, on a
+disordered lattice (open and periodic along x) and a jammed packing (periodic).
+"""
+
+import numpy as np
+import pytest
+
+import openmm_granular as g
+from openmm_granular.engine import fastpath
+from openmm_granular.engine.runwriter import MemoryWriter
+
+
+def _packing(kind):
+    if kind == "jammed":
+        return g.jammed(96, 1e-3, seed=2, aspect=2.0)
+    return g.hexagonal(40, 6, mass_disorder=0.3, seed=3, periodic_x=kind == "periodic lattice")
+
+
+def _streams(packing, compiled, monkeypatch):
+    monkeypatch.setattr(fastpath, "COMPILED", compiled)
+    simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
+    g.set_velocities(simulation, g.impulse_velocities(packing, 0.15))
+    writer = MemoryWriter()
+    n_max = min(8, int(packing.box[0] // 2))
+    reporters = [g.BinnedVelocityReporter(writer, 10, g.Bins.for_packing(packing)),
+                 g.ThermoReporter(writer, 10, packing),
+                 g.CurrentDensityReporter(writer, 5, packing.box[0], n_max)]
+    for reporter in reporters:
+        reporter.declare()
+    simulation.reporters.extend(reporters)
+    simulation.step(300)
+    return writer.arrays()
+
+
+@pytest.mark.parametrize("kind", ["open lattice", "periodic lattice", "jammed"])
+def test_every_stream_of_the_compiled_path_equals_the_numpy_path(kind, monkeypatch):
+    packing = _packing(kind)
+    fast = _streams(packing, True, monkeypatch)
+    slow = _streams(packing, False, monkeypatch)
+    assert set(fast) == set(slow) == {"bins", "thermo", "currents"}
+    for stream in fast:
+        for column, value in slow[stream].items():
+            got = fast[stream][column]
+            if value.dtype.kind in "iub":
+                assert np.array_equal(got, value), (stream, column)
+                continue
+            scale = np.nanmax(np.abs(value)) if np.isfinite(value).any() else 0.0
+            if column == "drift":  # (E - E_0)/|E_0|: round-off of E relative to E_0
+                scale = 1e-2
+            np.testing.assert_allclose(got, value, rtol=1e-12, atol=1e-12 * scale,
+                                       err_msg=f"{stream}/{column}")
+    thermo = fast["thermo"]
+    assert thermo["max_overlap"].max() > 0.01 and thermo["contact_number"].max() > 1
+    assert np.nanmax(np.abs(fast["bins"]["vx"])) > 0.05  # the impulse is in the profile
+
+
+def test_the_compiled_sums_of_a_state_by_hand():
+    """Three grains: two overlap by 0.1 σ, the third is alone in its bin; NaN positions
+    (a grain that left) fall outside every bin on both paths."""
+    from openmm_granular.engine.contacts import NeighborList
+    from openmm_granular.engine.forces import ContactLaw
+
+    x = np.array([[0.5, 0.5], [1.4, 0.5], [3.5, 0.5]])
+    law = ContactLaw(np.full(3, 0.5), 1.0, 2.5, False)
+    sums = fastpath.pair_sums(x, np.array([10.0, 10.0]), law, NeighborList(law.radii, (0, 0)))
+    V, F = 0.1**2.5, 2.5 * 0.1**1.5  # energy (K) and force (K/σ) of the pair
+    np.testing.assert_allclose(sums.particle_energy, [V / 2, V / 2, 0], rtol=1e-14)
+    np.testing.assert_allclose(sums.stress_sum, [[0.9 * F, 0], [0, 0]], rtol=1e-13, atol=1e-18)
+    assert (sums.contacts, round(sums.max_overlap, 12)) == (1, 0.1)
+    v = np.array([[1.0, 0.0], [3.0, 1.0], [np.nan, 0.0]])
+    bins = g.Bins(0.0, 1.0, 4)
+    for compiled in (True, False):
+        fastpath.COMPILED = compiled
+        try:
+            count, mean, kinetic, potential = fastpath.bin_profile(
+                bins, np.vstack([x[:2], [np.nan, 0.5]]), v, np.array([1.0, 2.0, 1.0]),
+                sums.particle_energy)
+        finally:
+            fastpath.COMPILED = True
+        assert count.tolist() == [1, 1, 0, 0]
+        np.testing.assert_allclose(mean[:2], [[1.0, 0.0], [3.0, 1.0]])
+        assert np.isnan(mean[2:]).all()
+        np.testing.assert_allclose(kinetic, [0.5, 10.0, 0, 0])
+        np.testing.assert_allclose(potential, [V / 2, V / 2, 0, 0])
