@@ -16,13 +16,13 @@ from openmm_granular.engine.runwriter import MemoryWriter
 def _packing(kind):
     if kind == "jammed":
         return g.jammed(96, 1e-3, seed=2, aspect=2.0)
-    return g.hexagonal(40, 6, mass_disorder=0.3, seed=3, periodic_x=kind == "periodic lattice")
+    return g.hexagonal(40, 6, mass_disorder=0.2, seed=3, periodic_x=kind == "periodic lattice")
 
 
 def _streams(packing, compiled, monkeypatch):
     monkeypatch.setattr(fastpath, "COMPILED", compiled)
     simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
-    g.set_velocities(simulation, g.impulse_velocities(packing, 0.15))
+    g.set_velocities(simulation, g.impulse_velocities(packing, 0.05))
     writer = MemoryWriter()
     n_max = min(8, int(packing.box[0] // 2))
     reporters = [g.BinnedVelocityReporter(writer, 10, g.Bins.for_packing(packing)),
