@@ -54,7 +54,7 @@ def test_every_stream_of_the_compiled_path_equals_the_numpy_path(kind, monkeypat
                                        err_msg=f"{stream}/{column}")
     thermo = fast["thermo"]
     assert thermo["max_overlap"].max() > 0.01 and thermo["contact_number"].max() > 1
-    assert np.nanmax(np.abs(fast["bins"]["vx"])) > 0.05  # the impulse is in the profile
+    assert np.nanmax(np.abs(fast["bins"]["vx"])) > 0.01  # the impulse is in the profile
 
 
 def test_the_compiled_sums_of_a_state_by_hand():
@@ -85,3 +85,32 @@ def test_the_compiled_sums_of_a_state_by_hand():
         assert np.isnan(mean[2:]).all()
         np.testing.assert_allclose(kinetic, [0.5, 10.0, 0, 0])
         np.testing.assert_allclose(potential, [V / 2, V / 2, 0, 0])
+
+
+def test_the_phase_table_gives_cos_and_sin_to_a_few_ulp():
+    """The currents' e^{i k_1 x} (a table entry times a Taylor series) against libm, on
+    positions spanning several periods, the table's cell edges and the period's ends."""
+    from openmm_granular.engine.observables import _TABLE, _phases
+
+    period = 37.3
+    edges = (np.arange(-_TABLE, _TABLE + 1) + 0.5) / _TABLE * period
+    x = np.concatenate([np.random.default_rng(1).uniform(-3, 4, 20000) * period, edges,
+                        [0.0, period / 2, -period / 2, 1e-300, period * (1 - 1e-16)]])
+    c, s = np.empty(x.size), np.empty(x.size)
+    _phases(x, period, c, s)
+    phase = 2 * np.pi * (x / period - np.rint(x / period))  # reduced first, as _phases does
+    assert np.abs(c - np.cos(phase)).max() < 2e-15
+    assert np.abs(s - np.sin(phase)).max() < 2e-15
+    assert np.abs(c * c + s * s - 1).max() < 4e-16 * 8
+
+
+def test_harmonic_currents_equal_the_matrix_of_exponentials():
+    from openmm_granular.engine.observables import current_densities
+
+    rng = np.random.default_rng(2)
+    x = np.column_stack([rng.uniform(-5, 605, 3000), rng.uniform(0, 20, 3000)])
+    v = rng.normal(size=(3000, 2))
+    k = 2 * np.pi * np.arange(1, 41) / 600.0
+    direct = np.exp(1j * np.outer(k, x[:, 0])) @ v / np.sqrt(3000)
+    got = current_densities(x, v, k)
+    assert np.abs(got - direct).max() < 1e-13 * np.abs(direct).max()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -126,6 +127,17 @@ def _candidate_pairs(positions, box, periodic, cutoff):
     return np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1])
 
 
+@numba.njit(cache=True)
+def _moved_beyond(positions, reference, limit):
+    """Whether any grain is farther than √limit from its reference position."""
+    for i in range(positions.shape[0]):
+        dx = positions[i, 0] - reference[i, 0]
+        dy = positions[i, 1] - reference[i, 1]
+        if dx * dx + dy * dy > limit:
+            return True
+    return False
+
+
 def _select(positions, radii, box, periodic, i, j, margin):
     sep = minimum_image(positions[j] - positions[i], box, periodic)
     dist = np.sqrt(np.einsum("ij,ij->i", sep, sep))
@@ -238,8 +250,7 @@ class NeighborList:
         box = np.asarray(box, float)
         stale = (self._reference is None or self._reference.shape != positions.shape
                  or not np.array_equal(box, self._box)
-                 or np.einsum("ij,ij->i", d := positions - self._reference, d).max()
-                 > (0.5 * self.skin) ** 2)
+                 or _moved_beyond(positions, self._reference, (0.5 * self.skin) ** 2))
         if stale:
             self._pairs = _candidate_pairs(positions, box, self.periodic,
                                            2.0 * float(self.radii.max()) + self.skin)

@@ -198,9 +198,12 @@ def _pair_sums(x, radii, box, periodic, pi, pj, K, alpha, energy):
             dx -= box[0] * np.rint(dx / box[0])
         if periodic[1]:
             dy -= box[1] * np.rint(dy / box[1])
-        r = np.sqrt(dx * dx + dy * dy)
         s = radii[i] + radii[j]
-        if r < s:
+        r2 = dx * dx + dy * dy
+        if r2 > s * s * (1.0 + 1e-12):  # most candidates are apart: no square root
+            continue
+        r = np.sqrt(r2)
+        if r < s:  # the contact criterion of the numpy path, on the same r
             strain = max(0.0, 1.0 - r / s)
             if alpha == 2.5:  # Hertz: one square root instead of two powers (1 ulp apart)
                 root = np.sqrt(strain)

@@ -98,37 +98,80 @@ def current_densities(positions, velocities, k):
     return np.exp(1j * np.outer(k, x)) @ velocities / np.sqrt(n)
 
 
+#: e^{2πi m/T} for m = -T/2 … T/2 (T = 1024), from libm once: the table of :func:`_phases`.
+_TABLE = 1024
+_TABLE_COS = np.cos(2.0 * np.pi * np.arange(-_TABLE // 2, _TABLE // 2 + 1) / _TABLE)
+_TABLE_SIN = np.sin(2.0 * np.pi * np.arange(-_TABLE // 2, _TABLE // 2 + 1) / _TABLE)
+
+
+@numba.njit(cache=True, fastmath=False)
+def _phases(x, period, c, s):
+    """cos and sin of 2π x/period into c, s: a table entry times e^{iδ}, |δ| ≤ π/T.
+
+    u = x/period is reduced to [-1/2, 1/2], m = round(T u) picks e^{2πi m/T} from the
+    table, and e^{iδ}, δ = 2π (u - m/T), is its Taylor series to δ⁵ (truncation below
+    1e-18): a few ulp from libm's cos and sin, several times faster, and vectorised.
+    """
+    for i in range(x.size):
+        u = x[i] / period
+        u -= np.rint(u)
+        m = np.rint(u * _TABLE)
+        d = 2.0 * np.pi * (u - m / _TABLE)
+        d2 = d * d
+        cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
+        sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0)))
+        k = int(m) + _TABLE // 2
+        c[i] = _TABLE_COS[k] * cd - _TABLE_SIN[k] * sd
+        s[i] = _TABLE_SIN[k] * cd + _TABLE_COS[k] * sd
+
+
+#: Grains per block of :func:`_harmonic_currents` (its arrays stay in the L1 cache).
+_BLOCK = 256
+
+
 @numba.njit(cache=True, fastmath=True)
 def _harmonic_currents(x, velocities, k1, n_k):
-    """Σ_i v_i e^{i n k1 x_i} for n = 1 … n_k (SIMD over grains; sums reassociated)."""
-    period = 2.0 * np.pi / k1
-    c = np.empty(x.size)
-    s = np.empty(x.size)
-    for i in range(x.size):  # the phase reduced to [-π, π] first: libm's fast path
-        u = x[i] / period
-        phase = 2.0 * np.pi * (u - np.rint(u))
-        c[i] = np.cos(phase)
-        s[i] = np.sin(phase)
-    re = c.copy()
-    im = s.copy()
-    vx = velocities[:, 0].copy()
-    vy = velocities[:, 1].copy()
+    """Σ_i v_i e^{i n k1 x_i} for n = 1 … n_k, by the recurrence over n, block by block
+    of grains (SIMD over grains; sums reassociated)."""
+    n = x.size
+    sums = np.zeros((n_k, 4))
+    c = np.empty(n)
+    s = np.empty(n)
+    _phases(x, 2.0 * np.pi / k1, c, s)
+    re = np.empty(_BLOCK)
+    im = np.empty(_BLOCK)
+    vx = np.empty(_BLOCK)
+    vy = np.empty(_BLOCK)
+    cb = np.empty(_BLOCK)
+    sb = np.empty(_BLOCK)
+    for start in range(0, n, _BLOCK):
+        m = min(_BLOCK, n - start)
+        for q in range(m):
+            cb[q] = re[q] = c[start + q]
+            sb[q] = im[q] = s[start + q]
+            vx[q] = velocities[start + q, 0]
+            vy[q] = velocities[start + q, 1]
+        for row in range(n_k):
+            ax = 0.0
+            bx = 0.0
+            ay = 0.0
+            by = 0.0
+            for q in range(m):
+                ax += vx[q] * re[q]
+                bx += vx[q] * im[q]
+                ay += vy[q] * re[q]
+                by += vy[q] * im[q]
+                t = re[q] * cb[q] - im[q] * sb[q]
+                im[q] = re[q] * sb[q] + im[q] * cb[q]
+                re[q] = t
+            sums[row, 0] += ax
+            sums[row, 1] += bx
+            sums[row, 2] += ay
+            sums[row, 3] += by
     out = np.empty((n_k, 2), np.complex128)
     for row in range(n_k):
-        ax = 0.0
-        bx = 0.0
-        ay = 0.0
-        by = 0.0
-        for i in range(x.size):
-            ax += vx[i] * re[i]
-            bx += vx[i] * im[i]
-            ay += vy[i] * re[i]
-            by += vy[i] * im[i]
-            t = re[i] * c[i] - im[i] * s[i]
-            im[i] = re[i] * s[i] + im[i] * c[i]
-            re[i] = t
-        out[row, 0] = complex(ax, bx)
-        out[row, 1] = complex(ay, by)
+        out[row, 0] = complex(sums[row, 0], sums[row, 1])
+        out[row, 1] = complex(sums[row, 2], sums[row, 3])
     return out
 
 

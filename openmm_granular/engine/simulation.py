@@ -185,12 +185,11 @@ def read_state(simulation, state=None) -> Snapshot:
     reader = _reader(simulation)
     if reader.last[0] is state:
         return reader.last[1]
+    n = len(reader.masses)
     positions, velocities, forces, kinetic, max_abs_z = synchronise(
-        state.getPositions(asNumpy=True).value_in_unit(unit.nanometer),
-        state.getVelocities(asNumpy=True).value_in_unit(unit.nanometer / unit.picosecond),
-        state.getForces(asNumpy=True).value_in_unit(unit.kilojoule_per_mole / unit.nanometer),
-        reader.lag, reader.inverse_mass, reader.masses)
-    box = np.diag(state.getPeriodicBoxVectors(asNumpy=True).value_in_unit(unit.nanometer))[:2]
+        _vectors(state, "Positions", n), _vectors(state, "Velocities", n),
+        _vectors(state, "Forces", n), reader.lag, reader.inverse_mass, reader.masses)
+    a, b, _ = state.getPeriodicBoxVectors().value_in_unit(unit.nanometer)  # not asNumpy: 5× dearer
     snapshot = Snapshot(
         step=int(state.getStepCount()),
         time=state.getTime().value_in_unit(unit.picosecond),
@@ -201,12 +200,34 @@ def read_state(simulation, state=None) -> Snapshot:
         potential_energy=_potential_energy(state),
         masses=reader.masses,
         max_abs_z=max_abs_z,
-        box=box,
+        box=np.array([a[0], b[1]]),
         law=reader.law,
         neighbors=reader.neighbors,
     )
     reader.last = (state, snapshot)
     return snapshot
+
+
+#: OpenMM's units of a State's vectors, which are σ, σ/τ and K/σ here.
+_UNITS = {"Positions": unit.nanometer, "Velocities": unit.nanometer / unit.picosecond,
+          "Forces": unit.kilojoule_per_mole / unit.nanometer}
+
+
+def _vectors(state, kind, n):
+    """A State's positions, velocities or forces as an (n, 3) array of numbers.
+
+    Copied straight from the State by the call ``State.getPositions(asNumpy=True)`` makes
+    itself (``_getVectorAsNumpy``), without the unit wrapper's copies and ``dir()``
+    lookups (~50 µs a vector at N = 4000); the public call where an OpenMM lacks it.
+    """
+    if _RAW_VECTORS:
+        out = np.empty((n, 3))
+        state._getVectorAsNumpy(getattr(openmm.State, kind), out)
+        return out
+    return getattr(state, f"get{kind}")(asNumpy=True).value_in_unit(_UNITS[kind])
+
+
+_RAW_VECTORS = hasattr(openmm.State, "_getVectorAsNumpy")
 
 
 def _potential_energy(state):
