@@ -189,10 +189,10 @@ def read_state(simulation, state=None) -> Snapshot:
     positions, velocities, forces, kinetic, max_abs_z = synchronise(
         _vectors(state, "Positions", n), _vectors(state, "Velocities", n),
         _vectors(state, "Forces", n), reader.lag, reader.inverse_mass, reader.masses)
-    a, b, _ = state.getPeriodicBoxVectors().value_in_unit(unit.nanometer)  # not asNumpy: 5× dearer
+    a, b, _ = _number(state.getPeriodicBoxVectors(), unit.nanometer)
     snapshot = Snapshot(
         step=int(state.getStepCount()),
-        time=state.getTime().value_in_unit(unit.picosecond),
+        time=_number(state.getTime(), unit.picosecond),
         positions=positions,
         velocities=velocities,
         forces=forces,
@@ -230,10 +230,16 @@ def _vectors(state, kind, n):
 _RAW_VECTORS = hasattr(openmm.State, "_getVectorAsNumpy")
 
 
+def _number(quantity, in_unit):
+    """The number(s) of a Quantity in ``in_unit``: its value as it is when already in that
+    unit (``value_in_unit`` deep-copies even then: ~50 µs for a box), else converted."""
+    return quantity._value if quantity.unit == in_unit else quantity.value_in_unit(in_unit)
+
+
 def _potential_energy(state):
     """Potential energy in K, or NaN for a State fetched without energy."""
     try:
-        return state.getPotentialEnergy().value_in_unit(unit.kilojoule_per_mole)
+        return _number(state.getPotentialEnergy(), unit.kilojoule_per_mole)
     except openmm.OpenMMException:
         return float("nan")
 
