@@ -5,7 +5,7 @@ What it measures
 For each system size N, the hexagonal impulse (``hexagonal(nx, ny, orientation="layers",
 mass_disorder=0.1, seed=1)``, impact speed U_p = 0.01 on the leftmost bin through
 :func:`openmm_granular.impulse_velocities` and :func:`openmm_granular.set_velocities`, time
-step ``default_timestep(U_p, masses)``, ``integrator="verlet"``) is built as one
+step ``default_timestep(U_p, masses)``, ``make_simulation``'s integrator (``--integrator``)) is built as one
 ``openmm.app.Simulation`` per configuration, all from the same packing, on the same
 platform with the same thread count:
 
@@ -107,6 +107,9 @@ INTERVALS = dict(PROTOCOLS["mixed"][0])
 #: Number of wavenumbers of the current densities, k_n = 2π n / L_x, n = 1 … N_MAX.
 N_MAX = PROTOCOLS["mixed"][1]
 
+#: The integrator of every configuration (``--integrator``; ``make_simulation``'s names).
+INTEGRATOR = "verlet"
+
 #: Steps taken by every configuration before it is timed (a multiple of every interval).
 WARMUP_STEPS = 200
 
@@ -167,7 +170,7 @@ class _Case:
         self.name = name
         self.names = REPORTERS[name]
         self.simulation = make_simulation(packing, dt=dt, platform=platform, threads=threads,
-                                          integrator="verlet")
+                                          integrator=INTEGRATOR)
         set_velocities(self.simulation, v0)
         self.writer = None
         self.path = None
@@ -329,6 +332,9 @@ def parse_args(argv=None):
                         help="report intervals and n_max: the Fig. 2 or Fig. 3 protocols' "
                              "own, or mixed (bins and thermo every 100, currents every 20, "
                              "n_max 64; default)")
+    parser.add_argument("--integrator", choices=("verlet", "velocity-verlet"),
+                        default="verlet", help="make_simulation's integrator (default: "
+                        "verlet, the protocols')")
     parser.add_argument("--no-alone", dest="alone", action="store_false",
                         help="skip timing each reporter alone (case (c))")
     parser.add_argument("--platform", default="CPU", help="OpenMM platform (default: CPU)")
@@ -341,6 +347,8 @@ def parse_args(argv=None):
                         help="also write the results as JSON to PATH")
     args = parser.parse_args(argv)
     use_protocol(args.protocol)
+    global INTEGRATOR
+    INTEGRATOR = args.integrator
     if args.large_steps is None:
         args.large_steps = args.steps
     for name in ("steps", "large_steps"):
@@ -383,6 +391,7 @@ def main(argv=None):
         "impact_speed": IMPACT_SPEED,
         "mass_disorder": MASS_DISORDER,
         "protocol": args.protocol,
+        "integrator": args.integrator,
         "intervals": INTERVALS,
         "n_max": N_MAX,
         "load_average_before": list(load_before),
@@ -392,7 +401,8 @@ def main(argv=None):
     print(f"Platform: {header['platform']}; threads: {header['threads']} "
           f"(requested: {header['threads_requested']}; {header['cpu_count']} CPUs); "
           f"OpenMM {header['openmm_version']}; median of {args.repeats} timed calls, "
-          f"{WARMUP_STEPS} warm-up steps; protocol {args.protocol}: "
+          f"{WARMUP_STEPS} warm-up steps; integrator {args.integrator}; protocol "
+          f"{args.protocol}: "
           + ", ".join(f"{r} every {i}" for r, i in INTERVALS.items())
           + f" steps{f' (n_max = {N_MAX})' if 'currents' in INTERVALS else ''}, into "
           f"RunWriter files.")

@@ -334,21 +334,38 @@ def test_native_leapfrog_is_openmm_verlet():
     assert ours.getTime()._value == pytest.approx(theirs.getTime()._value, rel=1e-12)
 
 
-def test_make_simulation_uses_the_native_leapfrog_with_the_plugin():
+def test_make_simulation_uses_the_native_integrators_with_the_plugin():
+    """"verlet" (the default) is the plugin's leapfrog, "velocity-verlet" its velocity
+    Verlet (no velocity lag); both read the same synchronous velocities as OpenMM's
+    leapfrog with the custom force."""
     from openmm_granular.engine.integrators import velocity_lag
 
     packing = g.hexagonal(30, 4, mass_disorder=0.1, seed=1)
-    native = g.make_simulation(packing, dt=0.005, platform="Reference", contact_force="plugin")
-    assert plugin.is_native_verlet(native.integrator)
-    assert velocity_lag(native.integrator) == pytest.approx(0.0025)
-    custom = g.make_simulation(packing, dt=0.005, platform="Reference", contact_force="custom")
-    assert isinstance(custom.integrator, openmm.VerletIntegrator)
-    for sim in (native, custom):
+    made = {name: g.make_simulation(packing, dt=0.005, platform="Reference",
+                                    contact_force="plugin", integrator=name)
+            for name in ("velocity-verlet", "verlet")}
+    assert plugin.is_native_verlet(made["velocity-verlet"].integrator, synchronous=True)
+    assert plugin.is_native_verlet(made["verlet"].integrator, synchronous=False)
+    assert velocity_lag(made["velocity-verlet"].integrator) == 0.0
+    assert velocity_lag(made["verlet"].integrator) == pytest.approx(0.0025)
+    made["custom"] = g.make_simulation(packing, dt=0.005, platform="Reference",
+                                       contact_force="custom")
+    assert isinstance(made["custom"].integrator, openmm.VerletIntegrator)
+    for sim in made.values():
         set_velocities(sim, g.impulse_velocities(packing, 0.5))
         sim.step(400)
-    a, b = read_state(native), read_state(custom)
-    np.testing.assert_allclose(a.velocities, b.velocities, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(a.kinetic_energy, b.kinetic_energy, rtol=1e-9)
+    read = {name: read_state(sim) for name, sim in made.items()}
+    for name in ("velocity-verlet", "verlet"):
+        np.testing.assert_allclose(read[name].velocities, read["custom"].velocities, rtol=0,
+                                   atol=1e-9, err_msg=name)
+        np.testing.assert_allclose(read[name].kinetic_energy, read["custom"].kinetic_energy,
+                                   rtol=1e-9)
+    state = made["velocity-verlet"].context.getState(getVelocities=True, getEnergy=True)
+    synchronous = read["velocity-verlet"]
+    np.testing.assert_allclose(state.getVelocities(asNumpy=True)._value[:, :2],
+                               synchronous.velocities, rtol=0, atol=0)  # v(t) itself
+    assert state.getKineticEnergy()._value == pytest.approx(synchronous.kinetic_energy,
+                                                             rel=1e-12)
 
 
 def test_native_leapfrog_refuses_what_it_cannot_do():
@@ -382,9 +399,9 @@ def test_a_grain_far_away_does_not_blow_up_the_cell_grid():
     np.testing.assert_allclose(f_plugin, f_custom, rtol=0, atol=1e-12)
 
 
-def _native_context(packing):
+def _native_context(packing, synchronous=False):
     system, _ = build_system(packing, contact_force="plugin")
-    integrator = plugin.verlet_integrator(0.005)
+    integrator = plugin.verlet_integrator(0.005, synchronous=synchronous)
     context = openmm.Context(system, integrator, openmm.Platform.getPlatformByName("Reference"))
     xyz = np.zeros((packing.n, 3))
     xyz[:, :2] = packing.positions
@@ -401,19 +418,27 @@ def _xv(context):
                       state.getVelocities(asNumpy=True)._value])
 
 
+@pytest.mark.parametrize("synchronous", [False, True])
 @pytest.mark.parametrize("periodic", [False, True])
-def test_the_forces_a_state_leaves_are_reused_only_while_they_are_the_forces(periodic):
-    """The native leapfrog may reuse the forces of a State taken between steps (ForceMemo):
-    the trajectory is the same to the bit as without States; after setPositions or a new
-    box, or an energy-only State, the next step evaluates the forces again."""
+def test_the_forces_a_state_leaves_are_reused_only_while_they_are_the_forces(periodic,
+                                                                             synchronous):
+    """The native integrators may reuse the forces the context holds at the start of a
+    step() call (ForceMemo: a State's, or velocity Verlet's own last ones): the trajectory
+    is the same to the bit with States taken between calls as without, and one step()
+    call of 100 steps gives the same as 20 of 5; after setPositions or a new box the
+    next step evaluates the forces again."""
     packing = _squeezed(periodic, n=64)
-    plain, plain_step = _native_context(packing)
-    probed, probed_step = _native_context(packing)
-    for _ in range(20):
+    plain, plain_step = _native_context(packing, synchronous)
+    probed, probed_step = _native_context(packing, synchronous)
+    whole, whole_step = _native_context(packing, synchronous)
+    for k in range(20):
         plain_step.step(5)
         probed_step.step(5)
-        probed.getState(getForces=True, getEnergy=True)
+        probed.getState(getForces=True, getEnergy=True) if k % 2 else probed.getState(
+            getPositions=True, getVelocities=True)
+    whole_step.step(100)
     assert np.array_equal(_xv(plain), _xv(probed))
+    np.testing.assert_allclose(_xv(plain), _xv(whole), rtol=0, atol=1e-13)
     assert np.abs(_xv(plain)[:, 3:5]).max() > 0.1  # grains move
 
     moved = _xv(probed)[:, :3] + 1e-3 * np.sin(np.arange(3 * packing.n)).reshape(-1, 3)
@@ -423,13 +448,16 @@ def test_the_forces_a_state_leaves_are_reused_only_while_they_are_the_forces(per
         a, b, c = probed.getState().getPeriodicBoxVectors(asNumpy=True)._value
         changes["box"] = lambda ctx: ctx.setPeriodicBoxVectors(a * 1.01, b * 1.01, c)
     for name, change in changes.items():
-        stale, stale_step = _native_context(packing)
-        fresh, fresh_step = _native_context(packing)
-        for ctx, step in ((stale, stale_step), (fresh, fresh_step)):
-            step.step(30)
+        stale, stale_step = _native_context(packing, synchronous)
+        stale_step.step(30)
         stale.getState(getForces=True)  # forces at the old positions or box
         change(stale)
-        change(fresh)
+        # a new context in the changed state knows no earlier forces
+        fresh, fresh_step = _native_context(packing, synchronous)
+        now = stale.getState(getPositions=True, getVelocities=True)
+        fresh.setPeriodicBoxVectors(*now.getPeriodicBoxVectors())
+        fresh.setPositions(now.getPositions())
+        fresh.setVelocities(now.getVelocities())
         stale_step.step(1)
         fresh_step.step(1)
         assert np.array_equal(_xv(stale), _xv(fresh)), name

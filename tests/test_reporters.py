@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import openmm_granular as g
+from openmm_granular.engine.integrators import velocity_lag
 from openmm_granular.engine.observables import stress_tensor
 from openmm_granular.engine.runwriter import MemoryWriter
 from openmm_granular.engine.simulation import read_state
@@ -24,7 +25,8 @@ def _raw(sim):
     x = state.getPositions(asNumpy=True)._value[:, :2]
     f = state.getForces(asNumpy=True)._value[:, :2]
     m = np.array([sim.system.getParticleMass(i)._value for i in range(sim.system.getNumParticles())])
-    v = state.getVelocities(asNumpy=True)._value[:, :2] + 0.5 * sim.integrator.getStepSize()._value * f / m[:, None]
+    lag = velocity_lag(sim.integrator)  # dt/2 for leapfrog, 0 for velocity Verlet
+    v = state.getVelocities(asNumpy=True)._value[:, :2] + lag * f / m[:, None]
     return state, x, v, m, state.getPotentialEnergy()._value
 
 
@@ -211,3 +213,31 @@ def test_current_densities_match_the_definition():
     odd = k[[0, 3, 4, 10]]  # not n k_1: the general path
     np.testing.assert_allclose(current_densities(x, v, odd), direct[[0, 3, 4, 10]],
                                rtol=0, atol=1e-12)
+
+
+def test_velocity_verlet_reports_need_no_forces_and_equal_leapfrogs():
+    """With velocity Verlet the reporters' States carry no forces (none are needed for
+    v(t)); every stream equals the leapfrog run's to the round-off of the two schemes."""
+    packing = g.hexagonal(30, 6, mass_disorder=0.1, seed=4, periodic_x=True)
+    streams = {}
+    for integrator in ("verlet", "velocity-verlet"):
+        sim = g.make_simulation(packing, dt=0.005, platform="Reference", integrator=integrator)
+        g.set_velocities(sim, g.impulse_velocities(packing, 0.05))
+        writer = MemoryWriter()
+        reporters = [g.BinnedVelocityReporter(writer, 20, g.Bins.for_packing(packing)),
+                     g.ThermoReporter(writer, 20, packing),
+                     g.CurrentDensityReporter(writer, 10, packing.box[0], 6)]
+        for reporter in reporters:
+            reporter.declare()
+            wants = set(reporter.describeNextReport(sim)["include"])
+            assert ("forces" in wants) == (integrator == "verlet")
+        sim.reporters.extend(reporters)
+        sim.step(400)
+        streams[integrator] = writer.arrays()
+    for stream, columns in streams["verlet"].items():
+        for column, value in columns.items():
+            got = streams["velocity-verlet"][stream][column]
+            scale = np.nanmax(np.abs(value)) if np.isfinite(value).any() else 0.0
+            tolerance = 1e-12 if column == "drift" else 1e-9 * scale
+            np.testing.assert_allclose(got, value, rtol=0, atol=tolerance,
+                                       err_msg=f"{stream}/{column}")

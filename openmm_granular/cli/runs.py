@@ -91,8 +91,8 @@ def _run_options(g):
     g.add_argument("--threads", type=int, help="host platforms: threads of the CPU platform "
                    "and of the plugin's pair loop (default: OpenMM's; the plugin's 1)")
     g.add_argument("--integrator", choices=INTEGRATORS, default="verlet",
-                   help="OpenMM's leapfrog Verlet (velocities synchronised when read) or "
-                   "velocity Verlet (default: verlet)")
+                   help="leapfrog Verlet (velocities synchronised when read) or velocity "
+                   "Verlet: the same trajectory (default: verlet)")
     g.add_argument("--contact-force", choices=CONTACT_FORCES,
                    help="the Hertz force: the native plugin, OpenMM's CustomNonbondedForce, "
                    "or auto (the plugin on Reference and CPU when it builds, and on GPU "

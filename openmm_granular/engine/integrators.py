@@ -100,7 +100,7 @@ def velocity_lag(integrator):
     integrator : openmm.Integrator
         ``VerletIntegrator`` or the plugin's leapfrog
         (:func:`openmm_granular.engine.plugin.verlet_integrator`): lag dt/2;
-        :class:`VelocityVerletIntegrator`: lag 0.
+        :class:`VelocityVerletIntegrator` or the plugin's velocity Verlet: lag 0.
 
     Returns
     -------
@@ -118,7 +118,7 @@ def velocity_lag(integrator):
     """
     from .plugin import is_native_verlet
 
-    if _is_velocity_verlet(integrator):
+    if _is_velocity_verlet(integrator) or is_native_verlet(integrator, synchronous=True):
         return 0.0
     if isinstance(integrator, openmm.VerletIntegrator) or is_native_verlet(integrator):
         return 0.5 * integrator.getStepSize().value_in_unit(unit.picosecond)

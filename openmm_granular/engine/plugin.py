@@ -18,10 +18,10 @@ The plugin is compiled with CMake against the headers and ``libOpenMM`` of the O
 that Python imports (a wheel ships them in ``OpenMM.libs``), into a cache folder keyed by
 the sources and the OpenMM version (``$GRANULAR_PLUGIN_CACHE``, default
 ``~/.cache/openmm-granular``), the first time it is asked for; ``openmm-granular
-build-plugin`` does it ahead of time.  Where it cannot be built (no compiler, no CMake,
-no headers) the package says so once and uses the custom force.  ``$GRANULAR_CONTACT_FORCE``
-(``auto``, ``custom``, ``plugin``: then it fails loudly) sets :func:`resolve`'s default.
-Python makes the force through OpenMM's XML serialisation (no SWIG wrapper needed).
+build-plugin`` does it ahead of time; where it cannot be (no compiler, CMake or headers)
+the package says so once and uses the custom force.  ``$GRANULAR_CONTACT_FORCE`` (``auto``,
+``custom``, ``plugin``: then it fails loudly) sets :func:`resolve`'s default.  Python makes
+the force and the integrators through OpenMM's XML serialisation (no SWIG wrapper).
 """
 
 from __future__ import annotations
@@ -133,7 +133,7 @@ def build(*, rebuild=False, verbose=False):
 
     Examples
     --------
-    Compiling takes seconds and needs CMake, so the example is not run here:
+    Compiling needs CMake and takes seconds, so the example is not run here:
 
     >>> build().name  # doctest: +SKIP
     'libGranularHertz.so'
@@ -259,20 +259,10 @@ def device_platforms():
 
 
 def device_kernel_count():
-    """How many Contexts of this process run a plugin force in a device kernel.
+    """How many Contexts of this process run a plugin force in a device kernel (a count).
 
-    A diagnostic: a Context made on a GPU platform raises the count by one when its
-    ``HertzForce`` went to the device, not when it took the host path.
-
-    Returns
-    -------
-    int
-        Number of such Contexts.
-
-    Raises
-    ------
-    PluginUnavailable
-        The plugin is not loaded and cannot be.
+    A Context on a GPU platform adds one when its ``HertzForce`` went to the device (not
+    the host path); :class:`PluginUnavailable` without the plugin.  Returns an int.
 
     Examples
     --------
@@ -330,9 +320,8 @@ def resolve(contact_force=None, platform="CPU"):
     Notes
     -----
     On a GPU the device kernel is preferred: the custom force keeps radii in single
-    precision even in double mode (an error of ~1e-4 of the overlaps at P = 1e-6); the
-    kernel keeps the platform's precision and took 0.61-0.76 of the custom force's time
-    per step on OpenCL (``benchmarks/bench_gpu.py --plugin``; the model page has more).
+    precision even in double mode (~1e-4 of the overlaps at P = 1e-6); the kernel keeps
+    the platform's, at 0.61-0.76 of the custom force's time per step on OpenCL.
 
     Examples
     --------
@@ -452,19 +441,21 @@ def read_plugin_force(force):
                 device=root.get("device", "1") in ("1", "true"))
 
 
-def verlet_integrator(dt):
-    """Leapfrog Verlet in the plugin: ``openmm.VerletIntegrator``'s scheme, one tight loop.
+def verlet_integrator(dt, *, synchronous=False):
+    """Verlet in the plugin, one tight loop: leapfrog, or velocity Verlet (synchronous).
 
-    The same update, v(t + dt/2) = v(t - dt/2) + dt f(t)/m, x(t + dt) = x(t) + dt v(t + dt/2),
-    and the same velocity convention (a State's velocities lag its positions by dt/2), on
-    the Reference and CPU platforms only (other platforms, constraints and virtual sites
-    are refused when the Context is made).  OpenMM's reference implementation costs
-    ~24 ns per particle and step on a 2-core machine (it supports constraints); this one a few.
+    Leapfrog is ``openmm.VerletIntegrator``'s scheme and velocity convention (a State's
+    velocities lag its positions by dt/2); ``synchronous=True`` is velocity Verlet, the
+    same positions with v(t) in the State, so a reporter needs no forces to read it (the
+    step keeps f(t + dt) for the next).  Reference and CPU only; constraints and virtual
+    sites are refused.  A few ns per particle and step (OpenMM's reference leapfrog: ~24).
 
     Parameters
     ----------
     dt : float
         Time step, in τ (reduced units).
+    synchronous : bool
+        Velocity Verlet (v(t) in the State) instead of leapfrog.
 
     Returns
     -------
@@ -483,12 +474,19 @@ def verlet_integrator(dt):
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt={dt!r} must be a finite time step > 0 (in τ)")
     load()
-    root = ET.Element("Integrator", type=_VERLET, version="1", stepSize=repr(float(dt)))
+    root = ET.Element("Integrator", type=_VERLET, version="1", stepSize=repr(float(dt)),
+                      synchronous="1" if synchronous else "0")
     return openmm.XmlSerializer._deserializeIntegrator(ET.tostring(root, encoding="unicode"))
 
 
-def is_native_verlet(integrator):
-    """Whether an integrator is the plugin's leapfrog Verlet (:func:`verlet_integrator`).
+def is_native_verlet(integrator, *, synchronous=None):
+    """Whether an integrator is the plugin's Verlet (:func:`verlet_integrator`).
+
+    Parameters
+    ----------
+    integrator : openmm.Integrator
+    synchronous : bool, optional
+        Only its velocity Verlet (True) or only its leapfrog (False); either if None.
 
     Examples
     --------
@@ -497,4 +495,6 @@ def is_native_verlet(integrator):
     """
     if type(integrator) is not openmm.Integrator or _state["loaded"] is None:
         return False
-    return ET.fromstring(openmm.XmlSerializer.serialize(integrator)).get("type") == _VERLET
+    root = ET.fromstring(openmm.XmlSerializer.serialize(integrator))
+    form = synchronous is None or (root.get("synchronous", "0") == "1") == synchronous
+    return root.get("type") == _VERLET and form

@@ -23,12 +23,14 @@ import numpy as np
 from .impulse import OVERLAP_WARNING
 from .fastpath import bin_profile, kinetic_sums
 from .observables import current_densities, wavenumbers
-from .simulation import read_state
+from .simulation import needs_forces, read_state
 
 __all__ = ["BinnedVelocityReporter", "CurrentDensityReporter", "ThermoReporter",
            "TrajectoryReporter", "CheckpointReporter", "DomainError"]
 
 _INCLUDE = ["positions", "velocities", "forces", "energy"]
+#: What a report reads without the energy (the bins and the currents).
+_MOTION = ["positions", "velocities", "forces"]
 
 
 class DomainError(RuntimeError):
@@ -43,7 +45,10 @@ class DomainError(RuntimeError):
 
 
 def _next_report(simulation, interval, include, periodic=None):
-    """The dict form of ``describeNextReport`` for a report every ``interval`` steps."""
+    """The dict form of ``describeNextReport`` for a report every ``interval`` steps; the
+    forces are left out where the integrator's velocities need none (velocity Verlet)."""
+    if not needs_forces(simulation):
+        include = [name for name in include if name != "forces"]
     return {"steps": interval - simulation.currentStep % interval, "periodic": periodic,
             "include": list(include)}
 
@@ -115,6 +120,7 @@ class BinnedVelocityReporter(_Periodic):
     """
 
     stream = "bins"
+    include = _MOTION  # energies per grain come from the contacts, not the State
 
     def __init__(self, writer, interval, bins):
         super().__init__(writer, interval)
@@ -175,8 +181,7 @@ class CurrentDensityReporter(_Periodic):
     """
 
     stream = "currents"
-    #: no energy needed: synchronous velocities only need the forces
-    include = ["positions", "velocities", "forces"]
+    include = _MOTION
 
     def __init__(self, writer, interval, length, n_max, *, bin_width=1.0):
         super().__init__(writer, interval)

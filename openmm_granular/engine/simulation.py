@@ -25,7 +25,8 @@ from .integrators import VelocityVerletIntegrator, velocity_lag
 from .plugin import HOST_PLATFORMS, resolve, verlet_integrator
 from .system import DEFAULT_PLATFORM, build_system, get_platform, platform_name
 
-__all__ = ["make_simulation", "read_state", "set_velocities", "Snapshot", "INTEGRATORS"]
+__all__ = ["make_simulation", "read_state", "set_velocities", "Snapshot", "INTEGRATORS",
+           "needs_forces"]
 
 #: Names accepted by :func:`make_simulation` for its ``integrator``.
 INTEGRATORS = ("verlet", "velocity-verlet")
@@ -48,7 +49,8 @@ class Snapshot:
     velocities : ndarray, shape (n, 2)
         Velocities at the same instant as the positions, in σ/τ.
     forces : ndarray, shape (n, 2)
-        Contact forces, in K/σ.
+        Contact forces, in K/σ (NaN for a State read without forces: a synchronous
+        integrator's reporters ask for none).
     kinetic_energy, potential_energy : float
         In K.
     masses : ndarray, shape (n,)
@@ -186,9 +188,16 @@ def read_state(simulation, state=None) -> Snapshot:
     if reader.last[0] is state:
         return reader.last[1]
     n = len(reader.masses)
+    with_forces = bool(state.getDataTypes() & openmm.State.Forces)
+    if not with_forces and reader.lag:
+        raise ValueError("a leapfrog State needs its forces to be read at one instant "
+                         "(v(t) = v(t - dt/2) + dt/2 f/m): fetch it with getForces=True")
     positions, velocities, forces, kinetic, max_abs_z = synchronise(
         _vectors(state, "Positions", n), _vectors(state, "Velocities", n),
-        _vectors(state, "Forces", n), reader.lag, reader.inverse_mass, reader.masses)
+        _vectors(state, "Forces", n) if with_forces else np.zeros((n, 3)),
+        reader.lag, reader.inverse_mass, reader.masses)
+    if not with_forces:
+        forces = np.full((n, 2), np.nan)
     a, b, _ = _number(state.getPeriodicBoxVectors(), unit.nanometer)
     snapshot = Snapshot(
         step=int(state.getStepCount()),
@@ -242,6 +251,26 @@ def _potential_energy(state):
         return _number(state.getPotentialEnergy(), unit.kilojoule_per_mole)
     except openmm.OpenMMException:
         return float("nan")
+
+
+def needs_forces(simulation):
+    """Whether a State of this simulation needs its forces to be read synchronously.
+
+    True for leapfrog (its velocities lag by dt/2), False for velocity Verlet: reporters
+    leave the forces out of their States then, which spares a force evaluation a report.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> packing = g.hexagonal(6, 4)
+    >>> needs_forces(g.make_simulation(packing, dt=0.01, platform="Reference",
+    ...                                integrator="verlet"))
+    True
+    >>> needs_forces(g.make_simulation(packing, dt=0.01, platform="Reference",
+    ...                                integrator="velocity-verlet"))
+    False
+    """
+    return _reader(simulation).lag != 0
 
 
 def set_velocities(simulation, velocities):
@@ -306,12 +335,13 @@ def make_simulation(packing, *, dt, platform=DEFAULT_PLATFORM, precision=None, t
     threads : int, optional
         CPU threads.
     integrator : {"verlet", "velocity-verlet"}
-        Leapfrog Verlet (velocities synchronised when read) or
-        :class:`VelocityVerletIntegrator`.  Both give the same trajectory.  With the
-        plugin's force on Reference or CPU, leapfrog runs in the plugin
-        (:func:`openmm_granular.engine.plugin.verlet_integrator`: the scheme of
-        ``openmm.VerletIntegrator``, a few times cheaper per step); otherwise it is
-        ``openmm.VerletIntegrator``.
+        Leapfrog Verlet (velocities synchronised when read) or velocity Verlet (v(t) in
+        the State, so that reporters need no forces); both give the same trajectory.  With
+        the plugin's force on Reference or CPU, either runs in the plugin
+        (:func:`openmm_granular.engine.plugin.verlet_integrator`, a few times cheaper per
+        step than OpenMM's; its velocity Verlet costs ~7 % more per step than its leapfrog
+        at N = 4000); otherwise they are ``openmm.VerletIntegrator`` and
+        :class:`VelocityVerletIntegrator` (a ``CustomIntegrator``).
     K, alpha : float
         The contact law: its energy scale, in K, and its exponent (dimensionless; see
         :func:`openmm_granular.engine.forces.hertz_force`).
@@ -320,7 +350,7 @@ def make_simulation(packing, *, dt, platform=DEFAULT_PLATFORM, precision=None, t
     contact_force : {"auto", "custom", "plugin"}, optional
         The Hertz force's implementation (:func:`openmm_granular.engine.plugin.resolve`; default
         ``$GRANULAR_CONTACT_FORCE`` or ``"auto"``: the native plugin on Reference and CPU,
-        with the plugin's leapfrog for ``integrator="verlet"``).
+        with the plugin's integrators).
 
     Returns
     -------
@@ -345,10 +375,10 @@ def make_simulation(packing, *, dt, platform=DEFAULT_PLATFORM, precision=None, t
     contact_force = resolve(contact_force, platform)
     system, topology = build_system(packing, K=K, alpha=alpha, max_overlap=max_overlap,
                                     contact_force=contact_force, threads=threads or 1)
-    if integrator == "velocity-verlet":
+    if contact_force == "plugin" and platform in HOST_PLATFORMS:  # without OpenMM's overhead
+        integ = verlet_integrator(float(dt), synchronous=integrator == "velocity-verlet")
+    elif integrator == "velocity-verlet":
         integ = VelocityVerletIntegrator(float(dt))
-    elif contact_force == "plugin" and platform in HOST_PLATFORMS:
-        integ = verlet_integrator(float(dt))  # the same leapfrog, without OpenMM's overhead
     else:
         integ = openmm.VerletIntegrator(float(dt))
     simulation = app.Simulation(topology, system, integ, plat, properties)

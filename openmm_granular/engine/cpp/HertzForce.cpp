@@ -179,6 +179,13 @@ public:
     double computeForce(ContextImpl& context, const vector<Vec3>& positions, vector<Vec3>& forces);
     void enableMemo() override { memoEnabled = !onDevice; }
     void setStepping(bool on) override { stepping = on; }
+    void remember(ContextImpl& context, const vector<Vec3>& positions) override {
+        if (!memoEnabled)
+            return;
+        memoPositions = positions;
+        context.getPeriodicBoxVectors(memoA, memoB, memoC);
+        memoValid = true;
+    }
     bool holds(ContextImpl& context, const vector<Vec3>& positions, int groups) const override {
         if (!memoValid || (groups & (1 << owner.getForceGroup())) == 0)
             return false;

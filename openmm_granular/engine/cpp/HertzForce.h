@@ -39,6 +39,8 @@ public:
     virtual void enableMemo() = 0;
     /** Bracket the integrator's own evaluations (those are not remembered). */
     virtual void setStepping(bool stepping) = 0;
+    /** The integrator's own last evaluation was at these positions (copied once per step()). */
+    virtual void remember(OpenMM::ContextImpl& context, const std::vector<OpenMM::Vec3>& positions) = 0;
     /** Whether the context's forces are this force's at these positions, for these groups. */
     virtual bool holds(OpenMM::ContextImpl& context, const std::vector<OpenMM::Vec3>& positions,
                        int groups) const = 0;

@@ -17,7 +17,8 @@ using std::vector;
 
 namespace GranularPlugin {
 
-GranularVerletIntegrator::GranularVerletIntegrator(double stepSize) {
+GranularVerletIntegrator::GranularVerletIntegrator(double stepSize, bool synchronous)
+    : synchronous(synchronous) {
     if (!(stepSize > 0) || !std::isfinite(stepSize))
         throw OpenMMException("GranularVerletIntegrator: the step size must be finite and > 0");
     setStepSize(stepSize);
@@ -66,30 +67,59 @@ void GranularVerletIntegrator::step(int steps) {
     ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
     const double dt = getStepSize();
     const int n = (int) inverseMass.size();
+    const int groups = getIntegrationForceGroups();
     for (int s = 0; s < steps; s++) {
         const bool changed = context->updateContextState();
-        const int groups = getIntegrationForceGroups();
-        if (s > 0 || changed || memo == nullptr || !memo->holds(*context, *d.positions, groups)) {
-            if (memo != nullptr)
-                memo->setStepping(true);
-            context->calcForcesAndEnergy(true, false, groups);
-            if (memo != nullptr)
-                memo->setStepping(false);
-        }
+        if (s == 0 || changed || !synchronous)
+            forcesAtStart(data, changed || s > 0, groups);  // (synchronous: kept from the last step)
         vector<Vec3>& x = *d.positions;
         vector<Vec3>& v = *d.velocities;
         const vector<Vec3>& f = *d.forces;
-        for (int i = 0; i < n; i++) {
-            const double scale = dt * inverseMass[i];
-            v[i] += f[i] * scale;
-            x[i] += v[i] * dt;
+        if (!synchronous) {
+            for (int i = 0; i < n; i++) {
+                const double scale = dt * inverseMass[i];
+                v[i] += f[i] * scale;
+                x[i] += v[i] * dt;
+            }
+        }
+        else {
+            for (int i = 0; i < n; i++) {
+                const double scale = 0.5 * dt * inverseMass[i];
+                v[i] += f[i] * scale;
+                x[i] += v[i] * dt;
+            }
+            forcesAtStart(data, true, groups);  // f(t + dt), at the positions just made
+            for (int i = 0; i < n; i++)
+                v[i] += f[i] * (0.5 * dt * inverseMass[i]);
         }
         d.time += dt;
         d.stepCount++;
     }
+    if (synchronous && memo != nullptr && steps > 0)
+        memo->remember(*context, *d.positions);  // the context's forces are those of x now
+}
+
+void GranularVerletIntegrator::forcesAtStart(void* data, bool evaluate, int groups) {
+    // The forces at the current positions: evaluated, or those the context still holds.
+    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    if (!evaluate && memo != nullptr && memo->holds(*context, *d.positions, groups))
+        return;
+    if (memo != nullptr)
+        memo->setStepping(true);
+    context->calcForcesAndEnergy(true, false, groups);
+    if (memo != nullptr)
+        memo->setStepping(false);
 }
 
 double GranularVerletIntegrator::computeKineticEnergy() {
+    if (synchronous) {
+        ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+        double energy = 0;
+        for (size_t i = 0; i < inverseMass.size(); i++)
+            if (inverseMass[i] != 0)
+                energy += (*d.velocities)[i].dot((*d.velocities)[i]) / inverseMass[i];
+        return 0.5 * energy;
+    }
     // v(t) = v(t - dt/2) + (dt/2) f(t)/m with the forces at the current positions
     ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
     const vector<Vec3>& v = *d.velocities;
@@ -114,12 +144,14 @@ public:
         const GranularVerletIntegrator& integrator = *reinterpret_cast<const GranularVerletIntegrator*>(object);
         node.setIntProperty("version", 1);
         node.setDoubleProperty("stepSize", integrator.getStepSize());
+        node.setIntProperty("synchronous", integrator.isSynchronous() ? 1 : 0);
         node.setIntProperty("integrationForceGroups", integrator.getIntegrationForceGroups());
     }
     void* deserialize(const SerializationNode& node) const {
         if (node.getIntProperty("version") != 1)
             throw OpenMMException("GranularVerletIntegrator: unsupported serialization version");
-        GranularVerletIntegrator* integrator = new GranularVerletIntegrator(node.getDoubleProperty("stepSize"));
+        GranularVerletIntegrator* integrator = new GranularVerletIntegrator(
+            node.getDoubleProperty("stepSize"), node.getIntProperty("synchronous", 0) != 0);
         integrator->setIntegrationForceGroups(node.getIntProperty("integrationForceGroups", 0xFFFFFFFF));
         return integrator;
     }

@@ -1,10 +1,16 @@
-/* Leapfrog Verlet for the host platforms (Reference, CPU), in one tight loop.
+/* Verlet for the host platforms (Reference, CPU), in one tight loop, in either form:
  *
- *     v(t + dt/2) = v(t - dt/2) + dt f(t)/m,     x(t + dt) = x(t) + dt v(t + dt/2),
+ * leapfrog     v(t + dt/2) = v(t - dt/2) + dt f(t)/m,     x(t + dt) = x(t) + dt v(t + dt/2),
+ *              the scheme and velocity convention of openmm.VerletIntegrator (a State's
+ *              velocities lag its positions by dt/2);
+ * synchronous  v += dt/2 f/m,  x += dt v,  f = f(x),  v += dt/2 f/m  (velocity Verlet: the
+ *              same positions, velocities at the positions' instant, so a State needs no
+ *              forces to be read; the forces of the step's end are kept for the next step,
+ *              and evaluated again at the start of a step() call unless the force says the
+ *              context still holds them, see ForceMemo),
  *
- * the same scheme and the same velocity convention as openmm.VerletIntegrator (a State's
- * velocities lag its positions by dt/2), without the per-particle overhead of OpenMM's
- * reference implementation (which supports constraints; this one refuses them).  It works
+ * without the per-particle overhead of OpenMM's reference implementation (which supports
+ * constraints; this one refuses them).  It works
  * directly on the ReferencePlatform's arrays, which both the Reference and the CPU
  * platform keep, and refuses any other platform.  Python creates it through its XML
  * serialization proxy (type "GranularVerletIntegrator").
@@ -20,19 +26,22 @@ namespace GranularPlugin {
 
 class GranularVerletIntegrator : public OpenMM::Integrator {
 public:
-    explicit GranularVerletIntegrator(double stepSize);
+    explicit GranularVerletIntegrator(double stepSize, bool synchronous = false);
     void step(int steps) override;
-    double getVelocityTimeOffset() const override { return 0.5 * getStepSize(); }
+    bool isSynchronous() const { return synchronous; }
+    double getVelocityTimeOffset() const override { return synchronous ? 0.0 : 0.5 * getStepSize(); }
 protected:
     void initialize(OpenMM::ContextImpl& context) override;
     void cleanup() override;
     std::vector<std::string> getKernelNames() override { return {}; }
     double computeKineticEnergy() override;
-    bool kineticEnergyRequiresForce() const override { return true; }
+    bool kineticEnergyRequiresForce() const override { return !synchronous; }
 private:
     std::vector<double> inverseMass;
     void* data = nullptr;  // the context's ReferencePlatform::PlatformData
     ForceMemo* memo = nullptr;  // the HertzForce whose State forces a step may reuse
+    bool synchronous;
+    void forcesAtStart(void* data, bool changed, int groups);
 };
 
 } // namespace GranularPlugin
