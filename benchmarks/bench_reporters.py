@@ -5,32 +5,40 @@ What it measures
 For each system size N, the hexagonal impulse (``hexagonal(nx, ny, orientation="layers",
 mass_disorder=0.1, seed=1)``, impact speed U_p = 0.01 on the leftmost bin through
 :func:`openmm_granular.impulse_velocities` and :func:`openmm_granular.set_velocities`, time
-step ``default_timestep(U_p, masses)``, ``make_simulation``'s integrator (``--integrator``)) is built as one
-``openmm.app.Simulation`` per configuration, all from the same packing, on the same
-platform with the same thread count:
+step ``default_timestep(U_p, masses)``, ``make_simulation``'s integrator, ``--integrator``:
+leapfrog by default, as in the protocols) is built as one ``openmm.app.Simulation`` per
+configuration, all from the same packing, on the same platform with the same threads:
 
 * ``none``: no reporters, ``simulation.step(steps)`` (case (a));
-* ``all``: the three streaming reporters at the intervals of the protocols (case (b)):
-  :class:`~openmm_granular.engine.reporters.BinnedVelocityReporter` every 100 steps
-  (``Bins.covering(packing)``), :class:`~openmm_granular.engine.reporters.ThermoReporter` every
-  100 steps and :class:`~openmm_granular.engine.reporters.CurrentDensityReporter` every 20 steps
-  with n_max = 64 (``length = packing.box[0]``), writing into a real
-  :class:`~openmm_granular.engine.runwriter.RunWriter` in a temporary folder (default
-  ``flush_seconds``), then ``simulation.step(steps)``;
+* ``all``: the streaming reporters at the intervals of ``--protocol`` (case (b)):
+  ``fig2`` (the Fig. 2 protocols: bins and thermo every 50 steps, no currents), ``fig3``
+  (the Fig. 3 protocols: bins and thermo every 200 steps, currents every 20 with n_max =
+  24) or ``mixed`` (bins and thermo every 100, currents every 20 with n_max = 64, the
+  default of earlier versions); :class:`~openmm_granular.engine.reporters.BinnedVelocityReporter`
+  on ``Bins.covering(packing)``, :class:`~openmm_granular.engine.reporters.ThermoReporter`,
+  :class:`~openmm_granular.engine.reporters.CurrentDensityReporter` with ``length =
+  packing.box[0]``, writing into a real :class:`~openmm_granular.engine.runwriter.RunWriter`
+  in a temporary folder (default ``flush_seconds``);
+* ``numpy``: the same reporters on the numpy path (``engine.fastpath.COMPILED = False``
+  while its calls run): what the compiled sums save, side by side (case (b'));
 * ``bins``, ``thermo``, ``currents``: each reporter alone, at the same interval, into its
   own RunWriter (case (c); ``--no-alone`` skips them).
 
 Every configuration is warmed up by :data:`WARMUP_STEPS` steps (one full cycle of every
-reporter: first HDF5 chunks, first contact search, imports); then only
+reporter: first HDF5 chunks, first contact search, compiled loops loaded); then only
 ``simulation.step(steps)`` calls are timed with :func:`time.perf_counter`.  The
 configurations of one N are timed round robin, ``repeats`` times each, so that all of
 them cover the same stretch of simulated time and a load spike on a shared machine hits
-all of them; the median is reported, in µs/step.  The overhead of a configuration is
-``t(config) / t(none) - 1``.  "ms/report" charges that extra time to the configuration's
-report events (``getState`` calls: in ``all`` the bins and thermo reports share the
-State, the synchronous read and the contact search of every 5th currents report); it is
-the cost of one report including its ``getState`` (an extra force and energy evaluation
-on OpenMM's side).
+all of them.  Reported is the lower decile of each configuration's timed calls
+(``--statistic low``, default) or their median (``--statistic median``), in µs/step: on
+a shared virtual machine other tenants only ever add time (steal time swings a call by
+±30 %), so the low quantile of many short calls estimates the undisturbed cost, and two
+runs agree to a few per cent where their medians did not.  The overhead of a
+configuration is ``t(config) / t(none) - 1``.  "ms/report" charges that extra time to the
+configuration's report events (``getState`` calls: the reporters due at one step share
+one State, its synchronous read and its contact sums); it is the cost of one report
+including its ``getState`` (for leapfrog, whose velocities need the forces, one force
+evaluation, which the plugin's integrator reuses for the step after it).
 
 Note that the reporters alone do not add up to ``all``: alone, ``bins`` and ``thermo``
 each pay their own ``getState``, State conversion and contact search.  An overhead
@@ -50,12 +58,13 @@ Run
 From the repository root, with the package installed::
 
     python benchmarks/bench_reporters.py
-    python benchmarks/bench_reporters.py --steps 2000 --repeats 3 --json reporters.json
+    python benchmarks/bench_reporters.py --protocol fig3 --steps 1000 --repeats 30 \\
+        --platform Reference --threads 1 --json reporters.json
     python benchmarks/bench_reporters.py --sizes 4000 64000 --large-steps 500 --no-alone \\
         --threads 2
 
-``--steps`` (and ``--large-steps``, used for N >= ``--large-n``) must be multiples of 100,
-so that every timed call holds the same number of reports.  Sizes are rounded to a
+``--steps`` (and ``--large-steps``, used for N >= ``--large-n``) must be multiples of the
+longest report interval, so that every timed call holds the same number of reports.  Sizes are rounded to a
 ``layers`` lattice of nx × ny grains with nx ≈ 10 ny (4000 → 200 × 20,
 64000 → 800 × 80).
 """
@@ -74,7 +83,10 @@ from pathlib import Path
 import numpy as np
 import openmm
 
-from openmm_granular.engine import fastpath
+try:
+    from openmm_granular.engine import fastpath
+except ImportError:  # a version before the compiled sums: no numpy case to compare
+    fastpath = None
 from openmm_granular.engine.impulse import Bins, impulse_velocities
 from openmm_granular.engine.integrators import default_timestep
 from openmm_granular.engine.lattices import hexagonal
@@ -187,11 +199,11 @@ class _Case:
 
     def time_steps(self, steps):
         start = self.simulation.currentStep
-        fastpath.COMPILED = self.name != "numpy"
+        _compiled(self.name != "numpy")
         t0 = time.perf_counter()
         self.simulation.step(steps)
         seconds = time.perf_counter() - t0
-        fastpath.COMPILED = True
+        _compiled(True)
         self.samples.append(seconds / steps * 1e6)
         self.events.append(_report_events(self.names, start, self.simulation.currentStep))
 
@@ -213,7 +225,18 @@ class _Case:
                                    f"expected {expected}")
 
 
-def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone=True):
+def _compiled(on):
+    if fastpath is not None:
+        fastpath.COMPILED = on
+
+
+#: How the timed calls of a configuration are summarised (``--statistic``).
+STATISTICS = {"low": lambda samples: float(np.quantile(samples, 0.1)),
+              "median": statistics.median}
+
+
+def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone=True,
+               statistic="low"):
     """Time the reporter configurations of one system size.
 
     Parameters
@@ -232,13 +255,15 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
         CPU threads; OpenMM's default when None.
     alone : bool
         Also time each reporter alone.
+    statistic : {"low", "median"}
+        The lower decile or the median of the timed calls (:data:`STATISTICS`).
 
     Returns
     -------
     dict
         ``n``, ``nx``, ``ny``, ``dt`` (τ), ``steps``, ``threads``, ``bin_count``,
         ``n_max`` (:data:`N_MAX`, less only for boxes shorter than 2 N_MAX σ) and, for
-        each configuration timed, ``<case>_us_per_step`` (median),
+        each configuration timed, ``<case>_us_per_step`` (``statistic``),
         ``<case>_samples_us_per_step``, ``<case>_reports_per_call`` (``getState`` calls),
         and for all but ``none`` ``<case>_overhead_percent`` and ``<case>_ms_per_report``.
     """
@@ -247,12 +272,12 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
     dt = default_timestep(IMPACT_SPEED, packing.masses)
     bins = Bins.covering(packing)
     v0 = impulse_velocities(packing, IMPACT_SPEED, bins=bins)
-    names = CASES if alone else CASES[:3]
+    names = [c for c in (CASES if alone else CASES[:3]) if c != "numpy" or fastpath]
     cases = [_Case(c, packing, v0, dt, bins, folder, platform, threads) for c in names]
     for case in cases:
-        fastpath.COMPILED = case.name != "numpy"
+        _compiled(case.name != "numpy")
         case.simulation.step(WARMUP_STEPS)
-        fastpath.COMPILED = True
+        _compiled(True)
     for _ in range(repeats):
         for case in cases:  # round robin: same simulated stretch, same load spikes
             case.time_steps(steps)
@@ -263,7 +288,7 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
                threads=_threads_in_use(cases[0].simulation.context),
                bin_count=int(bins.count), n_max=_n_max(packing))
     for case in cases:
-        us = statistics.median(case.samples)
+        us = STATISTICS[statistic](case.samples)
         row[f"{case.name}_us_per_step"] = us
         row[f"{case.name}_samples_us_per_step"] = case.samples
         row[f"{case.name}_reports_per_call"] = case.events[0]
@@ -294,7 +319,7 @@ def markdown_table(rows):
     -------
     str
     """
-    lines = ["| N | steps/call | configuration | µs/step (median) | min–max µs/step "
+    lines = ["| N | steps/call | configuration | µs/step | min–max µs/step "
              "| overhead vs (a) | getState calls/call | ms/report |",
              "|---:|---:|:---|---:|---:|---:|---:|---:|"]
     for r in rows:
@@ -325,9 +350,11 @@ def parse_args(argv=None):
                         help="steps per timed call for N >= --large-n (default: --steps)")
     parser.add_argument("--large-n", type=int, default=20000,
                         help="size from which --large-steps applies (default: 20000)")
-    parser.add_argument("--repeats", type=int, default=3,
-                        help="timed calls per configuration; the median is reported "
-                             "(default: 3)")
+    parser.add_argument("--repeats", type=int, default=15,
+                        help="timed calls per configuration (default: 15)")
+    parser.add_argument("--statistic", choices=sorted(STATISTICS), default="low",
+                        help="summary of the timed calls: their lower decile (low, "
+                             "default) or their median")
     parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="mixed",
                         help="report intervals and n_max: the Fig. 2 or Fig. 3 protocols' "
                              "own, or mixed (bins and thermo every 100, currents every 20, "
@@ -375,7 +402,7 @@ def main(argv=None):
             steps = args.large_steps if n >= args.large_n else args.steps
             rows.append(bench_size(n, steps=steps, repeats=args.repeats, folder=folder,
                                    platform=args.platform, threads=args.threads,
-                                   alone=args.alone))
+                                   alone=args.alone, statistic=args.statistic))
             print(f"# N={rows[-1]['n']} done in {time.perf_counter() - t0:.1f} s",
                   file=sys.stderr, flush=True)
     load_after = os.getloadavg()
@@ -387,6 +414,7 @@ def main(argv=None):
         "cpu_count": os.cpu_count(),
         "openmm_version": openmm.__version__,
         "repeats": args.repeats,
+        "statistic": args.statistic,
         "warmup_steps": WARMUP_STEPS,
         "impact_speed": IMPACT_SPEED,
         "mass_disorder": MASS_DISORDER,
@@ -400,7 +428,9 @@ def main(argv=None):
     }
     print(f"Platform: {header['platform']}; threads: {header['threads']} "
           f"(requested: {header['threads_requested']}; {header['cpu_count']} CPUs); "
-          f"OpenMM {header['openmm_version']}; median of {args.repeats} timed calls, "
+          f"OpenMM {header['openmm_version']}; "
+          f"{'lower decile' if args.statistic == 'low' else 'median'} of {args.repeats} "
+          f"timed calls, "
           f"{WARMUP_STEPS} warm-up steps; integrator {args.integrator}; protocol "
           f"{args.protocol}: "
           + ", ".join(f"{r} every {i}" for r, i in INTERVALS.items())

@@ -2,7 +2,7 @@
 
 Every stream of the three streaming reporters, written by the same run once with the
 compiled loops and once with ``fastpath.COMPILED = False``, must agree to round-off, on a
-disordered lattice (open and periodic along x) and a jammed packing (periodic).
+disordered lattice and a jammed packing, each periodic and open along x.
 """
 
 import numpy as np
@@ -14,8 +14,9 @@ from openmm_granular.engine.runwriter import MemoryWriter
 
 
 def _packing(kind):
-    if kind == "jammed":
-        return g.jammed(96, 1e-3, seed=2, aspect=2.0)
+    if kind.endswith("jammed"):
+        jammed = g.jammed(96, 1e-3, seed=2, aspect=2.0)
+        return g.open_x(jammed) if kind == "open jammed" else jammed
     return g.hexagonal(40, 6, mass_disorder=0.2, seed=3, periodic_x=kind == "periodic lattice")
 
 
@@ -35,7 +36,7 @@ def _streams(packing, compiled, monkeypatch):
     return writer.arrays()
 
 
-@pytest.mark.parametrize("kind", ["open lattice", "periodic lattice", "jammed"])
+@pytest.mark.parametrize("kind", ["open lattice", "periodic lattice", "jammed", "open jammed"])
 def test_every_stream_of_the_compiled_path_equals_the_numpy_path(kind, monkeypatch):
     packing = _packing(kind)
     fast = _streams(packing, True, monkeypatch)

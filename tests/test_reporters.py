@@ -241,3 +241,31 @@ def test_velocity_verlet_reports_need_no_forces_and_equal_leapfrogs():
             tolerance = 1e-12 if column == "drift" else 1e-9 * scale
             np.testing.assert_allclose(got, value, rtol=0, atol=tolerance,
                                        err_msg=f"{stream}/{column}")
+
+
+def test_bins_of_a_periodic_box_fold_x_as_openmm_wraps_it():
+    """The reporters ask OpenMM for unwrapped positions; the bins fold x into the box
+    themselves: the counts and means equal those of OpenMM's wrapped positions after the
+    grains have drifted across the boundary."""
+    packing = g.hexagonal(16, 4, mass_disorder=0.1, seed=2, periodic_x=True)
+    sim = g.make_simulation(packing, dt=0.01, platform="Reference")
+    drift = np.zeros((packing.n, 2))
+    drift[:, 0] = 0.5  # every grain 0.5 σ/τ to the right: the lattice slides as a whole
+    g.set_velocities(sim, drift)
+    sim.step(1500)  # 7.5 σ: half the grains cross x = L_x
+    bins = g.Bins.for_packing(packing)
+    writer = MemoryWriter()
+    reporter = g.BinnedVelocityReporter(writer, 1, bins)
+    reporter.declare()
+    assert reporter.describeNextReport(sim)["periodic"] is False
+    sim.reporters.append(reporter)
+    sim.step(1)
+    row = {k: a[0] for k, a in writer.arrays()["bins"].items()}
+    wrapped = sim.context.getState(getPositions=True, enforcePeriodicBox=True)
+    x = wrapped.getPositions(asNumpy=True)._value[:, 0]
+    unwrapped = sim.context.getState(getPositions=True).getPositions(asNumpy=True)._value
+    assert unwrapped[:, 0].max() > packing.box[0]  # they did cross
+    count, _ = bins.average(x, np.ones(packing.n))
+    assert row["count"].tolist() == count.tolist()
+    assert row["count"].sum() == np.count_nonzero((x >= bins.origin)
+                                                  & (x < bins.origin + bins.count * bins.width))

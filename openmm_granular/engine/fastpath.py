@@ -225,10 +225,12 @@ def _pair_sums(x, radii, box, periodic, pi, pj, K, alpha, energy):
     return stress, contacts, overlap
 
 
-def bin_profile(bins, positions, velocities, masses, potential):
+def bin_profile(bins, positions, velocities, masses, potential, *, period=None):
     """Per-bin grain count, mean velocity, and total kinetic and potential energy.
 
-    All quantities in reduced units (σ = m = K = 1).
+    With a ``period`` (a periodic context's L_x), x is first folded into [0, L_x), as
+    OpenMM's ``enforcePeriodicBox`` puts it.  All quantities in reduced units
+    (σ = m = K = 1).
 
     Parameters
     ----------
@@ -239,6 +241,8 @@ def bin_profile(bins, positions, velocities, masses, potential):
         In m.
     potential : ndarray, shape (n,)
         Potential energy per grain, in K.
+    period : float, optional
+        The box length along x, in σ, for a periodic context (None: x as it is).
 
     Returns
     -------
@@ -263,9 +267,12 @@ def bin_profile(bins, positions, velocities, masses, potential):
     if COMPILED:
         count, sums = _bin_profile(np.ascontiguousarray(positions[:, 0]),
                                    np.ascontiguousarray(velocities), masses, potential,
-                                   float(bins.origin), float(bins.width), int(bins.count))
+                                   float(bins.origin), float(bins.width), int(bins.count),
+                                   float(period or 0.0))
     else:
         x = positions[:, 0]
+        if period:
+            x = x - np.floor(x / period) * period
         kinetic = 0.5 * masses * np.einsum("ia,ia->i", velocities, velocities)
         count = bins.sum(x, np.ones(len(x))).round().astype(np.int64)
         sums = bins.sum(x, np.column_stack([velocities, kinetic, potential]))
@@ -275,11 +282,12 @@ def bin_profile(bins, positions, velocities, masses, potential):
 
 
 @numba.njit(cache=True)
-def _bin_profile(x, v, masses, potential, origin, width, n_bins):
+def _bin_profile(x, v, masses, potential, origin, width, n_bins, period):
     count = np.zeros(n_bins, np.int64)
     sums = np.zeros((n_bins, 4))
     for i in range(x.shape[0]):
-        where = np.floor((x[i] - origin) / width)
+        xi = x[i] - np.floor(x[i] / period) * period if period > 0 else x[i]
+        where = np.floor((xi - origin) / width)
         if not (where >= 0 and where < n_bins):  # NaN positions fall out too
             continue
         k = int(where)

@@ -44,9 +44,13 @@ class DomainError(RuntimeError):
     """
 
 
-def _next_report(simulation, interval, include, periodic=None):
+def _next_report(simulation, interval, include, periodic=False):
     """The dict form of ``describeNextReport`` for a report every ``interval`` steps; the
-    forces are left out where the integrator's velocities need none (velocity Verlet)."""
+    forces are left out where the integrator's velocities need none (velocity Verlet).
+
+    Positions are asked for unwrapped (``periodic=False``): OpenMM's wrapping into the
+    box costs a State ~100 µs at N = 4000, and no report needs it (contacts take the
+    minimum image, e^{ikx} has the box's period, the bins fold x themselves)."""
     if not needs_forces(simulation):
         include = [name for name in include if name != "forces"]
     return {"steps": interval - simulation.currentStep % interval, "periodic": periodic,
@@ -135,7 +139,8 @@ class BinnedVelocityReporter(_Periodic):
     def report(self, simulation, state):
         snap = read_state(simulation, state)
         count, mean, kinetic, potential = bin_profile(
-            self.bins, snap.positions, snap.velocities, snap.masses, snap.sums.particle_energy)
+            self.bins, snap.positions, snap.velocities, snap.masses, snap.sums.particle_energy,
+            period=snap.box[0] if snap.law.periodic else None)
         self.writer.append(self.stream, step=snap.step, time=snap.time, count=count,
                            vx=mean[:, 0], vy=mean[:, 1], kinetic_bin=kinetic,
                            potential_bin=potential)
@@ -350,7 +355,7 @@ class TrajectoryReporter:
         self._topology_written = False
 
     def describeNextReport(self, simulation):
-        return _next_report(simulation, self.interval, _INCLUDE, periodic=False)
+        return _next_report(simulation, self.interval, _INCLUDE)
 
     def report(self, simulation, state):
         import mdtraj
