@@ -301,7 +301,8 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
     return row
 
 
-_LABELS = {"none": "(a) no reporters", "all": "(b) all reporters (compiled sums)",
+_LABELS = {"none": "(a) no reporters",
+           "all": "(b) all reporters" + (" (compiled sums)" if fastpath else ""),
            "numpy": "(b') all reporters, numpy path",
            "bins": "(c) bins alone", "thermo": "(c) thermo alone",
            "currents": "(c) currents alone"}
