@@ -115,3 +115,32 @@ def test_harmonic_currents_equal_the_matrix_of_exponentials():
     direct = np.exp(1j * np.outer(k, x[:, 0])) @ v / np.sqrt(3000)
     got = current_densities(x, v, k)
     assert np.abs(got - direct).max() < 1e-13 * np.abs(direct).max()
+
+
+def test_state_vectors_read_raw_equal_the_public_calls(monkeypatch):
+    """read_state copies a State's vectors without the unit wrapper; the public
+    ``getPositions(asNumpy=True)`` path (for an OpenMM without the private call) gives the
+    same numbers, and so the same snapshot."""
+    from openmm import unit
+
+    from openmm_granular.engine import simulation as sim_module
+
+    packing = g.hexagonal(10, 4, mass_disorder=0.1, seed=1)
+    sim = g.make_simulation(packing, dt=0.01, platform="Reference")
+    g.set_velocities(sim, g.impulse_velocities(packing, 0.05))
+    sim.step(50)
+    state = sim.context.getState(getPositions=True, getVelocities=True, getForces=True,
+                                 getEnergy=True)
+    public = {"Positions": state.getPositions(asNumpy=True).value_in_unit(unit.nanometer),
+              "Forces": state.getForces(asNumpy=True).value_in_unit(
+                  unit.kilojoule_per_mole / unit.nanometer)}
+    for kind, value in public.items():
+        assert np.array_equal(sim_module._vectors(state, kind, packing.n), value)
+    raw = g.read_state(sim, state)
+    monkeypatch.setattr(sim_module, "_RAW_VECTORS", False)
+    sim_module._reader(sim).last = (None, None)
+    slow = g.read_state(sim, state)
+    for name in ("positions", "velocities", "forces", "box"):
+        assert np.array_equal(getattr(raw, name), getattr(slow, name)), name
+    assert (raw.time, raw.kinetic_energy, raw.potential_energy) == (
+        slow.time, slow.kinetic_energy, slow.potential_energy)
