@@ -27,7 +27,7 @@ extensions = [
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
-exclude_patterns = ["_build", "results/**/README.md", "tutorials/*", "gallery/*.ipynb",
+exclude_patterns = ["_build", "results/**/*.md", "tutorials/*", "gallery/*.ipynb",
                     "gallery/*.py", "gallery/*.zip", "gallery/*.md5", "gallery/*.json"]
 
 myst_enable_extensions = ["dollarmath", "colon_fence"]
