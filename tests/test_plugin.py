@@ -303,8 +303,8 @@ def test_auto_falls_back_with_a_message_where_the_plugin_cannot_be_built(tmp_pat
     assert "ok CustomNonbondedForce" in done.stdout
 
 
-def _leapfrog(integrator, steps=1000):
-    packing = g.hexagonal(40, 6, mass_disorder=0.2, seed=5)
+def _context(packing, integrator):
+    """A Reference context of the plugin's force, the leftmost bin hit at U_p = 1."""
     system, _ = build_system(packing, contact_force="plugin")
     context = openmm.Context(system, integrator, openmm.Platform.getPlatformByName("Reference"))
     xyz = np.zeros((packing.n, 3))
@@ -313,6 +313,11 @@ def _leapfrog(integrator, steps=1000):
     v = np.zeros((packing.n, 3))
     v[:, :2] = g.impulse_velocities(packing, 1.0)
     context.setVelocities(v)
+    return context
+
+
+def _leapfrog(integrator, steps=1000):
+    context = _context(g.hexagonal(40, 6, mass_disorder=0.2, seed=5), integrator)
     integrator.step(steps)
     state = context.getState(getPositions=True, getVelocities=True, getEnergy=True)
     return state
@@ -400,16 +405,8 @@ def test_a_grain_far_away_does_not_blow_up_the_cell_grid():
 
 
 def _native_context(packing, synchronous=False):
-    system, _ = build_system(packing, contact_force="plugin")
     integrator = plugin.verlet_integrator(0.005, synchronous=synchronous)
-    context = openmm.Context(system, integrator, openmm.Platform.getPlatformByName("Reference"))
-    xyz = np.zeros((packing.n, 3))
-    xyz[:, :2] = packing.positions
-    context.setPositions(xyz)
-    v = np.zeros((packing.n, 3))
-    v[:, :2] = g.impulse_velocities(packing, 1.0)
-    context.setVelocities(v)
-    return context, integrator
+    return _context(packing, integrator), integrator
 
 
 def _xv(context):
