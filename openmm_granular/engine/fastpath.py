@@ -6,8 +6,10 @@ energies, stress, number and largest overlap, the bin sums of the velocity profi
 numpy path (:mod:`.observables`, :mod:`.contacts`, :meth:`.impulse.Bins.sum`) builds an
 array per step of each; here each reduction is one compiled loop (numba) over the same
 candidate pairs and in the same order, so the two agree to round-off (the tests compare
-them on disordered and jammed packings, open and periodic).  Summation order differs
-only where numpy sums pairwise (totals over grains): relative differences of ~1e-16.
+them on disordered and jammed packings, open and periodic).  They differ where numpy
+sums pairwise (totals over grains) and where the Hertz law takes one square root instead
+of two powers: a few ulp.  The current densities' compiled loop lives beside its
+definition, in :func:`.observables.current_densities`.
 
 ``$GRANULAR_COMPILED_REPORTS=0`` (or :data:`COMPILED` set to False) makes every function
 here take the numpy path, e.g. to check a result against it.
