@@ -271,16 +271,15 @@ def bin_profile(bins, positions, velocities, masses, potential, *, period=None):
                                    np.ascontiguousarray(velocities), masses, potential,
                                    float(bins.origin), float(bins.width), int(bins.count),
                                    float(period or 0.0))
-    else:
-        x = positions[:, 0]
-        if period:
-            x = x - np.floor(x / period) * period
-        kinetic = 0.5 * masses * np.einsum("ia,ia->i", velocities, velocities)
-        count = bins.sum(x, np.ones(len(x))).round().astype(np.int64)
-        sums = bins.sum(x, np.column_stack([velocities, kinetic, potential]))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean = sums[:, :2] / count[:, None]
-    return count, mean, sums[:, 2], sums[:, 3]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return count, sums[:, :2] / count[:, None], sums[:, 2], sums[:, 3]
+    x = positions[:, 0]
+    if period:
+        x = x - np.floor(x / period) * period
+    kinetic = 0.5 * masses * np.einsum("ia,ia->i", velocities, velocities)
+    count, mean = bins.average(x, velocities)
+    energies = bins.sum(x, np.column_stack([kinetic, potential]))
+    return count, mean, energies[:, 0], energies[:, 1]
 
 
 @numba.njit(cache=True)

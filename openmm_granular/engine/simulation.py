@@ -92,9 +92,10 @@ class Snapshot:
     def pairs(self):
         """Contacts and their energies and forces, in the geometry OpenMM uses.
 
-        Computed once per snapshot (scipy ``cKDTree``, double precision) and shared by
-        every reporter.  Periodic images as in the context: none for an open packing,
-        the context's (padded) box otherwise.
+        Computed once per snapshot, in double precision, over the candidates of the
+        simulation's neighbour list, for whoever needs the pairs themselves (the reporters
+        take their sums, :attr:`sums`, which does not make them).  Periodic images as in
+        the context: none for an open packing, the context's (padded) box otherwise.
 
         Returns
         -------

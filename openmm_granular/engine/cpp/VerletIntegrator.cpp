@@ -68,29 +68,23 @@ void GranularVerletIntegrator::step(int steps) {
     const double dt = getStepSize();
     const int n = (int) inverseMass.size();
     const int groups = getIntegrationForceGroups();
+    const double kick = synchronous ? 0.5 * dt : dt;  // velocity Verlet kicks twice a step
     for (int s = 0; s < steps; s++) {
         const bool changed = context->updateContextState();
+        // f(t): velocity Verlet keeps the last step's; either may reuse a State's at s = 0
         if (s == 0 || changed || !synchronous)
-            forcesAtStart(data, changed || s > 0, groups);  // (synchronous: kept from the last step)
+            updateForces(s == 0 && !changed, groups);
         vector<Vec3>& x = *d.positions;
         vector<Vec3>& v = *d.velocities;
         const vector<Vec3>& f = *d.forces;
-        if (!synchronous) {
-            for (int i = 0; i < n; i++) {
-                const double scale = dt * inverseMass[i];
-                v[i] += f[i] * scale;
-                x[i] += v[i] * dt;
-            }
+        for (int i = 0; i < n; i++) {
+            v[i] += f[i] * (kick * inverseMass[i]);
+            x[i] += v[i] * dt;
         }
-        else {
-            for (int i = 0; i < n; i++) {
-                const double scale = 0.5 * dt * inverseMass[i];
-                v[i] += f[i] * scale;
-                x[i] += v[i] * dt;
-            }
-            forcesAtStart(data, true, groups);  // f(t + dt), at the positions just made
+        if (synchronous) {
+            updateForces(false, groups);  // f(t + dt), at the positions just made
             for (int i = 0; i < n; i++)
-                v[i] += f[i] * (0.5 * dt * inverseMass[i]);
+                v[i] += f[i] * (kick * inverseMass[i]);
         }
         d.time += dt;
         d.stepCount++;
@@ -99,10 +93,11 @@ void GranularVerletIntegrator::step(int steps) {
         memo->remember(*context, *d.positions);  // the context's forces are those of x now
 }
 
-void GranularVerletIntegrator::forcesAtStart(void* data, bool evaluate, int groups) {
-    // The forces at the current positions: evaluated, or those the context still holds.
+void GranularVerletIntegrator::updateForces(bool reuse, int groups) {
+    // The forces at the current positions: those the context still holds (where reuse is
+    // allowed and the force says so), else evaluated.
     ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
-    if (!evaluate && memo != nullptr && memo->holds(*context, *d.positions, groups))
+    if (reuse && memo != nullptr && memo->holds(*context, *d.positions, groups))
         return;
     if (memo != nullptr)
         memo->setStepping(true);

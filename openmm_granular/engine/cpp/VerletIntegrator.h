@@ -41,7 +41,7 @@ private:
     void* data = nullptr;  // the context's ReferencePlatform::PlatformData
     ForceMemo* memo = nullptr;  // the HertzForce whose State forces a step may reuse
     bool synchronous;
-    void forcesAtStart(void* data, bool changed, int groups);
+    void updateForces(bool reuse, int groups);
 };
 
 } // namespace GranularPlugin
