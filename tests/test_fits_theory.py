@@ -208,3 +208,37 @@ def test_weighted_power_law_error_is_not_shrunk_by_a_chance_alignment():
         fit_power_law(e, c, y_error=[0.1, 0.0, 0.1])
     with pytest.raises(ValueError, match="shape of y"):
         fit_power_law(e, c, y_error=[0.1, 0.1])
+
+
+def test_local_exponents_follow_a_drifting_exponent_and_average_members():
+    from openmm_granular.analysis.local import ensemble_local_exponents, local_exponents
+
+    n = np.arange(10.0, 1600.0)
+    r = 0.3 + 0.2 * np.log(n / 10) / np.log(160)   # r drifts from 0.3 to 0.5
+    amplitude = np.exp(-np.cumsum(r / n))           # d ln A / d ln n = -r(n)
+    local = local_exponents(n, amplitude, width=2.0)
+    expected = 0.3 + 0.2 * np.log(local.centre / 10) / np.log(160)
+    np.testing.assert_allclose(local.value, expected, atol=0.01)
+    assert np.all(np.diff(local.value) > 0)
+    rng = np.random.default_rng(0)
+    members = amplitude * np.exp(0.02 * rng.standard_normal((5, n.size)))
+    ensemble = ensemble_local_exponents(n, members, width=2.0)
+    assert ensemble.members.shape == (5, ensemble.centre.size)
+    assert np.all(ensemble.error >= ensemble.spread)
+    assert np.all(np.abs(ensemble.value - expected[:ensemble.centre.size]) < 5 * ensemble.error
+                  + 0.01)
+    beta = local_exponents(n, 2.0 * n ** 1.1, growth=True)
+    np.testing.assert_allclose(beta.value, 1.1, rtol=1e-9)
+
+
+def test_local_exponents_refuse_bad_windows():
+    from openmm_granular.analysis.local import local_exponents, windows
+
+    with pytest.raises(ValueError, match="width=1"):
+        windows(1.0, 10.0, width=1.0)
+    with pytest.raises(ValueError, match="step=0.5"):
+        windows(1.0, 10.0, step=0.5)
+    with pytest.raises(ValueError, match="0 < x_min < x_max"):
+        windows(0.0, 10.0)
+    with pytest.raises(ValueError, match="one length"):
+        local_exponents(np.arange(1.0, 5.0), np.ones(3))

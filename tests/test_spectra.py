@@ -200,3 +200,46 @@ def test_half_width_exponent_carries_the_fit_range_systematic():
                      np.ones(5, bool), 1e-4)
     fit, comparison = half_width_exponent(few)
     assert np.isnan(comparison["systematic"]) and comparison["error"] == fit.error
+
+
+def _sound_records(rng, k, c, gamma, *, records, n, dt):
+    """Records of both directions of a sound mode at each k: ±ck with half-width Γ(k)."""
+    out = []
+    for _ in range(records):
+        out.append(np.column_stack([_oscillator(rng, c * q, g, n, dt)
+                                    + _oscillator(rng, -c * q, g, n, dt)
+                                    for q, g in zip(k, gamma)])[2000:])
+    return out
+
+
+def test_time_and_frequency_damping_recover_narrow_sound_modes_with_honest_errors():
+    from openmm_granular.analysis.damping import damping_in_frequency, damping_in_time
+
+    rng = np.random.default_rng(3)
+    k, c, dt = np.array([0.05, 0.2, 0.4]), 0.5, 0.3
+    gamma = 0.12 * (k / 1.12) ** 1.5  # Γ(0.05) ≈ 1.1e-3/τ: 1/Γ ≈ 900 τ
+    records = _sound_records(rng, k, c, gamma, records=6, n=60000, dt=dt)
+    in_time = damping_in_time(k, records, dt)
+    assert in_time.method == "time" and in_time.records == 6 and in_time.resolved.all()
+    np.testing.assert_allclose(in_time.omega, c * k, rtol=0.02)
+    # within four jackknife errors (which are themselves estimates from six records)
+    assert np.all(np.abs(in_time.rate - gamma) < 4 * in_time.rate_error)
+    assert np.all(in_time.rate_error < 0.25 * gamma)
+    coarse = damping_in_frequency(k, records, dt, segment=1024)   # Δω = 0.02/τ
+    fine = damping_in_frequency(k, records, dt, segment=16384)    # Δω = 1.3e-3/τ
+    # the coarse spectrum cannot tell the slowest mode from ω = 0: no propagating peak
+    assert not coarse.resolved[0] and np.isnan(coarse.rate[0])
+    assert fine.resolved[1:].all()
+    assert np.all(np.abs(fine.rate[1:] - gamma[1:]) < 4 * fine.rate_error[1:])
+
+
+def test_a_damped_mode_needs_enough_lags_and_a_decay():
+    from openmm_granular.analysis.damping import fit_damped_mode, jackknife
+
+    t = 0.5 * np.arange(6)
+    with pytest.raises(ValueError, match=">= 8"):
+        fit_damped_mode(t, np.cos(t))
+    t = 0.5 * np.arange(400)
+    with pytest.raises(ValueError, match="holds"):  # a 1/e time of the whole record
+        fit_damped_mode(t, np.cos(t) * np.exp(-1e-4 * t), guess=(1.0, 1.0), span=0.1)
+    assert np.isnan(jackknife([[1.0], [2.0]], [1.5])).all()  # fewer than 3: no error

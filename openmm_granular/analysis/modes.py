@@ -22,7 +22,7 @@ import numpy as np
 
 from .spectra import power_spectrum
 
-__all__ = ["Peak", "fit_peak", "Dispersion", "dispersion", "sound_speed",
+__all__ = ["Peak", "fit_peak", "Dispersion", "dispersion", "spectrum_dispersion", "sound_speed",
            "half_width_exponent", "HALF_WIDTH_EXPONENTS"]
 
 
@@ -283,8 +283,28 @@ def dispersion(k, series, dt, *, segment=None, window="hann"):
     if x.ndim != 2 or x.shape[1] != k.size:
         raise ValueError(f"series must have shape (n_t, {k.size}) for {k.size} wavenumbers, "
                          f"got {x.shape}")
-    spectrum = power_spectrum(x, dt, segment=segment, window=window)
+    return spectrum_dispersion(k, power_spectrum(x, dt, segment=segment, window=window))
+
+
+def spectrum_dispersion(k, spectrum):
+    """:func:`dispersion` of a spectrum already estimated (e.g. averaged over packings).
+
+    Parameters
+    ----------
+    k : array_like, shape (n_k,)
+        Wavenumbers, in 1/σ.
+    spectrum : Spectrum
+        P(k, ω) with one column per k (:func:`~openmm_granular.analysis.spectra.power_spectrum`,
+        :func:`~openmm_granular.analysis.spectra.mean_spectrum`).
+
+    Returns
+    -------
+    Dispersion
+    """
+    k = np.asarray(k, float)
     w, p = spectrum.folded()
+    if p.ndim != 2 or p.shape[1] != k.size:
+        raise ValueError(f"the spectrum must have one column per k ({k.size}), got {p.shape}")
     out = {name: np.full(k.size, np.nan) for name in ("omega", "omega_error", "half_width",
                                                       "half_width_error")}
     propagating = np.zeros(k.size, bool)

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["select_k", "longitudinal", "transverse", "autocorrelation", "Spectrum",
-           "power_spectrum"]
+           "power_spectrum", "mean_spectrum"]
 
 
 def select_k(k, j, wanted, *, rtol=1e-9):
@@ -255,3 +255,46 @@ def power_spectrum(series, dt, *, segment=None, window="hann"):
     segments = 1 + (n - segment) // (segment - segment // 2)
     return Spectrum(2 * np.pi * freq[order], p[order], 2 * np.pi / (segment * dt), segments,
                     window)
+
+
+def mean_spectrum(spectra):
+    """The average of spectra on one frequency grid, weighted by their segments.
+
+    Welch's estimate of one record averages its segments; spectra of several records
+    (packings) of the same segment length and report interval average the same way, so
+    the mean counts every segment once.
+
+    Parameters
+    ----------
+    spectra : sequence of Spectrum
+        Of one ``omega`` grid and window (the same segment and Δt).
+
+    Returns
+    -------
+    Spectrum
+        ``segments``: their total.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.spectra import mean_spectrum, power_spectrum
+    >>> rng = np.random.default_rng(0)
+    >>> a, b = (power_spectrum(rng.normal(size=1024), 0.1, segment=128) for _ in range(2))
+    >>> both = mean_spectrum([a, b])
+    >>> both.segments == a.segments + b.segments
+    True
+    >>> bool(np.allclose(both.power, (a.power + b.power) / 2))
+    True
+    """
+    spectra = list(spectra)
+    if not spectra:
+        raise ValueError("no spectra to average")
+    first = spectra[0]
+    for s in spectra[1:]:
+        if (s.omega.shape != first.omega.shape or not np.allclose(s.omega, first.omega)
+                or s.window != first.window):
+            raise ValueError("spectra must share one frequency grid and window (the same "
+                             "segment length and report interval)")
+    weights = np.array([s.segments for s in spectra], float)
+    power = np.tensordot(weights / weights.sum(), np.array([s.power for s in spectra]), axes=1)
+    return Spectrum(first.omega, power, first.resolution, int(weights.sum()), first.window)
