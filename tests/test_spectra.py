@@ -243,3 +243,25 @@ def test_a_damped_mode_needs_enough_lags_and_a_decay():
     with pytest.raises(ValueError, match="holds"):  # a 1/e time of the whole record
         fit_damped_mode(t, np.cos(t) * np.exp(-1e-4 * t), guess=(1.0, 1.0), span=0.1)
     assert np.isnan(jackknife([[1.0], [2.0]], [1.5])).all()  # fewer than 3: no error
+
+
+def test_damping_takes_one_dt_per_record_and_refuses_a_bad_stretch():
+    from openmm_granular.analysis.damping import damping_in_frequency, damping_in_time
+
+    rng = np.random.default_rng(5)
+    k, dt = np.array([0.4]), 0.3
+    records = _sound_records(rng, k, 0.5, [0.02], records=3, n=12000, dt=dt)
+    one = damping_in_time(k, records, dt, longest=300.0)
+    each = damping_in_time(k, records, [dt] * 3, longest=300.0)
+    np.testing.assert_allclose(each.rate, one.rate, rtol=1e-12)
+    # a member whose k is 2 % larger: the stretch puts its peak back on the others'
+    faster = _sound_records(rng, 1.02 * k, 0.5, [0.02], records=1, n=12000, dt=dt)
+    aligned = damping_in_frequency(k, records + faster, dt, segment=2048,
+                                   stretch=[1, 1, 1, 1.02])
+    assert abs(aligned.omega[0] - 0.2) < 3 * aligned.omega_error[0] + 0.002
+    with pytest.raises(ValueError, match="stretch"):
+        damping_in_time(k, records, dt, stretch=[1.0, 1.5, 1.0])
+    with pytest.raises(ValueError, match="dt="):
+        damping_in_frequency(k, records, [dt, -dt, dt], segment=512)
+    with pytest.raises(ValueError, match="longest="):
+        damping_in_time(k, records, dt, longest=1e6)

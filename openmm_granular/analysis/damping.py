@@ -241,6 +241,21 @@ def jackknife(values, full):
     return error
 
 
+def _stretch(stretch, n):
+    factors = np.ones(n) if stretch is None else np.asarray(stretch, float)
+    if factors.shape != (n,) or not np.all(np.abs(factors - 1) < 0.1):
+        raise ValueError(f"stretch must hold one factor within 10 % of 1 per record ({n}), "
+                         f"got {stretch!r}")
+    return factors
+
+
+def _steps(dt, n):
+    steps = np.broadcast_to(np.asarray(dt, float), (n,))
+    if not np.all(np.isfinite(steps) & (steps > 0)):
+        raise ValueError(f"dt={dt!r} must be the time between reports, > 0 (in τ)")
+    return steps
+
+
 def _records(records):
     records = [np.asarray(r) for r in records]
     if not records:
@@ -250,23 +265,48 @@ def _records(records):
     return records
 
 
-def damping_in_time(k, records, dt, *, max_lag=None, span=3.0, guesses=None):
+def _fit_columns(t, c, k_size, *, span, guesses):
+    """fit_damped_mode at every column of c; (ω, ω error, Γ, Γ error) rows and resolved."""
+    out = np.full((4, k_size), np.nan)
+    resolved = np.zeros(k_size, bool)
+    for i in range(k_size):
+        guess = None if guesses is None or not np.all(np.isfinite(guesses[i])) else guesses[i]
+        try:
+            mode = fit_damped_mode(t, c[:, i], span=span, guess=guess)
+        except ValueError:
+            continue
+        out[:, i] = mode.omega, mode.omega_error, mode.rate, mode.rate_error
+        resolved[i] = mode.resolved
+    return out, resolved
+
+
+def damping_in_time(k, records, dt, *, longest=None, span=3.0, stretch=None):
     """Γ(k) and ω(k) from damped oscillations fitted to the mean current correlation.
+
+    Each record's C(k, t) (:func:`~.spectra.autocorrelation`, real part) is put on one grid
+    of lags and averaged over the records.  Packings differ a little in L_x, so the same n
+    is a slightly different k, and ω, in each; averaged as they are, the oscillations
+    would dephase and the mean decay faster than any member.  ``stretch`` (f_i = k_i/k̄ of
+    each record, known exactly) puts every member on the mean's phase, C_i(t/f_i), at the
+    cost of changing its Γ by the same small factor.  What it cannot remove is the spread
+    of the sound speed between packings (their c_L differ by ≈ 0.3 %), a dephasing
+    e^{-(δω t)²/2} that matters only where t reaches 1/δω (≈ 10⁴ τ at k = 0.05/σ).
 
     Parameters
     ----------
     k : array_like, shape (n_k,)
-        In 1/σ.
+        In 1/σ (e.g. the records' mean).
     records : sequence of array_like, shape (n_t, n_k)
         j_l(k, t) of each independent record (packing), reports dt apart, in σ/τ.
-    dt : float
-        Time between reports, in τ.
-    max_lag : int, optional
-        Longest lag, in reports (default: a quarter of the shortest record).
+    dt : float or sequence of float
+        Time between reports, in τ: one for all records, or one per record.
+    longest : float, optional
+        Longest lag, in τ (default: a quarter of the shortest record).
     span : float
         The fit ends at ``span``/Γ (:func:`fit_damped_mode`).
-    guesses : sequence of (float, float), optional
-        (ω, Γ) per k to start from, in 1/τ (e.g. a frequency-domain dispersion).
+    stretch : sequence of float, optional
+        One factor f_i per record (dimensionless, near 1; e.g. k_i/k̄): C_i(t/f_i) is
+        averaged (see above); default none.
 
     Returns
     -------
@@ -275,35 +315,34 @@ def damping_in_time(k, records, dt, *, max_lag=None, span=3.0, guesses=None):
     """
     k = np.asarray(k, float)
     records = _records(records)
-    shortest = min(r.shape[0] for r in records)
-    max_lag = shortest // 4 if max_lag is None else int(max_lag)
-    c = np.array([autocorrelation(r, max_lag=max_lag).real for r in records])
-    t = dt * np.arange(max_lag + 1)
-    total = c.sum(axis=0)
-
-    def fit_all(mean):
-        out = np.full((4, k.size), np.nan)
-        resolved = np.zeros(k.size, bool)
-        for i in range(k.size):
-            try:
-                mode = fit_damped_mode(t, mean[:, i], span=span,
-                                       guess=None if guesses is None else guesses[i])
-            except ValueError:
-                continue
-            out[:, i] = mode.omega, mode.omega_error, mode.rate, mode.rate_error
-            resolved[i] = mode.resolved
-        return out, resolved
-
-    full, resolved = fit_all(total / len(records))
     n = len(records)
-    loo = np.array([fit_all((total - c[j]) / (n - 1))[0] for j in range(n)]) if n >= 3 else \
-        np.full((0, 4, k.size), np.nan)
-    errors = [jackknife(loo[:, q], full[q]) for q in (0, 2)] if n >= 3 else [full[1], full[3]]
+    steps = _steps(dt, n)
+    record_time = min(r.shape[0] * h for r, h in zip(records, steps))
+    longest = record_time / 4 if longest is None else float(longest)
+    if not 0 < longest < record_time:
+        raise ValueError(f"longest={longest!r} must be in (0, {record_time:.4g}) τ, the "
+                         f"shortest record")
+    t = np.arange(0.0, longest, float(np.mean(steps)))
+    # each record's correlation a little beyond the grid, for the stretch
+    own = [(h * np.arange(m + 1), autocorrelation(r, max_lag=m).real)
+           for r, h in zip(records, steps)
+           for m in [min(int(np.ceil(1.05 * longest / h)), r.shape[0] - 1)]]
+    factors = _stretch(stretch, n)
+    c = np.array([np.column_stack([np.interp(t / f, lag, cq, right=np.nan) for cq in ci.T])
+                  for (lag, ci), f in zip(own, factors)])
+    full, resolved = _fit_columns(t, np.nanmean(c, axis=0), k.size, span=span, guesses=None)
+    guesses = list(zip(full[0], full[2]))  # each leave-one-out fit starts from the full one
+    if n >= 3:
+        loo = np.array([_fit_columns(t, np.nanmean(np.delete(c, j, axis=0), axis=0), k.size,
+                                     span=span, guesses=guesses)[0] for j in range(n)])
+        errors = [jackknife(loo[:, q], full[q]) for q in (0, 2)]
+    else:
+        errors = [full[1], full[3]]
     return Damping(k, full[0], errors[0], full[2], errors[1], resolved, "time", n,
                    1.0 / t[-1])
 
 
-def damping_in_frequency(k, records, dt, *, segment, window="hann"):
+def damping_in_frequency(k, records, dt, *, segment, window="hann", stretch=None):
     """Γ(k) and ω(k) from Lorentzians fitted to the mean Welch spectrum of the records.
 
     Parameters
@@ -312,12 +351,15 @@ def damping_in_frequency(k, records, dt, *, segment, window="hann"):
         In 1/σ.
     records : sequence of array_like, shape (n_t, n_k)
         j_l(k, t) of each independent record (packing), in σ/τ.
-    dt : float
-        Time between reports, in τ.
+    dt : float or sequence of float
+        Time between reports, in τ: one for all, or one per record (the spectra are then
+        resampled onto the grid of the mean dt, linearly between frequencies).
     segment : int
         Reports per Welch segment (Δω = 2π/(segment dt)).
     window : str
         The Welch window.
+    stretch : sequence of float, optional
+        One factor per record, as :func:`damping_in_time`'s: P_i(ω f_i) is averaged.
 
     Returns
     -------
@@ -325,11 +367,21 @@ def damping_in_frequency(k, records, dt, *, segment, window="hann"):
         Errors: jackknife over the records; ``resolved``: Γ above Δω.
     """
     from .modes import spectrum_dispersion
+    from .spectra import Spectrum
 
     records = _records(records)
-    spectra = [power_spectrum(r, dt, segment=segment, window=window) for r in records]
-    full = spectrum_dispersion(k, mean_spectrum(spectra))
     n = len(records)
+    steps, factors = _steps(dt, n), _stretch(stretch, n)
+    spectra = [power_spectrum(r, h, segment=segment, window=window)
+               for r, h in zip(records, steps)]
+    grid = power_spectrum(records[0][:segment], float(np.mean(steps)), segment=segment,
+                          window=window)
+    spectra = [s if np.array_equal(s.omega, grid.omega) and f == 1 else
+               Spectrum(grid.omega, np.column_stack([np.interp(grid.omega * f, s.omega, p)
+                                                     for p in s.power.T]),
+                        grid.resolution, s.segments, s.window)
+               for s, f in zip(spectra, factors)]
+    full = spectrum_dispersion(k, mean_spectrum(spectra))
     if n >= 3:
         loo = [spectrum_dispersion(k, mean_spectrum(spectra[:j] + spectra[j + 1:]))
                for j in range(n)]
