@@ -42,8 +42,11 @@ __all__ = ["decay_far", "sound_damping", "main", "REFERENCE_SLOPES"]
 
 #: Half-width exponents Γ_L ∝ k^z drawn beside the local slope.
 REFERENCE_SLOPES = {"KPZ 3/2": 1.5, "mode coupling 5/3": 5.0 / 3.0, "hydrodynamics 2": 2.0}
-#: Window of the local exponents: x_max/x_min (a factor 2 in n or k), stepped by √2.
+#: Window of the local exponents against n: x_max/x_min, stepped by its square root.
 WIDTH = 2.0
+#: Window of the local slope of Γ_L(k): k = 2πn/L_x is linear in n, so a window must span
+#: a factor 3 to hold three wavenumbers at the smallest k (n = 1, 2, 3).
+K_WIDTH = 3.0
 
 
 def _local(x, curves, *, growth=False, width=WIDTH):
@@ -145,14 +148,14 @@ def _fluid_records(folder):
 
 
 def _slopes(damping):
-    """Local slope d ln Γ / d ln k of a Damping's resolved rates (windows of k × 2)."""
+    """Local slope d ln Γ / d ln k of a Damping's resolved rates (windows of k × 3)."""
     use = damping.resolved & np.isfinite(damping.rate) & (damping.rate > 0)
     if use.sum() < 4:
         return None
     from ..analysis.local import local_exponents
 
     k, rate, error = damping.k[use], damping.rate[use], damping.rate_error[use]
-    local = local_exponents(k, rate, growth=True, width=WIDTH,
+    local = local_exponents(k, rate, growth=True, width=K_WIDTH, min_points=3,
                             y_error=error if np.all(np.isfinite(error) & (error > 0)) else None)
     return dict(centre=local.centre, value=local.value, error=local.error,
                 x_range=local.x_range, n_points=local.n_points)
@@ -310,8 +313,10 @@ def _damping_figure(path, sound):
     grid = np.geomspace(k.min(), k.max(), 50)
     right.plot(grid, 2 - 1 / (2 * np.log(1 / grid)), color="m", lw=1,
                label="k²√ln(1/k): 2 − 1/(2 ln(1/k)), a = 1 σ")
-    left.set(xscale="log", yscale="log", xlabel="k (1/σ)", ylabel="Γ_L (1/τ), HWHM")
-    right.set(xscale="log", xlabel="k (1/σ), window centre (windows × 2)",
+    left.set(yscale="log", xlabel="k (1/σ)", ylabel="Γ_L (1/τ), HWHM")
+    _plain_log_axis(left)
+    _plain_log_axis(right)
+    right.set(xlabel="k (1/σ), window centre (windows × 3)",
               ylabel="local slope d ln Γ_L / d ln k", ylim=(0.8, 2.6))
     left.legend(fontsize=7)
     right.legend(fontsize=7)
