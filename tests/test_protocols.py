@@ -1,8 +1,10 @@
 """Each protocol's smallest mode runs, and its numbers say what the protocol claims."""
 
+import csv
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from openmm_granular.paper import registry
@@ -123,6 +125,20 @@ def test_fig2c_quick(tmp_path):
     case = record["cases"][0]
     assert 0.8 < case["parameters"]["phi"] < 0.87  # a marginal packing near φ_J
     assert len(list((tmp_path / "store" / "packing").glob("*.h5"))) == 2  # kept for a rerun
+    # the larger-size analysis reads the same summary: local r(n) and β(n) per window
+    from openmm_granular.paper import larger
+
+    out = tmp_path / "larger"
+    assert larger.main(["--fig2c", str(tmp_path / "fig2c-quick.json"), "--out", str(out)]) == 0
+    rows = list(csv.DictReader(open(out / "local_exponents.csv")))
+    assert {r["quantity"] for r in rows} == {"r", "beta"} and len(rows) >= 4
+    local = json.loads((out / "larger.json").read_text())["decay"]["fig2c-" + tmp_path.name][0]
+    r = local["local_r"]
+    assert len(r["members"]) == len(case["parameters"]["seeds"])
+    for i, value in enumerate(r["value"]):
+        if value is not None:  # every error is at least the larger of fit and ensemble
+            assert r["error"][i] >= max(r["fit_error"][i], r["ensemble_error"][i] or 0)
+    assert (out / "local_exponents.png").stat().st_size > 10_000
 
 
 @pytest.mark.slow
@@ -212,4 +228,14 @@ def test_fluid_state_quick(tmp_path):
     assert measured["pressure_exponent"]["value"] > measured["contact_pressure_exponent"]["value"]
     # the fig3 panels reuse the study's run files
     assert registry.run("fig3b", ["--quick", "--out", str(tmp_path)]) == 0
+    # the sound-damping analysis over the three energised runs (a code path: not packings)
+    from openmm_granular.paper import larger
+
+    folder = tmp_path / "ensemble"
+    (folder / "store" / "run").mkdir(parents=True)
+    for path in (tmp_path / "store" / "run").glob("fragile-*.h5"):
+        (folder / "store" / "run" / path.name).symlink_to(path)
+    sound = larger.sound_damping(folder, segments=(512,))
+    assert len(sound["runs"]) == 3 and set(sound["frequency"]) == {512}
+    assert np.nanmax(np.asarray(sound["time"]["rate"], float)) > 0
     assert (tmp_path / "fig3b-quick.png").stat().st_size > 10_000

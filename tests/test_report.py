@@ -81,6 +81,12 @@ def test_fig2_claims_from_a_case():
     assert v["power_exponent"] == "disagrees"
     v = _verdicts(dict(protocol="fig2b", cases=[_fig2_case(None)]))
     assert v["power_exponent"].startswith("inconclusive") and v["decay_law"] == "disagrees"
+    # a case of another size than the paper's (protocols/larger/) says so in its label
+    longer = _fig2_case((0.5, 0.03))
+    longer["parameters"] = dict(n=16000)
+    cases = {c.case for c in claims_of(dict(protocol="fig2b", cases=[_fig2_case((0.5, 0.03)),
+                                                                      longer]))}
+    assert cases == {"layers-eps0.3", "layers-eps0.3, N = 16000"}
 
 
 def test_report_table_lists_every_claim(tmp_path):

@@ -25,7 +25,12 @@ from ..analysis.theory import (PRESSURE_ENERGY_EXPONENT, SHOCK_TIME_EXPONENT,
                               SOUND_ENERGY_EXPONENT)
 from . import registry
 
-__all__ = ["Claim", "claims_of", "verdict", "PAPER", "RESOLUTION", "FIG3_RESOLUTION"]
+__all__ = ["Claim", "claims_of", "verdict", "PAPER", "PAPER_SIZE", "RESOLUTION",
+           "FIG3_RESOLUTION"]
+
+#: Grains in every packing of the paper's figures; a case of another size (the larger-size
+#: studies, protocols/larger/) names its N beside its label in the claims.
+PAPER_SIZE = 4000
 
 #: The paper's numbers for the decay laws (Fig. 2 and its text).
 PAPER = dict(
@@ -193,6 +198,9 @@ _LAWS = dict(
 
 def _fig2_case(name, case):
     figure, label = _figure(name), case["label"]
+    size = case["parameters"].get("n", PAPER_SIZE)
+    if size != PAPER_SIZE:
+        label = f"{label}, N = {size}"
     fits, energy = case["fits"], case.get("energy") or {}
     law, words = _LAWS[name]
     out = [Claim("decay_law", figure, label, words, law, None, case["model"], None,
