@@ -127,3 +127,23 @@ def test_square_wave_strain_file_round_trip(tmp_path):
     assert load_strain(tmp_path / "absent.h5", state="abc") is None
     with pytest.raises(ValueError, match="step_modulus needs a step strain"):
         step_modulus(record)
+
+
+def test_the_stress_meter_equals_a_fresh_sheared_search_as_grains_move_and_the_strain_switches():
+    from openmm_granular.engine.strain import shear_stress, stress_meter
+
+    p = jammed(128, 1e-2, seed=3)
+    law = g.ContactLaw(p.radii, 1.0, 2.5, True)
+    rng = np.random.default_rng(0)
+    measure = stress_meter(p, law, 0.05)
+    x = p.positions.copy()
+    v = rng.normal(scale=0.01, size=(p.n, 2))
+    old = 0.0
+    for gamma in (0.0, 0.05, 0.05, -0.05, 0.0, 0.05):
+        x[:, 0] += (gamma - old) * x[:, 1]       # the affine map of a switch
+        x += rng.uniform(-0.04, 0.04, x.shape)   # and some motion, within the skin or not
+        old = gamma
+        fresh = shear_stress(x, v, p.masses, p.radii, p.box, gamma, law)
+        assert measure(x, v, gamma) == pytest.approx(fresh, rel=1e-11, abs=1e-14)
+    with pytest.raises(ValueError, match="gamma_max"):
+        measure(x, v, 0.1)

@@ -27,7 +27,8 @@ import numpy as np
 
 from .observables import particle_energies
 
-__all__ = ["COMPILED", "PairSums", "synchronise", "pair_sums", "bin_profile", "kinetic_sums"]
+__all__ = ["COMPILED", "PairSums", "synchronise", "pair_sums", "sheared_contact_stress",
+           "bin_profile", "kinetic_sums"]
 
 #: Whether the compiled loops are used (``$GRANULAR_COMPILED_REPORTS=0``: numpy path).
 COMPILED = os.environ.get("GRANULAR_COMPILED_REPORTS", "1") != "0"
@@ -225,6 +226,82 @@ def _pair_sums(x, radii, box, periodic, pi, pj, K, alpha, energy):
             contacts += 1  # r < s: δ = s - r > 0
             overlap = max(overlap, (s - r) / s)
     return stress, contacts, overlap
+
+
+def sheared_contact_stress(positions, box, gamma, law, neighbors):
+    """Σ_pairs d ⊗ f of the contacts of a periodic box sheared by γ (not divided by the area).
+
+    The candidates are those of ``neighbors`` in the sheared coordinates (x − γ y, y),
+    where the box is rectangular; its radii must be the law's times 1 + |γ| at least
+    (a real separation r is at most r (1 + |γ|) there).  Each candidate's separation is the
+    sheared minimum image (the y image first, carrying γ L_y along x), as
+    :func:`~openmm_granular.engine.strain.sheared_contacts` finds it.  All quantities in
+    reduced units (σ = m = K = 1).
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n, 2)
+        In σ.
+    box : array_like, shape (2,)
+        The unsheared (L_x, L_y), in σ.
+    gamma : float
+        The shear strain (dimensionless).
+    law : ContactLaw
+    neighbors : NeighborList
+        Over radii ≥ ``law.radii`` (1 + |γ|), both axes periodic.
+
+    Returns
+    -------
+    ndarray, shape (2, 2)
+        In K σ.
+    """
+    lx, ly = float(box[0]), float(box[1])
+    x = np.ascontiguousarray(positions, float)
+    if np.any(neighbors.radii < law.radii * (1.0 + abs(gamma)) * (1.0 - 1e-12)):
+        raise ValueError(f"the neighbour list's radii must be the law's times 1 + |γ| = "
+                         f"{1.0 + abs(gamma):.6g} at least, to find every sheared contact")
+    i, j = neighbors.candidates(_sheared_coordinates(x, lx, ly, float(gamma)),
+                                np.array([lx, ly]))
+    return _sheared_stress(x, law.radii, lx, ly, float(gamma), i, j, float(law.K),
+                           float(law.alpha))
+
+
+@numba.njit(cache=True)
+def _sheared_coordinates(x, lx, ly, gamma):
+    """(x − γ y, y) folded into [0, L_x) × [0, L_y)."""
+    out = np.empty_like(x)
+    for i in range(x.shape[0]):
+        s = x[i, 0] - gamma * x[i, 1]
+        out[i, 0] = s - lx * np.floor(s / lx)
+        out[i, 1] = x[i, 1] - ly * np.floor(x[i, 1] / ly)
+    return out
+
+
+@numba.njit(cache=True)
+def _sheared_stress(x, radii, lx, ly, gamma, pi, pj, K, alpha):
+    stress = np.zeros((2, 2))
+    for p in range(pi.shape[0]):
+        i = pi[p]
+        j = pj[p]
+        dy = x[j, 1] - x[i, 1]
+        images = np.rint(dy / ly)
+        dy -= ly * images
+        dx = x[j, 0] - x[i, 0] - gamma * ly * images
+        dx -= lx * np.rint(dx / lx)
+        s = radii[i] + radii[j]
+        r2 = dx * dx + dy * dy
+        if r2 >= s * s:
+            continue
+        r = np.sqrt(r2)
+        strain = 1.0 - r / s
+        # Hertz: one square root rather than a power (as _pair_sums)
+        derivative = strain * np.sqrt(strain) if alpha == 2.5 else strain ** (alpha - 1.0)
+        scale = alpha * K / s * derivative / r
+        stress[0, 0] += dx * dx * scale
+        stress[0, 1] += dx * dy * scale
+        stress[1, 0] += dy * dx * scale
+        stress[1, 1] += dy * dy * scale
+    return stress
 
 
 def bin_profile(bins, positions, velocities, masses, potential, *, period=None):

@@ -32,7 +32,8 @@ from .contacts import Contacts
 from .observables import stress_tensor
 from .simulation import read_state
 
-__all__ = ["check_shear", "sheared_contacts", "shear_stress", "StrainRecord", "step_strain",
+__all__ = ["check_shear", "sheared_contacts", "shear_stress", "stress_meter", "StrainRecord",
+           "step_strain",
            "square_strain", "save_strain", "load_strain"]
 
 
@@ -115,7 +116,7 @@ def sheared_contacts(positions, radii, box, gamma):
                     sigma[touch][order], separation[touch][order])
 
 
-def shear_stress(positions, velocities, masses, radii, box, gamma, law):
+def shear_stress(positions, velocities, masses, radii, box, gamma, law, *, neighbors=None):
     """σ_xy (kinetic + contact) of a sheared periodic box, in K/σ² (positive in compression).
 
     All quantities in reduced units (σ = m = K = 1).
@@ -132,6 +133,11 @@ def shear_stress(positions, velocities, masses, radii, box, gamma, law):
         The shear strain (dimensionless).
     law : ContactLaw
         The pair law (:func:`openmm_granular.engine.forces.contact_law`).
+    neighbors : NeighborList, optional
+        Candidate pairs kept between calls, in sheared coordinates, over the radii times
+        1 + |γ_max| (:func:`stress_meter`): the compiled loop
+        (:func:`~openmm_granular.engine.fastpath.sheared_contact_stress`) instead of a new
+        search every call.  Equal to round-off.
 
     Examples
     --------
@@ -150,10 +156,67 @@ def shear_stress(positions, velocities, masses, radii, box, gamma, law):
     >>> after < before
     True
     """
+    from . import fastpath
+
+    area = float(box[0]) * float(box[1])
+    if neighbors is not None and fastpath.COMPILED:
+        gamma = check_shear(box, gamma)
+        v = np.asarray(velocities, float)
+        m = np.asarray(masses, float)
+        kinetic_xy = float(np.sum(m * v[:, 0] * v[:, 1])) / area
+        contact = fastpath.sheared_contact_stress(positions, box, gamma, law, neighbors)
+        return float(kinetic_xy + 0.5 * (contact[0, 1] + contact[1, 0]) / area)
     contacts = sheared_contacts(positions, radii, box, gamma)
     _, force = law.pair_terms(contacts)
-    kinetic, contact = stress_tensor(velocities, masses, contacts, force, box[0] * box[1])
+    kinetic, contact = stress_tensor(velocities, masses, contacts, force, area)
     return float(0.5 * (kinetic[0, 1] + kinetic[1, 0] + contact[0, 1] + contact[1, 0]))
+
+
+def stress_meter(packing, law, gamma_max, *, skin=0.3):
+    """``measure(positions, velocities, gamma)``: σ_xy of one strain experiment, in K/σ².
+
+    The candidate pairs are kept between calls (a
+    :class:`~openmm_granular.engine.contacts.NeighborList` in sheared coordinates over the
+    radii times 1 + |``gamma_max``|, searched again when a grain moved half the skin
+    there, e.g. at each switch of the strain), so a report costs a compiled loop over
+    them rather than a tree search (:func:`shear_stress` with ``neighbors``).
+
+    Parameters
+    ----------
+    packing : Packing
+        Fully periodic; its masses, radii and unsheared box.
+    law : ContactLaw
+    gamma_max : float
+        The largest |γ| the experiment applies (dimensionless).
+    skin : float
+        The list's skin, in σ.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.strain import shear_stress, stress_meter
+    >>> p = g.jammed(32, 1e-2, seed=0)
+    >>> law = g.ContactLaw(p.radii, 1.0, 2.5, True)
+    >>> v = np.zeros((p.n, 2))
+    >>> sheared = p.positions + 0.01 * p.positions[:, 1:] * [1.0, 0.0]
+    >>> measure = stress_meter(p, law, 0.01)
+    >>> exact = shear_stress(sheared, v, p.masses, p.radii, p.box, 0.01, law)
+    >>> bool(np.isclose(measure(sheared, v, 0.01), exact, rtol=1e-12, atol=1e-15))
+    True
+    """
+    from .contacts import NeighborList
+
+    neighbors = NeighborList(np.asarray(packing.radii, float) * (1.0 + abs(gamma_max)),
+                             (True, True), skin=skin)
+
+    def measure(positions, velocities, gamma):
+        if abs(gamma) > abs(gamma_max) * (1.0 + 1e-12):
+            raise ValueError(f"gamma={gamma:g} exceeds the meter's gamma_max={gamma_max:g}")
+        return shear_stress(positions, velocities, packing.masses, packing.radii,
+                            packing.box, gamma, law, neighbors=neighbors)
+
+    return measure
 
 
 @dataclass(frozen=True)
@@ -208,16 +271,17 @@ class StrainRecord:
     affine_stress: float
 
 
-def _recorder(simulation, packing, law, interval):
+def _recorder(simulation, packing, law, interval, gamma_max):
     """A function ``record(steps, gamma)``: σ_xy every ``interval`` steps while it runs."""
+    measure = stress_meter(packing, law, gamma_max)
+
     def record(steps, gamma):
         times, values = [], []
         for _ in range(steps // interval):
             simulation.step(interval)
             s = read_state(simulation)
             times.append(s.time)
-            values.append(shear_stress(s.positions, s.velocities, packing.masses,
-                                       packing.radii, packing.box, gamma, law))
+            values.append(measure(s.positions, s.velocities, gamma))
         return np.array(times), np.array(values)
 
     return record
@@ -314,7 +378,7 @@ def step_strain(simulation, packing, gamma, *, before, after, interval, law=None
     if settle >= after:
         raise ValueError(f"settle={settle} must be shorter than after={after} steps")
     law = _law(simulation, law)
-    record = _recorder(simulation, packing, law, interval)
+    record = _recorder(simulation, packing, law, interval, gamma)
     t0, s0 = record(before, 0.0)
     _shear_box(simulation, packing, 0.0, gamma)
     affine = _affine(simulation, packing, gamma, law)
@@ -380,7 +444,7 @@ def square_strain(simulation, packing, gamma, *, half_period, cycles, interval, 
         raise ValueError(f"settle={settle} must be in [0, half_period - interval = "
                          f"{half_period - interval}) steps")
     law = _law(simulation, law)
-    record = _recorder(simulation, packing, law, interval)
+    record = _recorder(simulation, packing, law, interval, gamma)
     strains = [gamma * (i % 2) for i in range(2 * int(cycles) + 1)]
     times, stresses, previous, affine = [], [], 0.0, float("nan")
     for strain in strains:
