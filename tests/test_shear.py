@@ -6,8 +6,8 @@ import pytest
 import openmm_granular as g
 from openmm_granular.engine.jamming import jammed
 from openmm_granular.analysis.shear import square_modulus, step_modulus
-from openmm_granular.engine.strain import (load_strain, save_strain, sheared_contacts,
-                                           square_strain, step_strain)
+from openmm_granular.engine.sheared import sheared_contacts
+from openmm_granular.engine.strain import load_strain, save_strain, square_strain, step_strain
 from openmm_granular.analysis.theory import lattice_frequencies
 
 
@@ -130,7 +130,7 @@ def test_square_wave_strain_file_round_trip(tmp_path):
 
 
 def test_the_stress_meter_equals_a_fresh_sheared_search_as_grains_move_and_the_strain_switches():
-    from openmm_granular.engine.strain import shear_stress, stress_meter
+    from openmm_granular.engine.sheared import shear_stress, stress_meter
 
     p = jammed(128, 1e-2, seed=3)
     law = g.ContactLaw(p.radii, 1.0, 2.5, True)

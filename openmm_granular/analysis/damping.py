@@ -43,6 +43,15 @@ class DampedMode:
 
     All quantities in reduced units (σ = m = K = 1).
 
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.damping import fit_damped_mode
+    >>> t = np.arange(0.0, 600.0, 0.5)
+    >>> mode = fit_damped_mode(t, np.exp(-0.01 * t) * np.cos(0.3 * t))
+    >>> round(mode.rate, 6), [round(v, 1) for v in mode.t_range]
+    (0.01, [10.5, 300.0])
+
     Attributes
     ----------
     omega, omega_error : float
@@ -92,6 +101,8 @@ def _guess(t, c):
 def fit_damped_mode(t, c, *, guess=None, span=3.0, t_min=None):
     """Fit a e^{-Γ t} (cos ω t + b sin ω t) to a correlation C(t).
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     t : array_like, shape (n,)
@@ -102,8 +113,8 @@ def fit_damped_mode(t, c, *, guess=None, span=3.0, t_min=None):
         (ω, Γ) to start from, in 1/τ; default from C itself (its transform's peak, its
         envelope's 1/e time).
     span : float
-        The fit ends at ``span``/Γ (iterated on the fitted Γ, at most 6 times, until Γ
-        changes by less than 1 %), or at the last lag.
+        Dimensionless: the fit ends at ``span``/Γ (iterated on the fitted Γ, at most 6
+        times, until Γ changes by less than 1 %), or at the last lag.
     t_min : float, optional
         Start of the fit, in τ (default: half a period π/ω, past the fast decay of what is
         not the mode).
@@ -166,6 +177,17 @@ class Damping:
 
     All quantities in reduced units (σ = m = K = 1).
 
+    Examples
+    --------
+    Built by :func:`damping_in_time` or :func:`damping_in_frequency`; by hand:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.damping import Damping
+    >>> d = Damping(np.array([0.1]), np.array([0.05]), np.array([1e-4]), np.array([2e-3]),
+    ...             np.array([2e-4]), np.array([True]), "time", 8, 1e-4)
+    >>> d.as_dict()["rate"], d.method
+    ([0.002], 'time')
+
     Attributes
     ----------
     k : ndarray, shape (n_k,)
@@ -179,7 +201,7 @@ class Damping:
     method : str
         ``"time"`` or ``"frequency"``.
     records : int
-        Ensemble members (records) used.
+        Number of ensemble members (records) used.
     resolution : float
         The time domain: 1/(longest lag), in 1/τ; the frequency domain: Δω, in 1/τ.
     """
@@ -205,15 +227,18 @@ def jackknife(values, full):
 
     Parameters
     ----------
-    values : array_like, shape (m, ...)
-        The estimate with each of m members left out (NaN: that fit failed, left out).
+    values : array_like, shape (M, ...)
+        The estimate with each of the M members left out (NaN: that fit failed, left
+        out), in any units (the result is in the units of ``values``).
     full : array_like, shape (...)
-        The estimate from all members (returned where fewer than 3 leave-one-outs exist).
+        The estimate from all members, in the units of ``values`` (its shape is the
+        result's).
 
     Returns
     -------
     ndarray, shape (...)
-        √((m − 1)/m Σ (θ_i − θ̄)²), NaN where fewer than 3 leave-one-out values exist.
+        √((M − 1)/M Σ (θ_i − θ̄)²), in the units of ``values``; NaN where fewer than 3
+        leave-one-out values exist.
 
     Examples
     --------
@@ -283,6 +308,8 @@ def _fit_columns(t, c, k_size, *, span, guesses):
 def damping_in_time(k, records, dt, *, longest=None, span=3.0, stretch=None):
     """Γ(k) and ω(k) from damped oscillations fitted to the mean current correlation.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Each record's C(k, t) (:func:`~.spectra.autocorrelation`, real part) is put on one grid
     of lags and averaged over the records.  Packings differ a little in L_x, so the same n
     is a slightly different k, and ω, in each; averaged as they are, the oscillations
@@ -303,7 +330,7 @@ def damping_in_time(k, records, dt, *, longest=None, span=3.0, stretch=None):
     longest : float, optional
         Longest lag, in τ (default: a quarter of the shortest record).
     span : float
-        The fit ends at ``span``/Γ (:func:`fit_damped_mode`).
+        Dimensionless: the fit ends at ``span``/Γ (:func:`fit_damped_mode`).
     stretch : sequence of float, optional
         One factor f_i per record (dimensionless, near 1; e.g. k_i/k̄): C_i(t/f_i) is
         averaged (see above); default none.
@@ -312,6 +339,23 @@ def damping_in_time(k, records, dt, *, longest=None, span=3.0, stretch=None):
     -------
     Damping
         Errors: jackknife over the records.
+
+    Examples
+    --------
+    Three records of a sound mode at k = 0.4/σ, ω = 0.2/τ, Γ = 0.02/τ (both directions,
+    driven by seeded noise):
+
+    >>> import numpy as np
+    >>> from scipy.signal import lfilter
+    >>> from openmm_granular.analysis.damping import damping_in_time
+    >>> rng = np.random.default_rng(0)
+    >>> def mode(w):
+    ...     noise = rng.normal(size=20000) + 1j * rng.normal(size=20000)
+    ...     return lfilter([1.0], [1.0, -np.exp((1j * w - 0.02) * 0.3)], noise)
+    >>> records = [(mode(0.2) + mode(-0.2))[:, None] for _ in range(3)]
+    >>> d = damping_in_time([0.4], records, 0.3)
+    >>> bool(abs(d.omega[0] - 0.2) < 0.01), bool(abs(d.rate[0] / 0.02 - 1) < 0.3), d.records
+    (True, True, 3)
     """
     k = np.asarray(k, float)
     records = _records(records)
@@ -345,6 +389,8 @@ def damping_in_time(k, records, dt, *, longest=None, span=3.0, stretch=None):
 def damping_in_frequency(k, records, dt, *, segment, window="hann", stretch=None):
     """Γ(k) and ω(k) from Lorentzians fitted to the mean Welch spectrum of the records.
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     k : array_like, shape (n_k,)
@@ -359,12 +405,30 @@ def damping_in_frequency(k, records, dt, *, segment, window="hann", stretch=None
     window : str
         The Welch window.
     stretch : sequence of float, optional
-        One factor per record, as :func:`damping_in_time`'s: P_i(ω f_i) is averaged.
+        One dimensionless factor f_i per record, as :func:`damping_in_time`'s: P_i(ω f_i)
+        is averaged.
 
     Returns
     -------
     Damping
         Errors: jackknife over the records; ``resolved``: Γ above Δω.
+
+    Examples
+    --------
+    The same three records as :func:`damping_in_time`'s example, in Welch segments of
+    2048 reports (Δω = 0.01/τ, finer than Γ = 0.02/τ):
+
+    >>> import numpy as np
+    >>> from scipy.signal import lfilter
+    >>> from openmm_granular.analysis.damping import damping_in_frequency
+    >>> rng = np.random.default_rng(0)
+    >>> def mode(w):
+    ...     noise = rng.normal(size=20000) + 1j * rng.normal(size=20000)
+    ...     return lfilter([1.0], [1.0, -np.exp((1j * w - 0.02) * 0.3)], noise)
+    >>> records = [(mode(0.2) + mode(-0.2))[:, None] for _ in range(3)]
+    >>> d = damping_in_frequency([0.4], records, 0.3, segment=2048)
+    >>> bool(abs(d.rate[0] / 0.02 - 1) < 0.3), bool(d.resolved[0]), d.method
+    (True, True, 'frequency')
     """
     from .modes import spectrum_dispersion
     from .spectra import Spectrum

@@ -28,6 +28,17 @@ __all__ = ["LocalExponents", "local_exponents", "ensemble_local_exponents", "win
 class LocalExponents:
     """Exponents fitted in windows of x.
 
+    Examples
+    --------
+    From :func:`local_exponents`:
+
+    >>> import numpy as np
+    >>> from openmm_granular.analysis.local import local_exponents
+    >>> n = np.arange(10.0, 100.0)
+    >>> local = local_exponents(n, n ** -0.5, width=3.0, step=3.0)
+    >>> local.value.round(3).tolist(), local.x_range.tolist()
+    ([0.5, 0.5], [[10.0, 30.0], [30.0, 90.0]])
+
     Attributes
     ----------
     centre : ndarray, shape (m,)
@@ -70,13 +81,14 @@ def windows(x_min, x_max, *, width=2.0, step=None):
     x_min, x_max : float
         The range, in the units of x (0 < x_min < x_max).
     width : float
-        hi/lo of every window (> 1).
+        hi/lo of every window (> 1, dimensionless).
     step : float, optional
-        Ratio of successive windows' lower ends (> 1; default √width).
+        Ratio of successive windows' lower ends (> 1, dimensionless; default √width).
 
     Returns
     -------
     ndarray, shape (m, 2)
+        The windows' (lo, hi), in the units of x.
 
     Examples
     --------
@@ -114,6 +126,9 @@ def local_exponents(x, y, *, width=2.0, step=None, x_range=None, growth=False, y
                     min_points=4):
     """The exponent of y ∝ x^{-r} (or x^{β}) fitted in sliding windows of x.
 
+    Units are those of the inputs (e.g. σ or grains, reduced units σ = m = K = 1); the
+    exponents are dimensionless.
+
     Parameters
     ----------
     x : array_like, shape (n,)
@@ -121,13 +136,15 @@ def local_exponents(x, y, *, width=2.0, step=None, x_range=None, growth=False, y
     y : array_like, shape (n,)
         E.g. the amplitude in U_p, or Γ_L in 1/τ; points with y ≤ 0 or NaN are left out.
     width, step : float
-        Windows (:func:`windows`): hi/lo of each, and the ratio of successive ones.
+        Windows (:func:`windows`): hi/lo of each, and the ratio of successive ones
+        (dimensionless).
     x_range : tuple of float, optional
         (x_min, x_max) the windows cover; default: all finite points.
     growth : bool
         β of y ∝ x^{β} (e.g. Γ_L against k, t_f against n) instead of the decay exponent r.
     y_error : array_like, shape (n,), optional
-        Standard errors of y: weighted fits (:func:`~openmm_granular.analysis.fits.fit_power_law`).
+        Standard errors of y, in the units of y: weighted fits
+        (:func:`~openmm_granular.analysis.fits.fit_power_law`).
     min_points : int
         Fewest points a window must hold to be fitted (else NaN).
 

@@ -289,6 +289,8 @@ def dispersion(k, series, dt, *, segment=None, window="hann"):
 def spectrum_dispersion(k, spectrum):
     """:func:`dispersion` of a spectrum already estimated (e.g. averaged over packings).
 
+    All quantities in reduced units (σ = m = K = 1).
+
     Parameters
     ----------
     k : array_like, shape (n_k,)
@@ -300,6 +302,24 @@ def spectrum_dispersion(k, spectrum):
     Returns
     -------
     Dispersion
+
+    Examples
+    --------
+    Two records' spectra averaged, then their peak (c = 1.5 σ/τ, Γ = 0.2/τ):
+
+    >>> import numpy as np
+    >>> from scipy.signal import lfilter
+    >>> from openmm_granular.analysis.modes import spectrum_dispersion
+    >>> from openmm_granular.analysis.spectra import mean_spectrum, power_spectrum
+    >>> rng = np.random.default_rng(0)
+    >>> z = np.exp((1.5j - 0.2) * 0.1)
+    >>> def record():
+    ...     noise = rng.normal(size=(8192, 1)) + 1j * rng.normal(size=(8192, 1))
+    ...     return lfilter([1.0], [1.0, -z], noise, axis=0)
+    >>> spectrum = mean_spectrum([power_spectrum(record(), 0.1, segment=512) for _ in range(2)])
+    >>> result = spectrum_dispersion([1.0], spectrum)
+    >>> bool(abs(result.omega[0] - 1.5) < 0.05), bool(abs(result.half_width[0] - 0.2) < 0.03)
+    (True, True)
     """
     k = np.asarray(k, float)
     w, p = spectrum.folded()

@@ -10,8 +10,8 @@ initial kick and the bins; ``reporters`` stream what the analysis needs into the
 file (``runwriter`` writes it, ``runfile`` reads it, ``integrity`` checks a file before
 it is read); ``run`` puts these together into one impulse run
 (:class:`~.run.RunSpec` → :class:`~.runfile.Run`); ``strain`` drives a periodic box
-through a shear strain.  ``contacts`` and ``observables`` are the pure-array
-measurements the reporters make while a run goes.
+through a shear strain (``sheared``: the sheared box's contacts and σ_xy).  ``contacts``
+and ``observables`` are the pure-array measurements the reporters make while a run goes.
 
 Modules that need no OpenMM (``packing``, ``lattices``, ``contacts``, ``observables``,
 ``impulse``, ``runfile``, ``integrity``) never import it: the analysis builds on them

@@ -235,7 +235,7 @@ def sheared_contact_stress(positions, box, gamma, law, neighbors):
     where the box is rectangular; its radii must be the law's times 1 + |γ| at least
     (a real separation r is at most r (1 + |γ|) there).  Each candidate's separation is the
     sheared minimum image (the y image first, carrying γ L_y along x), as
-    :func:`~openmm_granular.engine.strain.sheared_contacts` finds it.  All quantities in
+    :func:`~openmm_granular.engine.sheared.sheared_contacts` finds it.  All quantities in
     reduced units (σ = m = K = 1).
 
     Parameters
@@ -254,6 +254,23 @@ def sheared_contact_stress(positions, box, gamma, law, neighbors):
     -------
     ndarray, shape (2, 2)
         In K σ.
+
+    Examples
+    --------
+    Unsheared, it is the contact part of the stress of :meth:`ContactLaw.pair_terms`:
+
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.contacts import NeighborList
+    >>> from openmm_granular.engine.fastpath import sheared_contact_stress
+    >>> p = g.jammed(32, 1e-2, seed=0)
+    >>> law = g.ContactLaw(p.radii, 1.0, 2.5, True)
+    >>> c = g.find_contacts(p.positions, p.radii, p.box, p.periodic)
+    >>> _, force = law.pair_terms(c)
+    >>> fast = sheared_contact_stress(p.positions, p.box, 0.0, law,
+    ...                               NeighborList(p.radii, (True, True)))
+    >>> bool(np.allclose(fast, c.separation.T @ force, rtol=1e-12))
+    True
     """
     lx, ly = float(box[0]), float(box[1])
     x = np.ascontiguousarray(positions, float)

@@ -1,0 +1,211 @@
+"""The sheared periodic box: its contacts and its shear stress σ_xy.
+
+A simple shear γ maps x → x + γ y, and the box's second vector becomes b = (γ L_y, L_y).
+OpenMM accepts it in its reduced form only, |b_x| <= a_x/2, so |γ| <= L_x/(2 L_y)
+(:func:`check_shear`).  The contacts of the sheared box are found in sheared coordinates
+(s, y) = (x - γ y, y), where the box is rectangular: a pair closer than r_c in real space is
+closer than r_c (1 + |γ|) along each sheared axis, so a cKDTree search with that (∞-norm)
+radius finds them all (:func:`sheared_contacts`), and the real separation is rebuilt from
+the sheared minimum image.  :func:`shear_stress` is σ_xy (kinetic + contact) of one
+configuration; :func:`stress_meter` measures it report after report, keeping the
+candidate pairs between calls and summing them in a compiled loop.
+
+σ is the package's pressure tensor (positive in compression, :func:`~openmm_granular.
+engine.observables.stress_tensor`: the Cauchy shear stress is -σ_xy).  The strain
+experiments that use it are in :mod:`.strain`.
+
+Reduced units: σ, m, K, τ; stresses in K/σ².
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .contacts import Contacts
+from .observables import stress_tensor
+
+__all__ = ["check_shear", "sheared_contacts", "shear_stress", "stress_meter"]
+
+
+def check_shear(box, gamma):
+    """Refuse a strain outside OpenMM's reduced box form, |γ| L_y <= L_x / 2.
+
+    Examples
+    --------
+    >>> from openmm_granular.engine.sheared import check_shear
+    >>> check_shear([10.0, 4.0], 1.25)
+    1.25
+    >>> try:
+    ...     check_shear([10.0, 4.0], 2.0)
+    ... except ValueError as error:
+    ...     print(str(error).split("; ")[-1])
+    use |γ| <= 1.25
+    """
+    lx, ly = float(box[0]), float(box[1])
+    if not np.isfinite(gamma):
+        raise ValueError(f"gamma={gamma!r} must be a finite strain")
+    if abs(gamma) * ly > 0.5 * lx:
+        raise ValueError(f"gamma={gamma:g} tilts the box by {abs(gamma) * ly:.4g} σ, beyond "
+                         f"OpenMM's reduced form |γ| L_y <= L_x/2 = {0.5 * lx:.4g} σ; use "
+                         f"|γ| <= {0.5 * lx / ly:.4g}")
+    return float(gamma)
+
+
+def sheared_contacts(positions, radii, box, gamma):
+    """Every pair in contact in a fully periodic box sheared by γ.
+
+    All quantities in reduced units (σ = m = K = 1).
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n, 2)
+        In σ (any periodic image).
+    radii : ndarray, shape (n,)
+        In σ.
+    box : array_like, shape (2,)
+        (L_x, L_y) of the unsheared box, in σ.
+    gamma : float
+        The shear strain (dimensionless): b = (γ L_y, L_y).
+
+    Returns
+    -------
+    Contacts
+
+    Examples
+    --------
+    Unsheared, the contacts are those of the rectangular box:
+
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.sheared import sheared_contacts
+    >>> p = g.jammed(32, 1e-2, seed=0)
+    >>> touching = g.find_contacts(p.positions, p.radii, p.box, p.periodic).overlap > 0
+    >>> len(sheared_contacts(p.positions, p.radii, p.box, 0.0).i) == int(touching.sum())
+    True
+    """
+    from scipy.spatial import cKDTree
+
+    gamma = check_shear(box, gamma)
+    lx, ly = float(box[0]), float(box[1])
+    x = np.asarray(positions, float)
+    r = np.asarray(radii, float)
+    sheared = np.column_stack([np.mod(x[:, 0] - gamma * x[:, 1], lx), np.mod(x[:, 1], ly)])
+    reach = 2.0 * r.max() * (1.0 + abs(gamma))
+    tree = cKDTree(sheared, boxsize=[lx, ly])
+    pairs = tree.query_pairs(reach, p=np.inf, output_type="ndarray")
+    i, j = (pairs[:, 0], pairs[:, 1]) if pairs.size else (np.zeros(0, int),) * 2
+    d = sheared[j] - sheared[i]
+    d[:, 1] -= ly * np.round(d[:, 1] / ly)
+    d[:, 0] -= lx * np.round(d[:, 0] / lx)
+    separation = np.column_stack([d[:, 0] + gamma * d[:, 1], d[:, 1]])
+    separation[:, 0] -= lx * np.round(separation[:, 0] / lx)
+    distance = np.hypot(separation[:, 0], separation[:, 1])
+    sigma = r[i] + r[j]
+    touch = distance < sigma
+    order = np.lexsort((j[touch], i[touch]))
+    return Contacts(i[touch][order], j[touch][order], distance[touch][order],
+                    sigma[touch][order], separation[touch][order])
+
+
+def shear_stress(positions, velocities, masses, radii, box, gamma, law, *, neighbors=None):
+    """σ_xy (kinetic + contact) of a sheared periodic box, in K/σ² (positive in compression).
+
+    All quantities in reduced units (σ = m = K = 1).
+
+    Parameters
+    ----------
+    positions, velocities : ndarray, shape (n, 2)
+        In σ and σ/τ.
+    masses, radii : ndarray, shape (n,)
+        In m and σ.
+    box : array_like, shape (2,)
+        Unsheared (L_x, L_y), in σ.
+    gamma : float
+        The shear strain (dimensionless).
+    law : ContactLaw
+        The pair law (:func:`openmm_granular.engine.forces.contact_law`).
+    neighbors : NeighborList, optional
+        Candidate pairs kept between calls, in sheared coordinates, over the radii times
+        1 + |γ_max| (:func:`stress_meter`): the compiled loop
+        (:func:`~openmm_granular.engine.fastpath.sheared_contact_stress`) instead of a new
+        search every call.  Equal to round-off.
+
+    Examples
+    --------
+    A jammed packing resists an affine shear: σ_xy drops by about G γ (σ is positive in
+    compression, so the Cauchy shear stress -σ_xy rises):
+
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.sheared import shear_stress
+    >>> p = g.jammed(32, 1e-2, seed=0)
+    >>> law = g.ContactLaw(p.radii, 1.0, 2.5, True)
+    >>> v = np.zeros((p.n, 2))
+    >>> before = shear_stress(p.positions, v, p.masses, p.radii, p.box, 0.0, law)
+    >>> sheared = p.positions + 0.01 * p.positions[:, 1:] * [1.0, 0.0]  # x → x + γ y
+    >>> after = shear_stress(sheared, v, p.masses, p.radii, p.box, 0.01, law)
+    >>> after < before
+    True
+    """
+    from . import fastpath
+
+    area = float(box[0]) * float(box[1])
+    if neighbors is not None and fastpath.COMPILED:
+        gamma = check_shear(box, gamma)
+        v = np.asarray(velocities, float)
+        m = np.asarray(masses, float)
+        kinetic_xy = float(np.sum(m * v[:, 0] * v[:, 1])) / area
+        contact = fastpath.sheared_contact_stress(positions, box, gamma, law, neighbors)
+        return float(kinetic_xy + 0.5 * (contact[0, 1] + contact[1, 0]) / area)
+    contacts = sheared_contacts(positions, radii, box, gamma)
+    _, force = law.pair_terms(contacts)
+    kinetic, contact = stress_tensor(velocities, masses, contacts, force, area)
+    return float(0.5 * (kinetic[0, 1] + kinetic[1, 0] + contact[0, 1] + contact[1, 0]))
+
+
+def stress_meter(packing, law, gamma_max, *, skin=0.3):
+    """``measure(positions, velocities, gamma)``: σ_xy of one strain experiment, in K/σ².
+
+    All quantities in reduced units (σ = m = K = 1).
+
+    The candidate pairs are kept between calls (a
+    :class:`~openmm_granular.engine.contacts.NeighborList` in sheared coordinates over the
+    radii times 1 + |``gamma_max``|, searched again when a grain moved half the skin
+    there, e.g. at each switch of the strain), so a report costs a compiled loop over
+    them rather than a tree search (:func:`shear_stress` with ``neighbors``).
+
+    Parameters
+    ----------
+    packing : Packing
+        Fully periodic; its masses, radii and unsheared box.
+    law : ContactLaw
+    gamma_max : float
+        The largest |γ| the experiment applies (dimensionless).
+    skin : float
+        The list's skin, in σ.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.sheared import shear_stress, stress_meter
+    >>> p = g.jammed(32, 1e-2, seed=0)
+    >>> law = g.ContactLaw(p.radii, 1.0, 2.5, True)
+    >>> v = np.zeros((p.n, 2))
+    >>> sheared = p.positions + 0.01 * p.positions[:, 1:] * [1.0, 0.0]
+    >>> measure = stress_meter(p, law, 0.01)
+    >>> exact = shear_stress(sheared, v, p.masses, p.radii, p.box, 0.01, law)
+    >>> bool(np.isclose(measure(sheared, v, 0.01), exact, rtol=1e-12, atol=1e-15))
+    True
+    """
+    from .contacts import NeighborList
+
+    neighbors = NeighborList(np.asarray(packing.radii, float) * (1.0 + abs(gamma_max)),
+                             (True, True), skin=skin)
+
+    def measure(positions, velocities, gamma):
+        if abs(gamma) > abs(gamma_max) * (1.0 + 1e-12):
+            raise ValueError(f"gamma={gamma:g} exceeds the meter's gamma_max={gamma_max:g}")
+        return shear_stress(positions, velocities, packing.masses, packing.radii,
+                            packing.box, gamma, law, neighbors=neighbors)
+
+    return measure
