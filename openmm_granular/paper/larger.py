@@ -157,8 +157,29 @@ def _slopes(damping):
     k, rate, error = damping.k[use], damping.rate[use], damping.rate_error[use]
     local = local_exponents(k, rate, growth=True, width=K_WIDTH, min_points=3,
                             y_error=error if np.all(np.isfinite(error) & (error > 0)) else None)
-    return dict(centre=local.centre, value=local.value, error=local.error,
-                x_range=local.x_range, n_points=local.n_points)
+    out = dict(centre=local.centre, value=local.value, error=local.error,
+               x_range=local.x_range, n_points=local.n_points)
+    first = np.flatnonzero(np.isfinite(local.value))
+    if first.size:
+        out["smallest_k"] = _compare(float(local.value[first[0]]), float(local.error[first[0]]),
+                                     float(local.centre[first[0]]))
+    return out
+
+
+def _compare(slope, error, k):
+    """How far a local slope at k lies from each reference, in its errors; which it favours.
+
+    ``favoured`` is the closest reference, or "cannot tell" where another lies within
+    2 errors of the slope as well (or none does).
+    """
+    references = dict(REFERENCE_SLOPES)
+    references["k²√ln(1/k), a = 1 σ"] = 2.0 - 1.0 / (2.0 * math.log(1.0 / k))
+    sigmas = {name: (slope - z) / error for name, z in references.items()}
+    within = sorted((name for name in sigmas if abs(sigmas[name]) <= 2.0),
+                    key=lambda name: abs(sigmas[name]))
+    favoured = within[0] if len(within) == 1 else "cannot tell"
+    return dict(k=k, slope=slope, error=error, references=references, sigmas=sigmas,
+                within_two_errors=within, favoured=favoured)
 
 
 def sound_damping(folder, *, segments=(2048, 8192, 16384), span=3.0, k_max=0.65):
