@@ -139,6 +139,15 @@ def test_fig2c_quick(tmp_path):
         if value is not None:  # every error is at least the larger of fit and ensemble
             assert r["error"][i] >= max(r["fit_error"][i], r["ensemble_error"][i] or 0)
     assert (out / "local_exponents.png").stat().st_size > 10_000
+    # a larger-size study's summary under the same folder joins the report, named by its N
+    from openmm_granular.paper.report import write_report
+
+    summary = json.loads((tmp_path / "fig2c-quick.json").read_text())
+    summary["cases"][0]["parameters"]["n"] = 4 * case["parameters"]["n"]
+    (tmp_path / "larger" / "fig2c_long").mkdir(parents=True)
+    (tmp_path / "larger" / "fig2c_long" / "fig2c.json").write_text(json.dumps(summary))
+    cases = {c["case"] for c in write_report(tmp_path)["claims"]}
+    assert {"jammed-P1e-06, N = 600", "jammed-P1e-06, N = 2400"} <= cases
 
 
 @pytest.mark.slow
