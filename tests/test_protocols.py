@@ -248,3 +248,30 @@ def test_fluid_state_quick(tmp_path):
     assert len(sound["runs"]) == 3 and set(sound["frequency"]) == {512}
     assert np.nanmax(np.asarray(sound["time"]["rate"], float)) > 0
     assert (tmp_path / "fig3b-quick.png").stat().st_size > 10_000
+
+
+def test_sound_damping_quick_measures_the_local_slope_and_its_claims(tmp_path, capsys):
+    from openmm_granular.paper.claims import claims_of
+
+    assert "sound_damping" not in registry.DEFAULT  # hours at its size: asked for by name
+    assert registry.run("sound_damping", ["--quick", "--out", str(tmp_path)]) == 0
+    assert "local slope" in capsys.readouterr().out
+    summary = json.loads((tmp_path / "sound_damping-quick.json").read_text())
+    result = summary["result"]
+    assert len(result["runs"]) == 3 and result["record"] > 2000
+    rate = np.array(result["time"]["rate"], dtype=float)
+    assert np.all(rate[np.isfinite(rate)] > 0)
+    # the time and the frequency domain measure one Γ_L where both resolve it (a 30 % band:
+    # a measured line is not exactly Lorentzian, and the two weigh its wings differently)
+    welch = result["frequency"]["1024"]
+    both = np.array(welch["resolved"]) & np.array(result["time"]["resolved"])
+    assert both.sum() >= 3
+    ratio = np.array(welch["rate"], dtype=float)[both] / rate[both]
+    assert np.all((ratio > 0.6) & (ratio < 1.3)), ratio
+    claims = claims_of(summary)
+    assert {c.key for c in claims} == {"half_width_small_k"} and len(claims) >= 1
+    for c in claims:
+        assert c.measured is not None and c.error > 0 and c.verdict
+    assert (tmp_path / "sound_damping-quick.png").stat().st_size > 10_000
+    rows = list(csv.DictReader(open(tmp_path / "sound_damping-quick.csv")))
+    assert len(rows) == len(result["k"])

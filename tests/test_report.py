@@ -89,6 +89,17 @@ def test_fig2_claims_from_a_case():
     assert cases == {"layers-eps0.3", "layers-eps0.3, N = 16000"}
 
 
+def test_sound_damping_claims_say_which_reference_the_smallest_k_favours():
+    from openmm_granular.paper.sound_damping import compare
+
+    measured = dict(time=dict(compare(1.55, 0.05, 0.05), records=8, resolution=1e-4))
+    claims = claims_of(dict(protocol="sound_damping", measured=measured))
+    assert len(claims) == 1 and claims[0].verdict == "agrees"  # 1.55 ± 0.05 against 1.5
+    assert "favoured: KPZ 3/2" in claims[0].note and claims[0].theory == pytest.approx(5 / 3)
+    none = claims_of(dict(protocol="sound_damping", measured={}))
+    assert none[0].verdict.startswith("inconclusive")
+
+
 def test_report_table_lists_every_claim(tmp_path):
     (tmp_path / "fig3").mkdir()
     summary = _fluid_summary(0.05, 0.007)

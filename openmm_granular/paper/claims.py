@@ -301,5 +301,23 @@ def _fig3(summary):
     return out
 
 
+def _damping(summary):
+    """The local slope of Γ_L(k) at the smallest k resolved, in time and in frequency."""
+    out = []
+    for method, m in summary["measured"].items():
+        within = ", ".join(m["within_two_errors"]) or "none"
+        out.append(Claim("half_width_small_k", _figure(summary["protocol"]),
+                         f"k = {m['k']:.2g}/σ, {m['records']} packings, {method} domain",
+                         "Γ_L ∝ k^z: the local slope at the smallest k (windows of k × 3)",
+                         1.5, 5.0 / 3.0, m["slope"], m["error"],
+                         resolution=FIG3_RESOLUTION["half_width"],
+                         note=f"favoured: {m['favoured']} (within 2σ: {within})"))
+    if not out:
+        out.append(Claim("half_width_small_k", _figure(summary["protocol"]), "smallest k",
+                         "Γ_L ∝ k^z: the local slope at the smallest k", 1.5, 5.0 / 3.0,
+                         None, None, note="no window of three resolved half-widths"))
+    return out
+
+
 #: The rules of the registry's ``claims`` names.
-_RULES = dict(fig2=_fig2, inset=_inset, chain=_chain, fig3=_fig3)
+_RULES = dict(fig2=_fig2, inset=_inset, chain=_chain, fig3=_fig3, damping=_damping)

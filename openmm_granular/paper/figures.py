@@ -154,3 +154,13 @@ def energy_decay(ax, summary, *, color="C0", label=None):
     ax.set_yscale("log")
     ax.set_xlabel("grains travelled n")
     ax.set_ylabel(r"$\langle T_n\rangle / T_{n_0}$")
+
+
+def plain_log_axis(ax):
+    """A log x axis labelled in plain numbers (no overlapping minor-tick labels)."""
+    from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
+
+    ax.set_xscale("log")
+    ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
+    ax.xaxis.set_minor_formatter(NullFormatter())

@@ -96,12 +96,17 @@ PROTOCOLS = (
              "fig3.toml", "fig3", f"{_HERE}.figure3", claims="fig3", quick_seconds=5),
     Protocol("fig3c", "Fig. 3", "half-widths Γ(k) and their exponent",
              "fig3.toml", "fig3", f"{_HERE}.figure3", claims="fig3", quick_seconds=5),
+    Protocol("sound_damping", "Fig. 3", "sound damping Γ_L(k) down to k ≈ 0.05/σ over "
+             "packings, in time and frequency", "sound_damping.toml", "sound_damping",
+             f"{_HERE}.sound_damping", outputs=("{stem}.json", "{stem}.png", "{stem}.csv"),
+             claims="damping", quick_seconds=150),
 )
 _BY_NAME = {p.name: p for p in PROTOCOLS}
 
 #: The protocols ``reproduce`` runs by default (orientation is a check of the lattice's
-#: default, not a claim of the paper; run it with ``--only orientation``).
-DEFAULT = tuple(p.name for p in PROTOCOLS if p.name != "orientation")
+#: default, not a claim of the paper; sound_damping a larger-size study of hours: run them
+#: with ``--only``; a summary of either under ``reproduce``'s folder joins its report).
+DEFAULT = tuple(p.name for p in PROTOCOLS if p.name not in ("orientation", "sound_damping"))
 
 
 def names():
