@@ -160,14 +160,18 @@ def compare(slope, error, k):
                 within_two_errors=within, favoured=favoured)
 
 
-def _slopes(damping):
-    """Local slope d ln Γ / d ln k of a Damping's resolved rates (windows of k × 3)."""
+def _slopes(damping, systematic):
+    """Local slope d ln Γ / d ln k of a Damping's resolved rates (windows of k × 3).
+
+    Each Γ is weighted by its jackknife error and its ``systematic`` in quadrature.
+    """
     from ..analysis.local import local_exponents
 
     use = damping.resolved & np.isfinite(damping.rate) & (damping.rate > 0)
     if use.sum() < 3:
         return None
-    k, rate, error = damping.k[use], damping.rate[use], damping.rate_error[use]
+    k, rate = damping.k[use], damping.rate[use]
+    error = np.hypot(damping.rate_error[use], np.nan_to_num(systematic[use]))
     local = local_exponents(k, rate, growth=True, width=K_WIDTH, min_points=3,
                             y_error=error if np.all(np.isfinite(error) & (error > 0)) else None)
     out = dict(centre=local.centre, value=local.value, error=local.error,
@@ -180,7 +184,16 @@ def _slopes(damping):
     return out
 
 
-def analyse(paths, *, segments=(2048, 8192, 16384), span=3.0, k_max=0.65):
+def _systematic(primary, others):
+    """The largest change of Γ(k) between a Damping and its variants (NaN: none resolved)."""
+    out = np.full(primary.k.size, np.nan)
+    for o in others:
+        change = np.where(o.resolved & primary.resolved, np.abs(o.rate - primary.rate), np.nan)
+        out = np.where(np.isnan(out) | (change > out), change, out)
+    return out
+
+
+def analyse(paths, *, segments=(2048, 8192, 16384), span=2.0, k_max=0.65):
     """Γ_L(k) of an ensemble of fluid runs, in time and in frequency, and its local slope.
 
     Parameters
@@ -191,7 +204,9 @@ def analyse(paths, *, segments=(2048, 8192, 16384), span=3.0, k_max=0.65):
         Welch segment lengths (reports) of the frequency-domain estimates (those longer
         than the records are left out).
     span : float
-        Dimensionless: the time-domain fits end at ``span``/Γ.
+        Dimensionless: the time-domain fits end at ``span``/Γ; the fit-range systematic of
+        Γ is its largest change at 0.75 and 1.5 times ``span`` (a measured C_l(k, t) is not
+        one exponential: it falls faster at first).
     k_max : float
         Largest k analysed, in 1/σ (the sound regime and a little beyond).
 
@@ -202,7 +217,9 @@ def analyse(paths, *, segments=(2048, 8192, 16384), span=3.0, k_max=0.65):
         (τ between reports, per run), ``k`` (mean, 1/σ), ``k_spread`` (the relative s.d.
         of L_x between packings) and ``stretch`` (k_i/k̄), ``time`` and ``frequency``
         (segment → :class:`~openmm_granular.analysis.damping.Damping` as a dict), each with
-        its ``slopes`` (local d ln Γ/d ln k, and ``smallest_k``: :func:`compare`).
+        ``rate_systematic`` (1/τ: time, the span's; frequency, the change to the longest
+        of the other segments) and ``slopes`` (local
+        d ln Γ/d ln k, weighted by both errors, and ``smallest_k``: :func:`compare`).
     """
     from ..analysis.damping import damping_in_frequency, damping_in_time
 
@@ -216,13 +233,20 @@ def analyse(paths, *, segments=(2048, 8192, 16384), span=3.0, k_max=0.65):
     recs = [r[:, keep] for r in recs]
     out = dict(runs=paths, record=recs[0].shape[0] * float(np.min(steps)), dt=steps, k=k,
                k_spread=float(np.std(stretch, ddof=1)), stretch=stretch)
-    in_time = damping_in_time(k, recs, steps, stretch=stretch, span=span)
-    out["time"] = dict(in_time.as_dict(), slopes=_slopes(in_time))
+    in_time, *spans = (damping_in_time(k, recs, steps, stretch=stretch, span=f * span)
+                       for f in (1.0, 0.75, 1.5))
+    sys_time = _systematic(in_time, spans)
+    out["time"] = dict(in_time.as_dict(), rate_systematic=sys_time, span=span,
+                       slopes=_slopes(in_time, sys_time))
+    usable = [int(s) for s in segments if s <= recs[0].shape[0]]
+    spectra = {s: damping_in_frequency(k, recs, steps, segment=s, stretch=stretch)
+               for s in usable}
     out["frequency"] = {}
-    for segment in segments:
-        if segment <= recs[0].shape[0]:
-            d = damping_in_frequency(k, recs, steps, segment=segment, stretch=stretch)
-            out["frequency"][int(segment)] = dict(d.as_dict(), slopes=_slopes(d))
+    for s, d in spectra.items():
+        others = [spectra[o] for o in usable if o != s][-1:] if len(usable) > 1 else []
+        sys_freq = _systematic(d, others)
+        out["frequency"][s] = dict(d.as_dict(), rate_systematic=sys_freq,
+                                   slopes=_slopes(d, sys_freq))
     return out
 
 
@@ -231,12 +255,12 @@ def _table(path, result):
                                             result["frequency"].items()]
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["k"] + [f"{m}_{q}" for m, _ in methods
-                            for q in ("omega", "rate", "rate_error", "resolved")])
+        w.writerow(["k"] + [f"{m}_{q}" for m, _ in methods for q in (
+            "omega", "rate", "rate_error", "rate_systematic", "resolved")])
         for i, k in enumerate(result["k"]):
             w.writerow([f"{k:.5f}"] + [v for _, d in methods for v in (
                 f"{d['omega'][i]:.5g}", f"{d['rate'][i]:.5g}", f"{d['rate_error'][i]:.3g}",
-                int(bool(d["resolved"][i])))])
+                f"{d['rate_systematic'][i]:.3g}", int(bool(d["resolved"][i])))])
 
 
 def _figure(path, result):
@@ -247,7 +271,9 @@ def _figure(path, result):
     methods = [("time", result["time"], "k", "o")] + [
         (f"Welch {s}", d, f"C{i}", "s") for i, (s, d) in enumerate(result["frequency"].items())]
     for label, d, color, marker in methods:
-        k, rate, err = (np.asarray(d[q], float) for q in ("k", "rate", "rate_error"))
+        k, rate, err, sys = (np.asarray(d[q], float) for q in ("k", "rate", "rate_error",
+                                                               "rate_systematic"))
+        err = np.hypot(err, np.nan_to_num(sys))  # jackknife ⊕ fit range
         ok = np.asarray(d["resolved"], bool)
         fill = color if label == "time" else "none"
         left.errorbar(k[ok], rate[ok], yerr=err[ok], fmt=marker, color=color, ms=4,
