@@ -68,11 +68,12 @@ def test_every_tutorial_ran_and_the_api_is_there(site):
         assert name in api
 
 
-def test_every_measured_number_on_the_paper_page_names_the_commit_that_made_it():
-    """Each paragraph of ``docs/paper.md`` with a number ± its error names a commit (a table
+@pytest.mark.parametrize("page, least", [("paper.md", 10), ("larger.md", 1)])
+def test_every_measured_number_on_a_results_page_names_the_commit_that_made_it(page, least):
+    """Each paragraph of a results page with a number ± its error names a commit (a table
     belongs to the paragraph before it), and each named commit is in this repository."""
     root = SITE.parents[2]
-    paragraphs = re.split(r"\n\s*\n", (root / "docs" / "paper.md").read_text())
+    paragraphs = re.split(r"\n\s*\n", (root / "docs" / page).read_text())
     commit = re.compile(r"`([0-9a-f]{7,40})`")
     named, unnamed = set(), []
     for before, paragraph in zip([""] + paragraphs, paragraphs):
@@ -82,7 +83,7 @@ def test_every_measured_number_on_the_paper_page_names_the_commit_that_made_it()
         if "±" in paragraph and not held:
             unnamed.append(paragraph[:80])
     assert unnamed == []
-    assert len(named) >= 10
+    assert len(named) >= least
     git = shutil.which("git")
     if git is None or not (root / ".git").exists():
         pytest.skip("not a git checkout: the commits cannot be looked up")
