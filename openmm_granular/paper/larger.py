@@ -29,12 +29,12 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
-from ..analysis.local import ensemble_local_exponents
+from ..analysis.local import ensemble_local_exponents, local_exponents
+from .protocol import plain
 
 __all__ = ["decay_far", "main", "WIDTH"]
 
@@ -44,8 +44,6 @@ WIDTH = 2.0
 
 def _local(x, curves, *, growth=False, width=WIDTH):
     """Ensemble local exponents with the fit-range systematic of each window (its halves)."""
-    from ..analysis.local import local_exponents
-
     full = ensemble_local_exponents(x, curves, width=width, growth=growth)
     fit = local_exponents(x, np.nanmean(curves, axis=0), width=width, growth=growth)
     half = local_exponents(x, np.nanmean(curves, axis=0), width=np.sqrt(width),
@@ -116,22 +114,6 @@ def decay_far(summary_path):
     return out
 
 
-def _plain(value):
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    if isinstance(value, (np.floating, float)):
-        return None if not math.isfinite(float(value)) else float(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
-
-
 def _write_local(path, studies):
     """One CSV of every local exponent: study, case, quantity, window and its errors."""
     with open(path, "w", newline="") as f:
@@ -197,10 +179,9 @@ def main(argv=None):
     if studies:
         _write_local(args.out / "local_exponents.csv", studies)
         _decay_figure(args.out / "local_exponents.png", studies)
-        record["decay"] = {s: [{k: v for k, v in c.items() if k not in ("grid",)}
-                               for c in cs] for s, cs in studies.items()}
+        record["decay"] = studies
     if record:
-        (args.out / "larger.json").write_text(json.dumps(_plain(record), indent=1))
+        (args.out / "larger.json").write_text(json.dumps(plain(record), indent=1, allow_nan=False))
     if args.sound:
         from . import sound_damping
         from .registry import config_path

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..workflow.store import Key, code_digest, say
 
-__all__ = ["load_parameters", "parser", "write_summary", "output_name", "say",
+__all__ = ["load_parameters", "parser", "write_summary", "output_name", "plain", "say",
            "summary_key"]
 
 
@@ -94,15 +94,16 @@ def output_name(protocol, quick):
     return f"{protocol}-quick" if quick else protocol
 
 
-def _plain(value):
+def plain(value):
+    """A value made JSON-ready: numpy numbers and arrays plain, NaN and inf as None, paths str."""
     if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
+        return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [plain(v) for v in value]
     if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
+        return plain(value.tolist())
     if isinstance(value, np.generic):
-        return value.item()
+        return plain(value.item())  # a numpy NaN is a float NaN once plain
     if isinstance(value, float) and not np.isfinite(value):
         return None  # JSON has no NaN; null reads back as "not measured"
     if isinstance(value, Path):
@@ -163,6 +164,6 @@ def write_summary(path, summary, *, config, module=None):
                       module=module)
     summary = dict(summary, key=key.digest, made_from=key.record, config=str(config))
     partial = path.with_name(path.name + ".partial")
-    partial.write_text(json.dumps(_plain(summary), indent=2, allow_nan=False) + "\n")
+    partial.write_text(json.dumps(plain(summary), indent=2, allow_nan=False) + "\n")
     os.replace(partial, path)
     return path
