@@ -91,8 +91,9 @@ def decay_far(summary_path):
     Returns
     -------
     list of dict
-        Per case: ``label``, ``parameters``, ``seeds``, the protocol's own ``power`` and
-        ``shock_time`` fits (value, error and its parts, range), ``grid`` (grains
+        Per case: ``label``, ``parameters``, ``seeds``, the protocol's own
+        ``exponential``, ``power`` and ``shock_time`` fits (value, error and its parts,
+        range), ``grid`` (grains
         travelled), the mean ``amplitude`` (U_p) and ``arrival`` (τ), and ``local_r``,
         ``local_beta`` (:func:`_local`: centre, value, fit_error, ensemble_error,
         systematic, error, per-seed members, x_range).
@@ -106,7 +107,8 @@ def decay_far(summary_path):
         out.append(dict(
             label=case["label"], parameters=case["parameters"],
             seeds=case["parameters"]["seeds"], n=case["parameters"]["n"],
-            power=case["fits"]["power"], shock_time=case["fits"]["shock_time"],
+            exponential=case["fits"]["exponential"], power=case["fits"]["power"],
+            shock_time=case["fits"]["shock_time"],
             model=case["model"], crossover=case["crossover"],
             max_overlap=case["max_overlap"], energy_drift=case["energy_drift"],
             grid=grid, amplitude=amplitude.mean(axis=0) / u, arrival=arrival.mean(axis=0),
@@ -149,6 +151,14 @@ def _decay_figure(path, studies):
             for m in np.asarray(q["members"]):
                 ax.plot(q["centre"], m, "-", color="0.7", lw=0.7)
             ax.axhline(ref, color="r", lw=1, label=f"paper / shock theory {ref:g}")
+            fit = case["power"] if name == "local_r" else case["shock_time"]
+            if fit:  # the protocol's one fit over its range
+                ax.hlines(fit["value"], *fit["x_range"], color="b", lw=2, alpha=0.5,
+                          label=f"protocol's fit {fit['value']:.3f} ± {fit['error']:.3f}")
+            exp = case["exponential"]
+            if name == "local_r" and exp:  # A ∝ e^{-λn} has d ln A / d ln n = -λ n
+                n = np.geomspace(*exp["x_range"], 20)
+                ax.plot(n, exp["value"] * n, "g--", lw=1, label="exponential regime: λn")
             plain_log_axis(ax)
             ax.set_xlabel("n, grains travelled (window centre; windows × 2)")
             ax.set_ylabel(f"local {words}")
