@@ -139,6 +139,26 @@ def test_a_run_in_a_worker_equals_the_same_run_here(tmp_path):
     np.testing.assert_array_equal(a["thermo"]["total"], b["thermo"]["total"])
 
 
+def _sweep_in_a_worker(out):
+    """A sweep run from inside a Dask worker (as a protocol that sweeps, under reproduce)."""
+    from openmm_granular.workflow.cluster import nested
+
+    rows = sweep(_spec(out, seeds=(3,), duration=30.0), workers=2, progress=False)
+    return nested(), [r["status"] for r in rows]
+
+
+def test_a_sweep_inside_a_worker_runs_its_tasks_there_instead_of_failing(tmp_path):
+    from distributed import Client, LocalCluster
+
+    from openmm_granular.workflow.cluster import nested
+
+    assert not nested()
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        inside, statuses = client.submit(_sweep_in_a_worker, tmp_path / "n").result()
+    assert inside and statuses == ["ran", "ran"]
+
+
 def test_the_command_prints_the_exponents_it_writes(tmp_path, capsys):
     """``openmm-granular sweep`` over three disorders: scaling.csv, printed (~10 s)."""
     from openmm_granular import cli
