@@ -36,7 +36,7 @@ import numpy as np
 from ..analysis.local import ensemble_local_exponents, local_exponents
 from .protocol import plain
 
-__all__ = ["decay_far", "main", "WIDTH"]
+__all__ = ["decay_far", "decay_runs", "main", "WIDTH"]
 
 #: Window of the local exponents against n: x_max/x_min, stepped by its square root.
 WIDTH = 2.0
@@ -116,6 +116,49 @@ def decay_far(summary_path):
     return out
 
 
+def decay_runs(label, paths, *, skip=(10.0, 20.0), impact_speed=0.01):
+    """:func:`decay_far` of run files that have no protocol summary (a study cut short).
+
+    The regimes and their fits are those of
+    :func:`~openmm_granular.analysis.attenuation.analyse` on the ensemble's mean curve
+    (automatic ranges), with the fit's own error: without the summary's seed and
+    fit-range parts.
+
+    Parameters
+    ----------
+    label : str
+        Names the case.
+    paths : sequence of str or Path
+        One impulse run file per seed, of one packing recipe (a partial file too: its
+        reports up to where it stopped).
+    skip : tuple of float
+        Grains left out at the start and at the far end.
+    impact_speed : float
+        U_p of the runs, in σ/τ (the amplitude is given in units of it).
+
+    Returns
+    -------
+    dict
+        As each case of :func:`decay_far`; ``parameters`` holds ``runs`` and ``n``.
+    """
+    from ..analysis.attenuation import analyse
+    from ..engine.runfile import load_run
+
+    paths = [str(p) for p in paths]
+    grid, amplitude, arrival = _profiles(dict(runs=paths), tuple(skip))
+    n = int(load_run(paths[0], streams=["packing"])["packing"].n)
+    result = analyse(grid, amplitude.mean(axis=0), arrival.mean(axis=0))
+    fits = {name: None if f is None else f.as_dict() for name, f in (
+        ("exponential", result.exponential), ("power", result.power),
+        ("shock_time", result.shock_time))}
+    return dict(label=label, parameters=dict(runs=paths, n=n, impact_speed=impact_speed),
+                seeds=list(range(len(paths))), n=n, model=result.regimes.model,
+                crossover=result.regimes.crossover, max_overlap=None, energy_drift=None,
+                grid=grid, amplitude=amplitude.mean(axis=0) / impact_speed,
+                arrival=arrival.mean(axis=0), local_r=_local(grid, amplitude),
+                local_beta=_local(grid, arrival, growth=True), **fits)
+
+
 def _write_local(path, studies):
     """One CSV of every local exponent: study, case, quantity, window and its errors."""
     with open(path, "w", newline="") as f:
@@ -175,6 +218,10 @@ def main(argv=None):
     p.add_argument("--fig2b", type=Path, help="fig2b.json of the 1600-layer protocol run")
     p.add_argument("--fig2c", type=Path, nargs="*", default=[],
                    help="fig2c.json of the jammed runs (the ensemble, the long box)")
+    p.add_argument("--case", nargs="+", action="append", default=[],
+                   metavar=("LABEL", "RUN"),
+                   help="a case from run files without a protocol summary: its label, then "
+                        "one run file per seed (repeat for more cases; study 'runs')")
     p.add_argument("--sound", type=Path,
                    help="a sound-damping sweep's out folder (its index.csv): summarised as "
                         "the sound_damping protocol would, with its packaged parameters")
@@ -184,8 +231,10 @@ def main(argv=None):
     record, studies = {}, {}
     if args.fig2b:
         studies["fig2b"] = decay_far(args.fig2b)
-    for i, path in enumerate(args.fig2c):
+    for path in args.fig2c:
         studies[f"fig2c-{path.parent.name}"] = decay_far(path)
+    if args.case:
+        studies["runs"] = [decay_runs(label, runs) for label, *runs in args.case]
     if studies:
         _write_local(args.out / "local_exponents.csv", studies)
         _decay_figure(args.out / "local_exponents.png", studies)
