@@ -215,7 +215,8 @@ def main(argv=None):
     """The command line: read the studies' outputs, write tables, figures and larger.json."""
     p = argparse.ArgumentParser(prog="python -m openmm_granular.paper.larger",
                                 description=__doc__.splitlines()[0])
-    p.add_argument("--fig2b", type=Path, help="fig2b.json of the 1600-layer protocol run")
+    p.add_argument("--fig2b", type=Path, nargs="*", default=[],
+                   help="fig2b.json of the 1600-layer protocol runs")
     p.add_argument("--fig2c", type=Path, nargs="*", default=[],
                    help="fig2c.json of the jammed runs (the ensemble, the long box)")
     p.add_argument("--case", nargs="+", action="append", default=[],
@@ -229,8 +230,8 @@ def main(argv=None):
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     record, studies = {}, {}
-    if args.fig2b:
-        studies["fig2b"] = decay_far(args.fig2b)
+    for path in args.fig2b:
+        studies[f"fig2b-{path.parent.name}"] = decay_far(path)
     for path in args.fig2c:
         studies[f"fig2c-{path.parent.name}"] = decay_far(path)
     if args.case:
