@@ -1,16 +1,22 @@
-"""The reporters' compiled sums (``engine.fastpath``) against the numpy path.
+"""The reporters' fast paths against the numpy path.
 
-Every stream of the three streaming reporters, written by the same run once with the
-compiled loops and once with ``fastpath.COMPILED = False``, must agree to round-off, on a
-disordered lattice and a jammed packing, each periodic and open along x.
+Every stream of the three streaming reporters, written by the same run three times, must
+agree to round-off, on a disordered lattice and a jammed packing, each periodic and open
+along x: read from the context's arrays by the plugin (``engine.hostreport``, where the
+plugin is here), from an OpenMM State with the compiled sums (``engine.fastpath``), and
+from a State on the numpy path (``fastpath.COMPILED = False``).
 """
 
 import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.engine import fastpath
+from openmm_granular.engine import fastpath, hostreport, plugin
 from openmm_granular.engine.runwriter import MemoryWriter
+from openmm_granular.engine.simulation import reads_host
+
+#: (host read, compiled sums) of each path.
+PATHS = {"host": (True, True), "compiled": (False, True), "numpy": (False, False)}
 
 
 def _packing(kind):
@@ -20,9 +26,15 @@ def _packing(kind):
     return g.hexagonal(40, 6, mass_disorder=0.2, seed=3, periodic_x=kind == "periodic lattice")
 
 
-def _streams(packing, compiled, monkeypatch):
+def _streams(packing, path, monkeypatch):
+    host, compiled = PATHS[path]
     monkeypatch.setattr(fastpath, "COMPILED", compiled)
+    monkeypatch.setattr(hostreport, "ENABLED", host)
     simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
+    if host and plugin.resolve(None, "Reference") == "plugin":
+        assert reads_host(simulation)  # the host path must not silently fall back
+    else:
+        assert not reads_host(simulation)
     g.set_velocities(simulation, g.impulse_velocities(packing, 0.05))
     writer = MemoryWriter()
     n_max = min(8, int(packing.box[0] // 2))
@@ -36,11 +48,12 @@ def _streams(packing, compiled, monkeypatch):
     return writer.arrays()
 
 
+@pytest.mark.parametrize("path", ["host", "compiled"])
 @pytest.mark.parametrize("kind", ["open lattice", "periodic lattice", "jammed", "open jammed"])
-def test_every_stream_of_the_compiled_path_equals_the_numpy_path(kind, monkeypatch):
+def test_every_stream_of_a_fast_path_equals_the_numpy_path(kind, path, monkeypatch):
     packing = _packing(kind)
-    fast = _streams(packing, True, monkeypatch)
-    slow = _streams(packing, False, monkeypatch)
+    fast = _streams(packing, path, monkeypatch)
+    slow = _streams(packing, "numpy", monkeypatch)
     assert set(fast) == set(slow) == {"bins", "thermo", "currents"}
     for stream in fast:
         for column, value in slow[stream].items():

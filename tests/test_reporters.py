@@ -215,9 +215,15 @@ def test_current_densities_match_the_definition():
                                rtol=0, atol=1e-12)
 
 
-def test_velocity_verlet_reports_need_no_forces_and_equal_leapfrogs():
+@pytest.mark.parametrize("host", [True, False], ids=["host read", "State"])
+def test_velocity_verlet_reports_need_no_forces_and_equal_leapfrogs(host, monkeypatch):
     """With velocity Verlet the reporters' States carry no forces (none are needed for
-    v(t)); every stream equals the leapfrog run's to the round-off of the two schemes."""
+    v(t)), and nothing at all where the reports are read from the context's arrays; every
+    stream equals the leapfrog run's to the round-off of the two schemes."""
+    from openmm_granular.engine import hostreport
+    from openmm_granular.engine.simulation import reads_host
+
+    monkeypatch.setattr(hostreport, "ENABLED", host)
     packing = g.hexagonal(30, 6, mass_disorder=0.1, seed=4, periodic_x=True)
     streams = {}
     for integrator in ("verlet", "velocity-verlet"):
@@ -230,7 +236,10 @@ def test_velocity_verlet_reports_need_no_forces_and_equal_leapfrogs():
         for reporter in reporters:
             reporter.declare()
             wants = set(reporter.describeNextReport(sim)["include"])
-            assert ("forces" in wants) == (integrator == "verlet")
+            if reads_host(sim):
+                assert wants == set()
+            else:
+                assert ("forces" in wants) == (integrator == "verlet")
         sim.reporters.extend(reporters)
         sim.step(400)
         streams[integrator] = writer.arrays()

@@ -4,7 +4,9 @@ They follow OpenMM 8's reporter protocol (``describeNextReport`` returning the d
 ``report(simulation, state)``), so they sit in ``Simulation.reporters`` next to OpenMM's
 and mdtraj's own.  Each turns the State into the synchronous
 :class:`~openmm_granular.engine.simulation.Snapshot` (one per State, shared by all reporters due
-at that step, with its pair forces computed once) and hands one row to its writer.
+at that step, with its pair forces computed once) and hands one row to its writer.  Where
+the plugin's integrator runs on Reference they ask OpenMM for an empty State and read the
+context's arrays instead (:mod:`~openmm_granular.engine.hostreport`).
 
 With a :class:`~openmm_granular.engine.runwriter.RunWriter`, call every reporter's
 ``declare()`` before ``writer.start()`` (``run_impulse`` does this).
@@ -23,7 +25,7 @@ import numpy as np
 from .impulse import OVERLAP_WARNING
 from .fastpath import bin_profile, kinetic_sums
 from .observables import current_densities, wavenumbers
-from .simulation import needs_forces, read_state
+from .simulation import needs_forces, read_state, reads_host
 
 __all__ = ["BinnedVelocityReporter", "CurrentDensityReporter", "ThermoReporter",
            "TrajectoryReporter", "CheckpointReporter", "DomainError"]
@@ -46,12 +48,15 @@ class DomainError(RuntimeError):
 
 def _next_report(simulation, interval, include, periodic=False):
     """The dict form of ``describeNextReport`` for a report every ``interval`` steps; the
-    forces are left out where the integrator's velocities need none (velocity Verlet).
+    forces are left out where the integrator's velocities need none (velocity Verlet), and
+    everything where the reports are read from the context's arrays (:func:`.reads_host`).
 
     Positions are asked for unwrapped (``periodic=False``): OpenMM's wrapping into the
     box costs a State ~100 µs at N = 4000, and no report needs it (contacts take the
     minimum image, e^{ikx} has the box's period, the bins fold x themselves)."""
-    if not needs_forces(simulation):
+    if reads_host(simulation):
+        include = []
+    elif not needs_forces(simulation):
         include = [name for name in include if name != "forces"]
     return {"steps": interval - simulation.currentStep % interval, "periodic": periodic,
             "include": list(include)}
@@ -137,7 +142,7 @@ class BinnedVelocityReporter(_Periodic):
                 "kinetic_bin": (n, np.float64, "K"), "potential_bin": (n, np.float64, "K")}
 
     def report(self, simulation, state):
-        snap = read_state(simulation, state)
+        snap = read_state(simulation, state, contacts=True)
         count, mean, kinetic, potential = bin_profile(
             self.bins, snap.positions, snap.velocities, snap.masses, snap.sums.particle_energy,
             period=snap.box[0] if snap.law.periodic else None)
@@ -281,7 +286,7 @@ class ThermoReporter(_Periodic):
             self.max_overlap = float(np.max(thermo["max_overlap"]))
 
     def report(self, simulation, state):
-        snap = read_state(simulation, state)
+        snap = read_state(simulation, state, contacts=True)
         sums = snap.sums
         overlap = sums.max_overlap
         self.max_overlap = max(self.max_overlap, overlap)

@@ -3,7 +3,9 @@
 Everything the package reports or analyses goes through :func:`read_state`, the one
 place where leapfrog velocities v(t - dt/2) become synchronous ones,
 v(t) = v(t - dt/2) + (dt/2) f(t)/m, so that kinetic and potential energy, positions and
-velocities all refer to the same instant.
+velocities all refer to the same instant.  It reads an OpenMM State, or, where the
+plugin's integrator runs on Reference, the context's arrays directly
+(:mod:`.hostreport`: the package's reporters ask OpenMM for an empty State there).
 
 Reduced units throughout: σ, m, K, τ = σ (m/K)^{1/2}.
 """
@@ -18,6 +20,7 @@ import numpy as np
 import openmm
 from openmm import app, unit
 
+from . import hostreport
 from .contacts import NeighborList
 from .fastpath import PairSums, pair_sums, synchronise
 from .forces import HERTZ_ALPHA, ContactLaw, contact_law
@@ -26,7 +29,7 @@ from .plugin import HOST_PLATFORMS, resolve, verlet_integrator
 from .system import DEFAULT_PLATFORM, build_system, get_platform, platform_name
 
 __all__ = ["make_simulation", "read_state", "set_velocities", "Snapshot", "INTEGRATORS",
-           "needs_forces"]
+           "needs_forces", "reads_host"]
 
 #: Names accepted by :func:`make_simulation` for its ``integrator``.
 INTEGRATORS = ("verlet", "velocity-verlet")
@@ -63,6 +66,9 @@ class Snapshot:
         The contact law of the System.
     neighbors : NeighborList
         The simulation's contact search, kept between snapshots.
+    contact_sums : PairSums or None
+        The contact sums, where the read made them with the forces (:mod:`.hostreport`);
+        None: :attr:`sums` computes them when first asked.
 
     Examples
     --------
@@ -87,6 +93,7 @@ class Snapshot:
     box: np.ndarray
     law: ContactLaw
     neighbors: NeighborList
+    contact_sums: PairSums | None = None
 
     @cached_property
     def pairs(self):
@@ -113,7 +120,10 @@ class Snapshot:
     def sums(self) -> PairSums:
         """What the reporters need of the contacts (:func:`.fastpath.pair_sums`): energy
         per grain, stress sum, contact number, largest overlap.  Computed once per
-        snapshot, over the same pairs as :attr:`pairs`, without making them."""
+        snapshot, over the same pairs as :attr:`pairs`, without making them
+        (or made by the read: :attr:`contact_sums`)."""
+        if self.contact_sums is not None:
+            return self.contact_sums
         return pair_sums(self.positions, self.box, self.law, self.neighbors)
 
     @property
@@ -139,7 +149,13 @@ class _Reader:
         self.lag = velocity_lag(simulation.integrator)
         self.law = contact_law(system)
         self.neighbors = NeighborList(self.law.radii, (self.law.periodic, self.law.periodic))
+        self.host = hostreport.host_reader(simulation)
         self.last = (None, None)  # (state, snapshot): reporters due together share one read
+
+    @property
+    def reads_host(self):
+        """Whether reports are read from the context's arrays (not from a State)."""
+        return self.host is not None and hostreport.ENABLED
 
 
 _READERS: "weakref.WeakKeyDictionary[app.Simulation, _Reader]" = weakref.WeakKeyDictionary()
@@ -152,15 +168,22 @@ def _reader(simulation):
     return reader
 
 
-def read_state(simulation, state=None) -> Snapshot:
+def read_state(simulation, state=None, *, contacts=False) -> Snapshot:
     """Read a synchronous :class:`Snapshot` from a simulation (or a State it produced).
 
     Parameters
     ----------
     simulation : openmm.app.Simulation
     state : openmm.State, optional
-        A state with positions, velocities, forces and energy (what reporters of this
-        package request).  Fetched from the context when omitted.
+        A state with positions, velocities, forces and energy, fetched from the context
+        when omitted; or the State a reporter was handed.  One without positions (what the
+        package's reporters ask for where :func:`reads_host`) is read from the context's
+        arrays at its instant (:mod:`.hostreport`).
+    contacts : bool
+        The caller will need :attr:`Snapshot.sums`: a read from the context's arrays then
+        sums the contacts in the same force evaluation (otherwise they are computed when
+        first asked for).  Reporters due at one step share one read: the first to ask for
+        contacts should come first.
 
     Returns
     -------
@@ -182,12 +205,18 @@ def read_state(simulation, state=None) -> Snapshot:
     >>> abs(end.total_energy / start.total_energy - 1) < 1e-4
     True
     """
-    if state is None:
+    reader = _reader(simulation)
+    if state is not None and reader.last[0] is state:
+        snapshot = reader.last[1]
+        if not contacts or snapshot.contact_sums is not None or not reader.reads_host:
+            return snapshot
+    if state is None or not (state.getDataTypes() & openmm.State.Positions):
+        if state is not None and reader.reads_host:
+            snapshot = _read_host(reader, contacts)
+            reader.last = (state, snapshot)
+            return snapshot
         state = simulation.context.getState(getPositions=True, getVelocities=True,
                                             getForces=True, getEnergy=True)
-    reader = _reader(simulation)
-    if reader.last[0] is state:
-        return reader.last[1]
     n = len(reader.masses)
     with_forces = bool(state.getDataTypes() & openmm.State.Forces)
     if not with_forces and reader.lag:
@@ -216,6 +245,15 @@ def read_state(simulation, state=None) -> Snapshot:
     )
     reader.last = (state, snapshot)
     return snapshot
+
+
+def _read_host(reader, contacts):
+    read = reader.host.read(contacts)
+    return Snapshot(step=read.step, time=read.time, positions=read.positions,
+                    velocities=read.velocities, forces=read.forces,
+                    kinetic_energy=read.kinetic_energy, potential_energy=read.potential_energy,
+                    masses=reader.masses, max_abs_z=read.max_abs_z, box=read.box,
+                    law=reader.law, neighbors=reader.neighbors, contact_sums=read.sums)
 
 
 #: OpenMM's units of a State's vectors, which are σ, σ/τ and K/σ here.
@@ -252,6 +290,22 @@ def _potential_energy(state):
         return _number(state.getPotentialEnergy(), unit.kilojoule_per_mole)
     except openmm.OpenMMException:
         return float("nan")
+
+
+def reads_host(simulation):
+    """Whether this simulation's reports are read from the context's arrays, not a State.
+
+    True where the plugin's integrator runs on Reference with the plugin's force alone
+    (:func:`.hostreport.host_reader`) and :data:`.hostreport.ENABLED`.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> reads_host(g.make_simulation(g.hexagonal(6, 4), dt=0.01, platform="Reference",
+    ...                              contact_force="custom"))
+    False
+    """
+    return _reader(simulation).reads_host
 
 
 def needs_forces(simulation):

@@ -130,7 +130,7 @@ struct Entry {
  * 2 max(R) + skin wide.  With threads > 1 the pair loop runs on Workers (below), each
  * thread on an equal share of the list into its own force buffer, summed in a fixed order
  * (deterministic for a given count). */
-class HertzForceImpl : public CustomCPPForceImpl, public ForceMemo {
+class HertzForceImpl : public CustomCPPForceImpl, public ForceMemo, public ContactSummer {
 public:
     explicit HertzForceImpl(const HertzForce& owner) : CustomCPPForceImpl(owner), owner(owner) {
         int n = owner.getNumParticles();
@@ -178,6 +178,7 @@ public:
     static std::atomic<int> deviceKernels;
     double computeForce(ContextImpl& context, const vector<Vec3>& positions, vector<Vec3>& forces);
     void enableMemo() override { memoEnabled = !onDevice; }
+    void sumContacts(ContactSums* sums) override { collect = onDevice ? nullptr : sums; }
     void setStepping(bool on) override { stepping = on; }
     void remember(ContextImpl& context, const vector<Vec3>& positions) override {
         if (!memoEnabled)
@@ -195,12 +196,14 @@ public:
     }
 private:
     bool memoEnabled = false, stepping = false, remembering = false, memoValid = false;
+    ContactSums* collect = nullptr;  // where the next evaluations sum their contacts
     vector<Vec3> memoPositions;
     Vec3 memoA, memoB, memoC;
     void readBox(ContextImpl& context);
     bool needsRebuild(const vector<Vec3>& positions) const;
     void build(const vector<Vec3>& positions);
     double pairs(const vector<Vec3>& positions, int first, int last, Vec3* forces) const;
+    void sumPairs(const vector<Vec3>& positions, ContactSums& sums) const;
     const HertzForce& owner;
     vector<double> radii;
     double maxRadius, K, alpha, skin;
@@ -420,6 +423,50 @@ double HertzForceImpl::pairs(const vector<Vec3>& positions, int first, int last,
     return energy;
 }
 
+/* The contact sums over the list, in a pass of their own (the forces' pass stays the same
+ * code, so that an evaluation with sums gives the forces of any other, bit for bit).  The
+ * criterion and arithmetic are the Python path's (engine/fastpath.py): r < R_i + R_j, r^2
+ * with each square rounded (volatile: no fused multiply-add), so that grains that just
+ * touch count as the same contacts on both paths. */
+void HertzForceImpl::sumPairs(const vector<Vec3>& positions, ContactSums& sums) const {
+    const int n = (int) positions.size();
+    const bool hertz = (alpha == 2.5);
+    std::fill(sums.particleEnergy, sums.particleEnergy + n, 0.0);
+    std::fill(sums.stress, sums.stress + 4, 0.0);
+    sums.contacts = 0;
+    sums.maxOverlap = 0;
+    for (int i = 0; i < n; i++) {
+        const Vec3 pi = positions[i];
+        for (int k = start[i]; k < start[i + 1]; k++) {
+            const Entry& e = entries[k];
+            const Vec3 d = positions[e.j] - pi - shifts[e.image];
+            volatile double xx = d[0] * d[0], yy = d[1] * d[1], zz = d[2] * d[2];
+            const double r2 = xx + yy + zz;
+            const double sigma = radii[i] + radii[e.j];
+            if (r2 == 0 || r2 > sigma * sigma * (1.0 + 1e-12))
+                continue;
+            const double r = std::sqrt(r2);
+            if (!(r < sigma))
+                continue;
+            const double s = 1.0 - r / sigma;
+            const double root = std::sqrt(s);
+            const double pair = hertz ? s * s * root : std::pow(s, alpha);
+            const double derivative = hertz ? s * root : std::pow(s, alpha - 1);
+            const double half = 0.5 * (K * pair);
+            sums.particleEnergy[i] += half;
+            sums.particleEnergy[e.j] += half;
+            const double magnitude = alpha * K / sigma * derivative;
+            const double fx = d[0] / r * magnitude, fy = d[1] / r * magnitude;
+            sums.stress[0] += d[0] * fx;
+            sums.stress[1] += d[0] * fy;
+            sums.stress[2] += d[1] * fx;
+            sums.stress[3] += d[1] * fy;
+            sums.contacts++;
+            sums.maxOverlap = std::max(sums.maxOverlap, (sigma - r) / sigma);
+        }
+    }
+}
+
 double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& positions, vector<Vec3>& forces) {
     readBox(context);
     if (remembering) {
@@ -459,6 +506,8 @@ double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& po
     }
     else
         energy = pairs(positions, 0, n, forces.data());
+    if (collect != nullptr)  // a report's evaluation
+        sumPairs(positions, *collect);
     if (K != 1.0)
         for (int i = 0; i < n; i++)
             forces[i] *= K;

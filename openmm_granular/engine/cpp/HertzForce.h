@@ -46,6 +46,26 @@ public:
                        int groups) const = 0;
 };
 
+/** What the reporters need of the contacts, summed in one force evaluation (reduced units:
+ * lengths sigma, energies K).  The pairs in contact are those with r < R_i + R_j, the
+ * criterion (and arithmetic) of the Python path (openmm_granular.engine.fastpath), so that
+ * both count the same contacts. */
+struct ContactSums {
+    double* particleEnergy = nullptr;  // n entries: each pair's V, half to each grain (K)
+    double stress[4] = {0, 0, 0, 0};   // sum of r_ij,a f_ij,b over pairs: xx, xy, yx, yy (K);
+                                       // r_ij = r_j - r_i, f_ij the force on j
+    long contacts = 0;                 // pairs with overlap > 0
+    double maxOverlap = 0;             // largest delta_ij / (R_i + R_j), 0 if none
+};
+
+/** A force that can sum its contacts while it evaluates (the host read of a report). */
+class ContactSummer {
+public:
+    virtual ~ContactSummer() = default;
+    /** The next evaluations also fill sums (a pass of their own after the forces); nullptr stops. */
+    virtual void sumContacts(ContactSums* sums) = 0;
+};
+
 class HertzForce : public OpenMM::Force {
 public:
     /** K: energy scale (K); alpha: exponent (>= 2); skin: neighbour-list skin (sigma);

@@ -9,7 +9,9 @@
 #include "openmm/serialization/SerializationNode.h"
 #include "openmm/serialization/SerializationProxy.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <typeinfo>
 
 using namespace OpenMM;
@@ -42,11 +44,14 @@ void GranularVerletIntegrator::initialize(ContextImpl& contextRef) {
     owner = &contextRef.getOwner();
     // A reporter's State leaves the forces at the current positions behind: reuse them on
     // Reference when the HertzForce is the System's only force (see ForceMemo).
+    // The same force sums the contacts of a report (readReport).
     memo = nullptr;
+    summer = nullptr;
     if (name == "Reference" && system.getNumForces() == 1)
         for (ForceImpl* impl : contextRef.getForceImpls())
             if ((memo = dynamic_cast<ForceMemo*>(impl)) != nullptr) {
                 memo->enableMemo();
+                summer = dynamic_cast<ContactSummer*>(impl);
                 break;
             }
     data = contextRef.getPlatformData();
@@ -106,6 +111,72 @@ void GranularVerletIntegrator::updateForces(bool reuse, int groups) {
         memo->setStepping(false);
 }
 
+std::string GranularVerletIntegrator::reportUnavailable() const {
+    if (context == nullptr || data == nullptr)
+        return "the integrator is not bound to a context";
+    if (context->getPlatform().getName() != "Reference")
+        return "reports are read from the Reference platform's arrays only (got "
+               + context->getPlatform().getName() + ")";
+    if (summer == nullptr || memo == nullptr)
+        return "the System's only force must be a HertzForce on the host";
+    return "";
+}
+
+void GranularVerletIntegrator::readReport(bool sums, double* positionsOut, double* velocitiesOut,
+                                          double* forcesOut, double* energy, double* out) {
+    const std::string why = reportUnavailable();
+    if (!why.empty())
+        throw OpenMMException("GranularVerletIntegrator: " + why);
+    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    const int groups = getIntegrationForceGroups();
+    const int n = (int) inverseMass.size();
+    // f(t) at the current positions: evaluated outside a step, so that the force remembers
+    // it and the next step reuses it (ForceMemo), unless the context already holds it.
+    double potential = NAN;
+    ContactSums contacts;
+    bool forcesHere = true;
+    if (sums) {
+        contacts.particleEnergy = energy;
+        summer->sumContacts(&contacts);
+        try {
+            potential = context->calcForcesAndEnergy(true, true, groups);
+        }
+        catch (...) {
+            summer->sumContacts(nullptr);
+            throw;
+        }
+        summer->sumContacts(nullptr);
+    }
+    else if (!memo->holds(*context, *d.positions, groups)) {
+        if (synchronous)
+            forcesHere = false;  // v(t) needs no forces: leave them NaN, as a State without
+        else
+            context->calcForcesAndEnergy(true, false, groups);
+    }
+    const vector<Vec3>& x = *d.positions;
+    const vector<Vec3>& v = *d.velocities;
+    const vector<Vec3>& f = *d.forces;
+    const double lag = synchronous ? 0.0 : 0.5 * getStepSize();
+    double kinetic = 0, z = 0;
+    for (int i = 0; i < n; i++) {
+        const double mass = inverseMass[i] == 0 ? 0.0 : 1.0 / inverseMass[i];
+        for (int a = 0; a < 2; a++) {
+            const double u = v[i][a] + lag * f[i][a] * inverseMass[i];
+            positionsOut[2 * i + a] = x[i][a];
+            velocitiesOut[2 * i + a] = u;
+            forcesOut[2 * i + a] = forcesHere ? f[i][a] : NAN;
+            kinetic += mass * u * u;
+        }
+        z = std::max(z, std::max(std::fabs(x[i][2]), std::fabs(v[i][2])));
+    }
+    Vec3 a, b, c;
+    context->getPeriodicBoxVectors(a, b, c);
+    const double values[] = {d.time, (double) d.stepCount, a[0], b[1], 0.5 * kinetic, potential, z,
+                             sums ? (double) contacts.contacts : NAN, sums ? contacts.maxOverlap : NAN,
+                             contacts.stress[0], contacts.stress[1], contacts.stress[2], contacts.stress[3]};
+    std::copy(values, values + 13, out);
+}
+
 double GranularVerletIntegrator::computeKineticEnergy() {
     if (synchronous) {
         ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
@@ -159,6 +230,35 @@ public:
 extern "C" __attribute__((visibility("default"))) void registerGranularVerletSerializationProxies() {
     SerializationProxy::registerProxy(typeid(GranularPlugin::GranularVerletIntegrator),
                                       new GranularPlugin::GranularVerletIntegratorProxy());
+}
+
+/* The host read of a report (GranularVerletIntegrator::readReport), for Python's ctypes:
+ * integrator is the address of the OpenMM::Integrator (SWIG's `this`).  Returns 0, or 1
+ * with the reason in error (error_size bytes). */
+extern "C" __attribute__((visibility("default"))) int granularReadReport(
+        void* integrator, int sums, double* positions, double* velocities, double* forces,
+        double* energy, double* out, char* error, int errorSize) {
+    try {
+        auto* verlet = dynamic_cast<GranularPlugin::GranularVerletIntegrator*>(static_cast<Integrator*>(integrator));
+        if (verlet == nullptr)
+            throw OpenMMException("not the plugin's GranularVerletIntegrator");
+        verlet->readReport(sums != 0, positions, velocities, forces, energy, out);
+        return 0;
+    }
+    catch (const std::exception& e) {
+        std::snprintf(error, errorSize, "%s", e.what());
+        return 1;
+    }
+}
+
+/* Whether granularReadReport can run for this integrator: 0, or 1 with the reason. */
+extern "C" __attribute__((visibility("default"))) int granularReportUnavailable(
+        void* integrator, char* error, int errorSize) {
+    auto* verlet = dynamic_cast<GranularPlugin::GranularVerletIntegrator*>(static_cast<Integrator*>(integrator));
+    const std::string why = verlet == nullptr ? "not the plugin's GranularVerletIntegrator"
+                                              : verlet->reportUnavailable();
+    std::snprintf(error, errorSize, "%s", why.c_str());
+    return why.empty() ? 0 : 1;
 }
 
 /* Registered when the library is loaded (Platform.loadPluginLibrary or dlopen). */

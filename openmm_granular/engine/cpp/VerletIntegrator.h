@@ -14,12 +14,18 @@
  * directly on the ReferencePlatform's arrays, which both the Reference and the CPU
  * platform keep, and refuses any other platform.  Python creates it through its XML
  * serialization proxy (type "GranularVerletIntegrator").
+ *
+ * Between steps, readReport() gives the reporters what they read of a State, without one:
+ * planar positions, synchronous velocities and the kinetic energy from the platform's
+ * arrays, and (on request) the contact sums of one force evaluation (ContactSums), which
+ * the next step reuses (ForceMemo).  Python calls it through granularReadReport (ctypes).
  */
 #ifndef GRANULAR_VERLET_INTEGRATOR_H_
 #define GRANULAR_VERLET_INTEGRATOR_H_
 
 #include "HertzForce.h"
 #include "openmm/Integrator.h"
+#include <string>
 #include <vector>
 
 namespace GranularPlugin {
@@ -30,6 +36,16 @@ public:
     void step(int steps) override;
     bool isSynchronous() const { return synchronous; }
     double getVelocityTimeOffset() const override { return synchronous ? 0.0 : 0.5 * getStepSize(); }
+    /** Whether readReport() can run: bound to a Reference context whose only force is a
+     *  HertzForce on the host.  Otherwise why, in words. */
+    std::string reportUnavailable() const;
+    /** Fill, for the current instant (reduced units), positions and velocities (n x 2, x y
+     *  per grain; v synchronous), forces (n x 2, or NaN where the context holds none at these
+     *  positions and none is evaluated) and, with sums, the energy per grain (n) and out[7..]
+     *  below.  out: time, step, box x, box y, kinetic, potential (NaN without sums), max |z|
+     *  and |v_z|, contacts, largest overlap, stress xx, xy, yx, yy. */
+    void readReport(bool sums, double* positions, double* velocities, double* forces,
+                    double* energy, double* out);
 protected:
     void initialize(OpenMM::ContextImpl& context) override;
     void cleanup() override;
@@ -40,6 +56,7 @@ private:
     std::vector<double> inverseMass;
     void* data = nullptr;  // the context's ReferencePlatform::PlatformData
     ForceMemo* memo = nullptr;  // the HertzForce whose State forces a step may reuse
+    ContactSummer* summer = nullptr;  // the System's only force, when it is a HertzForce on the host
     bool synchronous;
     void updateForces(bool reuse, int groups);
 };

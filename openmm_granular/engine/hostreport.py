@@ -1,0 +1,184 @@
+"""Reports read from the plugin's arrays between steps, without an OpenMM State.
+
+A reporter's State costs more than the reduction it feeds: OpenMM copies positions,
+velocities and forces out of the context, wraps them, and the package then makes the
+velocities synchronous and, for the bins and the thermo stream, searches the contacts
+again.  Where the plugin's integrator runs on the Reference platform with the plugin's
+Hertz force as the System's only force, ``granularReadReport`` (``cpp/VerletIntegrator.cpp``)
+does all of it in one pass over the platform's arrays: planar positions, synchronous
+velocities v(t) = v(t - dt/2) + (dt/2) f(t)/m, the kinetic energy, and, when asked, the
+contact sums of :class:`~openmm_granular.engine.fastpath.PairSums` from the same force
+evaluation that gives f(t) (which the next step then reuses).
+
+:func:`openmm_granular.engine.simulation.read_state` takes this path for a State that
+carries no positions (what the package's reporters ask OpenMM for where it applies) and
+the State's path otherwise; both give the same numbers to round-off (the tests compare
+every stream of the reporters).  ``$GRANULAR_HOST_REPORTS=0`` (or :data:`ENABLED` set to
+False) turns it off.
+
+Reduced units throughout: σ, m, K, τ.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+
+import numpy as np
+
+from .fastpath import PairSums
+
+__all__ = ["ENABLED", "HostRead", "HostReader", "host_reader"]
+
+#: Whether reports are read from the plugin's arrays where they can be
+#: (``$GRANULAR_HOST_REPORTS=0``: always through an OpenMM State).
+ENABLED = os.environ.get("GRANULAR_HOST_REPORTS", "1") != "0"
+
+_VALUES = 13  # time, step, box x, box y, kinetic, potential, max |z|, contacts, overlap, stress
+_ERROR = 512
+
+
+class HostRead:
+    """One instant read from the context's arrays (reduced units: σ, m, K, τ).
+
+    Attributes
+    ----------
+    time : float
+        In τ.
+    step : int
+        Integration steps since the context's start.
+    box : ndarray, shape (2,)
+        The context's box lengths in the plane, in σ.
+    positions, velocities : ndarray, shape (n, 2)
+        Unwrapped positions (σ) and synchronous velocities (σ/τ).
+    forces : ndarray, shape (n, 2)
+        f(t), in K/σ (NaN where none was at hand: velocity Verlet without contacts).
+    kinetic_energy, potential_energy : float
+        In K (the potential NaN without contacts).
+    max_abs_z : float
+        Largest |z| or |v_z| (σ, σ/τ).
+    sums : PairSums or None
+        The contact sums, when asked for.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> simulation = g.make_simulation(g.hexagonal(10, 4), dt=0.01, platform="Reference")
+    >>> reader = host_reader(simulation)
+    >>> read = reader.read(contacts=True) if reader else None
+    >>> read is None or (read.step, read.positions.shape, read.sums.stress_sum.shape) == (
+    ...     0, (40, 2), (2, 2))
+    True
+    """
+
+    __slots__ = ("time", "step", "box", "positions", "velocities", "forces",
+                 "kinetic_energy", "potential_energy", "max_abs_z", "sums")
+
+    def __init__(self, positions, velocities, forces, energy, values, contacts):
+        self.time = float(values[0])
+        self.step = int(values[1])
+        self.box = values[2:4].copy()
+        self.positions, self.velocities, self.forces = positions, velocities, forces
+        self.kinetic_energy = float(values[4])
+        self.potential_energy = float(values[5])
+        self.max_abs_z = float(values[6])
+        self.sums = PairSums(energy, values[9:13].reshape(2, 2).copy(), int(values[7]),
+                             float(values[8])) if contacts else None
+
+
+class HostReader:
+    """The host read of one simulation's integrator (see :func:`host_reader`).
+
+    Parameters
+    ----------
+    function : ctypes function
+        ``granularReadReport`` of the loaded plugin.
+    integrator : openmm.Integrator
+        The plugin's Verlet integrator, bound to its context.
+    n : int
+        Number of particles.
+
+    Examples
+    --------
+    A read at rest: a lattice whose grains just touch (round-off overlaps of ~1e-16 σ):
+
+    >>> import openmm_granular as g
+    >>> simulation = g.make_simulation(g.hexagonal(10, 4), dt=0.01, platform="Reference")
+    >>> reader = host_reader(simulation)
+    >>> read = reader.read(contacts=True) if reader else None
+    >>> read is None or bool(read.kinetic_energy < 1e-30 and read.potential_energy < 1e-30)
+    True
+    """
+
+    def __init__(self, function, integrator, n):
+        self._function = function
+        self._integrator = integrator  # keeps the C++ object alive as long as we point at it
+        self._address = int(integrator.this)
+        self.n = n
+        self._error = ctypes.create_string_buffer(_ERROR)
+
+    def read(self, contacts=False) -> HostRead:
+        """Read the current instant; with ``contacts``, also the contact sums (one force
+        evaluation, which the integrator's next step reuses).
+
+        Raises
+        ------
+        RuntimeError
+            The plugin refused (the context changed under it); the message says why.
+        """
+        n = self.n
+        positions, velocities, forces = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
+        energy = np.empty(n) if contacts else None
+        values = np.empty(_VALUES)
+        code = self._function(self._address, int(bool(contacts)), positions.ctypes.data,
+                              velocities.ctypes.data, forces.ctypes.data,
+                              energy.ctypes.data if contacts else None, values.ctypes.data,
+                              self._error, _ERROR)
+        if code:
+            raise RuntimeError(f"the plugin's report read failed: {self._error.value.decode()}")
+        return HostRead(positions, velocities, forces, energy, values, contacts)
+
+
+def host_reader(simulation):
+    """The host read of a simulation's reports, or None where it does not apply.
+
+    It applies where :data:`ENABLED`, the plugin is loaded, the integrator is the plugin's
+    Verlet (:func:`~openmm_granular.engine.plugin.verlet_integrator`) on the Reference
+    platform and the System's only force is the plugin's Hertz force.
+
+    Parameters
+    ----------
+    simulation : openmm.app.Simulation
+
+    Returns
+    -------
+    HostReader or None
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine import plugin
+    >>> simulation = g.make_simulation(g.hexagonal(10, 4), dt=0.01, platform="Reference")
+    >>> reader = host_reader(simulation)
+    >>> reader is None or reader.read().positions.shape == (40, 2)
+    True
+    >>> host_reader(g.make_simulation(g.hexagonal(10, 4), dt=0.01, platform="Reference",
+    ...                               contact_force="custom")) is None
+    True
+    """
+    from . import plugin
+
+    if not ENABLED or not plugin.is_native_verlet(simulation.integrator):
+        return None
+    library = ctypes.CDLL(str(plugin.load()))
+    available = library.granularReportUnavailable
+    available.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int]
+    available.restype = ctypes.c_int
+    error = ctypes.create_string_buffer(_ERROR)
+    if available(int(simulation.integrator.this), error, _ERROR):
+        return None
+    function = library.granularReadReport
+    function.argtypes = [ctypes.c_void_p, ctypes.c_int] + [ctypes.c_void_p] * 5 + [
+        ctypes.c_char_p, ctypes.c_int]
+    function.restype = ctypes.c_int
+    return HostReader(function, simulation.integrator, simulation.system.getNumParticles())

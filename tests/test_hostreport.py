@@ -1,0 +1,137 @@
+"""Reports read from the plugin's arrays (``engine.hostreport``) against an OpenMM State.
+
+Every stream of the reporters on this path is compared with the numpy path in
+``test_fastpath.py``; here one read at a time, both integrators, open and periodic, one
+and two threads of the pair loop, and the trajectory, which a read must not change.
+"""
+
+import numpy as np
+import openmm
+import pytest
+
+import openmm_granular as g
+from openmm_granular.engine import hostreport, plugin
+from openmm_granular.engine.runwriter import MemoryWriter
+from openmm_granular.engine.simulation import read_state, reads_host
+from openmm_granular.engine.system import build_system
+
+
+@pytest.fixture(scope="module", autouse=True)
+def native():
+    try:
+        return plugin.load()
+    except plugin.PluginUnavailable as error:
+        pytest.skip(f"the Hertz plugin is unavailable here: {error}")
+
+
+def _squeezed(periodic, n=120):
+    """A disordered bidisperse packing squeezed by 3 % (overlaps of a few per cent)."""
+    p = g.jammed(n, 1e-3, seed=3)
+    if periodic:
+        return g.Packing(p.positions * 0.97, p.radii, p.masses, p.box * 0.97, (True, True))
+    return g.Packing(p.positions * 0.97 + 2.0, p.radii, p.masses, p.box * 0.97 + 4.0,
+                     (False, False))
+
+
+def _moving(packing, integrator, threads=1):
+    simulation = g.make_simulation(packing, dt=0.005, platform="Reference",
+                                   integrator=integrator, threads=threads)
+    rng = np.random.default_rng(1)
+    g.set_velocities(simulation, 0.05 * rng.normal(size=(packing.n, 2)))
+    return simulation
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("periodic", [False, True])
+@pytest.mark.parametrize("integrator", ["verlet", "velocity-verlet"])
+def test_a_host_read_equals_the_read_of_a_state(integrator, periodic, threads):
+    packing = _squeezed(periodic)
+    simulation = _moving(packing, integrator, threads)
+    assert reads_host(simulation)
+    simulation.step(37)
+    host = read_state(simulation, simulation.context.getState(), contacts=True)
+    state = read_state(simulation)  # a full State, read on the compiled path
+    assert host is not state and host.contact_sums is not None
+    assert (host.step, host.time) == (state.step, state.time) == (37, pytest.approx(0.185))
+    np.testing.assert_array_equal(host.positions, state.positions)
+    np.testing.assert_array_equal(host.box, state.box)
+    np.testing.assert_allclose(host.velocities, state.velocities, rtol=1e-15, atol=1e-17)
+    np.testing.assert_allclose(host.forces, state.forces, rtol=1e-14,
+                               atol=1e-14 * np.abs(state.forces).max())
+    for name in ("kinetic_energy", "potential_energy"):
+        assert getattr(host, name) == pytest.approx(getattr(state, name), rel=1e-13)
+    assert host.max_abs_z == state.max_abs_z == 0.0
+    mine, numba = host.sums, state.sums
+    assert mine.contacts == numba.contacts > packing.n  # squeezed: more contacts than grains
+    assert mine.max_overlap == pytest.approx(numba.max_overlap, rel=1e-13)
+    assert mine.max_overlap > 0.01
+    np.testing.assert_allclose(mine.particle_energy, numba.particle_energy, rtol=1e-12,
+                               atol=1e-15 * numba.particle_energy.max())
+    np.testing.assert_allclose(mine.stress_sum, numba.stress_sum, rtol=1e-12,
+                               atol=1e-13 * np.abs(numba.stress_sum).max())
+    assert mine.particle_energy.sum() == pytest.approx(host.potential_energy, rel=1e-12)
+    without = read_state(simulation, simulation.context.getState())  # no contacts asked
+    assert without.contact_sums is None and np.isnan(without.potential_energy)
+    assert without.sums.contacts == mine.contacts  # computed when asked, on the numba path
+
+
+@pytest.mark.filterwarnings("ignore:largest overlap")  # squeezed by 3 %: overlaps ~ 0.1
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("integrator", ["verlet", "velocity-verlet"])
+def test_host_reports_leave_the_trajectory_unchanged(integrator, threads, monkeypatch):
+    """A report's force evaluation (with the contact sums) is the one the next step reuses:
+    the run with the reporters is the run without them, to the bit."""
+    packing = _squeezed(True)
+    runs = []
+    for with_reports in (False, True):
+        simulation = _moving(packing, integrator, threads)
+        if with_reports:
+            writer = MemoryWriter()
+            reporters = [g.BinnedVelocityReporter(writer, 7, g.Bins.covering(packing)),
+                         g.ThermoReporter(writer, 7, packing),
+                         g.CurrentDensityReporter(writer, 3, packing.box[0], 4)]
+            for reporter in reporters:
+                reporter.declare()
+                assert reporter.describeNextReport(simulation)["include"] == []
+            simulation.reporters.extend(reporters)
+        simulation.step(200)
+        state = simulation.context.getState(getPositions=True, getVelocities=True)
+        runs.append(np.hstack([state.getPositions(asNumpy=True)._value,
+                               state.getVelocities(asNumpy=True)._value]))
+    assert np.array_equal(runs[0], runs[1])
+    assert len(writer.arrays()["thermo"]["step"]) == 200 // 7
+    assert np.abs(writer.arrays()["thermo"]["drift"]).max() < 1e-4  # E conserved
+
+
+def test_where_the_host_read_does_not_apply_reports_go_through_a_state(monkeypatch):
+    packing = g.hexagonal(10, 4, mass_disorder=0.1, seed=1)
+    custom = g.make_simulation(packing, dt=0.01, platform="Reference", contact_force="custom")
+    cpu = g.make_simulation(packing, dt=0.01, platform="CPU", contact_force="plugin")
+    system, topology = build_system(packing, contact_force="plugin")
+    system.addForce(openmm.CMMotionRemover())  # a second force: the sums would be partial
+    two = openmm.app.Simulation(topology, system, plugin.verlet_integrator(0.01),
+                                openmm.Platform.getPlatformByName("Reference"))
+    for simulation in (custom, cpu, two):
+        assert hostreport.host_reader(simulation) is None and not reads_host(simulation)
+    plain = g.make_simulation(packing, dt=0.01, platform="Reference")
+    assert reads_host(plain)
+    monkeypatch.setattr(hostreport, "ENABLED", False)
+    assert not reads_host(plain)
+    reporter = g.CurrentDensityReporter(MemoryWriter(), 5, packing.box[0], 2)
+    assert "positions" in reporter.describeNextReport(plain)["include"]
+
+
+def test_the_plugin_refuses_a_read_it_cannot_make():
+    """An integrator that is not the plugin's is refused with a reason, not read."""
+    import ctypes
+
+    library = ctypes.CDLL(str(plugin.load()))
+    available = library.granularReportUnavailable
+    available.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int]
+    error = ctypes.create_string_buffer(256)
+    unbound = plugin.verlet_integrator(0.01)
+    assert available(int(unbound.this), error, 256) == 1
+    assert b"not bound to a context" in error.value
+    verlet = openmm.VerletIntegrator(0.01)
+    assert available(int(verlet.this), error, 256) == 1
+    assert b"not the plugin's" in error.value
