@@ -138,6 +138,7 @@ def test_state_vectors_read_raw_equal_the_public_calls(monkeypatch):
 
     from openmm_granular.engine import simulation as sim_module
 
+    monkeypatch.setattr(hostreport, "ENABLED", False)  # the State's path
     packing = g.hexagonal(10, 4, mass_disorder=0.1, seed=1)
     sim = g.make_simulation(packing, dt=0.01, platform="Reference")
     g.set_velocities(sim, g.impulse_velocities(packing, 0.05))

@@ -70,9 +70,13 @@ def test_a_host_read_equals_the_read_of_a_state(integrator, periodic, threads):
     np.testing.assert_allclose(mine.stress_sum, numba.stress_sum, rtol=1e-12,
                                atol=1e-13 * np.abs(numba.stress_sum).max())
     assert mine.particle_energy.sum() == pytest.approx(host.potential_energy, rel=1e-12)
+    earlier = simulation.context.getState(getPositions=True, getVelocities=True, getForces=True)
+    simulation.step(3)  # a State of an earlier instant is read as that State
+    assert read_state(simulation, earlier).step == 37
     without = read_state(simulation, simulation.context.getState())  # no contacts asked
     assert without.contact_sums is None and np.isnan(without.potential_energy)
-    assert without.sums.contacts == mine.contacts  # computed when asked, on the numba path
+    again = read_state(simulation, simulation.context.getState(), contacts=True)
+    assert without.sums.contacts == again.sums.contacts  # computed when asked, by numba
 
 
 @pytest.mark.filterwarnings("ignore:largest overlap")  # squeezed by 3 %: overlaps ~ 0.1

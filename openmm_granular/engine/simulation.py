@@ -176,9 +176,10 @@ def read_state(simulation, state=None, *, contacts=False) -> Snapshot:
     simulation : openmm.app.Simulation
     state : openmm.State, optional
         A state with positions, velocities, forces and energy, fetched from the context
-        when omitted; or the State a reporter was handed.  One without positions (what the
-        package's reporters ask for where :func:`reads_host`) is read from the context's
-        arrays at its instant (:mod:`.hostreport`).
+        when omitted; or the State a reporter was handed, which, where :func:`reads_host`,
+        only names the instant: the context is read there, from its arrays
+        (:mod:`.hostreport`; the package's reporters ask OpenMM for an empty State then),
+        unless the State is of another step than the context's.
     contacts : bool
         The caller will need :attr:`Snapshot.sums`: a read from the context's arrays then
         sums the contacts in the same force evaluation (otherwise they are computed when
@@ -210,11 +211,13 @@ def read_state(simulation, state=None, *, contacts=False) -> Snapshot:
         snapshot = reader.last[1]
         if not contacts or snapshot.contact_sums is not None or not reader.reads_host:
             return snapshot
-    if state is None or not (state.getDataTypes() & openmm.State.Positions):
-        if state is not None and reader.reads_host:
-            snapshot = _read_host(reader, contacts)
+    if state is not None and reader.reads_host:  # a reporter's: the context is at its instant
+        snapshot = _read_host(reader, contacts)
+        if snapshot.step == state.getStepCount():
             reader.last = (state, snapshot)
             return snapshot
+        # a State of another instant: read it (it must then carry its data)
+    if state is None:
         state = simulation.context.getState(getPositions=True, getVelocities=True,
                                             getForces=True, getEnergy=True)
     n = len(reader.masses)
