@@ -19,7 +19,11 @@ configuration, all from the same packing, on the same platform with the same thr
   :class:`~openmm_granular.engine.reporters.CurrentDensityReporter` with ``length =
   packing.box[0]``, writing into a real :class:`~openmm_granular.engine.runwriter.RunWriter`
   in a temporary folder (default ``flush_seconds``);
-* ``numpy``: the same reporters on the numpy path (``engine.fastpath.COMPILED = False``
+* ``state``: the same reporters through an OpenMM State (``engine.hostreport.ENABLED =
+  False``: the State's vectors, the compiled sums), the path of the package before the
+  host read, and the path wherever the host read does not apply (case (b''));
+* ``numpy``: the same reporters on the numpy path (through a State,
+  ``engine.fastpath.COMPILED = False``
   while its calls run): what the compiled sums save, side by side (case (b'));
 * ``bins``, ``thermo``, ``currents``: each reporter alone, at the same interval, into its
   own RunWriter (case (c); ``--no-alone`` skips them).
@@ -87,6 +91,10 @@ try:
     from openmm_granular.engine import fastpath
 except ImportError:  # a version before the compiled sums: no numpy case to compare
     fastpath = None
+try:
+    from openmm_granular.engine import hostreport
+except ImportError:  # a version before the host read: no State case to compare
+    hostreport = None
 from openmm_granular.engine.impulse import Bins, impulse_velocities
 from openmm_granular.engine.integrators import default_timestep
 from openmm_granular.engine.lattices import hexagonal
@@ -128,12 +136,14 @@ WARMUP_STEPS = 200
 #: Longest report interval: timed calls are multiples of it.
 PERIOD = max(INTERVALS.values())
 
-#: Row keys, in table order: no reporters, all of them (compiled sums), all of them on the
-#: numpy path (``fastpath.COMPILED = False``), then each alone.
-CASES = ("none", "all", "numpy", "bins", "thermo", "currents")
+#: Row keys, in table order: no reporters, all of them (host read where it applies, compiled
+#: sums), all of them through a State (``hostreport.ENABLED = False``), all of them on the
+#: numpy path (``fastpath.COMPILED = False``, through a State), then each alone.
+CASES = ("none", "all", "state", "numpy", "bins", "thermo", "currents")
 
 #: Reporters of each configuration.
 REPORTERS = {"none": (), "all": ("bins", "thermo", "currents"),
+             "state": ("bins", "thermo", "currents"),
              "numpy": ("bins", "thermo", "currents"), "bins": ("bins",),
              "thermo": ("thermo",), "currents": ("currents",)}
 
@@ -144,9 +154,9 @@ def use_protocol(name):
     intervals, N_MAX = PROTOCOLS[name]
     INTERVALS = dict(intervals)
     PERIOD = max(INTERVALS.values())
-    for case in ("all", "numpy"):
+    for case in ("all", "state", "numpy"):
         REPORTERS[case] = tuple(r for r in ("bins", "thermo", "currents") if r in INTERVALS)
-    CASES = tuple(c for c in ("none", "all", "numpy", "bins", "thermo", "currents")
+    CASES = tuple(c for c in ("none", "all", "state", "numpy", "bins", "thermo", "currents")
                   if all(r in INTERVALS for r in REPORTERS[c]))
 
 
@@ -199,11 +209,11 @@ class _Case:
 
     def time_steps(self, steps):
         start = self.simulation.currentStep
-        _compiled(self.name != "numpy")
+        _paths(self.name)
         t0 = time.perf_counter()
         self.simulation.step(steps)
         seconds = time.perf_counter() - t0
-        _compiled(True)
+        _paths("all")
         self.samples.append(seconds / steps * 1e6)
         self.events.append(_report_events(self.names, start, self.simulation.currentStep))
 
@@ -225,9 +235,13 @@ class _Case:
                                    f"expected {expected}")
 
 
-def _compiled(on):
+def _paths(case):
+    """Set the report paths of a configuration: the host read off for ``state`` and
+    ``numpy``, the compiled sums off for ``numpy``."""
     if fastpath is not None:
-        fastpath.COMPILED = on
+        fastpath.COMPILED = case != "numpy"
+    if hostreport is not None:
+        hostreport.ENABLED = case not in ("state", "numpy")
 
 
 #: How the timed calls of a configuration are summarised (``--statistic``).
@@ -272,12 +286,14 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
     dt = default_timestep(IMPACT_SPEED, packing.masses)
     bins = Bins.covering(packing)
     v0 = impulse_velocities(packing, IMPACT_SPEED, bins=bins)
-    names = [c for c in (CASES if alone else CASES[:3]) if c != "numpy" or fastpath]
+    names = [c for c in (CASES if alone else CASES[:4]) if c != "numpy" or fastpath]
+    if hostreport is None:
+        names = [c for c in names if c != "state"]
     cases = [_Case(c, packing, v0, dt, bins, folder, platform, threads) for c in names]
     for case in cases:
-        _compiled(case.name != "numpy")
+        _paths(case.name)
         case.simulation.step(WARMUP_STEPS)
-        _compiled(True)
+        _paths("all")
     for _ in range(repeats):
         for case in cases:  # round robin: same simulated stretch, same load spikes
             case.time_steps(steps)
@@ -303,6 +319,7 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
 
 _LABELS = {"none": "(a) no reporters",
            "all": "(b) all reporters" + (" (compiled sums)" if fastpath else ""),
+           "state": "(b'') all reporters through a State (compiled sums)",
            "numpy": "(b') all reporters, numpy path",
            "bins": "(c) bins alone", "thermo": "(c) thermo alone",
            "currents": "(c) currents alone"}

@@ -56,9 +56,10 @@ void GranularVerletIntegrator::initialize(ContextImpl& contextRef) {
             }
     data = contextRef.getPlatformData();
     inverseMass.resize(system.getNumParticles());
+    mass.resize(system.getNumParticles());
     for (int i = 0; i < system.getNumParticles(); i++) {
-        double mass = system.getParticleMass(i);
-        inverseMass[i] = mass == 0 ? 0.0 : 1.0 / mass;  // massless particles stay put
+        mass[i] = system.getParticleMass(i);
+        inverseMass[i] = mass[i] == 0 ? 0.0 : 1.0 / mass[i];  // massless particles stay put
     }
 }
 
@@ -157,21 +158,35 @@ void GranularVerletIntegrator::readReport(bool sums, double* positionsOut, doubl
     const vector<Vec3>& v = *d.velocities;
     const vector<Vec3>& f = *d.forces;
     const double lag = synchronous ? 0.0 : 0.5 * getStepSize();
-    double kinetic = 0, z = 0;
-    for (int i = 0; i < n; i++) {
-        const double mass = inverseMass[i] == 0 ? 0.0 : 1.0 / inverseMass[i];
-        for (int a = 0; a < 2; a++) {
-            const double u = v[i][a] + lag * f[i][a] * inverseMass[i];
-            positionsOut[2 * i + a] = x[i][a];
-            velocitiesOut[2 * i + a] = u;
-            forcesOut[2 * i + a] = forcesHere ? f[i][a] : NAN;
-            kinetic += mass * u * u;
-        }
-        z = std::max(z, std::max(std::fabs(x[i][2]), std::fabs(v[i][2])));
+    // the kinetic energy in independent partial sums (grain parity, component), in
+    // registers: one chain of dependent additions would cost more than the rest of the read
+    const double missing = forcesHere ? 1.0 : NAN;
+    auto one = [&](int i, double& kx, double& ky, double& zMax) {
+        const double ux = v[i][0] + lag * f[i][0] * inverseMass[i];
+        const double uy = v[i][1] + lag * f[i][1] * inverseMass[i];
+        positionsOut[2 * i] = x[i][0];
+        positionsOut[2 * i + 1] = x[i][1];
+        velocitiesOut[2 * i] = ux;
+        velocitiesOut[2 * i + 1] = uy;
+        forcesOut[2 * i] = f[i][0] * missing;
+        forcesOut[2 * i + 1] = f[i][1] * missing;
+        kx += mass[i] * ux * ux;
+        ky += mass[i] * uy * uy;
+        zMax = std::max(zMax, std::max(std::fabs(x[i][2]), std::fabs(v[i][2])));
+    };
+    double k0 = 0, k1 = 0, k2 = 0, k3 = 0, z0 = 0, z1 = 0;
+    int i = 0;
+    for (; i + 1 < n; i += 2) {
+        one(i, k0, k1, z0);
+        one(i + 1, k2, k3, z1);
     }
+    if (i < n)
+        one(i, k0, k1, z0);
+    const double kinetic = 0.5 * ((k0 + k2) + (k1 + k3));
     Vec3 a, b, c;
     context->getPeriodicBoxVectors(a, b, c);
-    const double values[] = {d.time, (double) d.stepCount, a[0], b[1], 0.5 * kinetic, potential, z,
+    const double values[] = {d.time, (double) d.stepCount, a[0], b[1], kinetic, potential,
+                             std::max(z0, z1),
                              sums ? (double) contacts.contacts : NAN, sums ? contacts.maxOverlap : NAN,
                              contacts.stress[0], contacts.stress[1], contacts.stress[2], contacts.stress[3]};
     std::copy(values, values + 13, out);

@@ -53,7 +53,7 @@ protected:
     double computeKineticEnergy() override;
     bool kineticEnergyRequiresForce() const override { return !synchronous; }
 private:
-    std::vector<double> inverseMass;
+    std::vector<double> inverseMass, mass;
     void* data = nullptr;  // the context's ReferencePlatform::PlatformData
     ForceMemo* memo = nullptr;  // the HertzForce whose State forces a step may reuse
     ContactSummer* summer = nullptr;  // the System's only force, when it is a HertzForce on the host
