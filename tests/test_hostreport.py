@@ -79,6 +79,30 @@ def test_a_host_read_equals_the_read_of_a_state(integrator, periodic, threads):
     assert without.sums.contacts == again.sums.contacts  # computed when asked, by numba
 
 
+@pytest.mark.parametrize("periodic", [False, True])
+@pytest.mark.parametrize("integrator", ["verlet", "velocity-verlet"])
+def test_currents_from_the_context_equal_those_of_a_state(integrator, periodic):
+    """The plugin's j(k) (table-and-series phases, recurrence over n in lanes) equals the
+    numba path's on the State's snapshot; wavenumbers that are not n k_1 go that path."""
+    from openmm_granular.engine.observables import current_densities, wavenumbers
+    from openmm_granular.engine.simulation import read_currents
+
+    packing = _squeezed(periodic)
+    simulation = _moving(packing, integrator)
+    simulation.step(23)
+    k = wavenumbers(packing.box[0], 12)
+    step, time, j = read_currents(simulation, simulation.context.getState(), k)
+    snap = read_state(simulation)
+    expected = current_densities(snap.positions, snap.velocities, k)
+    assert (step, time) == (snap.step, snap.time) == (23, pytest.approx(0.115))
+    assert np.abs(expected).max() > 0.01
+    np.testing.assert_allclose(j, expected, rtol=0, atol=1e-13 * np.abs(expected).max())
+    odd = k[[0, 2, 5]]  # not n k_1: through read_state and the matrix of exponentials
+    _, _, j_odd = read_currents(simulation, simulation.context.getState(), odd)
+    np.testing.assert_allclose(j_odd, expected[[0, 2, 5]], rtol=0,
+                               atol=1e-13 * np.abs(expected).max())
+
+
 @pytest.mark.filterwarnings("ignore:largest overlap")  # squeezed by 3 %: overlaps ~ 0.1
 @pytest.mark.parametrize("threads", [1, 2])
 @pytest.mark.parametrize("integrator", ["verlet", "velocity-verlet"])

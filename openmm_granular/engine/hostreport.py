@@ -8,7 +8,9 @@ Hertz force as the System's only force, ``granularReadReport`` (``cpp/VerletInte
 does all of it in one pass over the platform's arrays: planar positions, synchronous
 velocities v(t) = v(t - dt/2) + (dt/2) f(t)/m, the kinetic energy, and, when asked, the
 contact sums of :class:`~openmm_granular.engine.fastpath.PairSums` from the same force
-evaluation that gives f(t) (which the next step then reuses).
+evaluation that gives f(t) (which the next step then reuses); ``granularReadCurrents``
+the Fourier current densities of :class:`~.reporters.CurrentDensityReporter` from the same
+arrays, without copying them out.
 
 :func:`openmm_granular.engine.simulation.read_state` takes this path for a State that
 carries no positions (what the package's reporters ask OpenMM for where it applies) and
@@ -91,8 +93,8 @@ class HostReader:
 
     Parameters
     ----------
-    function : ctypes function
-        ``granularReadReport`` of the loaded plugin.
+    function, currents : ctypes function
+        ``granularReadReport`` and ``granularReadCurrents`` of the loaded plugin.
     integrator : openmm.Integrator
         The plugin's Verlet integrator, bound to its context.
     n : int
@@ -110,8 +112,9 @@ class HostReader:
     True
     """
 
-    def __init__(self, function, integrator, n):
+    def __init__(self, function, currents, integrator, n):
         self._function = function
+        self._currents = currents
         self._integrator = integrator  # keeps the C++ object alive as long as we point at it
         self._address = int(integrator.this)
         self.n = n
@@ -137,6 +140,27 @@ class HostReader:
         if code:
             raise RuntimeError(f"the plugin's report read failed: {self._error.value.decode()}")
         return HostRead(positions, velocities, forces, energy, values, contacts)
+
+    def currents(self, k1, n_k):
+        """The current densities j_α(k_n) = N^{-1/2} Σ_i v_iα e^{i k_n x_i}, k_n = n k1
+        (n = 1 … n_k), at the current instant, computed in the plugin from the context's
+        arrays (as :func:`.observables.current_densities` computes them: a table-and-series
+        e^{i k1 x} and the recurrence over n).  Reduced units: k1 in 1/σ.
+
+        Returns
+        -------
+        step : int
+        time : float
+            In τ.
+        j : ndarray of complex, shape (n_k, 2)
+            Columns j_x, j_y, in σ/τ.
+        """
+        out = np.empty(4 * n_k + 2)
+        if self._currents(self._address, float(k1), int(n_k), out.ctypes.data, self._error,
+                          _ERROR):
+            raise RuntimeError(f"the plugin's currents failed: {self._error.value.decode()}")
+        j = out[:4 * n_k].view(np.complex128).reshape(n_k, 2)
+        return int(out[-1]), float(out[-2]), j
 
 
 def host_reader(simulation):
@@ -181,4 +205,9 @@ def host_reader(simulation):
     function.argtypes = [ctypes.c_void_p, ctypes.c_int] + [ctypes.c_void_p] * 5 + [
         ctypes.c_char_p, ctypes.c_int]
     function.restype = ctypes.c_int
-    return HostReader(function, simulation.integrator, simulation.system.getNumParticles())
+    currents = library.granularReadCurrents
+    currents.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_int, ctypes.c_void_p,
+                         ctypes.c_char_p, ctypes.c_int]
+    currents.restype = ctypes.c_int
+    return HostReader(function, currents, simulation.integrator,
+                      simulation.system.getNumParticles())

@@ -24,8 +24,8 @@ import numpy as np
 
 from .impulse import OVERLAP_WARNING
 from .fastpath import bin_profile, kinetic_sums
-from .observables import current_densities, wavenumbers
-from .simulation import needs_forces, read_state, reads_host
+from .observables import wavenumbers
+from .simulation import needs_forces, read_currents, read_state, reads_host
 
 __all__ = ["BinnedVelocityReporter", "CurrentDensityReporter", "ThermoReporter",
            "TrajectoryReporter", "CheckpointReporter", "DomainError"]
@@ -212,9 +212,8 @@ class CurrentDensityReporter(_Periodic):
         self.writer.declare(self.stream, coords={"k": (self.k, "1/sigma")}, **self.columns())
 
     def report(self, simulation, state):
-        snap = read_state(simulation, state)
-        self.writer.append(self.stream, step=snap.step, time=snap.time,
-                           j=current_densities(snap.positions, snap.velocities, self.k))
+        step, time, j = read_currents(simulation, state, self.k)
+        self.writer.append(self.stream, step=step, time=time, j=j)
 
 
 class ThermoReporter(_Periodic):

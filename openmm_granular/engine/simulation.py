@@ -24,12 +24,13 @@ from . import hostreport
 from .contacts import NeighborList
 from .fastpath import PairSums, pair_sums, synchronise
 from .forces import HERTZ_ALPHA, ContactLaw, contact_law
+from .observables import current_densities
 from .integrators import VelocityVerletIntegrator, velocity_lag
 from .plugin import HOST_PLATFORMS, resolve, verlet_integrator
 from .system import DEFAULT_PLATFORM, build_system, get_platform, platform_name
 
-__all__ = ["make_simulation", "read_state", "set_velocities", "Snapshot", "INTEGRATORS",
-           "needs_forces", "reads_host"]
+__all__ = ["make_simulation", "read_state", "read_currents", "set_velocities", "Snapshot",
+           "INTEGRATORS", "needs_forces", "reads_host"]
 
 #: Names accepted by :func:`make_simulation` for its ``integrator``.
 INTEGRATORS = ("verlet", "velocity-verlet")
@@ -248,6 +249,58 @@ def read_state(simulation, state=None, *, contacts=False) -> Snapshot:
     )
     reader.last = (state, snapshot)
     return snapshot
+
+
+def read_currents(simulation, state, k):
+    """Current densities j_α(k) = N^{-1/2} Σ_i v_iα exp(i k x_i) at a State's instant.
+
+    Where :func:`reads_host` and k_n = n k_1, computed in the plugin from the context's
+    arrays (:meth:`.hostreport.HostReader.currents`); otherwise from :func:`read_state` by
+    :func:`.observables.current_densities`.  Both give the same numbers to round-off.
+    Reduced units (σ = m = K = 1).
+
+    Parameters
+    ----------
+    simulation : openmm.app.Simulation
+    state : openmm.State
+        The State a reporter was handed (see :func:`read_state`).
+    k : ndarray, shape (n_k,)
+        Wavenumbers along x, in 1/σ.
+
+    Returns
+    -------
+    step : int
+    time : float
+        In τ.
+    j : ndarray of complex, shape (n_k, 2)
+        Columns j_x, j_y, in σ/τ.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.observables import current_densities, wavenumbers
+    >>> packing = g.hexagonal(10, 4, periodic_x=True)
+    >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
+    >>> g.set_velocities(simulation, g.impulse_velocities(packing, 0.01))
+    >>> simulation.step(10)
+    >>> k = wavenumbers(packing.box[0], 4)
+    >>> step, time, j = read_currents(simulation, simulation.context.getState(), k)
+    >>> snap = read_state(simulation)
+    >>> step, bool(np.allclose(j, current_densities(snap.positions, snap.velocities, k),
+    ...                        rtol=0, atol=1e-14))
+    (10, True)
+    """
+    reader = _reader(simulation)
+    k = np.asarray(k, float)
+    harmonic = k.size > 0 and np.abs(k - k[0] * np.arange(1, k.size + 1)).max() <= (
+        1e-12 * np.abs(k).max())  # k_n = n k_1, the rule of current_densities' recurrence
+    if reader.reads_host and harmonic:
+        step, time, j = reader.host.currents(k[0], k.size)
+        if step == state.getStepCount():
+            return step, time, j
+    snap = read_state(simulation, state)
+    return snap.step, snap.time, current_densities(snap.positions, snap.velocities, k)
 
 
 def _read_host(reader, contacts):

@@ -17,7 +17,8 @@ find_library(OPENMM_LIBRARY NAMES OpenMM PATHS "${OPENMM_DIR}/lib" NO_DEFAULT_PA
 add_library(GranularHertz SHARED HertzForce.cpp VerletIntegrator.cpp)
 target_include_directories(GranularHertz PRIVATE "${OPENMM_DIR}/include")
 target_link_libraries(GranularHertz PRIVATE "${OPENMM_LIBRARY}")
-target_compile_options(GranularHertz PRIVATE -O3 -Wall -Wno-unused-function)
+# -fopenmp-simd: the `omp simd` reductions of the currents (no OpenMP runtime).
+target_compile_options(GranularHertz PRIVATE -O3 -fopenmp-simd -Wall -Wno-unused-function)
 # Tuned for this machine's CPU (the Python side keys its cache by the CPU's flags).
 option(GRANULAR_NATIVE "compile for the host CPU (-march=native)" ON)
 if(GRANULAR_NATIVE)

@@ -425,18 +425,19 @@ double HertzForceImpl::pairs(const vector<Vec3>& positions, int first, int last,
 
 /* The contact sums over the list, in a pass of their own (the forces' pass stays the same
  * code, so that an evaluation with sums gives the forces of any other, bit for bit).  The
- * criterion and arithmetic are the Python path's (engine/fastpath.py): r < R_i + R_j, r^2
- * with each square rounded (volatile: no fused multiply-add), so that grains that just
- * touch count as the same contacts on both paths. */
+ * contact criterion is the Python path's (engine/fastpath.py), exactly: r < R_i + R_j, with
+ * r^2 rounded square by square (volatile: no fused multiply-add), so that grains that just
+ * touch count as the same contacts on both paths.  The rest multiplies by 1/(R_i + R_j)
+ * and 1/r where Python divides (one division a pair instead of four): a few ulp apart. */
 void HertzForceImpl::sumPairs(const vector<Vec3>& positions, ContactSums& sums) const {
     const int n = (int) positions.size();
     const bool hertz = (alpha == 2.5);
     std::fill(sums.particleEnergy, sums.particleEnergy + n, 0.0);
-    std::fill(sums.stress, sums.stress + 4, 0.0);
-    sums.contacts = 0;
-    sums.maxOverlap = 0;
+    double stress[4] = {0, 0, 0, 0}, overlap = 0;
+    long contacts = 0;
     for (int i = 0; i < n; i++) {
         const Vec3 pi = positions[i];
+        double energy = 0;
         for (int k = start[i]; k < start[i + 1]; k++) {
             const Entry& e = entries[k];
             const Vec3 d = positions[e.j] - pi - shifts[e.image];
@@ -448,23 +449,27 @@ void HertzForceImpl::sumPairs(const vector<Vec3>& positions, ContactSums& sums) 
             const double r = std::sqrt(r2);
             if (!(r < sigma))
                 continue;
-            const double s = 1.0 - r / sigma;
+            const double q = e.invSigma;
+            const double s = std::max(0.0, 1.0 - r * q);
             const double root = std::sqrt(s);
-            const double pair = hertz ? s * s * root : std::pow(s, alpha);
-            const double derivative = hertz ? s * root : std::pow(s, alpha - 1);
-            const double half = 0.5 * (K * pair);
-            sums.particleEnergy[i] += half;
+            const double derivative = hertz ? s * root : std::pow(s, alpha - 1);  // s^(alpha-1)
+            const double half = 0.5 * K * derivative * s;
+            energy += half;
             sums.particleEnergy[e.j] += half;
-            const double magnitude = alpha * K / sigma * derivative;
-            const double fx = d[0] / r * magnitude, fy = d[1] / r * magnitude;
-            sums.stress[0] += d[0] * fx;
-            sums.stress[1] += d[0] * fy;
-            sums.stress[2] += d[1] * fx;
-            sums.stress[3] += d[1] * fy;
-            sums.contacts++;
-            sums.maxOverlap = std::max(sums.maxOverlap, (sigma - r) / sigma);
+            const double scale = alpha * K * q * derivative / r;  // |f| / r
+            const double fx = d[0] * scale, fy = d[1] * scale;
+            stress[0] += d[0] * fx;
+            stress[1] += d[0] * fy;
+            stress[2] += d[1] * fx;
+            stress[3] += d[1] * fy;
+            contacts++;
+            overlap = std::max(overlap, s);
         }
+        sums.particleEnergy[i] += energy;
     }
+    std::copy(stress, stress + 4, sums.stress);
+    sums.contacts = contacts;
+    sums.maxOverlap = overlap;
 }
 
 double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& positions, vector<Vec3>& forces) {

@@ -148,12 +148,8 @@ void GranularVerletIntegrator::readReport(bool sums, double* positionsOut, doubl
         }
         summer->sumContacts(nullptr);
     }
-    else if (!memo->holds(*context, *d.positions, groups)) {
-        if (synchronous)
-            forcesHere = false;  // v(t) needs no forces: leave them NaN, as a State without
-        else
-            context->calcForcesAndEnergy(true, false, groups);
-    }
+    else  // v(t) of velocity Verlet needs no forces: NaN if none is at hand, as a State's
+        forcesHere = forcesAtPositions(!synchronous);
     const vector<Vec3>& x = *d.positions;
     const vector<Vec3>& v = *d.velocities;
     const vector<Vec3>& f = *d.forces;
@@ -190,6 +186,122 @@ void GranularVerletIntegrator::readReport(bool sums, double* positionsOut, doubl
                              sums ? (double) contacts.contacts : NAN, sums ? contacts.maxOverlap : NAN,
                              contacts.stress[0], contacts.stress[1], contacts.stress[2], contacts.stress[3]};
     std::copy(values, values + 13, out);
+}
+
+bool GranularVerletIntegrator::forcesAtPositions(bool evaluate) {
+    // f(t) at the current positions: those the context holds, or (if evaluate) evaluated
+    // outside a step, so that the force remembers them and the next step reuses them.
+    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    const int groups = getIntegrationForceGroups();
+    if (memo->holds(*context, *d.positions, groups))
+        return true;
+    if (!evaluate)
+        return false;
+    context->calcForcesAndEnergy(true, false, groups);
+    return true;
+}
+
+namespace {
+
+/* e^(2 pi i m / T) for m = -T/2 .. T/2 (T = 1024), from libm once: the table of phase(). */
+const int TABLE = 1024;
+struct PhaseTable {
+    double c[TABLE + 1], s[TABLE + 1];
+    PhaseTable() {
+        for (int m = 0; m <= TABLE; m++) {
+            c[m] = std::cos(2.0 * M_PI * (m - TABLE / 2) / TABLE);
+            s[m] = std::sin(2.0 * M_PI * (m - TABLE / 2) / TABLE);
+        }
+    }
+};
+const PhaseTable phaseTable;
+
+/* cos and sin of 2 pi x / period: a table entry times e^(i delta), |delta| <= pi/T, by its
+ * Taylor series to delta^5 (truncation below 1e-18), as engine/observables.py's _phases
+ * (rounding by floor(u + 1/2), which vectorises, where Python rounds half to even: the two
+ * reductions differ only at exact halves, to the same phase). */
+inline void phase(double x, double period, double& c, double& s) {
+    double u = x / period;
+    u -= std::floor(u + 0.5);
+    const double m = std::floor(u * TABLE + 0.5);
+    const double d = 2.0 * M_PI * (u - m / TABLE);
+    const double d2 = d * d;
+    const double cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)));
+    const double sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0)));
+    const int k = (int) m + TABLE / 2;
+    c = phaseTable.c[k] * cd - phaseTable.s[k] * sd;
+    s = phaseTable.s[k] * cd + phaseTable.c[k] * sd;
+}
+
+} // namespace
+
+void GranularVerletIntegrator::readCurrents(double k1, int nk, double* out) {
+    const std::string why = reportUnavailable();
+    if (!why.empty())
+        throw OpenMMException("GranularVerletIntegrator: " + why);
+    if (!(k1 > 0) || !std::isfinite(k1) || nk < 1)
+        throw OpenMMException("GranularVerletIntegrator: the currents need k1 > 0 and nk >= 1");
+    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    if (!synchronous)
+        forcesAtPositions(true);
+    const vector<Vec3>& x = *d.positions;
+    const vector<Vec3>& v = *d.velocities;
+    const vector<Vec3>& f = *d.forces;
+    const double lag = synchronous ? 0.0 : 0.5 * getStepSize();
+    const double period = 2.0 * M_PI / k1;
+    const int n = (int) inverseMass.size();
+    // e^(i k1 x) and v(t) of every grain first (simple loops, vectorised), then
+    // e^(i n k1 x) by the recurrence over n, block by block of grains
+    cosines.resize(n);
+    sines.resize(n);
+    vx.resize(n);
+    vy.resize(n);
+    double* cs = cosines.data();
+    double* sn = sines.data();
+#pragma omp simd
+    for (int i = 0; i < n; i++)
+        phase(x[i][0], period, cs[i], sn[i]);
+    for (int i = 0; i < n; i++) {
+        vx[i] = v[i][0] + lag * f[i][0] * inverseMass[i];
+        vy[i] = v[i][1] + lag * f[i][1] * inverseMass[i];
+    }
+    // blocks of grains whose e^(i n k1 x) stay in the L1 cache; within a block, each row n
+    // is one SIMD reduction over the grains (reassociated there, as numba's fastmath does)
+    const int BLOCK = 256;
+    vector<double> sums((size_t) nk * 4, 0.0);
+    double re[BLOCK], im[BLOCK];
+    for (int first = 0; first < n; first += BLOCK) {
+        const int m = std::min(BLOCK, n - first);
+        const double* c = cosines.data() + first;
+        const double* s = sines.data() + first;
+        const double* wx = vx.data() + first;
+        const double* wy = vy.data() + first;
+        std::copy(c, c + m, re);
+        std::copy(s, s + m, im);
+        for (int row = 0; row < nk; row++) {
+            double ax = 0, bx = 0, ay = 0, by = 0;
+#pragma omp simd reduction(+ : ax, bx, ay, by)
+            for (int g = 0; g < m; g++) {
+                ax += wx[g] * re[g];
+                bx += wx[g] * im[g];
+                ay += wy[g] * re[g];
+                by += wy[g] * im[g];
+                const double t = re[g] * c[g] - im[g] * s[g];
+                im[g] = re[g] * s[g] + im[g] * c[g];
+                re[g] = t;
+            }
+            sums[4 * row] += ax;
+            sums[4 * row + 1] += bx;
+            sums[4 * row + 2] += ay;
+            sums[4 * row + 3] += by;
+        }
+    }
+    const double norm = n > 0 ? 1.0 / std::sqrt((double) n) : 0.0;
+    for (int row = 0; row < nk; row++)
+        for (int component = 0; component < 4; component++)
+            out[4 * row + component] = sums[4 * row + component] * norm;
+    out[4 * nk] = d.time;
+    out[4 * nk + 1] = (double) d.stepCount;
 }
 
 double GranularVerletIntegrator::computeKineticEnergy() {
@@ -258,6 +370,22 @@ extern "C" __attribute__((visibility("default"))) int granularReadReport(
         if (verlet == nullptr)
             throw OpenMMException("not the plugin's GranularVerletIntegrator");
         verlet->readReport(sums != 0, positions, velocities, forces, energy, out);
+        return 0;
+    }
+    catch (const std::exception& e) {
+        std::snprintf(error, errorSize, "%s", e.what());
+        return 1;
+    }
+}
+
+/* The current densities (GranularVerletIntegrator::readCurrents), as granularReadReport. */
+extern "C" __attribute__((visibility("default"))) int granularReadCurrents(
+        void* integrator, double k1, int nk, double* out, char* error, int errorSize) {
+    try {
+        auto* verlet = dynamic_cast<GranularPlugin::GranularVerletIntegrator*>(static_cast<Integrator*>(integrator));
+        if (verlet == nullptr)
+            throw OpenMMException("not the plugin's GranularVerletIntegrator");
+        verlet->readCurrents(k1, nk, out);
         return 0;
     }
     catch (const std::exception& e) {

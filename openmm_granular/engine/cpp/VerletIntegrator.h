@@ -18,7 +18,9 @@
  * Between steps, readReport() gives the reporters what they read of a State, without one:
  * planar positions, synchronous velocities and the kinetic energy from the platform's
  * arrays, and (on request) the contact sums of one force evaluation (ContactSums), which
- * the next step reuses (ForceMemo).  Python calls it through granularReadReport (ctypes).
+ * the next step reuses (ForceMemo); readCurrents() the Fourier current densities straight
+ * from those arrays.  Python calls them through granularReadReport and
+ * granularReadCurrents (ctypes).
  */
 #ifndef GRANULAR_VERLET_INTEGRATOR_H_
 #define GRANULAR_VERLET_INTEGRATOR_H_
@@ -46,6 +48,10 @@ public:
      *  and |v_z|, contacts, largest overlap, stress xx, xy, yx, yy. */
     void readReport(bool sums, double* positions, double* velocities, double* forces,
                     double* energy, double* out);
+    /** The current densities j_a(k_n) = N^(-1/2) sum_i v_ia e^(i k_n x_i), k_n = n k1 for
+     *  n = 1 .. nk, with synchronous v (reduced units), without copying the arrays out:
+     *  out[4 (n - 1) + c] for c = Re j_x, Im j_x, Re j_y, Im j_y, then time and step. */
+    void readCurrents(double k1, int nk, double* out);
 protected:
     void initialize(OpenMM::ContextImpl& context) override;
     void cleanup() override;
@@ -54,11 +60,13 @@ protected:
     bool kineticEnergyRequiresForce() const override { return !synchronous; }
 private:
     std::vector<double> inverseMass, mass;
+    std::vector<double> cosines, sines, vx, vy;  // readCurrents' per-grain buffers
     void* data = nullptr;  // the context's ReferencePlatform::PlatformData
     ForceMemo* memo = nullptr;  // the HertzForce whose State forces a step may reuse
     ContactSummer* summer = nullptr;  // the System's only force, when it is a HertzForce on the host
     bool synchronous;
     void updateForces(bool reuse, int groups);
+    bool forcesAtPositions(bool evaluate);
 };
 
 } // namespace GranularPlugin
