@@ -150,6 +150,7 @@ class HostReader:
         Returns
         -------
         step : int
+            Integration steps since the context's start.
         time : float
             In τ.
         j : ndarray of complex, shape (n_k, 2)

@@ -257,7 +257,7 @@ def read_currents(simulation, state, k):
     Where :func:`reads_host` and k_n = n k_1, computed in the plugin from the context's
     arrays (:meth:`.hostreport.HostReader.currents`); otherwise from :func:`read_state` by
     :func:`.observables.current_densities`.  Both give the same numbers to round-off.
-    Reduced units (σ = m = K = 1).
+    All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
@@ -270,6 +270,7 @@ def read_currents(simulation, state, k):
     Returns
     -------
     step : int
+        Integration steps since the context's start.
     time : float
         In τ.
     j : ndarray of complex, shape (n_k, 2)
