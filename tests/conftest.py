@@ -28,3 +28,20 @@ def double_platform():
     if HAVE_OPENCL:
         return dict(platform="OpenCL", precision="double")
     return dict(platform="Reference")
+
+
+@pytest.fixture
+def streaming_reporters():
+    """A factory of the three streaming reporters (bins, thermo every ``interval`` steps,
+    currents every ``current_interval`` with ``n_max`` wavenumbers), declared in ``writer``."""
+    import openmm_granular as g
+
+    def make(writer, packing, bins, interval, current_interval, n_max):
+        reporters = [g.BinnedVelocityReporter(writer, interval, bins),
+                     g.ThermoReporter(writer, interval, packing),
+                     g.CurrentDensityReporter(writer, current_interval, packing.box[0], n_max)]
+        for reporter in reporters:
+            reporter.declare()
+        return reporters
+
+    return make

@@ -26,7 +26,7 @@ def _packing(kind):
     return g.hexagonal(40, 6, mass_disorder=0.2, seed=3, periodic_x=kind == "periodic lattice")
 
 
-def _streams(packing, path, monkeypatch):
+def _streams(packing, path, monkeypatch, make_reporters):
     host, compiled = PATHS[path]
     monkeypatch.setattr(fastpath, "COMPILED", compiled)
     monkeypatch.setattr(hostreport, "ENABLED", host)
@@ -38,11 +38,7 @@ def _streams(packing, path, monkeypatch):
     g.set_velocities(simulation, g.impulse_velocities(packing, 0.05))
     writer = MemoryWriter()
     n_max = min(8, int(packing.box[0] // 2))
-    reporters = [g.BinnedVelocityReporter(writer, 10, g.Bins.for_packing(packing)),
-                 g.ThermoReporter(writer, 10, packing),
-                 g.CurrentDensityReporter(writer, 5, packing.box[0], n_max)]
-    for reporter in reporters:
-        reporter.declare()
+    reporters = make_reporters(writer, packing, g.Bins.for_packing(packing), 10, 5, n_max)
     simulation.reporters.extend(reporters)
     simulation.step(300)
     return writer.arrays()
@@ -50,10 +46,11 @@ def _streams(packing, path, monkeypatch):
 
 @pytest.mark.parametrize("path", ["host", "compiled"])
 @pytest.mark.parametrize("kind", ["open lattice", "periodic lattice", "jammed", "open jammed"])
-def test_every_stream_of_a_fast_path_equals_the_numpy_path(kind, path, monkeypatch):
+def test_every_stream_of_a_fast_path_equals_the_numpy_path(kind, path, monkeypatch,
+                                                           streaming_reporters):
     packing = _packing(kind)
-    fast = _streams(packing, path, monkeypatch)
-    slow = _streams(packing, "numpy", monkeypatch)
+    fast = _streams(packing, path, monkeypatch, streaming_reporters)
+    slow = _streams(packing, "numpy", monkeypatch, streaming_reporters)
     assert set(fast) == set(slow) == {"bins", "thermo", "currents"}
     for stream in fast:
         for column, value in slow[stream].items():

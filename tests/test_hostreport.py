@@ -106,7 +106,7 @@ def test_currents_from_the_context_equal_those_of_a_state(integrator, periodic):
 @pytest.mark.filterwarnings("ignore:largest overlap")  # squeezed by 3 %: overlaps ~ 0.1
 @pytest.mark.parametrize("threads", [1, 2])
 @pytest.mark.parametrize("integrator", ["verlet", "velocity-verlet"])
-def test_host_reports_leave_the_trajectory_unchanged(integrator, threads, monkeypatch):
+def test_host_reports_leave_the_trajectory_unchanged(integrator, threads, streaming_reporters):
     """A report's force evaluation (with the contact sums) is the one the next step reuses:
     the run with the reporters is the run without them, to the bit."""
     packing = _squeezed(True)
@@ -115,11 +115,8 @@ def test_host_reports_leave_the_trajectory_unchanged(integrator, threads, monkey
         simulation = _moving(packing, integrator, threads)
         if with_reports:
             writer = MemoryWriter()
-            reporters = [g.BinnedVelocityReporter(writer, 7, g.Bins.covering(packing)),
-                         g.ThermoReporter(writer, 7, packing),
-                         g.CurrentDensityReporter(writer, 3, packing.box[0], 4)]
+            reporters = streaming_reporters(writer, packing, g.Bins.covering(packing), 7, 3, 4)
             for reporter in reporters:
-                reporter.declare()
                 assert reporter.describeNextReport(simulation)["include"] == []
             simulation.reporters.extend(reporters)
         simulation.step(200)

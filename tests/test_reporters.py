@@ -216,7 +216,8 @@ def test_current_densities_match_the_definition():
 
 
 @pytest.mark.parametrize("host", [True, False], ids=["host read", "State"])
-def test_velocity_verlet_reports_need_no_forces_and_equal_leapfrogs(host, monkeypatch):
+def test_velocity_verlet_reports_need_no_forces_and_equal_leapfrogs(host, monkeypatch,
+                                                                   streaming_reporters):
     """With velocity Verlet the reporters' States carry no forces (none are needed for
     v(t)), and nothing at all where the reports are read from the context's arrays; every
     stream equals the leapfrog run's to the round-off of the two schemes."""
@@ -230,11 +231,8 @@ def test_velocity_verlet_reports_need_no_forces_and_equal_leapfrogs(host, monkey
         sim = g.make_simulation(packing, dt=0.005, platform="Reference", integrator=integrator)
         g.set_velocities(sim, g.impulse_velocities(packing, 0.05))
         writer = MemoryWriter()
-        reporters = [g.BinnedVelocityReporter(writer, 20, g.Bins.for_packing(packing)),
-                     g.ThermoReporter(writer, 20, packing),
-                     g.CurrentDensityReporter(writer, 10, packing.box[0], 6)]
+        reporters = streaming_reporters(writer, packing, g.Bins.for_packing(packing), 20, 10, 6)
         for reporter in reporters:
-            reporter.declare()
             wants = set(reporter.describeNextReport(sim)["include"])
             if reads_host(sim):
                 assert wants == set()

@@ -24,6 +24,7 @@ Reduced units throughout: σ, m, K, τ.
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 
 import numpy as np
@@ -145,16 +146,8 @@ class HostReader:
         """The current densities j_α(k_n) = N^{-1/2} Σ_i v_iα e^{i k_n x_i}, k_n = n k1
         (n = 1 … n_k), at the current instant, computed in the plugin from the context's
         arrays (as :func:`.observables.current_densities` computes them: a table-and-series
-        e^{i k1 x} and the recurrence over n).  Reduced units: k1 in 1/σ.
-
-        Returns
-        -------
-        step : int
-            Integration steps since the context's start.
-        time : float
-            In τ.
-        j : ndarray of complex, shape (n_k, 2)
-            Columns j_x, j_y, in σ/τ.
+        e^{i k1 x} and the recurrence over n).  Reduced units: k1 in 1/σ.  Returns
+        ``(step, time, j)`` as :func:`.simulation.read_currents` does.
         """
         out = np.empty(4 * n_k + 2)
         if self._currents(self._address, float(k1), int(n_k), out.ctypes.data, self._error,
@@ -195,20 +188,25 @@ def host_reader(simulation):
 
     if not ENABLED or not plugin.is_native_verlet(simulation.integrator):
         return None
-    library = ctypes.CDLL(str(plugin.load()))
-    available = library.granularReportUnavailable
-    available.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int]
-    available.restype = ctypes.c_int
+    available, function, currents = _bindings(str(plugin.load()))
     error = ctypes.create_string_buffer(_ERROR)
     if available(int(simulation.integrator.this), error, _ERROR):
         return None
-    function = library.granularReadReport
-    function.argtypes = [ctypes.c_void_p, ctypes.c_int] + [ctypes.c_void_p] * 5 + [
-        ctypes.c_char_p, ctypes.c_int]
-    function.restype = ctypes.c_int
-    currents = library.granularReadCurrents
-    currents.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_int, ctypes.c_void_p,
-                         ctypes.c_char_p, ctypes.c_int]
-    currents.restype = ctypes.c_int
     return HostReader(function, currents, simulation.integrator,
                       simulation.system.getNumParticles())
+
+
+@functools.cache
+def _bindings(library_path):
+    """The plugin's three report entry points, typed (once per library)."""
+    library = ctypes.CDLL(library_path)
+    text = [ctypes.c_char_p, ctypes.c_int]
+    available = library.granularReportUnavailable
+    available.argtypes = [ctypes.c_void_p] + text
+    function = library.granularReadReport
+    function.argtypes = [ctypes.c_void_p, ctypes.c_int] + [ctypes.c_void_p] * 5 + text
+    currents = library.granularReadCurrents
+    currents.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_int, ctypes.c_void_p] + text
+    for entry in (available, function, currents):
+        entry.restype = ctypes.c_int
+    return available, function, currents

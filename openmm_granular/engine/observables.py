@@ -9,8 +9,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["wavenumbers", "current_densities", "stress_tensor", "particle_energies",
-           "contact_number"]
+__all__ = ["wavenumbers", "current_densities", "is_harmonic", "stress_tensor",
+           "particle_energies", "contact_number"]
 
 
 def wavenumbers(length, n_max):
@@ -88,14 +88,35 @@ def current_densities(positions, velocities, k):
     k = np.asarray(k, float)
     n = positions.shape[0]
     x = positions[:, 0]
-    harmonic = k[0] * np.arange(1, k.size + 1)
-    if k.size > 1 and np.abs(k - harmonic).max() <= 1e-12 * np.abs(harmonic).max():
+    if k.size > 1 and is_harmonic(k):
         # k_n = n k_1: one complex exponential per grain and the recurrence
         # e^{i k_{n+1} x} = e^{i k_n x} e^{i k_1 x}, exact to ~1e-14, instead of an n_k × N
         # matrix of exponentials (compiled: 4× faster than numpy's recurrence at N = 4000)
         return _harmonic_currents(np.ascontiguousarray(x), np.ascontiguousarray(velocities),
                                   float(k[0]), k.size) / np.sqrt(n)
     return np.exp(1j * np.outer(k, x)) @ velocities / np.sqrt(n)
+
+
+def is_harmonic(k):
+    """Whether wavenumbers are k_n = n k_1, n = 1, 2, … (to 1e-12 of the largest): the rule
+    under which the current densities are summed by the recurrence over n (here and in the
+    plugin, :func:`.simulation.read_currents`).
+
+    Parameters
+    ----------
+    k : ndarray, shape (n_k,)
+        Wavenumbers, in 1/σ (reduced units).
+
+    Examples
+    --------
+    >>> is_harmonic(wavenumbers(40.0, 8)), is_harmonic(np.array([0.1, 0.3]))
+    (True, False)
+    """
+    k = np.asarray(k, float)
+    if k.size == 0:
+        return False
+    harmonic = k[0] * np.arange(1, k.size + 1)
+    return bool(np.abs(k - harmonic).max() <= 1e-12 * np.abs(harmonic).max())
 
 
 #: e^{2πi m/T} for m = -T/2 … T/2 (T = 1024), from libm once: the table of :func:`_phases`.

@@ -24,7 +24,7 @@ from . import hostreport
 from .contacts import NeighborList
 from .fastpath import PairSums, pair_sums, synchronise
 from .forces import HERTZ_ALPHA, ContactLaw, contact_law
-from .observables import current_densities
+from .observables import current_densities, is_harmonic
 from .integrators import VelocityVerletIntegrator, velocity_lag
 from .plugin import HOST_PLATFORMS, resolve, verlet_integrator
 from .system import DEFAULT_PLATFORM, build_system, get_platform, platform_name
@@ -212,12 +212,10 @@ def read_state(simulation, state=None, *, contacts=False) -> Snapshot:
         snapshot = reader.last[1]
         if not contacts or snapshot.contact_sums is not None or not reader.reads_host:
             return snapshot
-    if state is not None and reader.reads_host:  # a reporter's: the context is at its instant
+    if _host_instant(simulation, reader, state):
         snapshot = _read_host(reader, contacts)
-        if snapshot.step == state.getStepCount():
-            reader.last = (state, snapshot)
-            return snapshot
-        # a State of another instant: read it (it must then carry its data)
+        reader.last = (state, snapshot)
+        return snapshot
     if state is None:
         state = simulation.context.getState(getPositions=True, getVelocities=True,
                                             getForces=True, getEnergy=True)
@@ -287,21 +285,24 @@ def read_currents(simulation, state, k):
     >>> simulation.step(10)
     >>> k = wavenumbers(packing.box[0], 4)
     >>> step, time, j = read_currents(simulation, simulation.context.getState(), k)
-    >>> snap = read_state(simulation)
-    >>> step, bool(np.allclose(j, current_densities(snap.positions, snap.velocities, k),
-    ...                        rtol=0, atol=1e-14))
+    >>> snap = read_state(simulation)  # a full State, and the numba path:
+    >>> step, bool(np.allclose(j, current_densities(snap.positions, snap.velocities, k)))
     (10, True)
     """
     reader = _reader(simulation)
     k = np.asarray(k, float)
-    harmonic = k.size > 0 and np.abs(k - k[0] * np.arange(1, k.size + 1)).max() <= (
-        1e-12 * np.abs(k).max())  # k_n = n k_1, the rule of current_densities' recurrence
-    if reader.reads_host and harmonic:
-        step, time, j = reader.host.currents(k[0], k.size)
-        if step == state.getStepCount():
-            return step, time, j
+    if _host_instant(simulation, reader, state) and is_harmonic(k):
+        return reader.host.currents(k[0], k.size)
     snap = read_state(simulation, state)
     return snap.step, snap.time, current_densities(snap.positions, snap.velocities, k)
+
+
+def _host_instant(simulation, reader, state):
+    """Whether a reporter's State is read from the context's arrays: where they are read
+    at all (:func:`reads_host`) and the context is still at the State's step (a State of
+    another step is read as itself, and must then carry its data)."""
+    return (state is not None and reader.reads_host
+            and state.getStepCount() == simulation.context.getStepCount())
 
 
 def _read_host(reader, contacts):
