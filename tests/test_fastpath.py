@@ -96,22 +96,50 @@ def test_the_compiled_sums_of_a_state_by_hand():
         assert np.isnan(mean[2:]).all()
         np.testing.assert_allclose(kinetic, [0.5, 10.0, 0, 0])
         np.testing.assert_allclose(potential, [V / 2, V / 2, 0, 0])
+        fastpath.COMPILED = compiled
+        try:
+            low, high = fastpath.bounds(np.vstack([x[:2], [np.nan, 0.5]]))
+        finally:
+            fastpath.COMPILED = True
+        assert (low.tolist(), high.tolist()) == ([0.5, 0.5], [1.4, 0.5])
 
 
-def test_the_phase_table_gives_cos_and_sin_to_a_few_ulp():
-    """The currents' e^{i k_1 x} (a table entry times a Taylor series) against libm, on
-    positions spanning several periods, the table's cell edges and the period's ends."""
-    from openmm_granular.engine.observables import _TABLE, _phases
+def test_bin_profile_sums_runs_of_one_bin_and_bins_visited_again():
+    """Grains in runs of one bin (a lattice's order) and bins visited again later (a
+    packing's order): the compiled profile equals the numpy path's."""
+    rng = np.random.default_rng(3)
+    x = np.column_stack([np.concatenate([np.repeat([0.5, 1.5, 0.5, 3.5, 1.5], 7),
+                                         rng.uniform(-1, 6, 40)]), np.zeros(75)])
+    v, m, e = rng.normal(size=(75, 2)), rng.uniform(0.5, 1.5, 75), rng.uniform(0, 1, 75)
+    bins = g.Bins(0.0, 1.0, 5)
+    fast = fastpath.bin_profile(bins, x, v, m, e)
+    fastpath.COMPILED = False
+    try:
+        slow = fastpath.bin_profile(bins, x, v, m, e)
+    finally:
+        fastpath.COMPILED = True
+    assert fast[0].tolist() == slow[0].tolist() and fast[0].sum() < 75  # some fall outside
+    for got, want in zip(fast[1:], slow[1:]):
+        np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-15)
+
+
+def test_the_phases_give_cos_and_sin_to_a_few_ulp():
+    """The currents' e^{i k_1 x} (quarter turns taken out, a Taylor series for the rest)
+    against libm, on positions spanning several periods, the quarter turns' edges
+    (u = (2m + 1)/8, where the reduction switches quadrant) and the period's ends."""
+    from openmm_granular.engine.observables import _phases
 
     period = 37.3
-    edges = (np.arange(-_TABLE, _TABLE + 1) + 0.5) / _TABLE * period
+    edges = (np.arange(-24, 25) + 0.5) / 4 * period
     x = np.concatenate([np.random.default_rng(1).uniform(-3, 4, 20000) * period, edges,
+                        np.nextafter(edges, np.inf), np.nextafter(edges, -np.inf),
                         [0.0, period / 2, -period / 2, 1e-300, period * (1 - 1e-16)]])
     c, s = np.empty(x.size), np.empty(x.size)
-    _phases(x, period, c, s)
-    phase = 2 * np.pi * (x / period - np.rint(x / period))  # reduced first, as _phases does
-    assert np.abs(c - np.cos(phase)).max() < 2e-15
-    assert np.abs(s - np.sin(phase)).max() < 2e-15
+    _phases(x, 1.0 / period, c, s)
+    u = x * (1.0 / period)
+    phase = 2 * np.pi * (u - np.rint(u))  # reduced exactly first: libm's error ~1 ulp then
+    assert np.abs(c - np.cos(phase)).max() < 1e-15
+    assert np.abs(s - np.sin(phase)).max() < 1e-15
     assert np.abs(c * c + s * s - 1).max() < 4e-16 * 8
 
 

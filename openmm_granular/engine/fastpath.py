@@ -28,7 +28,7 @@ import numpy as np
 from .observables import particle_energies
 
 __all__ = ["COMPILED", "PairSums", "synchronise", "pair_sums", "sheared_contact_stress",
-           "bin_profile", "kinetic_sums"]
+           "bin_profile", "kinetic_sums", "bounds"]
 
 #: Whether the compiled loops are used (``$GRANULAR_COMPILED_REPORTS=0``: numpy path).
 COMPILED = os.environ.get("GRANULAR_COMPILED_REPORTS", "1") != "0"
@@ -380,17 +380,33 @@ def bin_profile(bins, positions, velocities, masses, potential, *, period=None):
 def _bin_profile(x, v, masses, potential, origin, width, n_bins, period):
     count = np.zeros(n_bins, np.int64)
     sums = np.zeros((n_bins, 4))
+    # a run of grains in one bin (a lattice's order) is summed in registers and stored once:
+    # the same additions in the same order as bin by bin in memory, without a store and a
+    # reload between neighbours
+    k = -1
+    run = 0
+    vx = vy = kinetic = energy = 0.0
     for i in range(x.shape[0]):
         xi = x[i] - np.floor(x[i] / period) * period if period > 0 else x[i]
         where = np.floor((xi - origin) / width)
         if not (where >= 0 and where < n_bins):  # NaN positions fall out too
             continue
-        k = int(where)
-        count[k] += 1
-        sums[k, 0] += v[i, 0]
-        sums[k, 1] += v[i, 1]
-        sums[k, 2] += 0.5 * masses[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
-        sums[k, 3] += potential[i]
+        here = int(where)
+        if here != k:
+            if k >= 0:
+                count[k] += run
+                sums[k, 0], sums[k, 1], sums[k, 2], sums[k, 3] = vx, vy, kinetic, energy
+            k = here
+            run = 0
+            vx, vy, kinetic, energy = sums[k, 0], sums[k, 1], sums[k, 2], sums[k, 3]
+        run += 1
+        vx += v[i, 0]
+        vy += v[i, 1]
+        kinetic += 0.5 * masses[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
+        energy += potential[i]
+    if k >= 0:
+        count[k] += run
+        sums[k, 0], sums[k, 1], sums[k, 2], sums[k, 3] = vx, vy, kinetic, energy
     return count, sums
 
 
@@ -429,11 +445,56 @@ def kinetic_sums(velocities, masses):
 
 @numba.njit(cache=True)
 def _kinetic_sums(v, masses):
-    stress = np.zeros((2, 2))
-    momentum = np.zeros(2)
+    # in registers, in the order of a sum into arrays (the same numbers)
+    sxx = sxy = syx = syy = px = py = 0.0
     for i in range(v.shape[0]):
-        for a in range(2):
-            momentum[a] += masses[i] * v[i, a]
-            for b in range(2):
-                stress[a, b] += masses[i] * v[i, a] * v[i, b]
-    return stress, momentum
+        m, vx, vy = masses[i], v[i, 0], v[i, 1]
+        px += m * vx
+        py += m * vy
+        sxx += m * vx * vx
+        sxy += m * vx * vy
+        syx += m * vy * vx
+        syy += m * vy * vy
+    return np.array([[sxx, sxy], [syx, syy]]), np.array([px, py])
+
+
+def bounds(positions):
+    """The smallest and largest coordinate along each axis, NaN left out; reduced units.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n, 2)
+        In σ.
+
+    Returns
+    -------
+    low, high : ndarray, shape (2,)
+        In σ; +inf and -inf where no grain has a number there (no grain, or all NaN).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> low, high = bounds(np.array([[1.0, 5.0], [np.nan, -2.0], [3.0, 0.0]]))
+    >>> low.tolist(), high.tolist()
+    ([1.0, -2.0], [3.0, 5.0])
+    """
+    if COMPILED:
+        return _bounds(np.ascontiguousarray(positions, float))
+    x = np.asarray(positions, float)
+    return (np.fmin.reduce(x, axis=0, initial=np.inf), np.fmax.reduce(x, axis=0, initial=-np.inf))
+
+
+@numba.njit(cache=True)
+def _bounds(x):
+    lox = loy = np.inf
+    hix = hiy = -np.inf
+    for i in range(x.shape[0]):  # comparisons with NaN are false: NaN is left out
+        if x[i, 0] < lox:
+            lox = x[i, 0]
+        if x[i, 0] > hix:
+            hix = x[i, 0]
+        if x[i, 1] < loy:
+            loy = x[i, 1]
+        if x[i, 1] > hiy:
+            hiy = x[i, 1]
+    return np.array([lox, loy]), np.array([hix, hiy])

@@ -30,6 +30,7 @@ import os
 import numpy as np
 
 from .fastpath import PairSums
+from .observables import is_harmonic
 
 __all__ = ["ENABLED", "HostRead", "HostReader", "host_reader"]
 
@@ -120,6 +121,7 @@ class HostReader:
         self._address = int(integrator.this)
         self.n = n
         self._error = ctypes.create_string_buffer(_ERROR)
+        self._harmonic = {}  # k.tobytes(): is_harmonic(k)
 
     def read(self, contacts=False) -> HostRead:
         """Read the current instant; with ``contacts``, also the contact sums (one force
@@ -141,6 +143,16 @@ class HostReader:
         if code:
             raise RuntimeError(f"the plugin's report read failed: {self._error.value.decode()}")
         return HostRead(positions, velocities, forces, energy, values, contacts)
+
+    def harmonic(self, k):
+        """Whether wavenumbers are k_n = n k_1 (:func:`.observables.is_harmonic`, the rule
+        of :meth:`currents`), remembered for each k asked: a reporter asks the same k at
+        every report.  ``k``: ndarray of float, in 1/σ."""
+        key = k.tobytes()
+        known = self._harmonic.get(key)
+        if known is None:
+            known = self._harmonic[key] = is_harmonic(k)
+        return known
 
     def currents(self, k1, n_k):
         """The current densities j_α(k_n) = N^{-1/2} Σ_i v_iα e^{i k_n x_i}, k_n = n k1

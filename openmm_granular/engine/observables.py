@@ -119,31 +119,35 @@ def is_harmonic(k):
     return bool(np.abs(k - harmonic).max() <= 1e-12 * np.abs(harmonic).max())
 
 
-#: e^{2πi m/T} for m = -T/2 … T/2 (T = 1024), from libm once: the table of :func:`_phases`.
-_TABLE = 1024
-_TABLE_COS = np.cos(2.0 * np.pi * np.arange(-_TABLE // 2, _TABLE // 2 + 1) / _TABLE)
-_TABLE_SIN = np.sin(2.0 * np.pi * np.arange(-_TABLE // 2, _TABLE // 2 + 1) / _TABLE)
-
-
 @numba.njit(cache=True, fastmath=False)
-def _phases(x, period, c, s):
-    """cos and sin of 2π x/period into c, s: a table entry times e^{iδ}, |δ| ≤ π/T.
+def _phases(x, turns, c, s):
+    """cos and sin of 2π u, u = x · turns (turns per σ), into c, s.
 
-    u = x/period is reduced to [-1/2, 1/2], m = round(T u) picks e^{2πi m/T} from the
-    table, and e^{iδ}, δ = 2π (u - m/T), is its Taylor series to δ⁵ (truncation below
-    1e-18): a few ulp from libm's cos and sin, several times faster, and vectorised.
+    The nearest quarter turn q/4 is taken out exactly, the rest, |t| = |2π (u - q/4)| ≤ π/4,
+    goes through its Taylor series (to t¹⁵ and t¹⁶: truncation below 1e-16), and the result
+    is turned by q quarter turns: within 2e-16 of cos and sin of 2π u (libm's of the
+    rounded 2π u is 1e-15 off for |u| ~ 3), several times faster than libm, and without a
+    table or a branch, so that it vectorises.  The plugin's readCurrents
+    (``cpp/VerletIntegrator.cpp``) computes its phases the same way.
     """
     for i in range(x.size):
-        u = x[i] / period
-        u -= np.rint(u)
-        m = np.rint(u * _TABLE)
-        d = 2.0 * np.pi * (u - m / _TABLE)
-        d2 = d * d
-        cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
-        sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0)))
-        k = int(m) + _TABLE // 2
-        c[i] = _TABLE_COS[k] * cd - _TABLE_SIN[k] * sd
-        s[i] = _TABLE_SIN[k] * cd + _TABLE_COS[k] * sd
+        u = x[i] * turns
+        q = np.rint(4.0 * u)
+        t = 2.0 * np.pi * (u - 0.25 * q)
+        t2 = t * t
+        sp = t * (1.0 + t2 * (-1.0 / 6 + t2 * (1.0 / 120 + t2 * (-1.0 / 5040 + t2 * (
+            1.0 / 362880 + t2 * (-1.0 / 39916800 + t2 * (1.0 / 6227020800.0 + t2 * (
+                -1.0 / 1307674368000.0))))))))
+        cp = 1.0 + t2 * (-0.5 + t2 * (1.0 / 24 + t2 * (-1.0 / 720 + t2 * (1.0 / 40320 + t2 * (
+            -1.0 / 3628800 + t2 * (1.0 / 479001600.0 + t2 * (-1.0 / 87178291200.0 + t2 * (
+                1.0 / 20922789888000.0))))))))
+        k = q - 4.0 * np.rint(0.25 * q)  # q mod 4, as -2, -1, 0, 1 or 2
+        odd = k == 1.0 or k == -1.0
+        half = k == 2.0 or k == -2.0
+        a = sp if odd else cp
+        b = cp if odd else sp
+        c[i] = -a if (half or k == 1.0) else a  # quarter turns 1 and 2
+        s[i] = -b if (half or k == -1.0) else b  # quarter turns 2 and 3
 
 
 #: Grains per block of :func:`_harmonic_currents` (its arrays stay in the L1 cache).
@@ -158,7 +162,7 @@ def _harmonic_currents(x, velocities, k1, n_k):
     sums = np.zeros((n_k, 4))
     c = np.empty(n)
     s = np.empty(n)
-    _phases(x, 2.0 * np.pi / k1, c, s)
+    _phases(x, k1 / (2.0 * np.pi), c, s)
     re = np.empty(_BLOCK)
     im = np.empty(_BLOCK)
     vx = np.empty(_BLOCK)

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .impulse import OVERLAP_WARNING
-from .fastpath import bin_profile, kinetic_sums
+from .fastpath import bin_profile, bounds, kinetic_sums
 from .observables import wavenumbers
 from .simulation import needs_forces, read_currents, read_state, reads_host
 
@@ -309,14 +309,13 @@ class ThermoReporter(_Periodic):
                 f"{OVERLAP_WARNING}: outside the small-strain range of the Hertz law; use a "
                 f"smaller impact speed", stacklevel=2)
         p = self.packing
+        low, high = bounds(snap.positions)
         for axis, name in enumerate("xy"):
-            if not p.periodic[axis]:
-                coord = snap.positions[:, axis]
-                if coord.min() < 0 or coord.max() > p.box[axis]:
-                    self.writer.flush()
-                    raise DomainError(
-                        f"a grain left the open {name} domain [0, {p.box[axis]:g}] σ at t = "
-                        f"{snap.time:.4g} τ; give the packing more room or stop earlier")
+            if not p.periodic[axis] and (low[axis] < 0 or high[axis] > p.box[axis]):
+                self.writer.flush()
+                raise DomainError(
+                    f"a grain left the open {name} domain [0, {p.box[axis]:g}] σ at t = "
+                    f"{snap.time:.4g} τ; give the packing more room or stop earlier")
 
 
 class TrajectoryReporter:

@@ -24,7 +24,7 @@ from . import hostreport
 from .contacts import NeighborList
 from .fastpath import PairSums, pair_sums, synchronise
 from .forces import HERTZ_ALPHA, ContactLaw, contact_law
-from .observables import current_densities, is_harmonic
+from .observables import current_densities
 from .integrators import VelocityVerletIntegrator, velocity_lag
 from .plugin import HOST_PLATFORMS, resolve, verlet_integrator
 from .system import DEFAULT_PLATFORM, build_system, get_platform, platform_name
@@ -291,7 +291,7 @@ def read_currents(simulation, state, k):
     """
     reader = _reader(simulation)
     k = np.asarray(k, float)
-    if _host_instant(simulation, reader, state) and is_harmonic(k):
+    if _host_instant(simulation, reader, state) and reader.host.harmonic(k):
         return reader.host.currents(k[0], k.size)
     snap = read_state(simulation, state)
     return snap.step, snap.time, current_densities(snap.positions, snap.velocities, k)

@@ -13,6 +13,7 @@
 #include <atomic>
 #include <cmath>
 #include <condition_variable>
+#include <cstring>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -192,7 +193,10 @@ public:
             return false;
         Vec3 a, b, c;
         context.getPeriodicBoxVectors(a, b, c);
-        return a == memoA && b == memoB && c == memoC && positions == memoPositions;
+        // bit for bit (one memcmp: Vec3 is three doubles), not Vec3's == element by element
+        static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 holds three doubles");
+        return a == memoA && b == memoB && c == memoC && positions.size() == memoPositions.size()
+               && std::memcmp(positions.data(), memoPositions.data(), positions.size() * sizeof(Vec3)) == 0;
     }
 private:
     bool memoEnabled = false, stepping = false, remembering = false, memoValid = false;

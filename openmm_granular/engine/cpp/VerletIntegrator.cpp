@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <typeinfo>
 
 using namespace OpenMM;
@@ -203,34 +204,48 @@ bool GranularVerletIntegrator::forcesAtPositions(bool evaluate) {
 
 namespace {
 
-/* e^(2 pi i m / T) for m = -T/2 .. T/2 (T = 1024), from libm once: the table of phase(). */
-const int TABLE = 1024;
-struct PhaseTable {
-    double c[TABLE + 1], s[TABLE + 1];
-    PhaseTable() {
-        for (int m = 0; m <= TABLE; m++) {
-            c[m] = std::cos(2.0 * M_PI * (m - TABLE / 2) / TABLE);
-            s[m] = std::sin(2.0 * M_PI * (m - TABLE / 2) / TABLE);
-        }
-    }
-};
-const PhaseTable phaseTable;
+/* The SIMD lanes of readCurrents: a vector register of doubles (the GCC/Clang vector
+ * extension; where the CPU lacks such registers, the compiler splits it). */
+#if defined(__AVX512F__)
+constexpr int LANES = 8;
+#else
+constexpr int LANES = 4;
+#endif
+typedef double Lanes __attribute__((vector_size(LANES * sizeof(double))));
+constexpr int CHUNK = 2 * LANES;  // grains a time: two registers' worth, for two chains
 
-/* cos and sin of 2 pi x / period: a table entry times e^(i delta), |delta| <= pi/T, by its
- * Taylor series to delta^5 (truncation below 1e-18), as engine/observables.py's _phases
- * (rounding by floor(u + 1/2), which vectorises, where Python rounds half to even: the two
- * reductions differ only at exact halves, to the same phase). */
-inline void phase(double x, double period, double& c, double& s) {
-    double u = x / period;
-    u -= std::floor(u + 0.5);
-    const double m = std::floor(u * TABLE + 0.5);
-    const double d = 2.0 * M_PI * (u - m / TABLE);
-    const double d2 = d * d;
-    const double cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)));
-    const double sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0)));
-    const int k = (int) m + TABLE / 2;
-    c = phaseTable.c[k] * cd - phaseTable.s[k] * sd;
-    s = phaseTable.s[k] * cd + phaseTable.c[k] * sd;
+/* The integer nearest to y (|y| < 2^51; ties to even), by the 1.5 x 2^52 shift, which
+ * vectorises where std::floor does not (GCC keeps floor scalar under trapping math). */
+inline double nearest(const double y) {
+    const double shift = 6755399441055744.0;
+    return (y + shift) - shift;
+}
+
+/* cos and sin of 2 pi u (u in turns): the nearest quarter turn q/4 taken out exactly, the
+ * rest, |2 pi (u - q/4)| <= pi/4, by its Taylor series (to t^15 and t^16: truncation below
+ * 1e-16), turned by q quarter turns: within 2e-16 of cos and sin of 2 pi u.  No table and
+ * no branch, so that the loop over the grains vectorises; the same steps as the numba
+ * path's (engine/observables.py, _phases). */
+inline void phase(const double u, double& c, double& s) {
+    const double q = nearest(4.0 * u);
+    const double t = 2.0 * M_PI * (u - 0.25 * q);
+    const double t2 = t * t;
+    const double sp = t * (1.0 + t2 * (-1.0 / 6 + t2 * (1.0 / 120 + t2 * (-1.0 / 5040
+                      + t2 * (1.0 / 362880 + t2 * (-1.0 / 39916800 + t2 * (1.0 / 6227020800.0
+                      + t2 * (-1.0 / 1307674368000.0))))))));
+    const double cp = 1.0 + t2 * (-0.5 + t2 * (1.0 / 24 + t2 * (-1.0 / 720 + t2 * (1.0 / 40320
+                      + t2 * (-1.0 / 3628800 + t2 * (1.0 / 479001600.0 + t2 * (-1.0 / 87178291200.0
+                      + t2 * (1.0 / 20922789888000.0))))))));
+    const double k = q - 4.0 * nearest(0.25 * q);  // q mod 4, as -2, -1, 0, 1 or 2
+    const bool odd = k == 1.0 || k == -1.0, half = k == 2.0 || k == -2.0;
+    const double a = odd ? sp : cp, b = odd ? cp : sp;
+    c = (half || k == 1.0) ? -a : a;   // quarter turns 1 and 2
+    s = (half || k == -1.0) ? -b : b;  // quarter turns 2 and 3
+}
+
+/* copy LANES doubles (no alignment needed) into a vector register */
+inline void load(Lanes& lanes, const double* from) {
+    std::memcpy(&lanes, from, sizeof(Lanes));
 }
 
 } // namespace
@@ -248,58 +263,65 @@ void GranularVerletIntegrator::readCurrents(double k1, int nk, double* out) {
     const vector<Vec3>& v = *d.velocities;
     const vector<Vec3>& f = *d.forces;
     const double lag = synchronous ? 0.0 : 0.5 * getStepSize();
-    const double period = 2.0 * M_PI / k1;
+    const double turns = k1 / (2.0 * M_PI);  // per sigma
     const int n = (int) inverseMass.size();
-    // e^(i k1 x) and v(t) of every grain first (simple loops, vectorised), then
-    // e^(i n k1 x) by the recurrence over n, block by block of grains
-    cosines.resize(n);
-    sines.resize(n);
-    vx.resize(n);
-    vy.resize(n);
+    // e^(i k1 x) and v(t) of every grain first (simple loops, vectorised), padded to
+    // whole chunks with grains at rest (v = 0), then e^(i n k1 x) by the recurrence over n
+    const int padded = (n + CHUNK - 1) / CHUNK * CHUNK;
+    for (vector<double>* buffer : {&cosines, &sines, &vx, &vy})
+        buffer->resize(padded);
+    std::fill(cosines.begin() + n, cosines.end(), 1.0);  // the padding: e^(i 0), at rest
+    std::fill(sines.begin() + n, sines.end(), 0.0);
+    std::fill(vx.begin() + n, vx.end(), 0.0);
+    std::fill(vy.begin() + n, vy.end(), 0.0);
     double* cs = cosines.data();
     double* sn = sines.data();
-#pragma omp simd
     for (int i = 0; i < n; i++)
-        phase(x[i][0], period, cs[i], sn[i]);
-    for (int i = 0; i < n; i++) {
+        cs[i] = x[i][0] * turns;  // u, then cos 2 pi u (the phase loop reads contiguous u)
+    for (int i = 0; i < n; i++) {  // a loop of its own: it vectorises
         vx[i] = v[i][0] + lag * f[i][0] * inverseMass[i];
         vy[i] = v[i][1] + lag * f[i][1] * inverseMass[i];
     }
-    // blocks of grains whose e^(i n k1 x) stay in the L1 cache; within a block, each row n
-    // is one SIMD reduction over the grains (reassociated there, as numba's fastmath does)
-    const int BLOCK = 256;
-    vector<double> sums((size_t) nk * 4, 0.0);
-    double re[BLOCK], im[BLOCK];
-    for (int first = 0; first < n; first += BLOCK) {
-        const int m = std::min(BLOCK, n - first);
-        const double* c = cosines.data() + first;
-        const double* s = sines.data() + first;
-        const double* wx = vx.data() + first;
-        const double* wy = vy.data() + first;
-        std::copy(c, c + m, re);
-        std::copy(s, s + m, im);
-        for (int row = 0; row < nk; row++) {
-            double ax = 0, bx = 0, ay = 0, by = 0;
-#pragma omp simd reduction(+ : ax, bx, ay, by)
-            for (int g = 0; g < m; g++) {
-                ax += wx[g] * re[g];
-                bx += wx[g] * im[g];
-                ay += wy[g] * re[g];
-                by += wy[g] * im[g];
-                const double t = re[g] * c[g] - im[g] * s[g];
-                im[g] = re[g] * s[g] + im[g] * c[g];
-                re[g] = t;
-            }
-            sums[4 * row] += ax;
-            sums[4 * row + 1] += bx;
-            sums[4 * row + 2] += ay;
-            sums[4 * row + 3] += by;
+#pragma omp simd
+    for (int i = 0; i < n; i++)
+        phase(cs[i], cs[i], sn[i]);
+    // A chunk of 2 x LANES grains at a time: its e^(i n k1 x) stay in registers while n
+    // runs, the sums of each row n accumulate lane by lane in memory (reassociated, as
+    // numba's fastmath does), summed over the lanes at the end.
+    vector<Lanes> sums((size_t) nk * 4, Lanes{});
+    for (int first = 0; first < padded; first += CHUNK) {
+        Lanes c0, c1, s0, s1, x0, x1, y0, y1;
+        load(c0, cs + first), load(c1, cs + first + LANES);
+        load(s0, sn + first), load(s1, sn + first + LANES);
+        load(x0, vx.data() + first), load(x1, vx.data() + first + LANES);
+        load(y0, vy.data() + first), load(y1, vy.data() + first + LANES);
+        Lanes re0 = c0, re1 = c1, im0 = s0, im1 = s1;
+        Lanes* a = sums.data();
+        for (int row = 0; row < nk; row++, a += 4) {
+            a[0] = a[0] + x0 * re0;  // one fused multiply-add each
+            a[0] = a[0] + x1 * re1;
+            a[1] = a[1] + x0 * im0;
+            a[1] = a[1] + x1 * im1;
+            a[2] = a[2] + y0 * re0;
+            a[2] = a[2] + y1 * re1;
+            a[3] = a[3] + y0 * im0;
+            a[3] = a[3] + y1 * im1;
+            const Lanes t0 = re0 * c0 - im0 * s0, t1 = re1 * c1 - im1 * s1;
+            im0 = re0 * s0 + im0 * c0;
+            im1 = re1 * s1 + im1 * c1;
+            re0 = t0;
+            re1 = t1;
         }
     }
     const double norm = n > 0 ? 1.0 / std::sqrt((double) n) : 0.0;
     for (int row = 0; row < nk; row++)
-        for (int component = 0; component < 4; component++)
-            out[4 * row + component] = sums[4 * row + component] * norm;
+        for (int component = 0; component < 4; component++) {
+            const Lanes& lanes = sums[4 * row + component];
+            double total = 0;
+            for (int l = 0; l < LANES; l++)
+                total += lanes[l];
+            out[4 * row + component] = total * norm;
+        }
     out[4 * nk] = d.time;
     out[4 * nk + 1] = (double) d.stepCount;
 }
