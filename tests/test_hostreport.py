@@ -82,7 +82,7 @@ def test_a_host_read_equals_the_read_of_a_state(integrator, periodic, threads):
 @pytest.mark.parametrize("periodic", [False, True])
 @pytest.mark.parametrize("integrator", ["verlet", "velocity-verlet"])
 def test_currents_from_the_context_equal_those_of_a_state(integrator, periodic):
-    """The plugin's j(k) (table-and-series phases, recurrence over n in lanes) equals the
+    """The plugin's j(k) (quarter-turn-and-series phases, recurrence over n in lanes) equals the
     numba path's on the State's snapshot; wavenumbers that are not n k_1 go that path."""
     from openmm_granular.engine.observables import current_densities, wavenumbers
     from openmm_granular.engine.simulation import read_currents

@@ -157,8 +157,8 @@ class HostReader:
     def currents(self, k1, n_k):
         """The current densities j_α(k_n) = N^{-1/2} Σ_i v_iα e^{i k_n x_i}, k_n = n k1
         (n = 1 … n_k), at the current instant, computed in the plugin from the context's
-        arrays (as :func:`.observables.current_densities` computes them: a table-and-series
-        e^{i k1 x} and the recurrence over n).  Reduced units: k1 in 1/σ.  Returns
+        arrays (as :func:`.observables.current_densities` computes them: e^{i k1 x} by
+        quarter turns and a series, and the recurrence over n).  Reduced units: k1 in 1/σ.  Returns
         ``(step, time, j)`` as :func:`.simulation.read_currents` does.
         """
         out = np.empty(4 * n_k + 2)
