@@ -50,7 +50,7 @@ def test_a_host_read_equals_the_read_of_a_state(integrator, periodic, threads):
     assert reads_host(simulation)
     simulation.step(37)
     host = read_state(simulation, simulation.context.getState(), contacts=True)
-    state = read_state(simulation)  # a full State, read on the compiled path
+    state = _through_a_state(simulation)
     assert host is not state and host.contact_sums is not None
     assert (host.step, host.time) == (state.step, state.time) == (37, pytest.approx(0.185))
     np.testing.assert_array_equal(host.positions, state.positions)
@@ -74,9 +74,40 @@ def test_a_host_read_equals_the_read_of_a_state(integrator, periodic, threads):
     simulation.step(3)  # a State of an earlier instant is read as that State
     assert read_state(simulation, earlier).step == 37
     without = read_state(simulation, simulation.context.getState())  # no contacts asked
-    assert without.contact_sums is None and np.isnan(without.potential_energy)
     again = read_state(simulation, simulation.context.getState(), contacts=True)
+    assert without.contact_sums is None  # the potential energy is that of the forces:
+    assert without.potential_energy == pytest.approx(again.potential_energy, rel=1e-13)
     assert without.sums.contacts == again.sums.contacts  # computed when asked, by numba
+
+
+def _through_a_state(simulation):
+    """The current instant read from a full State, on the compiled path."""
+    hostreport.ENABLED = False
+    try:
+        return read_state(simulation)
+    finally:
+        hostreport.ENABLED = True
+
+
+@pytest.mark.parametrize("integrator", ["verlet", "velocity-verlet"])
+def test_the_current_instant_is_read_from_the_context_where_it_can(integrator):
+    """read_state(simulation) reads the context's arrays (positions, synchronous velocities,
+    both energies: a State's numbers); velocity Verlet after new positions has no forces at
+    hand there, and takes a State."""
+    simulation = _moving(_squeezed(True), integrator)
+    simulation.step(11)
+    host, state = read_state(simulation), _through_a_state(simulation)
+    assert host.contact_sums is None and host.step == state.step == 11
+    np.testing.assert_array_equal(host.positions, state.positions)
+    np.testing.assert_allclose(host.velocities, state.velocities, rtol=1e-15, atol=1e-17)
+    for name in ("kinetic_energy", "potential_energy"):
+        assert getattr(host, name) == pytest.approx(getattr(state, name), rel=1e-13)
+    positions = simulation.context.getState(getPositions=True).getPositions(asNumpy=True)
+    simulation.context.setPositions(positions * 1.001)  # the forces at hand are stale now
+    moved = read_state(simulation)
+    assert np.isfinite(moved.potential_energy) and np.all(np.isfinite(moved.forces))
+    assert moved.potential_energy == pytest.approx(_through_a_state(simulation).potential_energy,
+                                                   rel=1e-13)
 
 
 @pytest.mark.parametrize("periodic", [False, True])

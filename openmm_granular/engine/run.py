@@ -36,6 +36,7 @@ __all__ = ["RunSpec", "run_impulse", "resume_run", "DEFAULT_REPORTS"]
 
 #: Default number of reports over a run.
 DEFAULT_REPORTS = 200
+PROGRESS_STEPS = 1000  #: fewest steps between two updates of a run's progress bar
 
 #: Units of the recorded parameters.
 UNITS = dict(impact_speed="sigma/tau", dt="tau", K="K", bin_width="sigma",
@@ -156,16 +157,14 @@ class RunSpec:
         if not isinstance(self.bins, Bins):
             raise ValueError(f"bins={self.bins!r} must be a Bins")
         if self.integrator not in INTEGRATORS:
-            raise ValueError(f"integrator={self.integrator!r} is unknown; use one of "
-                             f"{INTEGRATORS}")
+            raise ValueError(f"integrator={self.integrator!r} is unknown; use one of {INTEGRATORS}")
         if self.contact_force not in ("custom", "plugin"):
             raise ValueError(f"contact_force={self.contact_force!r} must be resolved: "
                              f"'custom' or 'plugin' (RunSpec.build resolves 'auto')")
         if self.platform == "auto":
             raise ValueError("platform='auto' must be resolved (RunSpec.build does)")
         check(self, "K", _finite("K", self.K, lambda v: v > 0, "> 0 (K)"))
-        check(self, "alpha", _finite("alpha", self.alpha, lambda v: v >= 2,
-                                     ">= 2 (5/2 Hertz, 2 harmonic)"))
+        check(self, "alpha", _finite("alpha", self.alpha, lambda v: v >= 2, ">= 2 (5/2 Hertz)"))
         check(self, "max_overlap", _finite("max_overlap", self.max_overlap,
                                            lambda v: v > 0, "> 0 (δ/σ)"))
         check(self, "flush_seconds", _finite("flush_seconds", self.flush_seconds,
@@ -388,8 +387,10 @@ class _Reporters:
 
 
 def _integrate(simulation, reporters, steps, dt, progress):
-    """Step to ``steps`` in chunks of the shortest report interval, with a progress bar."""
-    chunk = min(r.interval for r in reporters.all)
+    """Step to ``steps`` with a progress bar, in chunks of whole shortest report intervals
+    of at least :data:`PROGRESS_STEPS` (each a ``Simulation.step`` call: ~40 µs)."""
+    shortest = min(r.interval for r in reporters.all)
+    chunk = shortest * -(-PROGRESS_STEPS // shortest)
     thermo = reporters.thermo
     # disable=None: tqdm stays quiet when stderr is not a terminal (logs, CI)
     with tqdm(total=steps, initial=simulation.currentStep, unit="step",

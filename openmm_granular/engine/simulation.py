@@ -176,11 +176,12 @@ def read_state(simulation, state=None, *, contacts=False) -> Snapshot:
     ----------
     simulation : openmm.app.Simulation
     state : openmm.State, optional
-        A state with positions, velocities, forces and energy, fetched from the context
-        when omitted; or the State a reporter was handed, which, where :func:`reads_host`,
-        only names the instant: the context is read there, from its arrays
-        (:mod:`.hostreport`; the package's reporters ask OpenMM for an empty State then),
-        unless the State is of another step than the context's.
+        A state with positions, velocities, forces and energy; or the State a reporter was
+        handed, which, where :func:`reads_host`, only names the instant: the context is read
+        there, from its arrays (:mod:`.hostreport`; the package's reporters ask OpenMM for
+        an empty State then), unless the State is of another step than the context's.
+        Omitted: the current instant, from the context's arrays where :func:`reads_host`
+        (a State with all four where the read has no forces at hand), else a State.
     contacts : bool
         The caller will need :attr:`Snapshot.sums`: a read from the context's arrays then
         sums the contacts in the same force evaluation (otherwise they are computed when
@@ -215,7 +216,8 @@ def read_state(simulation, state=None, *, contacts=False) -> Snapshot:
     if _host_instant(simulation, reader, state):
         snapshot = _read_host(reader, contacts)
         reader.last = (state, snapshot)
-        return snapshot
+        if state is not None or not np.isnan(snapshot.potential_energy):  # NaN: no forces
+            return snapshot
     if state is None:
         state = simulation.context.getState(getPositions=True, getVelocities=True,
                                             getForces=True, getEnergy=True)
@@ -298,20 +300,18 @@ def read_currents(simulation, state, k):
 
 
 def _host_instant(simulation, reader, state):
-    """Whether a reporter's State is read from the context's arrays: where they are read
-    at all (:func:`reads_host`) and the context is still at the State's step (a State of
-    another step is read as itself, and must then carry its data)."""
-    return (state is not None and reader.reads_host
-            and state.getStepCount() == simulation.context.getStepCount())
+    """Whether the instant of a State (None: the current one) is read from the context's
+    arrays: where they are read at all (:func:`reads_host`) and the context is still at the
+    State's step (a State of another step is read as itself, and must carry its data)."""
+    return reader.reads_host and (state is None or
+                                  state.getStepCount() == simulation.context.getStepCount())
 
 
 def _read_host(reader, contacts):
     read = reader.host.read(contacts)
-    return Snapshot(step=read.step, time=read.time, positions=read.positions,
-                    velocities=read.velocities, forces=read.forces,
-                    kinetic_energy=read.kinetic_energy, potential_energy=read.potential_energy,
-                    masses=reader.masses, max_abs_z=read.max_abs_z, box=read.box,
-                    law=reader.law, neighbors=reader.neighbors, contact_sums=read.sums)
+    return Snapshot(read.step, read.time, read.positions, read.velocities, read.forces,
+                    read.kinetic_energy, read.potential_energy, reader.masses, read.max_abs_z,
+                    read.box, reader.law, reader.neighbors, contact_sums=read.sums)
 
 
 #: OpenMM's units of a State's vectors, which are σ, σ/τ and K/σ here.

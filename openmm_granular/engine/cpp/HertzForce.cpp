@@ -188,6 +188,7 @@ public:
         context.getPeriodicBoxVectors(memoA, memoB, memoC);
         memoValid = true;
     }
+    double lastEnergy() const override { return energyOfLast; }
     bool holds(ContextImpl& context, const vector<Vec3>& positions, int groups) const override {
         if (!memoValid || (groups & (1 << owner.getForceGroup())) == 0)
             return false;
@@ -200,6 +201,7 @@ public:
     }
 private:
     bool memoEnabled = false, stepping = false, remembering = false, memoValid = false;
+    double energyOfLast = NAN;  // K: the potential energy of the last evaluation on the host
     ContactSums* collect = nullptr;  // where the next evaluations sum their contacts
     vector<Vec3> memoPositions;
     Vec3 memoA, memoB, memoC;
@@ -520,7 +522,8 @@ double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& po
     if (K != 1.0)
         for (int i = 0; i < n; i++)
             forces[i] *= K;
-    return K * energy;
+    energyOfLast = K * energy;
+    return energyOfLast;
 }
 
 class HertzForceProxy : public SerializationProxy {

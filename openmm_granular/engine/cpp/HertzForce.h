@@ -44,6 +44,9 @@ public:
     /** Whether the context's forces are this force's at these positions, for these groups. */
     virtual bool holds(OpenMM::ContextImpl& context, const std::vector<OpenMM::Vec3>& positions,
                        int groups) const = 0;
+    /** The potential energy (K) of this force's last evaluation, whose forces holds() and
+     *  remember() speak of (every evaluation sums it, asked for or not). */
+    virtual double lastEnergy() const = 0;
 };
 
 /** What the reporters need of the contacts, summed in one force evaluation (reduced units:

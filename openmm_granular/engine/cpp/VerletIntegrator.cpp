@@ -149,8 +149,10 @@ void GranularVerletIntegrator::readReport(bool sums, double* positionsOut, doubl
         }
         summer->sumContacts(nullptr);
     }
-    else  // v(t) of velocity Verlet needs no forces: NaN if none is at hand, as a State's
+    else {  // v(t) of velocity Verlet needs no forces: NaN if none is at hand, as a State's
         forcesHere = forcesAtPositions(!synchronous);
+        potential = forcesHere ? memo->lastEnergy() : NAN;  // the energy of those forces
+    }
     const vector<Vec3>& x = *d.positions;
     const vector<Vec3>& v = *d.velocities;
     const vector<Vec3>& f = *d.forces;
