@@ -147,3 +147,21 @@ def test_the_stress_meter_equals_a_fresh_sheared_search_as_grains_move_and_the_s
         assert measure(x, v, gamma) == pytest.approx(fresh, rel=1e-11, abs=1e-14)
     with pytest.raises(ValueError, match="gamma_max"):
         measure(x, v, 0.1)
+
+
+def test_a_neighbour_list_keeps_its_pairs_when_folded_grains_cross_the_box_edge():
+    """Positions folded into a periodic box (the stress meter's sheared coordinates) jump by
+    L where a grain crosses an edge: not a move.  Counted as one, a fluid's σ_xy report
+    searched its pairs afresh at nearly every report (574 of 750 at N = 4000)."""
+    from openmm_granular.engine.contacts import NeighborList
+
+    p = jammed(128, 1e-2, seed=3)
+    nl = NeighborList(p.radii, (True, True))
+    folded = np.mod(p.positions, p.box)
+    nl.contacts(folded, p.box)
+    moved = np.mod(folded + [0.1, -0.05], p.box)  # within skin/2; some grains cross edges
+    assert np.abs(moved - folded).max() > p.box.min() / 2  # folded back: they jumped by L
+    got = nl.contacts(moved, p.box)
+    want = g.find_contacts(moved, p.radii, p.box, p.periodic)
+    assert nl.searches == 1
+    np.testing.assert_array_equal(np.sort(got.distance), np.sort(want.distance))

@@ -128,11 +128,17 @@ def _candidate_pairs(positions, box, periodic, cutoff):
 
 
 @numba.njit(cache=True)
-def _moved_beyond(positions, reference, limit):
-    """Whether any grain is farther than √limit from its reference position."""
+def _moved_beyond(positions, reference, limit, period_x, period_y):
+    """Whether any grain is farther than √limit from its reference position, by the
+    minimum image along an axis of period > 0 (a grain folded back into the box after
+    crossing its edge has not moved by a box length)."""
     for i in range(positions.shape[0]):
         dx = positions[i, 0] - reference[i, 0]
         dy = positions[i, 1] - reference[i, 1]
+        if period_x > 0:
+            dx -= period_x * np.rint(dx / period_x)
+        if period_y > 0:
+            dy -= period_y * np.rint(dy / period_y)
         if dx * dx + dy * dy > limit:
             return True
     return False
@@ -245,12 +251,14 @@ class NeighborList:
 
     def candidates(self, positions, box):
         """Indices (i, j) of the candidate pairs, every contact among them; searched again
-        only when a grain moved more than skin/2 or the box changed."""
+        only when a grain moved more than skin/2 (by the minimum image along a periodic
+        axis: positions folded into the box may jump by L) or the box changed."""
         positions = np.asarray(positions, float)
         box = np.asarray(box, float)
+        periods = [float(box[a]) if self.periodic[a] else 0.0 for a in (0, 1)]
         stale = (self._reference is None or self._reference.shape != positions.shape
                  or not np.array_equal(box, self._box)
-                 or _moved_beyond(positions, self._reference, (0.5 * self.skin) ** 2))
+                 or _moved_beyond(positions, self._reference, (0.5 * self.skin) ** 2, *periods))
         if stale:
             self._pairs = _candidate_pairs(positions, box, self.periodic,
                                            2.0 * float(self.radii.max()) + self.skin)
