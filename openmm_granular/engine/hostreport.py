@@ -58,7 +58,7 @@ class HostRead:
     forces : ndarray, shape (n, 2)
         f(t), in K/σ (NaN where none was at hand: velocity Verlet without contacts).
     kinetic_energy, potential_energy : float
-        In K (the potential that of the forces: NaN with them).
+        In K (the potential energy that of the forces read: NaN where they are).
     max_abs_z : float
         Largest |z| or |v_z| (σ, σ/τ).
     sums : PairSums or None
