@@ -164,7 +164,7 @@ class RunSpec:
         if self.platform == "auto":
             raise ValueError("platform='auto' must be resolved (RunSpec.build does)")
         check(self, "K", _finite("K", self.K, lambda v: v > 0, "> 0 (K)"))
-        check(self, "alpha", _finite("alpha", self.alpha, lambda v: v >= 2, ">= 2 (5/2 Hertz)"))
+        check(self, "alpha", _finite("alpha", self.alpha, lambda v: v >= 2, ">= 2 (5/2 Hertz, 2 harmonic)"))
         check(self, "max_overlap", _finite("max_overlap", self.max_overlap,
                                            lambda v: v > 0, "> 0 (δ/σ)"))
         check(self, "flush_seconds", _finite("flush_seconds", self.flush_seconds,

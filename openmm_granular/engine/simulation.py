@@ -215,8 +215,8 @@ def read_state(simulation, state=None, *, contacts=False) -> Snapshot:
             return snapshot
     if _host_instant(simulation, reader, state):
         snapshot = _read_host(reader, contacts)
-        reader.last = (state, snapshot)
         if state is not None or not np.isnan(snapshot.potential_energy):  # NaN: no forces
+            reader.last = (state, snapshot)
             return snapshot
     if state is None:
         state = simulation.context.getState(getPositions=True, getVelocities=True,
@@ -287,7 +287,7 @@ def read_currents(simulation, state, k):
     >>> simulation.step(10)
     >>> k = wavenumbers(packing.box[0], 4)
     >>> step, time, j = read_currents(simulation, simulation.context.getState(), k)
-    >>> snap = read_state(simulation)  # a full State, and the numba path:
+    >>> snap = read_state(simulation)  # the same instant, and the numba path:
     >>> step, bool(np.allclose(j, current_densities(snap.positions, snap.velocities, k)))
     (10, True)
     """

@@ -124,6 +124,17 @@ std::string GranularVerletIntegrator::reportUnavailable() const {
     return "";
 }
 
+namespace {
+
+/* v(t) along one axis from the context's arrays: the stored velocity plus lag f/m (lag =
+ * dt/2 for the leapfrog's v(t - dt/2), 0 for velocity Verlet): the reads' one rule. */
+inline double synchronousVelocity(const Vec3& v, const Vec3& f, double lag, double inverseMass,
+                                  int axis) {
+    return v[axis] + lag * f[axis] * inverseMass;
+}
+
+} // namespace
+
 void GranularVerletIntegrator::readReport(bool sums, double* positionsOut, double* velocitiesOut,
                                           double* forcesOut, double* energy, double* out) {
     const std::string why = reportUnavailable();
@@ -161,8 +172,8 @@ void GranularVerletIntegrator::readReport(bool sums, double* positionsOut, doubl
     // registers: one chain of dependent additions would cost more than the rest of the read
     const double missing = forcesHere ? 1.0 : NAN;
     auto one = [&](int i, double& kx, double& ky, double& zMax) {
-        const double ux = v[i][0] + lag * f[i][0] * inverseMass[i];
-        const double uy = v[i][1] + lag * f[i][1] * inverseMass[i];
+        const double ux = synchronousVelocity(v[i], f[i], lag, inverseMass[i], 0);
+        const double uy = synchronousVelocity(v[i], f[i], lag, inverseMass[i], 1);
         positionsOut[2 * i] = x[i][0];
         positionsOut[2 * i + 1] = x[i][1];
         velocitiesOut[2 * i] = ux;
@@ -281,8 +292,8 @@ void GranularVerletIntegrator::readCurrents(double k1, int nk, double* out) {
     for (int i = 0; i < n; i++)
         cs[i] = x[i][0] * turns;  // u, then cos 2 pi u (the phase loop reads contiguous u)
     for (int i = 0; i < n; i++) {  // a loop of its own: it vectorises
-        vx[i] = v[i][0] + lag * f[i][0] * inverseMass[i];
-        vy[i] = v[i][1] + lag * f[i][1] * inverseMass[i];
+        vx[i] = synchronousVelocity(v[i], f[i], lag, inverseMass[i], 0);
+        vy[i] = synchronousVelocity(v[i], f[i], lag, inverseMass[i], 1);
     }
 #pragma omp simd
     for (int i = 0; i < n; i++)
