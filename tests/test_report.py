@@ -220,6 +220,8 @@ def main(name, argv):
     out = Path(argv[argv.index("--out") + 1])
     config = Path(argv[argv.index("--config") + 1])
     out.mkdir(parents=True, exist_ok=True)
+    with open(out.parent / "started.log", "a") as log:  # the order the protocols started in
+        log.write(name + "\\n")
     stem = protocol.output_name(name, "--quick" in argv)
     protocol.write_summary(out / f"{stem}.json", dict(protocol=name, quick="--quick" in argv,
                                                       parameters=dict(n=1), text=config.read_text()),
@@ -274,6 +276,27 @@ def test_reproduce_runs_groups_side_by_side_and_applies_the_platform(tmp_path, m
                            scheduler=cluster.scheduler_address)
     assert result["ran"] == ["alpha"]
     assert (tmp_path / "remote" / "alpha" / "alpha-quick.json").exists()
+
+
+def test_reproduce_on_dask_starts_the_longest_folder_first(tmp_path, monkeypatch):
+    """On one worker the folders run one after another: the one whose typical time (at the
+    size asked for) is the longest first, whatever the registry's order."""
+    import dataclasses
+
+    from distributed import LocalCluster
+
+    from openmm_granular.paper.reproduce import reproduce
+
+    alpha, beta = _stubs(tmp_path, monkeypatch)
+    alpha = dataclasses.replace(alpha, quick_seconds=10, full_seconds=500)
+    beta = dataclasses.replace(beta, quick_seconds=50, full_seconds=100)
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
+        for quick, first in ((True, "beta"), (False, "alpha")):
+            out = tmp_path / ("quick" if quick else "full")
+            reproduce(out, quick=quick, protocols=[alpha, beta],
+                      scheduler=cluster.scheduler_address)
+            started = (out / "started.log").read_text().split()
+            assert started[0] == first and sorted(started) == ["alpha", "beta"]
 
 
 def test_a_changed_parameter_or_protocol_module_remakes_that_summary_only(tmp_path,

@@ -129,14 +129,21 @@ def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler
     return result
 
 
+def _typical_seconds(p, quick):
+    """The registry's typical wall time of protocol ``p`` at the chosen size (s)."""
+    return p.quick_seconds if quick else p.full_seconds
+
+
 def _run_all(jobs, workers, scheduler, quick):
-    """Run the jobs (one folder after another within a group), with progress and ETA."""
-    total = sum(p.quick_seconds for p, _ in jobs)
+    """Run the jobs, with progress and ETA: in registry order in this process, or one
+    group (an output folder, its protocols in registry order) per task on Dask, the
+    longest groups first (the shortest-makespan order of a greedy schedule)."""
+    total = sum(_typical_seconds(p, quick) for p, _ in jobs)
     start, done_estimate = time.time(), 0.0
 
     def report(p, seconds, i):
         nonlocal done_estimate
-        done_estimate += p.quick_seconds
+        done_estimate += _typical_seconds(p, quick)
         elapsed = time.time() - start
         eta = (elapsed / done_estimate * (total - done_estimate)) if done_estimate else 0
         protocol.say(f"[{i}/{len(jobs)}] {p.name}: finished in {seconds:.0f} s; "
@@ -156,9 +163,12 @@ def _run_all(jobs, workers, scheduler, quick):
 
     from ..workflow.cluster import client as dask_client
 
+    ordered = sorted(groups.values(), reverse=True,
+                     key=lambda group: sum(_typical_seconds(p, quick) for p, _ in group))
     with dask_client(workers, scheduler) as client:
-        futures = {client.submit(_run_group, group, pure=False): group
-                   for group in groups.values()}
+        # a higher priority starts first; equal ones in submission order
+        futures = {client.submit(_run_group, group, pure=False, priority=len(ordered) - rank):
+                   group for rank, group in enumerate(ordered)}
         i = 0
         for future in as_completed(futures):
             for (p, _), (code, seconds) in zip(futures[future], future.result()):
