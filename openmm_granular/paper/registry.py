@@ -48,9 +48,10 @@ class Protocol:
     claims : str or None
         The rule of :mod:`.claims` that reads its summary (None: it tests no claim).
     quick_seconds, full_seconds : float
-        Typical ``--quick`` and full wall time, one protocol at a time on the 2-core CI
-        machine (``docs/results``): the weights of the ETA, and the order in which
-        ``reproduce --workers`` starts the folders (the longest first).
+        Typical ``--quick`` and full wall time, one protocol at a time on a 2-core CI
+        machine (quick: 2026-12-18, full: 2026-12-15, ``docs/results``; another machine
+        scales them all alike): the weights of the ETA, and the order in which ``reproduce
+        --workers`` starts the folders (the longest first).
     """
 
     name: str
@@ -74,29 +75,29 @@ PROTOCOLS = (
     Protocol("snapshots", "Fig. 1", "grains coloured by speed as the wave crosses",
              "snapshots.toml", "snapshots", f"{_HERE}.snapshots",
              outputs=("{stem}.json", "{stem}.png", "{stem}.gif"),
-             quick_seconds=40, full_seconds=10),
+             quick_seconds=10, full_seconds=10),
     Protocol("fig2a", "Fig. 2a", "weak disorder: exponential, then power-law decay",
              "fig2a.toml", "fig2a", f"{_HERE}.figure2", claims="fig2",
-             quick_seconds=40, full_seconds=190),
+             quick_seconds=10, full_seconds=190),
     Protocol("fig2a_inset", "Fig. 2a inset", "solitary-wave energy rate against ε²",
              "fig2a_inset.toml", "fig2a_inset", f"{_HERE}.figure2", dict(inset=True),
-             claims="inset", quick_seconds=60, full_seconds=390),
+             claims="inset", quick_seconds=20, full_seconds=390),
     Protocol("fig2b", "Fig. 2b", "strong disorder: the power law x^{-1/2} and t_f(x_f)",
              "fig2b.toml", "fig2b", f"{_HERE}.figure2", claims="fig2",
-             quick_seconds=70, full_seconds=280),
+             quick_seconds=15, full_seconds=280),
     Protocol("fig2c", "Fig. 2c", "a jammed packing at P ≈ 1e-6: a power law from the start",
              "fig2c.toml", "fig2c", f"{_HERE}.figure2", dict(jammed_packing=True), claims="fig2",
-             quick_seconds=90, full_seconds=80),
+             quick_seconds=10, full_seconds=80),
     Protocol("chain_1d", "Appendix (1D)", "a solitary wave across one mass interface, "
              "and in disordered chains", "chain_1d.toml", "chain_1d", f"{_HERE}.chain_1d",
              outputs=("{stem}.json", "chain_1d_interface.png"), claims="chain",
-             quick_seconds=60, full_seconds=30),
+             quick_seconds=10, full_seconds=30),
     Protocol("orientation", "", "which way the hexagonal lattice faces the impact",
              "orientation.toml", "orientation", f"{_HERE}.orientation", outputs=("{stem}.json",),
              quick_seconds=10, full_seconds=60),
     Protocol("fluid_state", "Fig. 3", "the fluctuating state: pressure, sound, G",
              "fig3.toml", "fig3", f"{_HERE}.figure3", claims="fig3",
-             quick_seconds=300, full_seconds=870),
+             quick_seconds=60, full_seconds=870),
     Protocol("fig3a", "Fig. 3", "the longitudinal current spectrum P_l(k, ω)",
              "fig3.toml", "fig3", f"{_HERE}.figure3", claims="fig3",
              quick_seconds=5, full_seconds=7),
