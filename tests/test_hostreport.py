@@ -191,3 +191,77 @@ def test_the_plugin_refuses_a_read_it_cannot_make():
     verlet = openmm.VerletIntegrator(0.01)
     assert available(int(verlet.this), error, 256) == 1
     assert b"not the plugin's" in error.value
+
+
+def _currents_run(packing, integrator, chunks, **options):
+    """A run's currents stream (every 5 steps, n_max = 6) and its final positions and
+    velocities, stepped in ``chunks``, then drained."""
+    from openmm_granular.engine.reporters import drain
+
+    simulation = _moving(packing, integrator)
+    writer = MemoryWriter()
+    reporter = g.CurrentDensityReporter(writer, 5, packing.box[0], 6, bin_width=0.5, **options)
+    reporter.declare()
+    simulation.reporters.append(reporter)
+    calls = []
+    report = reporter.report
+    reporter.report = lambda sim, state: (calls.append(sim.currentStep), report(sim, state))
+    for steps in chunks:
+        simulation.step(steps)
+    drain(simulation)
+    state = simulation.context.getState(getPositions=True, getVelocities=True)
+    final = np.hstack([state.getPositions(asNumpy=True)._value,
+                       state.getVelocities(asNumpy=True)._value])
+    return writer.arrays()["currents"], final, calls
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+@pytest.mark.parametrize("integrator", ["verlet", "velocity-verlet"])
+def test_currents_sampled_inside_the_steps_equal_those_reported_at_each_interval(
+        integrator, periodic):
+    """With a block, the integrator takes the rows in its steps and OpenMM calls the reporter
+    once a block: the same rows to the bit (steps, times, j), the same trajectory, whatever
+    the chunks of ``simulation.step`` (ending on a sampled step or not)."""
+    packing = _squeezed(periodic)
+    chunks = (37, 100, 263, 5, 95)  # 500 steps
+    each, final_each, calls_each = _currents_run(packing, integrator, chunks)
+    block, final_block, calls_block = _currents_run(packing, integrator, chunks, block=50)
+    assert each["step"].tolist() == list(range(5, 501, 5)) == block["step"].tolist()
+    for column in ("time", "j"):
+        np.testing.assert_array_equal(block[column], each[column])
+    assert np.array_equal(final_block, final_each)
+    assert np.abs(each["j"]).max() > 1e-3
+    assert len(calls_each) == 100 and calls_block == list(range(50, 501, 50)) + [500]  # drain
+
+
+def test_a_second_sampler_the_host_read_off_and_a_full_one(monkeypatch):
+    """A second blocked reporter on the same integrator, and one with the host read off,
+    report each row at its step (the same rows); rows nobody takes are not dropped silently."""
+    packing = _squeezed(True)
+    simulation = _moving(packing, "verlet")
+    writers = [MemoryWriter(), MemoryWriter()]
+    for writer in writers:
+        reporter = g.CurrentDensityReporter(writer, 5, packing.box[0], 3, bin_width=0.5,
+                                            block=20)
+        reporter.declare()
+        simulation.reporters.append(reporter)
+    first, second = simulation.reporters
+    assert first.describeNextReport(simulation)["steps"] == 20  # samples
+    assert second.describeNextReport(simulation)["steps"] == 5  # refused: each row
+    simulation.step(40)
+    rows = [w.arrays()["currents"] for w in writers]
+    assert rows[0]["step"].tolist() == rows[1]["step"].tolist() == [5, 10, 15, 20, 25, 30, 35, 40]
+    np.testing.assert_array_equal(rows[0]["j"], rows[1]["j"])
+    monkeypatch.setattr(hostreport, "ENABLED", False)
+    assert first.describeNextReport(simulation)["steps"] == 5  # through a State now
+    simulation.step(10)
+    monkeypatch.setattr(hostreport, "ENABLED", True)
+    assert writers[0].arrays()["currents"]["step"].tolist()[-2:] == [45, 50]
+    alone = g.make_simulation(packing, dt=0.005, platform="Reference")
+    reader = hostreport.host_reader(alone)
+    assert reader.sample_currents(0.5, 3, 5, 2)
+    alone.step(16)  # rows at 5 and 10 kept, 15 has no room
+    with pytest.raises(RuntimeError, match="left rows out"):
+        reader.take_currents()
+    with pytest.raises(ValueError, match=r"block=30 must be a multiple of interval=20"):
+        g.CurrentDensityReporter(MemoryWriter(), 20, packing.box[0], 3, block=30)

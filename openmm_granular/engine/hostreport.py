@@ -114,14 +114,16 @@ class HostReader:
     True
     """
 
-    def __init__(self, function, currents, integrator, n):
+    def __init__(self, function, currents, integrator, n, sample=None, take=None):
         self._function = function
         self._currents = currents
+        self._sample, self._take = sample, take
         self._integrator = integrator  # keeps the C++ object alive as long as we point at it
         self._address = int(integrator.this)
         self.n = n
         self._error = ctypes.create_string_buffer(_ERROR)
         self._harmonic = {}  # k.tobytes(): is_harmonic(k)
+        self._sampled = None  # (n_k, capacity) of the active sampler
 
     def read(self, contacts=False) -> HostRead:
         """Read the current instant; with ``contacts``, also the contact sums (one force
@@ -169,6 +171,55 @@ class HostReader:
         return int(out[-1]), float(out[-2]), j
 
 
+    def sample_currents(self, k1, n_k, interval, capacity):
+        """Have the integrator take the currents of :meth:`currents` inside its steps, at
+        every step that is a multiple of ``interval`` after the current one, where the
+        forces of that instant are at hand (no evaluation of their own, no State, no
+        Python), keeping up to ``capacity`` rows for :meth:`take_currents`.  Reduced units:
+        k1 in 1/σ.
+
+        Returns
+        -------
+        bool
+            False where the integrator refused (another sampler is active).
+        """
+        code = self._sample(self._address, float(k1), int(n_k), int(interval), int(capacity),
+                            self._error, _ERROR)
+        if code:
+            return False
+        self._sampled = (int(n_k), int(capacity))
+        return True
+
+    def take_currents(self, current=True):
+        """The rows sampled since the last take, oldest first, and with ``current`` the
+        current instant's if it is a sampled step without a row yet (read as
+        :meth:`currents` reads it).  Returns ``(steps, times, j)``: int and float arrays of
+        the rows' steps and times (τ), and j, complex, shape (rows, n_k, 2), in σ/τ.
+
+        Raises
+        ------
+        RuntimeError
+            No sampler is active, or it had to leave rows out (nobody took them for longer
+            than its capacity).
+        """
+        n_k, capacity = self._sampled
+        width = 4 * n_k + 2
+        out = np.empty((capacity + 1, width))
+        rows = self._take(self._address, int(bool(current)), out.ctypes.data, capacity + 1,
+                          self._error, _ERROR)
+        if rows < 0:
+            raise RuntimeError(f"the plugin's sampled currents failed: "
+                               f"{self._error.value.decode()}")
+        out = out[:rows]
+        j = np.ascontiguousarray(out[:, :4 * n_k]).view(np.complex128).reshape(rows, n_k, 2)
+        return out[:, -1].astype(np.int64), out[:, -2].copy(), j
+
+    def stop_sampling(self):
+        """Stop the sampler of :meth:`sample_currents` (rows not taken are dropped)."""
+        self._sample(self._address, 0.0, 0, 0, 0, self._error, _ERROR)
+        self._sampled = None
+
+
 def host_reader(simulation):
     """The host read of a simulation's reports, or None where it does not apply.
 
@@ -200,17 +251,17 @@ def host_reader(simulation):
 
     if not ENABLED or not plugin.is_native_verlet(simulation.integrator):
         return None
-    available, function, currents = _bindings(str(plugin.load()))
+    available, function, currents, sample, take = _bindings(str(plugin.load()))
     error = ctypes.create_string_buffer(_ERROR)
     if available(int(simulation.integrator.this), error, _ERROR):
         return None
     return HostReader(function, currents, simulation.integrator,
-                      simulation.system.getNumParticles())
+                      simulation.system.getNumParticles(), sample, take)
 
 
 @functools.cache
 def _bindings(library_path):
-    """The plugin's three report entry points, typed (once per library)."""
+    """The plugin's report entry points, typed (once per library)."""
     library = ctypes.CDLL(library_path)
     text = [ctypes.c_char_p, ctypes.c_int]
     available = library.granularReportUnavailable
@@ -219,6 +270,10 @@ def _bindings(library_path):
     function.argtypes = [ctypes.c_void_p, ctypes.c_int] + [ctypes.c_void_p] * 5 + text
     currents = library.granularReadCurrents
     currents.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_int, ctypes.c_void_p] + text
-    for entry in (available, function, currents):
+    sample = library.granularSampleCurrents
+    sample.argtypes = [ctypes.c_void_p, ctypes.c_double] + [ctypes.c_int] * 3 + text
+    take = library.granularTakeCurrents
+    take.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_int] + text
+    for entry in (available, function, currents, sample, take):
         entry.restype = ctypes.c_int
-    return available, function, currents
+    return available, function, currents, sample, take

@@ -24,11 +24,12 @@ import numpy as np
 
 from .impulse import OVERLAP_WARNING
 from .fastpath import bin_profile, bounds, kinetic_sums
-from .observables import wavenumbers
+from .hostreport import host_reader
+from .observables import is_harmonic, wavenumbers
 from .simulation import needs_forces, read_currents, read_state, reads_host
 
 __all__ = ["BinnedVelocityReporter", "CurrentDensityReporter", "ThermoReporter",
-           "TrajectoryReporter", "CheckpointReporter", "DomainError"]
+           "TrajectoryReporter", "CheckpointReporter", "DomainError", "drain"]
 
 _INCLUDE = ["positions", "velocities", "forces", "energy"]
 #: What a report reads without the energy (the bins and the currents).
@@ -170,6 +171,13 @@ class CurrentDensityReporter(_Periodic):
     bin_width : float
         Coarse-graining length of the analysis, in σ: k_{n_max} must not exceed its
         Nyquist wavenumber π / bin_width.
+    block : int, optional
+        Where the plugin's integrator takes the currents inside its steps
+        (:meth:`.hostreport.HostReader.sample_currents`: the same numbers, bit for bit,
+        without a State, a force evaluation and Python per row), OpenMM calls the reporter
+        every ``block`` steps (a multiple of ``interval``) and it writes a block's rows at
+        once; :func:`drain` writes those held back (after one's last ``simulation.step``).
+        None (default): each row when its step is reached, as OpenMM's reporters do.
 
     Examples
     --------
@@ -193,8 +201,13 @@ class CurrentDensityReporter(_Periodic):
     stream = "currents"
     include = _MOTION
 
-    def __init__(self, writer, interval, length, n_max, *, bin_width=1.0):
+    def __init__(self, writer, interval, length, n_max, *, bin_width=1.0, block=None):
         super().__init__(writer, interval)
+        if block is not None and (int(block) != block or block < 1 or block % self.interval):
+            raise ValueError(f"block={block!r} must be a multiple of interval="
+                             f"{self.interval} (steps)")
+        self.block = None if block is None else int(block)
+        self._sampler, self._last_step = None, -1  # (simulation, HostReader); last row's step
         self.k = wavenumbers(length, n_max)
         if not (np.isfinite(bin_width) and bin_width > 0):
             raise ValueError(f"bin_width={bin_width!r} must be a finite length > 0 (in σ)")
@@ -211,9 +224,66 @@ class CurrentDensityReporter(_Periodic):
     def declare(self):
         self.writer.declare(self.stream, coords={"k": (self.k, "1/sigma")}, **self.columns())
 
+    def describeNextReport(self, simulation):
+        if self.block is not None and self._sampling(simulation):
+            return _next_report(simulation, self.block, self.include)
+        return _next_report(simulation, self.interval, self.include)
+
+    def _sampling(self, simulation):
+        """Whether the integrator takes our currents in its steps (from the first call on)."""
+        if self._sampler is None and reads_host(simulation) and is_harmonic(self.k):
+            reader = host_reader(simulation)
+            capacity = self.block // self.interval + 1
+            if reader is not None and reader.sample_currents(self.k[0], self.k.size,
+                                                             self.interval, capacity):
+                self._sampler = (simulation, reader)
+        return (self._sampler is not None and self._sampler[0] is simulation
+                and reads_host(simulation))
+
     def report(self, simulation, state):
-        step, time, j = read_currents(simulation, state, self.k)
+        step = simulation.context.getStepCount() if state is None else state.getStepCount()
+        if self._sampler is not None and self._sampler[0] is simulation:
+            # the rows sampled since the last write (and the instant's, read there)
+            here = reads_host(simulation) and step == simulation.context.getStepCount()
+            for row in zip(*self._sampler[1].take_currents(here)):
+                self._append(int(row[0]), float(row[1]), row[2])
+        if step % self.interval == 0 and step > self._last_step:
+            self._append(*read_currents(simulation, state, self.k))
+
+    def drain(self, simulation):
+        """Write the rows held back, and the current instant's if it is one of ours."""
+        if self._sampler is not None and self._sampler[0] is simulation:
+            self.report(simulation, None)
+
+    def _append(self, step, time, j):
         self.writer.append(self.stream, step=step, time=time, j=j)
+        self._last_step = step
+
+
+def drain(simulation):
+    """Have a simulation's reporters write the rows they hold back (before a checkpoint,
+    after a run's last step; see :class:`CurrentDensityReporter`'s ``block``).
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.runwriter import MemoryWriter
+    >>> packing = g.hexagonal(10, 4, periodic_x=True)
+    >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
+    >>> g.set_velocities(simulation, g.impulse_velocities(packing, 0.01))
+    >>> writer = MemoryWriter()
+    >>> reporter = g.CurrentDensityReporter(writer, 10, packing.box[0], 4, bin_width=0.5,
+    ...                                     block=100)
+    >>> reporter.declare()
+    >>> simulation.reporters.append(reporter)
+    >>> simulation.step(50)
+    >>> drain(simulation)
+    >>> writer.arrays()["currents"]["step"].tolist()
+    [10, 20, 30, 40, 50]
+    """
+    for reporter in simulation.reporters:
+        if hasattr(reporter, "drain"):
+            reporter.drain(simulation)
 
 
 class ThermoReporter(_Periodic):
@@ -423,6 +493,7 @@ class CheckpointReporter:
         return _next_report(simulation, self.interval, [])
 
     def report(self, simulation, state):
+        drain(simulation)  # rows held back up to this step, before they are flushed
         self.writer.flush()
         tmp = self.path.with_name(self.path.name + ".tmp")
         tmp.write_bytes(simulation.context.createCheckpoint())

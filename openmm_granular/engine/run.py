@@ -27,15 +27,14 @@ from .impulse import (DEFAULT_IMPACT_SPEED, Bins, crossing_time, impulse_velocit
                       remove_drift)
 from .integrators import check_timestep, default_timestep
 from .reporters import (BinnedVelocityReporter, CheckpointReporter, CurrentDensityReporter,
-                        ThermoReporter, TrajectoryReporter)
+                        ThermoReporter, TrajectoryReporter, drain)
 from .runfile import FLUSH_SECONDS, Run, RunFile, checkpoint_path
 from .runwriter import MemoryWriter, RunWriter
 from .simulation import INTEGRATORS, make_simulation, read_state, set_velocities
 
 __all__ = ["RunSpec", "run_impulse", "resume_run", "DEFAULT_REPORTS"]
 
-#: Default number of reports over a run.
-DEFAULT_REPORTS = 200
+DEFAULT_REPORTS = 200  #: default number of reports over a run
 PROGRESS_STEPS = 1000  #: fewest steps between two updates of a run's progress bar
 
 #: Units of the recorded parameters.
@@ -374,8 +373,9 @@ class _Reporters:
         self.thermo = ThermoReporter(writer, s.thermo_interval, packing)
         data = [BinnedVelocityReporter(writer, s.interval, s.bins), self.thermo]
         if s.n_max is not None:
+            block = s.current_interval * -(-PROGRESS_STEPS // s.current_interval)  # a chunk
             data.append(CurrentDensityReporter(writer, s.current_interval, packing.box[0],
-                                               s.n_max, bin_width=s.bins.width))
+                                               s.n_max, bin_width=s.bins.width, block=block))
         extra = []
         if trajectory and s.trajectory is not None:
             extra.append(TrajectoryReporter(s.trajectory, s.trajectory_interval))
@@ -387,8 +387,7 @@ class _Reporters:
 
 
 def _integrate(simulation, reporters, steps, dt, progress):
-    """Step to ``steps`` with a progress bar, in chunks of whole shortest report intervals
-    of at least :data:`PROGRESS_STEPS` (each a ``Simulation.step`` call: ~40 µs)."""
+    """Step to ``steps``, a progress bar's chunk (≥ :data:`PROGRESS_STEPS`) at a time."""
     shortest = min(r.interval for r in reporters.all)
     chunk = shortest * -(-PROGRESS_STEPS // shortest)
     thermo = reporters.thermo
@@ -421,6 +420,7 @@ def _execute(simulation, writer, reporters, progress, *, first_report, restore=N
             for reporter in data:
                 reporter.report(simulation, state)
         _integrate(simulation, reporters, spec.steps, spec.dt, progress)
+        drain(simulation)  # the rows held back since the last chunk's end
         wall = _time.perf_counter() - start
         snap = read_state(simulation)
         final = dict(positions=snap.positions, velocities=snap.velocities,

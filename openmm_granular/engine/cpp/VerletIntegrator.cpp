@@ -81,6 +81,8 @@ void GranularVerletIntegrator::step(int steps) {
         // f(t): velocity Verlet keeps the last step's; either may reuse a State's at s = 0
         if (s == 0 || changed || !synchronous)
             updateForces(s == 0 && !changed, groups);
+        if (sampler.active && !synchronous)
+            sampleIfDue();  // the leapfrog's instant t, now that f(t) is at hand
         vector<Vec3>& x = *d.positions;
         vector<Vec3>& v = *d.velocities;
         const vector<Vec3>& f = *d.forces;
@@ -95,6 +97,8 @@ void GranularVerletIntegrator::step(int steps) {
         }
         d.time += dt;
         d.stepCount++;
+        if (sampler.active && synchronous)
+            sampleIfDue();  // velocity Verlet's instant t + dt, its forces just evaluated
     }
     if (synchronous && memo != nullptr && steps > 0)
         memo->remember(*context, *d.positions);  // the context's forces are those of x now
@@ -269,9 +273,15 @@ void GranularVerletIntegrator::readCurrents(double k1, int nk, double* out) {
         throw OpenMMException("GranularVerletIntegrator: " + why);
     if (!(k1 > 0) || !std::isfinite(k1) || nk < 1)
         throw OpenMMException("GranularVerletIntegrator: the currents need k1 > 0 and nk >= 1");
-    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
     if (!synchronous)
         forcesAtPositions(true);
+    currentsRow(k1, nk, out);
+}
+
+/* readCurrents' sums, from the arrays as they are (the leapfrog's forces must be those at
+ * the current positions). */
+void GranularVerletIntegrator::currentsRow(double k1, int nk, double* out) {
+    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
     const vector<Vec3>& x = *d.positions;
     const vector<Vec3>& v = *d.velocities;
     const vector<Vec3>& f = *d.forces;
@@ -337,6 +347,66 @@ void GranularVerletIntegrator::readCurrents(double k1, int nk, double* out) {
         }
     out[4 * nk] = d.time;
     out[4 * nk + 1] = (double) d.stepCount;
+}
+
+void GranularVerletIntegrator::sampleCurrents(double k1, int nk, int interval, int capacity) {
+    const std::string why = reportUnavailable();
+    if (!why.empty())
+        throw OpenMMException("GranularVerletIntegrator: " + why);
+    if (sampler.active)
+        throw OpenMMException("GranularVerletIntegrator: the currents are sampled already");
+    if (!(k1 > 0) || !std::isfinite(k1) || nk < 1 || interval < 1 || capacity < 1)
+        throw OpenMMException("GranularVerletIntegrator: sampling needs k1 > 0, nk >= 1, "
+                              "interval >= 1 and capacity >= 1");
+    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    sampler = Sampler();
+    sampler.active = true;
+    sampler.k1 = k1;
+    sampler.nk = nk;
+    sampler.interval = interval;
+    sampler.capacity = capacity;
+    sampler.through = d.stepCount;  // the current instant is not the sampler's
+    sampler.rows.reserve((size_t) capacity * (4 * nk + 2));
+}
+
+void GranularVerletIntegrator::sampleIfDue() {
+    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    if (d.stepCount % sampler.interval != 0 || d.stepCount <= sampler.through)
+        return;
+    sampler.through = d.stepCount;
+    const size_t width = 4 * sampler.nk + 2;
+    if (sampler.rows.size() >= (size_t) sampler.capacity * width) {
+        sampler.overflow = true;  // nobody took the rows: say so at the next take
+        return;
+    }
+    sampler.rows.resize(sampler.rows.size() + width);
+    currentsRow(sampler.k1, sampler.nk, sampler.rows.data() + sampler.rows.size() - width);
+}
+
+int GranularVerletIntegrator::takeCurrents(bool current, double* out, int capacity) {
+    if (!sampler.active)
+        throw OpenMMException("GranularVerletIntegrator: the currents are not sampled");
+    if (sampler.overflow)
+        throw OpenMMException("GranularVerletIntegrator: the currents' sampler was full and "
+                              "left rows out (nobody took them for too long)");
+    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    const size_t width = 4 * sampler.nk + 2;
+    int count = (int) (sampler.rows.size() / width);
+    const bool due = current && d.stepCount % sampler.interval == 0 && d.stepCount > sampler.through;
+    if (count + (due ? 1 : 0) > capacity)
+        throw OpenMMException("GranularVerletIntegrator: more sampled rows than the room given");
+    std::copy(sampler.rows.begin(), sampler.rows.end(), out);
+    sampler.rows.clear();
+    if (due) {
+        readCurrents(sampler.k1, sampler.nk, out + (size_t) count * width);
+        sampler.through = d.stepCount;
+        count++;
+    }
+    return count;
+}
+
+void GranularVerletIntegrator::stopSampling() {
+    sampler = Sampler();
 }
 
 double GranularVerletIntegrator::computeKineticEnergy() {
@@ -426,6 +496,41 @@ extern "C" __attribute__((visibility("default"))) int granularReadCurrents(
     catch (const std::exception& e) {
         std::snprintf(error, errorSize, "%s", e.what());
         return 1;
+    }
+}
+
+/* The sampler of the currents (sampleCurrents; interval 0: stopSampling), as
+ * granularReadReport. */
+extern "C" __attribute__((visibility("default"))) int granularSampleCurrents(
+        void* integrator, double k1, int nk, int interval, int capacity, char* error, int errorSize) {
+    try {
+        auto* verlet = dynamic_cast<GranularPlugin::GranularVerletIntegrator*>(static_cast<Integrator*>(integrator));
+        if (verlet == nullptr)
+            throw OpenMMException("not the plugin's GranularVerletIntegrator");
+        if (interval == 0)
+            verlet->stopSampling();
+        else
+            verlet->sampleCurrents(k1, nk, interval, capacity);
+        return 0;
+    }
+    catch (const std::exception& e) {
+        std::snprintf(error, errorSize, "%s", e.what());
+        return 1;
+    }
+}
+
+/* The sampled rows (takeCurrents): their number, or -1 with the reason in error. */
+extern "C" __attribute__((visibility("default"))) int granularTakeCurrents(
+        void* integrator, int current, double* out, int capacity, char* error, int errorSize) {
+    try {
+        auto* verlet = dynamic_cast<GranularPlugin::GranularVerletIntegrator*>(static_cast<Integrator*>(integrator));
+        if (verlet == nullptr)
+            throw OpenMMException("not the plugin's GranularVerletIntegrator");
+        return verlet->takeCurrents(current != 0, out, capacity);
+    }
+    catch (const std::exception& e) {
+        std::snprintf(error, errorSize, "%s", e.what());
+        return -1;
     }
 }
 

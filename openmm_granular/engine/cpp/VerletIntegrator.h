@@ -19,8 +19,10 @@
  * planar positions, synchronous velocities and the kinetic energy from the platform's
  * arrays, and (on request) the contact sums of one force evaluation (ContactSums), which
  * the next step reuses (ForceMemo); readCurrents() the Fourier current densities straight
- * from those arrays.  Python calls them through granularReadReport and
- * granularReadCurrents (ctypes).
+ * from those arrays.  sampleCurrents() takes those currents inside step() instead, where
+ * the forces and arrays of the instant are at hand, for takeCurrents() to hand over in
+ * blocks.  Python calls them through granularReadReport, granularReadCurrents,
+ * granularSampleCurrents and granularTakeCurrents (ctypes).
  */
 #ifndef GRANULAR_VERLET_INTEGRATOR_H_
 #define GRANULAR_VERLET_INTEGRATOR_H_
@@ -52,6 +54,18 @@ public:
      *  n = 1 .. nk, with synchronous v (reduced units), without copying the arrays out:
      *  out[4 (n - 1) + c] for c = Re j_x, Im j_x, Re j_y, Im j_y, then time and step. */
     void readCurrents(double k1, int nk, double* out);
+    /** From now on, take the currents of readCurrents (k1, nk) inside step() at every step
+     *  that is a multiple of interval (after the current one), where the forces of that
+     *  instant are at hand, and keep up to capacity rows of them for takeCurrents().  One
+     *  sampler an integrator: throws if one is active. */
+    void sampleCurrents(double k1, int nk, int interval, int capacity);
+    /** Hand over the rows taken so far (readCurrents' layout, oldest first) and, with
+     *  current, the current instant's if its step is a multiple of the interval and it has
+     *  no row yet (read as readCurrents does); at most capacity rows; returns how many.
+     *  Throws if the sampler had to leave rows out (capacity reached), or none is active. */
+    int takeCurrents(bool current, double* out, int capacity);
+    /** Stop sampling; rows not taken are dropped. */
+    void stopSampling();
 protected:
     void initialize(OpenMM::ContextImpl& context) override;
     void cleanup() override;
@@ -65,6 +79,15 @@ private:
     ForceMemo* memo = nullptr;  // the HertzForce whose State forces a step may reuse
     ContactSummer* summer = nullptr;  // the System's only force, when it is a HertzForce on the host
     bool synchronous;
+    struct Sampler {  // the currents taken inside step() (sampleCurrents)
+        bool active = false, overflow = false;
+        double k1 = 0;
+        int nk = 0, interval = 1, capacity = 0;
+        long long through = 0;       // the last step with a row (taken or handed over)
+        std::vector<double> rows;    // rows not handed over yet, 4 nk + 2 doubles each
+    } sampler;
+    void sampleIfDue();
+    void currentsRow(double k1, int nk, double* out);
     void updateForces(bool reuse, int groups);
     bool forcesAtPositions(bool evaluate);
 };
