@@ -18,7 +18,11 @@ configuration, all from the same packing, on the same platform with the same thr
   on ``Bins.covering(packing)``, :class:`~openmm_granular.engine.reporters.ThermoReporter`,
   :class:`~openmm_granular.engine.reporters.CurrentDensityReporter` with ``length =
   packing.box[0]``, writing into a real :class:`~openmm_granular.engine.runwriter.RunWriter`
-  in a temporary folder (default ``flush_seconds``);
+  in a temporary folder (default ``flush_seconds``), the currents with ``run_impulse``'s
+  ``block`` (taken inside the integrator's steps where the host read applies, written once
+  a block: ``--steps`` must be a multiple of it);
+* ``each``: the same, with each currents row reported at its step (no block: the path of
+  the package before the block, and of a reporter made without one) (case (b*));
 * ``state``: the same reporters through an OpenMM State (``engine.hostreport.ENABLED =
   False``: the State's vectors, the compiled sums), the path of the package before the
   host read, and the path wherever the host read does not apply (case (b''));
@@ -104,6 +108,12 @@ from openmm_granular.engine.runfile import load_run
 from openmm_granular.engine.runwriter import RunWriter
 from openmm_granular.engine.simulation import make_simulation, set_velocities
 
+try:  # the block of currents taken inside the steps, as run_impulse sets it
+    from openmm_granular.engine.reporters import drain
+    from openmm_granular.engine.run import PROGRESS_STEPS
+except ImportError:  # a version before it: every case reports each row at its step
+    drain = PROGRESS_STEPS = None
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_steps import _threads_in_use, lattice_shape  # noqa: E402  (shared helpers)
 
@@ -136,28 +146,42 @@ WARMUP_STEPS = 200
 #: Longest report interval: timed calls are multiples of it.
 PERIOD = max(INTERVALS.values())
 
+#: Steps between the currents' writes where the integrator takes them in its steps
+#: (``run_impulse``'s block; set by :func:`use_protocol`; None: no currents, or a version
+#: of the package without it).
+BLOCK = None
+
 #: Row keys, in table order: no reporters, all of them (host read where it applies, compiled
-#: sums), all of them through a State (``hostreport.ENABLED = False``), all of them on the
-#: numpy path (``fastpath.COMPILED = False``, through a State), then each alone.
-CASES = ("none", "all", "state", "numpy", "bins", "thermo", "currents")
+#: sums, the currents taken in the steps and written a block at a time, as ``run_impulse``
+#: runs them), the same with each currents row reported at its step (no block), all of them
+#: through a State (``hostreport.ENABLED = False``), all of them on the numpy path
+#: (``fastpath.COMPILED = False``, through a State), then each alone.
+CASES = ("none", "all", "each", "state", "numpy", "bins", "thermo", "currents")
 
 #: Reporters of each configuration.
 REPORTERS = {"none": (), "all": ("bins", "thermo", "currents"),
+             "each": ("bins", "thermo", "currents"),
              "state": ("bins", "thermo", "currents"),
              "numpy": ("bins", "thermo", "currents"), "bins": ("bins",),
              "thermo": ("thermo",), "currents": ("currents",)}
 
+#: Configurations whose currents go in blocks (where the host read applies).
+BLOCKED = ("all", "currents")
+
 
 def use_protocol(name):
     """Benchmark the report intervals and n_max of one of :data:`PROTOCOLS`."""
-    global INTERVALS, N_MAX, PERIOD, CASES
+    global INTERVALS, N_MAX, PERIOD, CASES, BLOCK
     intervals, N_MAX = PROTOCOLS[name]
     INTERVALS = dict(intervals)
-    PERIOD = max(INTERVALS.values())
-    for case in ("all", "state", "numpy"):
+    every = INTERVALS.get("currents")
+    BLOCK = every * -(-PROGRESS_STEPS // every) if every and PROGRESS_STEPS else None
+    PERIOD = max([*INTERVALS.values(), BLOCK or 1])
+    for case in ("all", "each", "state", "numpy"):
         REPORTERS[case] = tuple(r for r in ("bins", "thermo", "currents") if r in INTERVALS)
-    CASES = tuple(c for c in ("none", "all", "state", "numpy", "bins", "thermo", "currents")
-                  if all(r in INTERVALS for r in REPORTERS[c]))
+    CASES = tuple(c for c in ("none", "all", "each", "state", "numpy", "bins", "thermo",
+                              "currents")
+                  if all(r in INTERVALS for r in REPORTERS[c]) and (c != "each" or BLOCK))
 
 
 def _n_max(packing):
@@ -165,22 +189,25 @@ def _n_max(packing):
     return min(N_MAX, int(np.floor(packing.box[0] / 2.0)))
 
 
-def _make_reporter(name, writer, packing, bins):
+def _make_reporter(name, writer, packing, bins, blocked):
     if name == "bins":
         return BinnedVelocityReporter(writer, INTERVALS["bins"], bins)
     if name == "thermo":
         return ThermoReporter(writer, INTERVALS["thermo"], packing)
     if name == "currents":
+        block = dict(block=BLOCK) if blocked and BLOCK else {}
         return CurrentDensityReporter(writer, INTERVALS["currents"], packing.box[0],
-                                      _n_max(packing))
+                                      _n_max(packing), **block)
     raise ValueError(f"unknown reporter {name!r}")
 
 
-def _report_events(names, start, stop):
-    """Number of ``getState`` calls OpenMM makes for these reporters in (start, stop]."""
+def _report_events(case, start, stop):
+    """Number of ``getState`` calls OpenMM makes for a configuration in (start, stop]."""
     due = set()
-    for name in names:
+    for name in REPORTERS[case]:
         interval = INTERVALS[name]
+        if name == "currents" and case in BLOCKED and BLOCK:
+            interval = BLOCK
         due.update(range((start // interval + 1) * interval, stop + 1, interval))
     return len(due)
 
@@ -199,7 +226,8 @@ class _Case:
         if self.names:
             self.path = Path(folder) / f"N{packing.n}-{name}.h5"
             self.writer = RunWriter(self.path, packing)  # default flush_seconds
-            reporters = [_make_reporter(r, self.writer, packing, bins) for r in self.names]
+            reporters = [_make_reporter(r, self.writer, packing, bins, name in BLOCKED)
+                         for r in self.names]
             for reporter in reporters:
                 reporter.declare()
             self.writer.start()
@@ -215,7 +243,7 @@ class _Case:
         seconds = time.perf_counter() - t0
         _paths("all")
         self.samples.append(seconds / steps * 1e6)
-        self.events.append(_report_events(self.names, start, self.simulation.currentStep))
+        self.events.append(_report_events(self.name, start, self.simulation.currentStep))
 
     def finish(self):
         """Check the run stayed finite, close the file and check its row counts."""
@@ -225,6 +253,8 @@ class _Case:
             raise RuntimeError(f"{self.name}: the run blew up (non-finite positions)")
         if self.writer is None:
             return
+        if drain is not None:
+            drain(sim)
         self.writer.close()
         run = load_run(self.path)
         for name in self.names:
@@ -286,7 +316,8 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
     dt = default_timestep(IMPACT_SPEED, packing.masses)
     bins = Bins.covering(packing)
     v0 = impulse_velocities(packing, IMPACT_SPEED, bins=bins)
-    names = [c for c in (CASES if alone else CASES[:4]) if c != "numpy" or fastpath]
+    names = [c for c in CASES if (alone or c not in ("bins", "thermo", "currents"))
+             and (c != "numpy" or fastpath)]
     if hostreport is None:
         names = [c for c in names if c != "state"]
     cases = [_Case(c, packing, v0, dt, bins, folder, platform, threads) for c in names]
@@ -319,6 +350,7 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
 
 _LABELS = {"none": "(a) no reporters",
            "all": "(b) all reporters" + (" (compiled sums)" if fastpath else ""),
+           "each": "(b*) all reporters, each currents row reported at its step",
            "state": "(b'') all reporters through a State (compiled sums)",
            "numpy": "(b') all reporters, numpy path",
            "bins": "(c) bins alone", "thermo": "(c) thermo alone",
@@ -400,7 +432,7 @@ def parse_args(argv=None):
         value = getattr(args, name)
         if value < PERIOD or value % PERIOD:
             parser.error(f"--{name.replace('_', '-')} must be a positive multiple of "
-                         f"{PERIOD} (the longest report interval)")
+                         f"{PERIOD} (the longest report interval, or the currents' block)")
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
     if any(n < 6 for n in args.sizes):

@@ -10,7 +10,9 @@ velocities v(t) = v(t - dt/2) + (dt/2) f(t)/m, the kinetic energy, and, when ask
 contact sums of :class:`~openmm_granular.engine.fastpath.PairSums` from the same force
 evaluation that gives f(t) (which the next step then reuses); ``granularReadCurrents``
 the Fourier current densities of :class:`~.reporters.CurrentDensityReporter` from the same
-arrays, without copying them out.
+arrays, without copying them out; ``granularSampleCurrents`` and ``granularTakeCurrents``
+have the integrator take those currents inside its steps, where f(t) is at hand, and hand
+them over a block at a time (the reporter's ``block``).
 
 :func:`openmm_granular.engine.simulation.read_state` takes this path for a State that
 carries no positions (what the package's reporters ask OpenMM for where it applies) and
@@ -95,8 +97,9 @@ class HostReader:
 
     Parameters
     ----------
-    function, currents : ctypes function
-        ``granularReadReport`` and ``granularReadCurrents`` of the loaded plugin.
+    function, currents, sample, take : ctypes function
+        ``granularReadReport``, ``granularReadCurrents``, ``granularSampleCurrents`` and
+        ``granularTakeCurrents`` of the loaded plugin.
     integrator : openmm.Integrator
         The plugin's Verlet integrator, bound to its context.
     n : int
