@@ -395,14 +395,13 @@ int GranularVerletIntegrator::takeCurrents(bool current, double* out, int capaci
     const bool due = current && d.stepCount % sampler.interval == 0 && d.stepCount > sampler.through;
     if (count + (due ? 1 : 0) > capacity)
         throw OpenMMException("GranularVerletIntegrator: more sampled rows than the room given");
-    std::copy(sampler.rows.begin(), sampler.rows.end(), out);
-    sampler.rows.clear();
-    if (due) {
+    if (due) {  // first: if the read throws, the rows stay for the next take
         readCurrents(sampler.k1, sampler.nk, out + (size_t) count * width);
         sampler.through = d.stepCount;
-        count++;
     }
-    return count;
+    std::copy(sampler.rows.begin(), sampler.rows.end(), out);
+    sampler.rows.clear();
+    return count + (due ? 1 : 0);
 }
 
 void GranularVerletIntegrator::stopSampling() {
