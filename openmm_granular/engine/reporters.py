@@ -242,8 +242,7 @@ class CurrentDensityReporter(_Periodic):
 
     def report(self, simulation, state):
         step = simulation.context.getStepCount() if state is None else state.getStepCount()
-        if self._sampler is not None and self._sampler[0] is simulation:
-            # the rows sampled since the last write (and the instant's, read there)
+        if self._sampler is not None and self._sampler[0] is simulation:  # rows held back
             here = reads_host(simulation) and step == simulation.context.getStepCount()
             for row in zip(*self._sampler[1].take_currents(here)):
                 self._append(int(row[0]), float(row[1]), row[2])
@@ -382,6 +381,7 @@ class ThermoReporter(_Periodic):
         low, high = bounds(snap.positions)
         for axis, name in enumerate("xy"):
             if not p.periodic[axis] and (low[axis] < 0 or high[axis] > p.box[axis]):
+                drain(simulation)  # every row up to here, then on disk
                 self.writer.flush()
                 raise DomainError(
                     f"a grain left the open {name} domain [0, {p.box[axis]:g}] σ at t = "
