@@ -230,8 +230,8 @@ def main(name, argv):
 '''
 
 
-def _stubs(tmp_path, monkeypatch):
-    """Two stub protocols (modules on sys.path, parameter files of their own)."""
+def _stubs(tmp_path, monkeypatch, names=("alpha", "beta")):
+    """Stub protocols (modules on sys.path, parameter files of their own)."""
     from openmm_granular.paper.registry import Protocol
 
     import os
@@ -240,7 +240,7 @@ def _stubs(tmp_path, monkeypatch):
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join(
         [str(tmp_path)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
     protocols = []
-    for name in ("alpha", "beta"):
+    for name in names:
         module = f"stub_{name}_{tmp_path.name}"  # a name of this test's own
         (tmp_path / f"{module}.py").write_text(_STUB)
         config = tmp_path / f"{name}.toml"
@@ -278,25 +278,23 @@ def test_reproduce_runs_groups_side_by_side_and_applies_the_platform(tmp_path, m
     assert (tmp_path / "remote" / "alpha" / "alpha-quick.json").exists()
 
 
-def test_reproduce_on_dask_starts_the_longest_folder_first(tmp_path, monkeypatch):
-    """On one worker the folders run one after another: the one whose typical time (at the
-    size asked for) is the longest first, whatever the registry's order."""
+def test_reproduce_on_dask_starts_the_longest_folders_first(tmp_path, monkeypatch):
+    """One folder a worker at a time, the longest (its typical time at the size asked for)
+    first, whatever the registry's order: on two workers the two longest start together,
+    the third when one of them ends."""
     import dataclasses
-
-    from distributed import LocalCluster
 
     from openmm_granular.paper.reproduce import reproduce
 
-    alpha, beta = _stubs(tmp_path, monkeypatch)
-    alpha = dataclasses.replace(alpha, quick_seconds=10, full_seconds=500)
-    beta = dataclasses.replace(beta, quick_seconds=50, full_seconds=100)
-    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
-        for quick, first in ((True, "beta"), (False, "alpha")):
-            out = tmp_path / ("quick" if quick else "full")
-            reproduce(out, quick=quick, protocols=[alpha, beta],
-                      scheduler=cluster.scheduler_address)
-            started = (out / "started.log").read_text().split()
-            assert started[0] == first and sorted(started) == ["alpha", "beta"]
+    stubs = _stubs(tmp_path, monkeypatch, names=("alpha", "beta", "gamma"))
+    alpha, beta, gamma = (dataclasses.replace(p, quick_seconds=q, full_seconds=f)
+                          for p, q, f in zip(stubs, (10, 50, 30), (500, 100, 200)))
+    for quick, longest, third in ((True, {"beta", "gamma"}, "alpha"),
+                                  (False, {"alpha", "gamma"}, "beta")):
+        out = tmp_path / ("quick" if quick else "full")
+        reproduce(out, quick=quick, workers=2, protocols=[alpha, beta, gamma])
+        started = (out / "started.log").read_text().split()
+        assert set(started[:2]) == longest and started[2] == third
 
 
 def test_a_changed_parameter_or_protocol_module_remakes_that_summary_only(tmp_path,

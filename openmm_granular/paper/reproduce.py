@@ -163,14 +163,25 @@ def _run_all(jobs, workers, scheduler, quick):
 
     from ..workflow.cluster import client as dask_client
 
-    ordered = sorted(groups.values(), reverse=True,
+    waiting = sorted(groups.values(), reverse=True,
                      key=lambda group: sum(_typical_seconds(p, quick) for p, _ in group))
     with dask_client(workers, scheduler) as client:
-        # a higher priority starts first; equal ones in submission order
-        futures = {client.submit(_run_group, group, pure=False, priority=len(ordered) - rank):
-                   group for rank, group in enumerate(ordered)}
+        # one group a worker thread, the next submitted as one ends: the scheduler's own
+        # order (priorities, a second task queued on a busy worker) would not keep ours
+        futures, running = {}, as_completed()
+
+        def submit():
+            group = waiting.pop(0)
+            future = client.submit(_run_group, group, pure=False)
+            futures[future] = group
+            running.add(future)
+
+        for _ in range(min(len(waiting), sum(client.nthreads().values()) or 1)):
+            submit()
         i = 0
-        for future in as_completed(futures):
+        for future in running:
+            if waiting:
+                submit()
             for (p, _), (code, seconds) in zip(futures[future], future.result()):
                 i += 1
                 _check(p, code)
