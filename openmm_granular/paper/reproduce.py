@@ -137,7 +137,7 @@ def _typical_seconds(p, quick):
 def _run_all(jobs, workers, scheduler, quick):
     """Run the jobs, with progress and ETA: in registry order in this process, or one
     group (an output folder, its protocols in registry order) per task on Dask, the
-    longest groups first (the shortest-makespan order of a greedy schedule)."""
+    longest groups first (the greedy rule for a short total wall time)."""
     total = sum(_typical_seconds(p, quick) for p, _ in jobs)
     start, done_estimate = time.time(), 0.0
 
