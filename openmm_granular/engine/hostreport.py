@@ -117,7 +117,7 @@ class HostReader:
     True
     """
 
-    def __init__(self, function, currents, integrator, n, sample=None, take=None):
+    def __init__(self, function, currents, integrator, n, sample, take):
         self._function = function
         self._currents = currents
         self._sample, self._take = sample, take
@@ -216,11 +216,6 @@ class HostReader:
         out = out[:rows]
         j = np.ascontiguousarray(out[:, :4 * n_k]).view(np.complex128).reshape(rows, n_k, 2)
         return out[:, -1].astype(np.int64), out[:, -2].copy(), j
-
-    def stop_sampling(self):
-        """Stop the sampler of :meth:`sample_currents` (rows not taken are dropped)."""
-        self._sample(self._address, 0.0, 0, 0, 0, self._error, _ERROR)
-        self._sampled = None
 
 
 def host_reader(simulation):

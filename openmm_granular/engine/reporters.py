@@ -207,7 +207,8 @@ class CurrentDensityReporter(_Periodic):
             raise ValueError(f"block={block!r} must be a multiple of interval="
                              f"{self.interval} (steps)")
         self.block = None if block is None else int(block)
-        self._sampler, self._last_step = None, -1  # (simulation, HostReader); last row's step
+        # (simulation, HostReader) sampling for us, False where refused; the last row's step
+        self._sampler, self._last_step = None, -1
         self.k = wavenumbers(length, n_max)
         if not (np.isfinite(bin_width) and bin_width > 0):
             raise ValueError(f"bin_width={bin_width!r} must be a finite length > 0 (in σ)")
@@ -232,17 +233,15 @@ class CurrentDensityReporter(_Periodic):
     def _sampling(self, simulation):
         """Whether the integrator takes our currents in its steps (from the first call on)."""
         if self._sampler is None and reads_host(simulation) and is_harmonic(self.k):
-            reader = host_reader(simulation)
-            capacity = self.block // self.interval + 1
-            if reader is not None and reader.sample_currents(self.k[0], self.k.size,
-                                                             self.interval, capacity):
-                self._sampler = (simulation, reader)
-        return (self._sampler is not None and self._sampler[0] is simulation
-                and reads_host(simulation))
+            reader = host_reader(simulation)  # asked once: a refusal stays one
+            taken = reader is not None and reader.sample_currents(
+                self.k[0], self.k.size, self.interval, self.block // self.interval + 1)
+            self._sampler = (simulation, reader) if taken else False
+        return bool(self._sampler) and self._sampler[0] is simulation and reads_host(simulation)
 
     def report(self, simulation, state):
         step = simulation.context.getStepCount() if state is None else state.getStepCount()
-        if self._sampler is not None and self._sampler[0] is simulation:  # rows held back
+        if self._sampler and self._sampler[0] is simulation:  # the rows held back
             here = reads_host(simulation) and step == simulation.context.getStepCount()
             for row in zip(*self._sampler[1].take_currents(here)):
                 self._append(int(row[0]), float(row[1]), row[2])
@@ -251,7 +250,7 @@ class CurrentDensityReporter(_Periodic):
 
     def drain(self, simulation):
         """Write the rows held back, and the current instant's if it is one of ours."""
-        if self._sampler is not None and self._sampler[0] is simulation:
+        if self._sampler and self._sampler[0] is simulation:
             self.report(simulation, None)
 
     def _append(self, step, time, j):

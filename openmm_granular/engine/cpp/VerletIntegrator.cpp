@@ -369,9 +369,14 @@ void GranularVerletIntegrator::sampleCurrents(double k1, int nk, int interval, i
     sampler.rows.reserve((size_t) capacity * (4 * nk + 2));
 }
 
+bool GranularVerletIntegrator::sampleDue() const {
+    const ReferencePlatform::PlatformData& d = *reinterpret_cast<const ReferencePlatform::PlatformData*>(data);
+    return d.stepCount % sampler.interval == 0 && d.stepCount > sampler.through;
+}
+
 void GranularVerletIntegrator::sampleIfDue() {
     ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
-    if (d.stepCount % sampler.interval != 0 || d.stepCount <= sampler.through)
+    if (!sampleDue())
         return;
     sampler.through = d.stepCount;
     const size_t width = 4 * sampler.nk + 2;
@@ -392,7 +397,7 @@ int GranularVerletIntegrator::takeCurrents(bool current, double* out, int capaci
     ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
     const size_t width = 4 * sampler.nk + 2;
     int count = (int) (sampler.rows.size() / width);
-    const bool due = current && d.stepCount % sampler.interval == 0 && d.stepCount > sampler.through;
+    const bool due = current && sampleDue();
     if (count + (due ? 1 : 0) > capacity)
         throw OpenMMException("GranularVerletIntegrator: more sampled rows than the room given");
     if (due) {  // first: if the read throws, the rows stay for the next take
@@ -402,10 +407,6 @@ int GranularVerletIntegrator::takeCurrents(bool current, double* out, int capaci
     std::copy(sampler.rows.begin(), sampler.rows.end(), out);
     sampler.rows.clear();
     return count + (due ? 1 : 0);
-}
-
-void GranularVerletIntegrator::stopSampling() {
-    sampler = Sampler();
 }
 
 double GranularVerletIntegrator::computeKineticEnergy() {
@@ -498,18 +499,14 @@ extern "C" __attribute__((visibility("default"))) int granularReadCurrents(
     }
 }
 
-/* The sampler of the currents (sampleCurrents; interval 0: stopSampling), as
- * granularReadReport. */
+/* Start the sampler of the currents (sampleCurrents), as granularReadReport. */
 extern "C" __attribute__((visibility("default"))) int granularSampleCurrents(
         void* integrator, double k1, int nk, int interval, int capacity, char* error, int errorSize) {
     try {
         auto* verlet = dynamic_cast<GranularPlugin::GranularVerletIntegrator*>(static_cast<Integrator*>(integrator));
         if (verlet == nullptr)
             throw OpenMMException("not the plugin's GranularVerletIntegrator");
-        if (interval == 0)
-            verlet->stopSampling();
-        else
-            verlet->sampleCurrents(k1, nk, interval, capacity);
+        verlet->sampleCurrents(k1, nk, interval, capacity);
         return 0;
     }
     catch (const std::exception& e) {

@@ -64,8 +64,6 @@ public:
      *  no row yet (read as readCurrents does); at most capacity rows; returns how many.
      *  Throws if the sampler had to leave rows out (capacity reached), or none is active. */
     int takeCurrents(bool current, double* out, int capacity);
-    /** Stop sampling; rows not taken are dropped. */
-    void stopSampling();
 protected:
     void initialize(OpenMM::ContextImpl& context) override;
     void cleanup() override;
@@ -86,6 +84,7 @@ private:
         long long through = 0;       // the last step with a row (taken or handed over)
         std::vector<double> rows;    // rows not handed over yet, 4 nk + 2 doubles each
     } sampler;
+    bool sampleDue() const;  // a sampled step without a row yet
     void sampleIfDue();
     void currentsRow(double k1, int nk, double* out);
     void updateForces(bool reuse, int groups);
