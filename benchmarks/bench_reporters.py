@@ -35,14 +35,19 @@ configuration, all from the same packing, on the same platform with the same thr
 Every configuration is warmed up by :data:`WARMUP_STEPS` steps (one full cycle of every
 reporter: first HDF5 chunks, first contact search, compiled loops loaded); then only
 ``simulation.step(steps)`` calls are timed with :func:`time.perf_counter`.  The
-configurations of one N are timed round robin, ``repeats`` times each, so that all of
-them cover the same stretch of simulated time and a load spike on a shared machine hits
-all of them.  Reported is the lower decile of each configuration's timed calls
+configurations of one N are timed in ``repeats`` rounds of one call each (in a new random
+order every round, seeded), so that all of them cover the same stretch of simulated time
+and a load spike on a shared machine hits all of them.  The run files' writers flush at
+``FLUSH_SECONDS`` × (number of configurations): each configuration steps in one call of
+that many, so its flushes come as often per step as in a run of its own (with the
+default, a writer's clock running through the other configurations' calls flushed several
+times as often).  Reported is the lower decile of each configuration's timed calls
 (``--statistic low``, default) or their median (``--statistic median``), in µs/step: on
 a shared virtual machine other tenants only ever add time (steal time swings a call by
 ±30 %), so the low quantile of many short calls estimates the undisturbed cost, and two
 runs agree to a few per cent where their medians did not.  The overhead of a
-configuration is ``t(config) / t(none) - 1``.  "ms/report" charges that extra time to the
+configuration is ``t(config) / t(none) - 1``, with a 90 % bootstrap interval (the rounds
+resampled, each keeping its calls side by side: :func:`overhead_interval`).  "ms/report" charges that extra time to the
 configuration's report events (``getState`` calls: the reporters due at one step share
 one State, its synchronous read and its contact sums); it is the cost of one report
 including its ``getState`` (for leapfrog, whose velocities need the forces, one force
@@ -104,7 +109,7 @@ from openmm_granular.engine.integrators import default_timestep
 from openmm_granular.engine.lattices import hexagonal
 from openmm_granular.engine.reporters import (BinnedVelocityReporter, CurrentDensityReporter,
                                        ThermoReporter)
-from openmm_granular.engine.runfile import load_run
+from openmm_granular.engine.runfile import FLUSH_SECONDS, load_run
 from openmm_granular.engine.runwriter import RunWriter
 from openmm_granular.engine.simulation import make_simulation, set_velocities
 
@@ -215,7 +220,7 @@ def _report_events(case, start, stop):
 class _Case:
     """One configuration: its Simulation, its reporters and its RunWriter (if any)."""
 
-    def __init__(self, name, packing, v0, dt, bins, folder, platform, threads):
+    def __init__(self, name, packing, v0, dt, bins, folder, platform, threads, flush_seconds):
         self.name = name
         self.names = REPORTERS[name]
         self.simulation = make_simulation(packing, dt=dt, platform=platform, threads=threads,
@@ -225,7 +230,7 @@ class _Case:
         self.path = None
         if self.names:
             self.path = Path(folder) / f"N{packing.n}-{name}.h5"
-            self.writer = RunWriter(self.path, packing)  # default flush_seconds
+            self.writer = RunWriter(self.path, packing, flush_seconds=flush_seconds)
             reporters = [_make_reporter(r, self.writer, packing, bins, name in BLOCKED)
                          for r in self.names]
             for reporter in reporters:
@@ -278,6 +283,25 @@ def _paths(case):
 STATISTICS = {"low": lambda samples: float(np.quantile(samples, 0.1)),
               "median": statistics.median}
 
+#: Resamples of the rounds behind an overhead's confidence interval, and its level.
+BOOTSTRAP, CONFIDENCE = 2000, 0.90
+
+
+def overhead_interval(samples, base, statistic="low", seed=0):
+    """Bootstrap confidence interval of an overhead ``stat(samples) / stat(base) - 1``, in
+    per cent: the rounds (one call of every configuration each, so ``samples[i]`` and
+    ``base[i]`` were timed side by side) are resampled with replacement
+    :data:`BOOTSTRAP` times; returns the (lower, upper) quantiles of level
+    :data:`CONFIDENCE`."""
+    samples, base = np.asarray(samples), np.asarray(base)
+    rng = np.random.default_rng(seed)
+    stat = STATISTICS[statistic]
+    picks = rng.integers(0, len(base), size=(BOOTSTRAP, len(base)))
+    ratios = [stat(samples[i]) / stat(base[i]) - 1.0 for i in picks]
+    tail = (1.0 - CONFIDENCE) / 2.0
+    lower, upper = np.quantile(ratios, [tail, 1.0 - tail]) * 100.0
+    return float(lower), float(upper)
+
 
 def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone=True,
                statistic="low"):
@@ -320,14 +344,20 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
              and (c != "numpy" or fastpath)]
     if hostreport is None:
         names = [c for c in names if c != "state"]
-    cases = [_Case(c, packing, v0, dt, bins, folder, platform, threads) for c in names]
+    # A case steps one call in len(names) of the rounds, so its writer's wall clock runs
+    # len(names) times as fast as its own stepping: its flushes are spaced to match, as
+    # often per step as in a run of its own.
+    flush_seconds = FLUSH_SECONDS * len(names)
+    cases = [_Case(c, packing, v0, dt, bins, folder, platform, threads, flush_seconds)
+             for c in names]
     for case in cases:
         _paths(case.name)
         case.simulation.step(WARMUP_STEPS)
         _paths("all")
-    for _ in range(repeats):
-        for case in cases:  # round robin: same simulated stretch, same load spikes
-            case.time_steps(steps)
+    order = np.random.default_rng(n)
+    for _ in range(repeats):  # rounds: same simulated stretch, same load spikes; in a new
+        for i in order.permutation(len(cases)):  # order each round, so none always
+            cases[i].time_steps(steps)           # follows the same neighbour
     for case in cases:
         case.finish()
 
@@ -343,6 +373,8 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
     for case in cases[1:]:
         us = row[f"{case.name}_us_per_step"]
         row[f"{case.name}_overhead_percent"] = (us / base - 1.0) * 100.0
+        row[f"{case.name}_overhead_interval_percent"] = overhead_interval(
+            case.samples, cases[0].samples, statistic)
         row[f"{case.name}_ms_per_report"] = ((us - base) * steps / case.events[0] / 1e3)
     row["cases"] = list(names)
     return row
@@ -370,13 +402,15 @@ def markdown_table(rows):
     str
     """
     lines = ["| N | steps/call | configuration | µs/step | min–max µs/step "
-             "| overhead vs (a) | getState calls/call | ms/report |",
+             "| overhead vs (a) (90 % interval) | getState calls/call | ms/report |",
              "|---:|---:|:---|---:|---:|---:|---:|---:|"]
     for r in rows:
         for case in r["cases"]:
             samples = r[f"{case}_samples_us_per_step"]
             overhead = ("—" if case == "none"
-                        else f"{r[f'{case}_overhead_percent']:+.1f} %")
+                        else f"{r[f'{case}_overhead_percent']:+.1f} % "
+                             "({:+.1f} … {:+.1f})".format(
+                                 *r[f"{case}_overhead_interval_percent"]))
             per_report = "—" if case == "none" else f"{r[f'{case}_ms_per_report']:.2f}"
             lines.append(
                 f"| {r['n']} ({r['nx']}×{r['ny']}) | {r['steps']} | {_LABELS[case]} "
@@ -492,8 +526,9 @@ def main(argv=None):
     for r in rows:
         if "all_overhead_percent" in r:
             target = " (design target: ≤ 10 %)"
-            print(f"Overhead (b)/(a) - 1 at N = {r['n']}: {r['all_overhead_percent']:.1f} %"
-                  f"{target}")
+            lower, upper = r["all_overhead_interval_percent"]
+            print(f"Overhead (b)/(a) - 1 at N = {r['n']}: {r['all_overhead_percent']:.1f} % "
+                  f"({CONFIDENCE:.0%} interval {lower:+.1f} … {upper:+.1f} %){target}")
     print()
     print(f"Note: wall-clock times on a shared machine under its current load (load "
           f"average {load_before[0]:.2f} before, {load_after[0]:.2f} after; "

@@ -31,6 +31,41 @@ def test_run_file_round_trip_matches_memory(tmp_path):
         g.run_impulse(p, 0.01, output=tmp_path / "run.h5", **kwargs)
 
 
+def test_rows_written_a_block_at_a_time_are_the_rows_written_one_by_one(tmp_path):
+    from openmm_granular.engine.runwriter import MemoryWriter, RunWriter
+    rng = np.random.default_rng(3)
+    steps, times = np.arange(0, 70, 10), rng.random(7)
+    j = rng.normal(size=(7, 3, 2)) + 1j * rng.normal(size=(7, 3, 2))
+    columns = dict(step=((), np.int64), time=((), np.float64), j=((3, 2), np.complex128))
+    tables = []
+    for blocked in (False, True):
+        for writer in (MemoryWriter(), RunWriter(tmp_path / f"{blocked}.h5", g.hexagonal(4, 4),
+                                                 flush_seconds=0)):
+            writer.declare("currents", **columns)
+            writer.start()
+            if blocked:  # an empty block, a block of 4, a single row, a block of 2
+                for a, b in ((0, 0), (0, 4), (4, 5), (5, 7)):
+                    writer.extend("currents", step=steps[a:b], time=times[a:b], j=j[a:b])
+            else:
+                for row in zip(steps, times, j):
+                    writer.append("currents", **dict(zip(("step", "time", "j"), row)))
+            if isinstance(writer, MemoryWriter):
+                tables.append(writer.arrays()["currents"])
+            else:
+                writer.close()
+                tables.append(g.load_run(writer.path)["currents"])
+    for table in tables:
+        np.testing.assert_array_equal(table["step"], steps)
+        np.testing.assert_array_equal(table["time"], times)
+        np.testing.assert_array_equal(table["j"], j)
+    for writer in (MemoryWriter(), RunWriter(tmp_path / "bad.h5", g.hexagonal(4, 4))):
+        writer.declare("currents", **columns)
+        writer.start()
+        with pytest.raises(ValueError, match=r"different numbers of rows \[2, 3\]"):
+            writer.extend("currents", step=steps[:3], time=times[:2], j=j[:3])
+        writer.close()
+
+
 def test_bin_profile_of_the_impulse_and_its_propagation():
     p = g.hexagonal(30, 4)
     run = g.run_impulse(p, 0.01, steps=2000, interval=1000, platform="Reference")

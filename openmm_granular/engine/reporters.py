@@ -243,19 +243,20 @@ class CurrentDensityReporter(_Periodic):
         step = simulation.context.getStepCount() if state is None else state.getStepCount()
         if self._sampler and self._sampler[0] is simulation:  # the rows held back
             here = reads_host(simulation) and step == simulation.context.getStepCount()
-            for row in zip(*self._sampler[1].take_currents(here)):
-                self._append(int(row[0]), float(row[1]), row[2])
+            self._write(*self._sampler[1].take_currents(here))
         if step % self.interval == 0 and step > self._last_step:
-            self._append(*read_currents(simulation, state, self.k))
+            step, time, j = read_currents(simulation, state, self.k)
+            self._write([step], [time], j[np.newaxis])
 
     def drain(self, simulation):
         """Write the rows held back, and the current instant's if it is one of ours."""
         if self._sampler and self._sampler[0] is simulation:
             self.report(simulation, None)
 
-    def _append(self, step, time, j):
-        self.writer.append(self.stream, step=step, time=time, j=j)
-        self._last_step = step
+    def _write(self, steps, times, j):
+        if len(steps):
+            self.writer.extend(self.stream, step=steps, time=times, j=j)
+            self._last_step = int(steps[-1])
 
 
 def drain(simulation):

@@ -93,6 +93,14 @@ class MemoryWriter:
         for name, value in columns.items():
             table.setdefault(name, []).append(np.asarray(value))
 
+    def extend(self, stream, **columns):
+        """Queue rows given as arrays whose first axis counts them, as :meth:`append` would
+        one by one."""
+        _row_count(stream, columns)
+        table = self.streams.setdefault(stream, {})
+        for name, values in columns.items():
+            table.setdefault(name, []).extend(np.asarray(values))
+
     def flush(self):
         pass
 
@@ -106,6 +114,15 @@ class MemoryWriter:
 
     def close(self):
         pass
+
+
+def _row_count(stream, columns):
+    """The number of rows of a block given to ``extend``: the same in every column."""
+    rows = {len(values) for values in columns.values()}
+    if len(rows) != 1:
+        raise ValueError(f"extend({stream!r}): the columns hold different numbers of rows "
+                         f"{sorted(rows)}")
+    return rows.pop()
 
 
 def _encode(value):
@@ -274,8 +291,22 @@ class RunWriter:
         """
         buffer = self._buffer.setdefault(stream, {})
         for name, value in columns.items():
-            buffer.setdefault(name, []).append(value)
-        self._pending[stream] = self._pending.get(stream, 0) + 1
+            buffer.setdefault(name, []).append(np.asarray(value)[np.newaxis])
+        self._queued(stream, 1)
+
+    def extend(self, stream, **columns):
+        """Queue rows given as arrays whose first axis counts them (the same number in
+        every column), as :meth:`append` would one by one, in one step: a block of rows
+        taken inside the integrator's steps costs one call, not one a row.
+        """
+        rows = _row_count(stream, columns)
+        buffer = self._buffer.setdefault(stream, {})
+        for name, values in columns.items():
+            buffer.setdefault(name, []).append(np.asarray(values))
+        self._queued(stream, rows)
+
+    def _queued(self, stream, rows):
+        self._pending[stream] = self._pending.get(stream, 0) + rows
         if time.monotonic() - self._last_flush >= self.flush_seconds:
             self.flush()
 
@@ -341,7 +372,7 @@ class RunWriter:
             for name, values in self._buffer[stream].items():
                 data = group[name]
                 data.resize(n + k, axis=0)
-                data[n:n + k] = np.stack([np.asarray(v) for v in values])
+                data[n:n + k] = np.concatenate(values)
                 data.flush()
             self._rows[stream] = n + k
         for stream in self._pending:
