@@ -297,6 +297,21 @@ def test_reproduce_on_dask_starts_the_longest_folders_first(tmp_path, monkeypatc
         assert set(started[:2]) == longest and started[2] == third
 
 
+def test_the_time_left_of_a_two_worker_run_counts_the_work_running_beside():
+    """The log of `reproduce --full --workers 2` (2026-12-19, docs/results): when
+    fig2a_inset ended (879 s), fluid_state had ~512 s left and five folders waited (676,
+    388, 139, 64, 15 s, longest first); the run ended 967 s later.  Played out on two
+    workers: 900 s (the ETA of the sum of the work left, as before, said 56 min)."""
+    from openmm_granular.paper.reproduce import time_left
+
+    waiting = [676.0, 388.0, 139.0, 64.0, 15.0]
+    assert time_left([512.0], waiting, 2) == pytest.approx(900.0)
+    assert time_left([512.0], waiting, 1) == pytest.approx(512.0 + sum(waiting))
+    assert time_left([], [], 2) == 0.0
+    with_three = time_left([512.0], waiting, 3)
+    assert max(512.0, sum(waiting) / 2) <= with_three <= 900.0
+
+
 def test_a_changed_parameter_or_protocol_module_remakes_that_summary_only(tmp_path,
                                                                          monkeypatch, capsys):
     """Edit one output folder's parameter file, then one protocol's module: each time that

@@ -134,27 +134,65 @@ def _typical_seconds(p, quick):
     return p.quick_seconds if quick else p.full_seconds
 
 
+def time_left(running, waiting, slots):
+    """Wall time until the last job ends, when the ``waiting`` ones go, in the order
+    given, each to whichever of ``slots`` workers frees first.
+
+    Parameters
+    ----------
+    running : list of float
+        Time left of each job running now (s).
+    waiting : list of float
+        Duration of each job not started (s).
+    slots : int
+        Jobs that run at once.
+
+    Examples
+    --------
+    Two workers, one with 500 s left of a long job, the other free; 700, 300 and 100 s
+    waiting: the free worker takes the 700 s job, the 300 s one goes to the other when it
+    frees at 500 s, the 100 s one to the first at 700 s; all done at 800 s:
+
+    >>> time_left([500.0], [700.0, 300.0, 100.0], 2)
+    800.0
+    >>> time_left([], [700.0, 300.0, 100.0], 1)  # one after another
+    1100.0
+    """
+    free = sorted(list(running) + [0.0] * max(0, slots - len(running)))
+    for seconds in waiting:
+        free[0] += seconds
+        free.sort()
+    return max(free, default=0.0)
+
+
 def _run_all(jobs, workers, scheduler, quick):
     """Run the jobs, with progress and ETA: in registry order in this process, or one
     group (an output folder, its protocols in registry order) per task on Dask, the
-    longest groups first (the greedy rule for a short total wall time)."""
-    total = sum(_typical_seconds(p, quick) for p, _ in jobs)
-    start, done_estimate = time.time(), 0.0
+    longest groups first (the greedy rule for a short total wall time).  The ETA plays
+    the rest of that schedule out with the registry's typical times, scaled by how the
+    finished protocols' times compared with theirs."""
+    typical = {p.name: _typical_seconds(p, quick) for p, _ in jobs}
+    taken = {"seconds": 0.0, "typical": 0.0}  # of the protocols finished
 
-    def report(p, seconds, i):
-        nonlocal done_estimate
-        done_estimate += _typical_seconds(p, quick)
-        elapsed = time.time() - start
-        eta = (elapsed / done_estimate * (total - done_estimate)) if done_estimate else 0
+    def report(p, seconds, i, running, waiting, slots):
+        """``running``: (start time, protocols) of each group running; ``waiting``: groups."""
+        taken["seconds"] += seconds
+        taken["typical"] += typical[p.name]
+        speed = taken["seconds"] / taken["typical"] if taken["typical"] else 1.0
+        now = time.time()
+        left = time_left([max(0.0, speed * sum(typical[q.name] for q in group) - (now - t0))
+                          for t0, group in running],
+                         [speed * sum(typical[q.name] for q in group) for group in waiting],
+                         slots)
         protocol.say(f"[{i}/{len(jobs)}] {p.name}: finished in {seconds:.0f} s; "
-                     + (f"about {eta / 60:.0f} min left" if i < len(jobs) else "all done"))
+                     + (f"about {left / 60:.0f} min left" if i < len(jobs) else "all done"))
 
     if workers == 1 and scheduler is None:
         for i, (p, argv) in enumerate(jobs, 1):
             protocol.say(f"[{i}/{len(jobs)}] {p.name}: running ({'quick' if quick else 'full'})")
             t = time.time()
             _check(p, registry.run(p, argv))
-            report(p, time.time() - t, i)
+            report(p, time.time() - t, i, [], [[q] for q, _ in jobs[i:]], 1)
         return
     groups = {}
     for job in jobs:
@@ -169,23 +207,27 @@ def _run_all(jobs, workers, scheduler, quick):
         # one group a worker thread, the next submitted as one ends: the scheduler's own
         # order (priorities, a second task queued on a busy worker) would not keep ours
         futures, running = {}, as_completed()
+        slots = sum(client.nthreads().values()) or 1
 
         def submit():
             group = waiting.pop(0)
             future = client.submit(_run_group, group, pure=False)
-            futures[future] = group
+            futures[future] = (time.time(), group)
             running.add(future)
 
-        for _ in range(min(len(waiting), sum(client.nthreads().values()) or 1)):
+        for _ in range(min(len(waiting), slots)):
             submit()
         i = 0
         for future in running:
+            _, group = futures.pop(future)
             if waiting:
                 submit()
-            for (p, _), (code, seconds) in zip(futures[future], future.result()):
+            for (p, _), (code, seconds) in zip(group, future.result()):
                 i += 1
                 _check(p, code)
-                report(p, seconds, i)
+                report(p, seconds, i,
+                       [(t0, [q for q, _ in g]) for t0, g in futures.values()],
+                       [[q for q, _ in g] for g in waiting], slots)
 
 
 def _run_group(group):
