@@ -47,7 +47,10 @@ a shared virtual machine other tenants only ever add time (steal time swings a c
 ±30 %), so the low quantile of many short calls estimates the undisturbed cost, and two
 runs agree to a few per cent where their medians did not.  The overhead of a
 configuration is ``t(config) / t(none) - 1``, with a 90 % bootstrap interval (the rounds
-resampled, each keeping its calls side by side: :func:`overhead_interval`).  "ms/report" charges that extra time to the
+resampled, each keeping its calls side by side: :func:`overhead_interval`), and beside
+it the paired overhead: the median over the rounds of each round's call against the bare
+call of the same round (:func:`paired_overhead`), which compares calls that shared a
+stretch of the machine's load.  "ms/report" charges that extra time to the
 configuration's report events (``getState`` calls: the reporters due at one step share
 one State, its synchronous read and its contact sums); it is the cost of one report
 including its ``getState`` (for leapfrog, whose velocities need the forces, one force
@@ -75,6 +78,7 @@ From the repository root, with the package installed::
         --platform Reference --threads 1 --json reporters.json
     python benchmarks/bench_reporters.py --sizes 4000 64000 --large-steps 500 --no-alone \\
         --threads 2
+    python benchmarks/bench_reporters.py --table reporters.json   # the table again
 
 ``--steps`` (and ``--large-steps``, used for N >= ``--large-n``) must be multiples of the
 longest report interval, so that every timed call holds the same number of reports.  Sizes are rounded to a
@@ -375,10 +379,27 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
         row[f"{case.name}_overhead_percent"] = (us / base - 1.0) * 100.0
         row[f"{case.name}_overhead_interval_percent"] = overhead_interval(
             case.samples, cases[0].samples, statistic)
+        row[f"{case.name}_paired_overhead_percent"] = paired_overhead(
+            case.samples, cases[0].samples)
         row[f"{case.name}_ms_per_report"] = ((us - base) * steps / case.events[0] / 1e3)
     row["cases"] = list(names)
     return row
 
+
+
+def paired_overhead(samples, base, seed=0):
+    """The median over the rounds of ``samples[i] / base[i] - 1`` (each round's call of a
+    configuration against the bare call timed beside it), in per cent, with its bootstrap
+    interval (the rounds resampled as in :func:`overhead_interval`): (median, lower,
+    upper).  It compares calls that shared a stretch of the machine's load, where the
+    lower deciles of :func:`overhead_interval` compare each configuration's quietest calls,
+    which other rounds may have given."""
+    ratios = np.asarray(samples) / np.asarray(base) - 1.0
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(ratios), size=(BOOTSTRAP, len(ratios)))
+    tail = (1.0 - CONFIDENCE) / 2.0
+    lower, upper = np.quantile(np.median(ratios[picks], axis=1), [tail, 1.0 - tail]) * 100.0
+    return float(np.median(ratios) * 100.0), float(lower), float(upper)
 
 _LABELS = {"none": "(a) no reporters",
            "all": "(b) all reporters" + (" (compiled sums)" if fastpath else ""),
@@ -402,8 +423,9 @@ def markdown_table(rows):
     str
     """
     lines = ["| N | steps/call | configuration | µs/step | min–max µs/step "
-             "| overhead vs (a) (90 % interval) | getState calls/call | ms/report |",
-             "|---:|---:|:---|---:|---:|---:|---:|---:|"]
+             "| overhead vs (a) (90 % interval) | paired median (90 % interval) "
+             "| getState calls/call | ms/report |",
+             "|---:|---:|:---|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         for case in r["cases"]:
             samples = r[f"{case}_samples_us_per_step"]
@@ -411,11 +433,13 @@ def markdown_table(rows):
                         else f"{r[f'{case}_overhead_percent']:+.1f} % "
                              "({:+.1f} … {:+.1f})".format(
                                  *r[f"{case}_overhead_interval_percent"]))
+            paired = r.get(f"{case}_paired_overhead_percent")
+            paired = "—" if paired is None else "{:+.1f} % ({:+.1f} … {:+.1f})".format(*paired)
             per_report = "—" if case == "none" else f"{r[f'{case}_ms_per_report']:.2f}"
             lines.append(
                 f"| {r['n']} ({r['nx']}×{r['ny']}) | {r['steps']} | {_LABELS[case]} "
                 f"| {r[f'{case}_us_per_step']:.1f} "
-                f"| {min(samples):.1f}–{max(samples):.1f} | {overhead} "
+                f"| {min(samples):.1f}–{max(samples):.1f} | {overhead} | {paired} "
                 f"| {r[f'{case}_reports_per_call']} | {per_report} |")
     return "\n".join(lines)
 
@@ -456,6 +480,10 @@ def parse_args(argv=None):
                              "system's temporary folder)")
     parser.add_argument("--json", metavar="PATH", default=None,
                         help="also write the results as JSON to PATH")
+    parser.add_argument("--table", metavar="PATH", default=None,
+                        help="time nothing: print the table of the JSON of an earlier run "
+                             "(the paired overheads computed from its samples where it "
+                             "lacks them)")
     args = parser.parse_args(argv)
     use_protocol(args.protocol)
     global INTEGRATOR
@@ -474,9 +502,28 @@ def parse_args(argv=None):
     return args
 
 
+def table_of(path):
+    """The Markdown table of an earlier run's JSON (``--json``), with the overheads'
+    intervals (:func:`overhead_interval`, :func:`paired_overhead`) computed from its
+    samples where the run that wrote it did not store them."""
+    with open(path, encoding="utf-8") as fh:
+        run = json.load(fh)
+    for r in run["rows"]:
+        base = r["none_samples_us_per_step"]
+        for case in r["cases"][1:]:
+            samples = r[f"{case}_samples_us_per_step"]
+            r.setdefault(f"{case}_overhead_interval_percent",
+                         overhead_interval(samples, base, run.get("statistic", "low")))
+            r.setdefault(f"{case}_paired_overhead_percent", paired_overhead(samples, base))
+    return markdown_table(run["rows"])
+
+
 def main(argv=None):
     """Run the benchmark, print the table, optionally write JSON."""
     args = parse_args(argv)
+    if args.table:
+        print(table_of(args.table))
+        return None
     load_before = os.getloadavg()
     rows = []
     t_all = time.perf_counter()
@@ -527,8 +574,10 @@ def main(argv=None):
         if "all_overhead_percent" in r:
             target = " (design target: ≤ 10 %)"
             lower, upper = r["all_overhead_interval_percent"]
+            paired, low, high = r["all_paired_overhead_percent"]
             print(f"Overhead (b)/(a) - 1 at N = {r['n']}: {r['all_overhead_percent']:.1f} % "
-                  f"({CONFIDENCE:.0%} interval {lower:+.1f} … {upper:+.1f} %){target}")
+                  f"({CONFIDENCE:.0%} interval {lower:+.1f} … {upper:+.1f} %); paired "
+                  f"median {paired:+.1f} % ({low:+.1f} … {high:+.1f} %){target}")
     print()
     print(f"Note: wall-clock times on a shared machine under its current load (load "
           f"average {load_before[0]:.2f} before, {load_after[0]:.2f} after; "
