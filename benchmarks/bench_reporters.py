@@ -307,6 +307,21 @@ def overhead_interval(samples, base, statistic="low", seed=0):
     return float(lower), float(upper)
 
 
+def paired_overhead(samples, base, seed=0):
+    """The median over the rounds of ``samples[i] / base[i] - 1`` (each round's call of a
+    configuration against the bare call timed beside it), in per cent, with its bootstrap
+    interval (the rounds resampled as in :func:`overhead_interval`): (median, lower,
+    upper).  It compares calls that shared a stretch of the machine's load, where the
+    lower deciles of :func:`overhead_interval` compare each configuration's quietest calls,
+    which other rounds may have given."""
+    ratios = np.asarray(samples) / np.asarray(base) - 1.0
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(ratios), size=(BOOTSTRAP, len(ratios)))
+    tail = (1.0 - CONFIDENCE) / 2.0
+    lower, upper = np.quantile(np.median(ratios[picks], axis=1), [tail, 1.0 - tail]) * 100.0
+    return float(np.median(ratios) * 100.0), float(lower), float(upper)
+
+
 def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone=True,
                statistic="low"):
     """Time the reporter configurations of one system size.
@@ -337,7 +352,9 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
         ``n_max`` (:data:`N_MAX`, less only for boxes shorter than 2 N_MAX σ) and, for
         each configuration timed, ``<case>_us_per_step`` (``statistic``),
         ``<case>_samples_us_per_step``, ``<case>_reports_per_call`` (``getState`` calls),
-        and for all but ``none`` ``<case>_overhead_percent`` and ``<case>_ms_per_report``.
+        and for all but ``none`` ``<case>_overhead_percent``,
+        ``<case>_overhead_interval_percent`` (lower, upper), ``<case>_paired_overhead_percent``
+        (median, lower, upper) and ``<case>_ms_per_report``.
     """
     nx, ny = lattice_shape(n)
     packing = hexagonal(nx, ny, orientation="layers", mass_disorder=MASS_DISORDER, seed=1)
@@ -385,21 +402,6 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
     row["cases"] = list(names)
     return row
 
-
-
-def paired_overhead(samples, base, seed=0):
-    """The median over the rounds of ``samples[i] / base[i] - 1`` (each round's call of a
-    configuration against the bare call timed beside it), in per cent, with its bootstrap
-    interval (the rounds resampled as in :func:`overhead_interval`): (median, lower,
-    upper).  It compares calls that shared a stretch of the machine's load, where the
-    lower deciles of :func:`overhead_interval` compare each configuration's quietest calls,
-    which other rounds may have given."""
-    ratios = np.asarray(samples) / np.asarray(base) - 1.0
-    rng = np.random.default_rng(seed)
-    picks = rng.integers(0, len(ratios), size=(BOOTSTRAP, len(ratios)))
-    tail = (1.0 - CONFIDENCE) / 2.0
-    lower, upper = np.quantile(np.median(ratios[picks], axis=1), [tail, 1.0 - tail]) * 100.0
-    return float(np.median(ratios) * 100.0), float(lower), float(upper)
 
 _LABELS = {"none": "(a) no reporters",
            "all": "(b) all reporters" + (" (compiled sums)" if fastpath else ""),
@@ -482,8 +484,8 @@ def parse_args(argv=None):
                         help="also write the results as JSON to PATH")
     parser.add_argument("--table", metavar="PATH", default=None,
                         help="time nothing: print the table of the JSON of an earlier run "
-                             "(the paired overheads computed from its samples where it "
-                             "lacks them)")
+                             "(the intervals computed from its samples where it lacks "
+                             "them)")
     args = parser.parse_args(argv)
     use_protocol(args.protocol)
     global INTEGRATOR
