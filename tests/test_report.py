@@ -298,7 +298,8 @@ def test_reproduce_on_dask_starts_the_longest_folders_first(tmp_path, monkeypatc
 
 
 def test_the_time_left_of_a_two_worker_run_counts_the_work_running_beside():
-    """The log of `reproduce --full --workers 2` (2026-12-19, docs/results): when
+    """The log of `reproduce --full --workers 2` of 2026-12-18/19
+    (docs/results/reproduce-full-2026-12-18/timings.txt): when
     fig2a_inset ended (879 s), fluid_state had ~512 s left and five folders waited (676,
     388, 139, 64, 15 s, longest first); the run ended 967 s later.  Played out on two
     workers: 900 s (the ETA of the sum of the work left, as before, said 56 min)."""
