@@ -14,7 +14,10 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_library(OPENMM_LIBRARY NAMES OpenMM PATHS "${OPENMM_DIR}/lib" NO_DEFAULT_PATH REQUIRED)
-add_library(GranularHertz SHARED HertzForce.cpp VerletIntegrator.cpp)
+add_library(GranularHertz SHARED HertzForce.cpp VerletIntegrator.cpp ContactPass.cpp)
+# the contact sums round every product on its own, as the Python path does; their square
+# roots go to SIMD lanes only without errno (ContactPass.cpp)
+set_source_files_properties(ContactPass.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno")
 target_include_directories(GranularHertz PRIVATE "${OPENMM_DIR}/include")
 target_link_libraries(GranularHertz PRIVATE "${OPENMM_LIBRARY}")
 # -fopenmp-simd: the `omp simd` reductions of the currents (no OpenMP runtime).

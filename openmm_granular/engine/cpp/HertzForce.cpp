@@ -1,6 +1,7 @@
 /* HertzForce: the force, its implementation (neighbour list + pair loop) and its XML
  * serialization proxy.  See HertzForce.h. */
 #include "HertzForce.h"
+#include "ContactPass.h"
 #include "HertzKernels.h"
 
 #include "openmm/OpenMMException.h"
@@ -114,14 +115,6 @@ private:
     std::atomic<bool> stop{false};
 };
 
-/* One entry of the Verlet list of particle i: the partner j > i, the periodic image of
- * the pair (index into the table of shifts n_a a + n_b b + n_c c) and 1/(R_i + R_j). */
-struct Entry {
-    int j;
-    int image;
-    double invSigma;
-};
-
 /* Pair loop over a Verlet list rebuilt when a grain has moved more than skin/2 or the
  * box has changed.  The list holds pairs with r < R_i + R_j + skin and, for each, the
  * periodic image found when it was built (it cannot change before the next rebuild: a
@@ -180,6 +173,13 @@ public:
     double computeForce(ContextImpl& context, const vector<Vec3>& positions, vector<Vec3>& forces);
     void enableMemo() override { memoEnabled = !onDevice; }
     void sumContacts(ContactSums* sums) override { collect = onDevice ? nullptr : sums; }
+    bool sumHeld(ContextImpl& context, const vector<Vec3>& positions, int groups,
+                 ContactSums& sums) override {
+        if (onDevice || !holds(context, positions, groups))
+            return false;
+        sumPairs(positions, sums);  // the list of the evaluation that holds() speaks of
+        return true;
+    }
     void setStepping(bool on) override { stepping = on; }
     void remember(ContextImpl& context, const vector<Vec3>& positions) override {
         if (!memoEnabled)
@@ -209,7 +209,7 @@ private:
     bool needsRebuild(const vector<Vec3>& positions) const;
     void build(const vector<Vec3>& positions);
     double pairs(const vector<Vec3>& positions, int first, int last, Vec3* forces) const;
-    void sumPairs(const vector<Vec3>& positions, ContactSums& sums) const;
+    void sumPairs(const vector<Vec3>& positions, ContactSums& sums);
     const HertzForce& owner;
     vector<double> radii;
     double maxRadius, K, alpha, skin;
@@ -224,9 +224,11 @@ private:
     int image(int na, int nb, int nc);
     vector<Vec3> builtPositions;
     vector<int> start;      // CSR: entries[start[i]..start[i+1]) belong to particle i
-    vector<Entry> entries;
+    vector<ListEntry> entries;
+    vector<int> entryOwner; // the particle i of each entry
     vector<int> candidateI, candidateJ, candidateImage;
     vector<Vec3> buffers;    // per-thread force buffers beyond the first
+    ContactPass contactPass;  // the contact sums' scratch
     std::unique_ptr<Workers> pool;
     Kernel device;          // the device kernel, on a GPU platform that has one
     bool onDevice = false;
@@ -392,9 +394,12 @@ void HertzForceImpl::build(const vector<Vec3>& positions) {
         vector<int> fill(start.begin(), start.end() - 1);
         for (size_t p = 0; p < candidateI.size(); p++) {
             const int i = candidateI[p], j = candidateJ[p];
-            entries[fill[i]++] = Entry{j, candidateImage[p], 1.0 / (radii[i] + radii[j])};
+            entries[fill[i]++] = ListEntry{j, candidateImage[p], 1.0 / (radii[i] + radii[j])};
         }
     }
+    entryOwner.resize(entries.size());
+    for (int i = 0; i < n; i++)
+        std::fill(entryOwner.begin() + start[i], entryOwner.begin() + start[i + 1], i);
     builtPositions = positions;
     builtA = boxA;
     builtB = boxB;
@@ -409,7 +414,7 @@ double HertzForceImpl::pairs(const vector<Vec3>& positions, int first, int last,
         const Vec3 pi = positions[i];
         Vec3 fi;
         for (int k = start[i]; k < start[i + 1]; k++) {
-            const Entry& e = entries[k];
+            const ListEntry& e = entries[k];
             // the minimum image found when the list was built
             const Vec3 d = positions[e.j] - pi - shifts[e.image];
             const double r2 = d.dot(d);
@@ -429,53 +434,11 @@ double HertzForceImpl::pairs(const vector<Vec3>& positions, int first, int last,
     return energy;
 }
 
-/* The contact sums over the list, in a pass of their own (the forces' pass stays the same
- * code, so that an evaluation with sums gives the forces of any other, bit for bit).  The
- * contact criterion is the Python path's (engine/fastpath.py), exactly: r < R_i + R_j, with
- * r^2 rounded square by square (volatile: no fused multiply-add), so that grains that just
- * touch count as the same contacts on both paths.  The rest multiplies by 1/(R_i + R_j)
- * and 1/r where Python divides (one division a pair instead of four): a few ulp apart. */
-void HertzForceImpl::sumPairs(const vector<Vec3>& positions, ContactSums& sums) const {
-    const int n = (int) positions.size();
-    const bool hertz = (alpha == 2.5);
-    std::fill(sums.particleEnergy, sums.particleEnergy + n, 0.0);
-    double stress[4] = {0, 0, 0, 0}, overlap = 0;
-    long contacts = 0;
-    for (int i = 0; i < n; i++) {
-        const Vec3 pi = positions[i];
-        double energy = 0;
-        for (int k = start[i]; k < start[i + 1]; k++) {
-            const Entry& e = entries[k];
-            const Vec3 d = positions[e.j] - pi - shifts[e.image];
-            volatile double xx = d[0] * d[0], yy = d[1] * d[1], zz = d[2] * d[2];
-            const double r2 = xx + yy + zz;
-            const double sigma = radii[i] + radii[e.j];
-            if (r2 == 0 || r2 > sigma * sigma * (1.0 + 1e-12))
-                continue;
-            const double r = std::sqrt(r2);
-            if (!(r < sigma))
-                continue;
-            const double q = e.invSigma;
-            const double s = std::max(0.0, 1.0 - r * q);
-            const double root = std::sqrt(s);
-            const double derivative = hertz ? s * root : std::pow(s, alpha - 1);  // s^(alpha-1)
-            const double half = 0.5 * K * derivative * s;
-            energy += half;
-            sums.particleEnergy[e.j] += half;
-            const double scale = alpha * K * q * derivative / r;  // |f| / r
-            const double fx = d[0] * scale, fy = d[1] * scale;
-            stress[0] += d[0] * fx;
-            stress[1] += d[0] * fy;
-            stress[2] += d[1] * fx;
-            stress[3] += d[1] * fy;
-            contacts++;
-            overlap = std::max(overlap, s);
-        }
-        sums.particleEnergy[i] += energy;
-    }
-    std::copy(stress, stress + 4, sums.stress);
-    sums.contacts = contacts;
-    sums.maxOverlap = overlap;
+/* The contact sums over the list, in a pass of their own (ContactPass: the forces' pass
+ * stays the same code, so that an evaluation with sums gives the forces of any other, bit
+ * for bit; the contact criterion is the Python path's, exactly). */
+void HertzForceImpl::sumPairs(const vector<Vec3>& positions, ContactSums& sums) {
+    contactPass.sum(ListView{entries, entryOwner, shifts, radii}, positions, K, alpha, sums);
 }
 
 double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& positions, vector<Vec3>& forces) {

@@ -67,6 +67,11 @@ public:
     virtual ~ContactSummer() = default;
     /** The next evaluations also fill sums (a pass of their own after the forces); nullptr stops. */
     virtual void sumContacts(ContactSums* sums) = 0;
+    /** Fill sums at these positions without evaluating the forces again, where the context
+     *  holds this force's forces at them (ForceMemo::holds: the list is built for them);
+     *  false, sums untouched, where it does not. */
+    virtual bool sumHeld(OpenMM::ContextImpl& context, const std::vector<OpenMM::Vec3>& positions,
+                         int groups, ContactSums& sums) = 0;
 };
 
 class HertzForce : public OpenMM::Force {

@@ -147,13 +147,16 @@ void GranularVerletIntegrator::readReport(bool sums, double* positionsOut, doubl
     ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
     const int groups = getIntegrationForceGroups();
     const int n = (int) inverseMass.size();
-    // f(t) at the current positions: evaluated outside a step, so that the force remembers
-    // it and the next step reuses it (ForceMemo), unless the context already holds it.
+    // f(t) at the current positions: those the context holds (velocity Verlet's after a
+    // step: the contacts are summed over their list, no evaluation), else evaluated outside
+    // a step with the sums, so that the force remembers it and the next step reuses it.
     double potential = NAN;
     ContactSums contacts;
     bool forcesHere = true;
-    if (sums) {
-        contacts.particleEnergy = energy;
+    contacts.particleEnergy = energy;
+    if (sums && summer->sumHeld(*context, *d.positions, groups, contacts))
+        potential = memo->lastEnergy();  // the energy of the forces held
+    else if (sums) {
         summer->sumContacts(&contacts);
         try {
             potential = context->calcForcesAndEnergy(true, true, groups);
