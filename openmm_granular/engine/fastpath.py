@@ -361,12 +361,10 @@ def bin_profile(bins, positions, velocities, masses, potential, *, period=None):
     ([2, 0, 1], [2.0, nan, 1.0], [5.0, 0.0, 1.0])
     """
     if COMPILED:
-        count, sums = _bin_profile(np.ascontiguousarray(positions[:, 0]),
-                                   np.ascontiguousarray(velocities), masses, potential,
-                                   float(bins.origin), float(bins.width), int(bins.count),
-                                   float(period or 0.0))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            return count, sums[:, :2] / count[:, None], sums[:, 2], sums[:, 3]
+        return _bin_profile(np.ascontiguousarray(positions, float),
+                            np.ascontiguousarray(velocities, float), masses, potential,
+                            float(bins.origin), float(bins.width), int(bins.count),
+                            float(period or 0.0))
     x = positions[:, 0]
     if period:
         x = x - np.floor(x / period) * period
@@ -387,7 +385,7 @@ def _bin_profile(x, v, masses, potential, origin, width, n_bins, period):
     run = 0
     vx = vy = kinetic = energy = 0.0
     for i in range(x.shape[0]):
-        xi = x[i] - np.floor(x[i] / period) * period if period > 0 else x[i]
+        xi = x[i, 0] - np.floor(x[i, 0] / period) * period if period > 0 else x[i, 0]
         where = np.floor((xi - origin) / width)
         if not (where >= 0 and where < n_bins):  # NaN positions fall out too
             continue
@@ -407,7 +405,12 @@ def _bin_profile(x, v, masses, potential, origin, width, n_bins, period):
     if k >= 0:
         count[k] += run
         sums[k, 0], sums[k, 1], sums[k, 2], sums[k, 3] = vx, vy, kinetic, energy
-    return count, sums
+    mean = np.full((n_bins, 2), np.nan)  # NaN in empty bins, as numpy's 0/0
+    for k in range(n_bins):
+        if count[k] > 0:
+            mean[k, 0] = sums[k, 0] / count[k]
+            mean[k, 1] = sums[k, 1] / count[k]
+    return count, mean, sums[:, 2], sums[:, 3]
 
 
 def kinetic_sums(velocities, masses):
