@@ -98,10 +98,13 @@ def test_the_compiled_sums_of_a_state_by_hand():
         np.testing.assert_allclose(potential, [V / 2, V / 2, 0, 0])
         fastpath.COMPILED = compiled
         try:
-            low, high = fastpath.bounds(np.vstack([x[:2], [np.nan, 0.5]]))
+            grains = fastpath.grain_sums(np.vstack([x[:2], [np.nan, 0.5]]), v[:2].tolist() + [
+                [0.0, 0.0]], np.array([1.0, 2.0, 1.0]))
         finally:
             fastpath.COMPILED = True
-        assert (low.tolist(), high.tolist()) == ([0.5, 0.5], [1.4, 0.5])
+        assert (grains.low.tolist(), grains.high.tolist()) == ([0.5, 0.5], [1.4, 0.5])
+        np.testing.assert_allclose(grains.stress_sum, [[19.0, 6.0], [6.0, 2.0]], rtol=1e-15)
+        np.testing.assert_allclose(grains.momentum, [7.0, 2.0], rtol=1e-15)
 
 
 def test_bin_profile_sums_runs_of_one_bin_and_bins_visited_again():
@@ -162,6 +165,7 @@ def test_state_vectors_read_raw_equal_the_public_calls(monkeypatch):
     from openmm import unit
 
     from openmm_granular.engine import simulation as sim_module
+    from openmm_granular.engine import statenumbers
 
     monkeypatch.setattr(hostreport, "ENABLED", False)  # the State's path
     packing = g.hexagonal(10, 4, mass_disorder=0.1, seed=1)
@@ -174,9 +178,9 @@ def test_state_vectors_read_raw_equal_the_public_calls(monkeypatch):
               "Forces": state.getForces(asNumpy=True).value_in_unit(
                   unit.kilojoule_per_mole / unit.nanometer)}
     for kind, value in public.items():
-        assert np.array_equal(sim_module._vectors(state, kind, packing.n), value)
+        assert np.array_equal(statenumbers.vectors(state, kind, packing.n), value)
     raw = g.read_state(sim, state)
-    monkeypatch.setattr(sim_module, "_RAW_VECTORS", False)
+    monkeypatch.setattr(statenumbers, "RAW_VECTORS", False)
     sim_module._reader(sim).last = (None, None)
     slow = g.read_state(sim, state)
     for name in ("positions", "velocities", "forces", "box"):

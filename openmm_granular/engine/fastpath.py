@@ -27,8 +27,8 @@ import numpy as np
 
 from .observables import particle_energies
 
-__all__ = ["COMPILED", "PairSums", "synchronise", "pair_sums", "sheared_contact_stress",
-           "bin_profile", "kinetic_sums", "bounds"]
+__all__ = ["COMPILED", "PairSums", "GrainSums", "synchronise", "pair_sums",
+           "sheared_contact_stress", "bin_profile", "grain_sums"]
 
 #: Whether the compiled loops are used (``$GRANULAR_COMPILED_REPORTS=0``: numpy path).
 COMPILED = os.environ.get("GRANULAR_COMPILED_REPORTS", "1") != "0"
@@ -70,6 +70,32 @@ class PairSums(NamedTuple):
     stress_sum: np.ndarray
     contacts: int
     max_overlap: float
+
+
+class GrainSums(NamedTuple):
+    """What a thermo row needs of the grains themselves (reduced units: σ = m = K = 1).
+
+    Attributes
+    ----------
+    stress_sum : ndarray, shape (2, 2)
+        Σ m v_α v_β, in K; divided by the area, the kinetic stress.
+    momentum : ndarray, shape (2,)
+        Σ m v, in m σ/τ.
+    low, high : ndarray, shape (2,)
+        The smallest and largest coordinate along each axis, NaN left out, in σ; +inf and
+        -inf where no grain has a number there (no grain, or all NaN).
+
+    Examples
+    --------
+    >>> from openmm_granular.engine.fastpath import GrainSums
+    >>> GrainSums._fields  # made by grain_sums, and by the host read (.hostreport)
+    ('stress_sum', 'momentum', 'low', 'high')
+    """
+
+    stress_sum: np.ndarray
+    momentum: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
 
 
 def synchronise(positions, velocities, forces, lag, inverse_mass, masses):
@@ -413,43 +439,49 @@ def _bin_profile(x, v, masses, potential, origin, width, n_bins, period):
     return count, mean, sums[:, 2], sums[:, 3]
 
 
-def kinetic_sums(velocities, masses):
-    """Σ m v_α v_β and the total momentum Σ m v.
+def grain_sums(positions, velocities, masses) -> GrainSums:
+    """The kinetic sums, the momentum and the bounds of the grains, in one pass.
 
     All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
-    velocities : ndarray, shape (n, 2)
-        In σ/τ.
+    positions, velocities : ndarray, shape (n, 2)
+        In σ and σ/τ.
     masses : ndarray, shape (n,)
         In m.
 
     Returns
     -------
-    stress_sum : ndarray, shape (2, 2)
-        In K; divided by the area, the kinetic stress.
-    momentum : ndarray, shape (2,)
-        In m σ/τ.
+    GrainSums
 
     Examples
     --------
     >>> import numpy as np
-    >>> from openmm_granular.engine.fastpath import kinetic_sums
-    >>> stress, momentum = kinetic_sums(np.array([[1.0, 2.0]]), np.array([2.0]))
-    >>> stress.tolist(), momentum.tolist()
+    >>> from openmm_granular.engine.fastpath import grain_sums
+    >>> x = np.array([[1.0, 5.0], [np.nan, -2.0], [3.0, 0.0]])
+    >>> sums = grain_sums(x, np.array([[1.0, 2.0], [0, 0], [0, 0]]), np.array([2.0, 1, 1]))
+    >>> sums.stress_sum.tolist(), sums.momentum.tolist()
     ([[2.0, 4.0], [4.0, 8.0]], [2.0, 4.0])
+    >>> sums.low.tolist(), sums.high.tolist()
+    ([1.0, -2.0], [3.0, 5.0])
     """
     if COMPILED:
-        return _kinetic_sums(np.ascontiguousarray(velocities, float), masses)
-    return (np.einsum("i,ia,ib->ab", masses, velocities, velocities),
-            (masses[:, None] * velocities).sum(axis=0))
+        return GrainSums(*_grain_sums(np.ascontiguousarray(positions, float),
+                                      np.ascontiguousarray(velocities, float), masses))
+    x = np.asarray(positions, float)
+    return GrainSums(np.einsum("i,ia,ib->ab", masses, velocities, velocities),
+                     (masses[:, None] * velocities).sum(axis=0),
+                     np.fmin.reduce(x, axis=0, initial=np.inf),
+                     np.fmax.reduce(x, axis=0, initial=-np.inf))
 
 
 @numba.njit(cache=True)
-def _kinetic_sums(v, masses):
+def _grain_sums(x, v, masses):
     # in registers, in the order of a sum into arrays (the same numbers)
     sxx = sxy = syx = syy = px = py = 0.0
+    lox = loy = np.inf
+    hix = hiy = -np.inf
     for i in range(v.shape[0]):
         m, vx, vy = masses[i], v[i, 0], v[i, 1]
         px += m * vx
@@ -458,46 +490,10 @@ def _kinetic_sums(v, masses):
         sxy += m * vx * vy
         syx += m * vy * vx
         syy += m * vy * vy
-    return np.array([[sxx, sxy], [syx, syy]]), np.array([px, py])
-
-
-def bounds(positions):
-    """The smallest and largest coordinate along each axis, NaN left out; reduced units.
-
-    Parameters
-    ----------
-    positions : ndarray, shape (n, 2)
-        In σ.
-
-    Returns
-    -------
-    low, high : ndarray, shape (2,)
-        In σ; +inf and -inf where no grain has a number there (no grain, or all NaN).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> low, high = bounds(np.array([[1.0, 5.0], [np.nan, -2.0], [3.0, 0.0]]))
-    >>> low.tolist(), high.tolist()
-    ([1.0, -2.0], [3.0, 5.0])
-    """
-    if COMPILED:
-        return _bounds(np.ascontiguousarray(positions, float))
-    x = np.asarray(positions, float)
-    return (np.fmin.reduce(x, axis=0, initial=np.inf), np.fmax.reduce(x, axis=0, initial=-np.inf))
-
-
-@numba.njit(cache=True)
-def _bounds(x):
-    lox = loy = np.inf
-    hix = hiy = -np.inf
-    for i in range(x.shape[0]):  # comparisons with NaN are false: NaN is left out
-        if x[i, 0] < lox:
-            lox = x[i, 0]
-        if x[i, 0] > hix:
-            hix = x[i, 0]
-        if x[i, 1] < loy:
-            loy = x[i, 1]
-        if x[i, 1] > hiy:
-            hiy = x[i, 1]
-    return np.array([lox, loy]), np.array([hix, hiy])
+        # comparisons with NaN are false: NaN is left out
+        lox = x[i, 0] if x[i, 0] < lox else lox
+        hix = x[i, 0] if x[i, 0] > hix else hix
+        loy = x[i, 1] if x[i, 1] < loy else loy
+        hiy = x[i, 1] if x[i, 1] > hiy else hiy
+    return (np.array([[sxx, sxy], [syx, syy]]), np.array([px, py]), np.array([lox, loy]),
+            np.array([hix, hiy]))

@@ -31,7 +31,7 @@ import os
 
 import numpy as np
 
-from .fastpath import PairSums
+from .fastpath import GrainSums, PairSums
 from .observables import is_harmonic
 
 __all__ = ["ENABLED", "HostRead", "HostReader", "host_reader"]
@@ -40,7 +40,10 @@ __all__ = ["ENABLED", "HostRead", "HostReader", "host_reader"]
 #: (``$GRANULAR_HOST_REPORTS=0``: always through an OpenMM State).
 ENABLED = os.environ.get("GRANULAR_HOST_REPORTS", "1") != "0"
 
-_VALUES = 13  # time, step, box x, box y, kinetic, potential, max |z|, contacts, overlap, stress
+#: The numbers of a read (``REPORT_VALUES`` in ``cpp/VerletIntegrator.h``): time, step,
+#: box x, y, kinetic, potential, max |z|, contacts, overlap, contact stress (4), kinetic
+#: sums (4), momentum (2), smallest x, y, largest x, y.
+_VALUES = 23
 _ERROR = 512
 
 
@@ -65,6 +68,8 @@ class HostRead:
         Largest |z| or |v_z| (σ, σ/τ).
     sums : PairSums or None
         The contact sums, when asked for.
+    grains : GrainSums
+        The kinetic sums, momentum and bounds of the grains.
 
     Examples
     --------
@@ -78,7 +83,7 @@ class HostRead:
     """
 
     __slots__ = ("time", "step", "box", "positions", "velocities", "forces",
-                 "kinetic_energy", "potential_energy", "max_abs_z", "sums")
+                 "kinetic_energy", "potential_energy", "max_abs_z", "sums", "grains")
 
     def __init__(self, positions, velocities, forces, energy, values, contacts):
         self.time = float(values[0])
@@ -90,6 +95,8 @@ class HostRead:
         self.max_abs_z = float(values[6])
         self.sums = PairSums(energy, values[9:13].reshape(2, 2).copy(), int(values[7]),
                              float(values[8])) if contacts else None
+        self.grains = GrainSums(values[13:17].reshape(2, 2).copy(), values[17:19].copy(),
+                                values[19:21].copy(), values[21:23].copy())
 
 
 class HostReader:

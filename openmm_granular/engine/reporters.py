@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .impulse import OVERLAP_WARNING
-from .fastpath import bin_profile, bounds, kinetic_sums
+from .fastpath import bin_profile
 from .hostreport import host_reader
 from .observables import is_harmonic, wavenumbers
 from .simulation import needs_forces, read_currents, read_state, reads_host
@@ -362,14 +362,14 @@ class ThermoReporter(_Periodic):
         if self.initial_energy is None:
             self.initial_energy = energy
         self.last_drift = (energy - self.initial_energy) / (abs(self.initial_energy) or 1.0)
-        kinetic, momentum = kinetic_sums(snap.velocities, snap.masses)
-        kinetic, contact = kinetic / self.area, sums.stress_sum / self.area
+        grains = snap.grains
+        kinetic, contact = grains.stress_sum / self.area, sums.stress_sum / self.area
         self.writer.append(
             self.stream, step=snap.step, time=snap.time, kinetic=snap.kinetic_energy,
             potential=snap.potential_energy, total=energy, drift=self.last_drift,
             stress_kinetic=kinetic, stress_contact=contact,
             pressure=0.5 * np.trace(kinetic + contact),
-            contact_number=2.0 * sums.contacts / len(snap.masses), momentum=momentum,
+            contact_number=2.0 * sums.contacts / len(snap.masses), momentum=grains.momentum,
             max_overlap=overlap, max_abs_z=snap.max_abs_z)
         if overlap > OVERLAP_WARNING and not self._warned:
             self._warned = True
@@ -378,7 +378,7 @@ class ThermoReporter(_Periodic):
                 f"{OVERLAP_WARNING}: outside the small-strain range of the Hertz law; use a "
                 f"smaller impact speed", stacklevel=2)
         p = self.packing
-        low, high = bounds(snap.positions)
+        low, high = grains.low, grains.high
         for axis, name in enumerate("xy"):
             if not p.periodic[axis] and (low[axis] < 0 or high[axis] > p.box[axis]):
                 drain(simulation)  # every row up to here, then on disk

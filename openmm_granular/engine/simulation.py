@@ -20,9 +20,9 @@ import numpy as np
 import openmm
 from openmm import app, unit
 
-from . import hostreport
+from . import hostreport, statenumbers
 from .contacts import NeighborList
-from .fastpath import PairSums, pair_sums, synchronise
+from .fastpath import GrainSums, PairSums, grain_sums, pair_sums, synchronise
 from .forces import HERTZ_ALPHA, ContactLaw, contact_law
 from .observables import current_densities
 from .integrators import VelocityVerletIntegrator, velocity_lag
@@ -70,6 +70,9 @@ class Snapshot:
     contact_sums : PairSums or None
         The contact sums, where the read made them with the forces (:mod:`.hostreport`);
         None: :attr:`sums` computes them when first asked.
+    grain_sums : GrainSums or None
+        The kinetic sums, momentum and bounds, where the read made them
+        (:mod:`.hostreport`); None: :attr:`grains` computes them when first asked.
 
     Examples
     --------
@@ -95,6 +98,7 @@ class Snapshot:
     law: ContactLaw
     neighbors: NeighborList
     contact_sums: PairSums | None = None
+    grain_sums: GrainSums | None = None
 
     @cached_property
     def pairs(self):
@@ -127,10 +131,19 @@ class Snapshot:
             return self.contact_sums
         return pair_sums(self.positions, self.box, self.law, self.neighbors)
 
+    @cached_property
+    def grains(self) -> GrainSums:
+        """What a thermo row needs of the grains (:func:`.fastpath.grain_sums`): kinetic
+        sums, momentum, bounds.  Computed once per snapshot (or made by the read:
+        :attr:`grain_sums`)."""
+        if self.grain_sums is not None:
+            return self.grain_sums
+        return grain_sums(self.positions, self.velocities, self.masses)
+
     @property
     def momentum(self) -> np.ndarray:
         """Total momentum, shape (2,), in m σ/τ."""
-        return (self.masses[:, None] * self.velocities).sum(axis=0)
+        return self.grains.momentum
 
     @property
     def total_energy(self) -> float:
@@ -226,21 +239,22 @@ def read_state(simulation, state=None, *, contacts=False) -> Snapshot:
     if not with_forces and reader.lag:
         raise ValueError("a leapfrog State needs its forces to be read at one instant "
                          "(v(t) = v(t - dt/2) + dt/2 f/m): fetch it with getForces=True")
+    vectors = statenumbers.vectors
     positions, velocities, forces, kinetic, max_abs_z = synchronise(
-        _vectors(state, "Positions", n), _vectors(state, "Velocities", n),
-        _vectors(state, "Forces", n) if with_forces else np.zeros((n, 3)),
+        vectors(state, "Positions", n), vectors(state, "Velocities", n),
+        vectors(state, "Forces", n) if with_forces else np.zeros((n, 3)),
         reader.lag, reader.inverse_mass, reader.masses)
     if not with_forces:
         forces = np.full((n, 2), np.nan)
-    a, b, _ = _number(state.getPeriodicBoxVectors(), unit.nanometer)
+    a, b, _ = statenumbers.number(state.getPeriodicBoxVectors(), unit.nanometer)
     snapshot = Snapshot(
         step=int(state.getStepCount()),
-        time=_number(state.getTime(), unit.picosecond),
+        time=statenumbers.number(state.getTime(), unit.picosecond),
         positions=positions,
         velocities=velocities,
         forces=forces,
         kinetic_energy=kinetic,
-        potential_energy=_potential_energy(state),
+        potential_energy=statenumbers.potential_energy(state),
         masses=reader.masses,
         max_abs_z=max_abs_z,
         box=np.array([a[0], b[1]]),
@@ -311,43 +325,8 @@ def _read_host(reader, contacts):
     read = reader.host.read(contacts)
     return Snapshot(read.step, read.time, read.positions, read.velocities, read.forces,
                     read.kinetic_energy, read.potential_energy, reader.masses, read.max_abs_z,
-                    read.box, reader.law, reader.neighbors, contact_sums=read.sums)
-
-
-#: OpenMM's units of a State's vectors, which are σ, σ/τ and K/σ here.
-_UNITS = {"Positions": unit.nanometer, "Velocities": unit.nanometer / unit.picosecond,
-          "Forces": unit.kilojoule_per_mole / unit.nanometer}
-
-
-def _vectors(state, kind, n):
-    """A State's positions, velocities or forces as an (n, 3) array of numbers.
-
-    Copied straight from the State by the call ``State.getPositions(asNumpy=True)`` makes
-    itself (``_getVectorAsNumpy``), without the unit wrapper's copies and ``dir()``
-    lookups (~50 µs a vector at N = 4000); the public call where an OpenMM lacks it.
-    """
-    if _RAW_VECTORS:
-        out = np.empty((n, 3))
-        state._getVectorAsNumpy(getattr(openmm.State, kind), out)
-        return out
-    return getattr(state, f"get{kind}")(asNumpy=True).value_in_unit(_UNITS[kind])
-
-
-_RAW_VECTORS = hasattr(openmm.State, "_getVectorAsNumpy")
-
-
-def _number(quantity, in_unit):
-    """The number(s) of a Quantity in ``in_unit``: its value as it is when already in that
-    unit (``value_in_unit`` deep-copies even then: ~50 µs for a box), else converted."""
-    return quantity._value if quantity.unit == in_unit else quantity.value_in_unit(in_unit)
-
-
-def _potential_energy(state):
-    """Potential energy in K, or NaN for a State fetched without energy."""
-    try:
-        return _number(state.getPotentialEnergy(), unit.kilojoule_per_mole)
-    except openmm.OpenMMException:
-        return float("nan")
+                    read.box, reader.law, reader.neighbors, contact_sums=read.sums,
+                    grain_sums=read.grains)
 
 
 def reads_host(simulation):

@@ -175,10 +175,15 @@ void GranularVerletIntegrator::readReport(bool sums, double* positionsOut, doubl
     const vector<Vec3>& v = *d.velocities;
     const vector<Vec3>& f = *d.forces;
     const double lag = synchronous ? 0.0 : 0.5 * getStepSize();
-    // the kinetic energy in independent partial sums (grain parity, component), in
-    // registers: one chain of dependent additions would cost more than the rest of the read
+    // the sums over the grains (kinetic tensor, momentum, bounds, largest |z|) in two
+    // independent sets by grain parity, in registers: one chain of dependent additions
+    // would cost more than the rest of the read
     const double missing = forcesHere ? 1.0 : NAN;
-    auto one = [&](int i, double& kx, double& ky, double& zMax) {
+    struct Moments {
+        double xx = 0, yy = 0, xy = 0, px = 0, py = 0, z = 0;
+        double lowX = INFINITY, lowY = INFINITY, highX = -INFINITY, highY = -INFINITY;
+    };
+    auto one = [&](int i, Moments& s) {
         const double ux = synchronousVelocity(v[i], f[i], lag, inverseMass[i], 0);
         const double uy = synchronousVelocity(v[i], f[i], lag, inverseMass[i], 1);
         positionsOut[2 * i] = x[i][0];
@@ -187,26 +192,38 @@ void GranularVerletIntegrator::readReport(bool sums, double* positionsOut, doubl
         velocitiesOut[2 * i + 1] = uy;
         forcesOut[2 * i] = f[i][0] * missing;
         forcesOut[2 * i + 1] = f[i][1] * missing;
-        kx += mass[i] * ux * ux;
-        ky += mass[i] * uy * uy;
-        zMax = std::max(zMax, std::max(std::fabs(x[i][2]), std::fabs(v[i][2])));
+        s.xx += mass[i] * ux * ux;
+        s.yy += mass[i] * uy * uy;
+        s.xy += mass[i] * ux * uy;
+        s.px += mass[i] * ux;
+        s.py += mass[i] * uy;
+        s.z = std::max(s.z, std::max(std::fabs(x[i][2]), std::fabs(v[i][2])));
+        s.lowX = std::min(s.lowX, x[i][0]);  // std::min(a, NaN) is a: NaN is left out
+        s.lowY = std::min(s.lowY, x[i][1]);
+        s.highX = std::max(s.highX, x[i][0]);
+        s.highY = std::max(s.highY, x[i][1]);
     };
-    double k0 = 0, k1 = 0, k2 = 0, k3 = 0, z0 = 0, z1 = 0;
+    Moments even, odd;
     int i = 0;
     for (; i + 1 < n; i += 2) {
-        one(i, k0, k1, z0);
-        one(i + 1, k2, k3, z1);
+        one(i, even);
+        one(i + 1, odd);
     }
     if (i < n)
-        one(i, k0, k1, z0);
-    const double kinetic = 0.5 * ((k0 + k2) + (k1 + k3));
+        one(i, even);
+    const double xx = even.xx + odd.xx, yy = even.yy + odd.yy, xy = even.xy + odd.xy;
+    const double kinetic = 0.5 * (xx + yy);
     Vec3 a, b, c;
     context->getPeriodicBoxVectors(a, b, c);
     const double values[] = {d.time, (double) d.stepCount, a[0], b[1], kinetic, potential,
-                             std::max(z0, z1),
+                             std::max(even.z, odd.z),
                              sums ? (double) contacts.contacts : NAN, sums ? contacts.maxOverlap : NAN,
-                             contacts.stress[0], contacts.stress[1], contacts.stress[2], contacts.stress[3]};
-    std::copy(values, values + 13, out);
+                             contacts.stress[0], contacts.stress[1], contacts.stress[2], contacts.stress[3],
+                             xx, xy, xy, yy, even.px + odd.px, even.py + odd.py,
+                             std::min(even.lowX, odd.lowX), std::min(even.lowY, odd.lowY),
+                             std::max(even.highX, odd.highX), std::max(even.highY, odd.highY)};
+    static_assert(sizeof(values) == REPORT_VALUES * sizeof(double), "the values of a report read");
+    std::copy(values, values + REPORT_VALUES, out);
 }
 
 bool GranularVerletIntegrator::forcesAtPositions(bool evaluate) {

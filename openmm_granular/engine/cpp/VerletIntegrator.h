@@ -16,8 +16,8 @@
  * serialization proxy (type "GranularVerletIntegrator").
  *
  * Between steps, readReport() gives the reporters what they read of a State, without one:
- * planar positions, synchronous velocities and the kinetic energy from the platform's
- * arrays, and (on request) the contact sums of one force evaluation (ContactSums), which
+ * planar positions, synchronous velocities, the kinetic sums and the positions' bounds
+ * from the platform's arrays, and (on request) the contact sums of one force evaluation (ContactSums), which
  * the next step reuses (ForceMemo); readCurrents() the Fourier current densities straight
  * from those arrays.  sampleCurrents() takes those currents inside step() instead, where
  * the forces and arrays of the instant are at hand, for takeCurrents() to hand over in
@@ -34,6 +34,9 @@
 
 namespace GranularPlugin {
 
+/** The numbers readReport() writes to out. */
+const int REPORT_VALUES = 23;
+
 class GranularVerletIntegrator : public OpenMM::Integrator {
 public:
     explicit GranularVerletIntegrator(double stepSize, bool synchronous = false);
@@ -45,9 +48,11 @@ public:
     std::string reportUnavailable() const;
     /** Fill, for the current instant (reduced units), positions and velocities (n x 2, x y
      *  per grain; v synchronous), forces (n x 2, or NaN where the context holds none at these
-     *  positions and none is evaluated) and, with sums, the energy per grain (n) and out[7..]
-     *  below.  out: time, step, box x, box y, kinetic, potential (NaN without sums), max |z|
-     *  and |v_z|, contacts, largest overlap, stress xx, xy, yx, yy. */
+     *  positions and none is evaluated) and, with sums, the energy per grain (n) and out[7..12]
+     *  below.  out (REPORT_VALUES): time, step, box x, box y, kinetic, potential (NaN where
+     *  no forces are at hand), max |z| and |v_z|, contacts, largest overlap, contact stress
+     *  xx, xy, yx, yy (the sum of r_a f_b), kinetic sum of m v_a v_b xx, xy, yx, yy, momentum
+     *  x, y, smallest x, y, largest x, y of the positions (NaN left out). */
     void readReport(bool sums, double* positions, double* velocities, double* forces,
                     double* energy, double* out);
     /** The current densities j_a(k_n) = N^(-1/2) sum_i v_ia e^(i k_n x_i), k_n = n k1 for
