@@ -6,9 +6,12 @@ velocities synchronous and, for the bins and the thermo stream, searches the con
 again.  Where the plugin's integrator runs on the Reference platform with the plugin's
 Hertz force as the System's only force, ``granularReadReport`` (``cpp/VerletIntegrator.cpp``)
 does all of it in one pass over the platform's arrays: planar positions, synchronous
-velocities v(t) = v(t - dt/2) + (dt/2) f(t)/m, the kinetic energy, and, when asked, the
-contact sums of :class:`~openmm_granular.engine.fastpath.PairSums` from the same force
-evaluation that gives f(t) (which the next step then reuses); ``granularReadCurrents``
+velocities v(t) = v(t - dt/2) + (dt/2) f(t)/m, the kinetic sums, momentum and bounds of
+:class:`~openmm_granular.engine.fastpath.GrainSums`, and, when asked, the contact sums of
+:class:`~openmm_granular.engine.fastpath.PairSums` (``cpp/ContactPass.cpp``, in SIMD lanes)
+over the list of the force evaluation that gives f(t) (the leapfrog's, which the next step
+then reuses; velocity Verlet's forces of the instant are at hand after a step, and are not
+evaluated again); ``granularReadCurrents``
 the Fourier current densities of :class:`~.reporters.CurrentDensityReporter` from the same
 arrays, without copying them out; ``granularSampleCurrents`` and ``granularTakeCurrents``
 have the integrator take those currents inside its steps, where f(t) is at hand, and hand
@@ -88,15 +91,15 @@ class HostRead:
     def __init__(self, positions, velocities, forces, energy, values, contacts):
         self.time = float(values[0])
         self.step = int(values[1])
-        self.box = values[2:4].copy()
+        self.box = values[2:4]  # views of the read's own array of values
         self.positions, self.velocities, self.forces = positions, velocities, forces
         self.kinetic_energy = float(values[4])
         self.potential_energy = float(values[5])
         self.max_abs_z = float(values[6])
-        self.sums = PairSums(energy, values[9:13].reshape(2, 2).copy(), int(values[7]),
+        self.sums = PairSums(energy, values[9:13].reshape(2, 2), int(values[7]),
                              float(values[8])) if contacts else None
-        self.grains = GrainSums(values[13:17].reshape(2, 2).copy(), values[17:19].copy(),
-                                values[19:21].copy(), values[21:23].copy())
+        self.grains = GrainSums(values[13:17].reshape(2, 2), values[17:19], values[19:21],
+                                values[21:23])
 
 
 class HostReader:
@@ -136,8 +139,9 @@ class HostReader:
         self._sampled = None  # (n_k, capacity) of the active sampler
 
     def read(self, contacts=False) -> HostRead:
-        """Read the current instant; with ``contacts``, also the contact sums (one force
-        evaluation, which the integrator's next step reuses).
+        """Read the current instant; with ``contacts``, also the contact sums (over the
+        forces the context holds at these positions, else over one force evaluation, which
+        the integrator's next step reuses).
 
         Raises
         ------

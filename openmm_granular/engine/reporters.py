@@ -368,7 +368,7 @@ class ThermoReporter(_Periodic):
             self.stream, step=snap.step, time=snap.time, kinetic=snap.kinetic_energy,
             potential=snap.potential_energy, total=energy, drift=self.last_drift,
             stress_kinetic=kinetic, stress_contact=contact,
-            pressure=0.5 * np.trace(kinetic + contact),
+            pressure=0.5 * ((kinetic[0, 0] + contact[0, 0]) + (kinetic[1, 1] + contact[1, 1])),
             contact_number=2.0 * sums.contacts / len(snap.masses), momentum=grains.momentum,
             max_overlap=overlap, max_abs_z=snap.max_abs_z)
         if overlap > OVERLAP_WARNING and not self._warned:

@@ -61,8 +61,10 @@ def number(quantity, in_unit):
     Examples
     --------
     >>> from openmm import unit
-    >>> number(2.0 * unit.picosecond, unit.picosecond), number(1.0 * unit.nanosecond, unit.picosecond)
-    (2.0, 1000.0)
+    >>> number(2.0 * unit.picosecond, unit.picosecond)
+    2.0
+    >>> number(1.0 * unit.nanosecond, unit.picosecond)
+    1000.0
     """
     return quantity._value if quantity.unit == in_unit else quantity.value_in_unit(in_unit)
 
