@@ -80,6 +80,27 @@ def test_a_host_read_equals_the_read_of_a_state(integrator, periodic, threads):
     assert without.sums.contacts == again.sums.contacts  # computed when asked, by numba
 
 
+@pytest.mark.parametrize("K, alpha", [(2.0, 2.0), (0.5, 3.0)])
+def test_the_contact_sums_of_another_law_equal_those_of_a_state(K, alpha):
+    """For a law other than Hertz's the plugin's contact pass takes s^(alpha - 1) by pow,
+    and scales by K: the same sums as the compiled path's on a State."""
+    packing = _squeezed(True)
+    simulation = g.make_simulation(packing, dt=0.005, platform="Reference", K=K, alpha=alpha)
+    assert reads_host(simulation)
+    g.set_velocities(simulation, 0.05 * np.random.default_rng(2).normal(size=(packing.n, 2)))
+    simulation.step(20)
+    mine = read_state(simulation, simulation.context.getState(), contacts=True)
+    numba = _through_a_state(simulation)
+    assert mine.sums.contacts == numba.sums.contacts > packing.n
+    assert mine.sums.max_overlap == pytest.approx(numba.sums.max_overlap, rel=1e-13)
+    np.testing.assert_allclose(mine.sums.particle_energy, numba.sums.particle_energy,
+                               rtol=1e-12, atol=1e-15 * numba.sums.particle_energy.max())
+    np.testing.assert_allclose(mine.sums.stress_sum, numba.sums.stress_sum, rtol=1e-12,
+                               atol=1e-13 * np.abs(numba.sums.stress_sum).max())
+    assert mine.sums.particle_energy.sum() == pytest.approx(mine.potential_energy, rel=1e-12)
+    assert mine.potential_energy == pytest.approx(numba.potential_energy, rel=1e-12)
+
+
 def _through_a_state(simulation):
     """The current instant read from a full State, on the compiled path."""
     hostreport.ENABLED = False
