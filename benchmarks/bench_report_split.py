@@ -47,12 +47,7 @@ def split(n, steps, rounds, seed=0):
     dict
         ``total``, ``inside`` (arrays of seconds, one per round) for ``none`` and ``all``.
     """
-    nx, ny = br.lattice_shape(n)
-    packing = br.hexagonal(nx, ny, orientation="layers", mass_disorder=br.MASS_DISORDER,
-                           seed=1)
-    dt = br.default_timestep(br.IMPACT_SPEED, packing.masses)
-    bins = br.Bins.covering(packing)
-    v0 = br.impulse_velocities(packing, br.IMPACT_SPEED, bins=bins)
+    _, _, packing, dt, bins, v0 = br.problem(n)
     folder = Path(tempfile.mkdtemp())
     cases = {}
     for name in ("none", "all"):

@@ -291,6 +291,15 @@ STATISTICS = {"low": lambda samples: float(np.quantile(samples, 0.1)),
 BOOTSTRAP, CONFIDENCE = 2000, 0.90
 
 
+def _bootstrap(rounds, estimate, seed):
+    """The (lower, upper) quantiles of level :data:`CONFIDENCE`, in per cent, of
+    ``estimate(picks)`` (a fraction) over :data:`BOOTSTRAP` resamples of the rounds."""
+    picks = np.random.default_rng(seed).integers(0, rounds, size=(BOOTSTRAP, rounds))
+    tail = (1.0 - CONFIDENCE) / 2.0
+    lower, upper = np.quantile([estimate(i) for i in picks], [tail, 1.0 - tail]) * 100.0
+    return float(lower), float(upper)
+
+
 def overhead_interval(samples, base, statistic="low", seed=0):
     """Bootstrap confidence interval of an overhead ``stat(samples) / stat(base) - 1``, in
     per cent: the rounds (one call of every configuration each, so ``samples[i]`` and
@@ -298,13 +307,8 @@ def overhead_interval(samples, base, statistic="low", seed=0):
     :data:`BOOTSTRAP` times; returns the (lower, upper) quantiles of level
     :data:`CONFIDENCE`."""
     samples, base = np.asarray(samples), np.asarray(base)
-    rng = np.random.default_rng(seed)
     stat = STATISTICS[statistic]
-    picks = rng.integers(0, len(base), size=(BOOTSTRAP, len(base)))
-    ratios = [stat(samples[i]) / stat(base[i]) - 1.0 for i in picks]
-    tail = (1.0 - CONFIDENCE) / 2.0
-    lower, upper = np.quantile(ratios, [tail, 1.0 - tail]) * 100.0
-    return float(lower), float(upper)
+    return _bootstrap(len(base), lambda i: stat(samples[i]) / stat(base[i]) - 1.0, seed)
 
 
 def paired_overhead(samples, base, seed=0):
@@ -315,11 +319,19 @@ def paired_overhead(samples, base, seed=0):
     lower deciles of :func:`overhead_interval` compare each configuration's quietest calls,
     which other rounds may have given."""
     ratios = np.asarray(samples) / np.asarray(base) - 1.0
-    rng = np.random.default_rng(seed)
-    picks = rng.integers(0, len(ratios), size=(BOOTSTRAP, len(ratios)))
-    tail = (1.0 - CONFIDENCE) / 2.0
-    lower, upper = np.quantile(np.median(ratios[picks], axis=1), [tail, 1.0 - tail]) * 100.0
-    return float(np.median(ratios) * 100.0), float(lower), float(upper)
+    lower, upper = _bootstrap(len(ratios), lambda i: np.median(ratios[i]), seed)
+    return float(np.median(ratios) * 100.0), lower, upper
+
+
+def problem(n):
+    """The benchmark's problem at about ``n`` grains: (nx, ny, packing, dt, bins, v0), the
+    lattice's shape, the packing, the step (τ), the bins and the impulse's velocities (σ/τ;
+    reduced units)."""
+    nx, ny = lattice_shape(n)
+    packing = hexagonal(nx, ny, orientation="layers", mass_disorder=MASS_DISORDER, seed=1)
+    bins = Bins.covering(packing)
+    return (nx, ny, packing, default_timestep(IMPACT_SPEED, packing.masses), bins,
+            impulse_velocities(packing, IMPACT_SPEED, bins=bins))
 
 
 def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone=True,
@@ -356,11 +368,7 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
         ``<case>_overhead_interval_percent`` (lower, upper), ``<case>_paired_overhead_percent``
         (median, lower, upper) and ``<case>_ms_per_report``.
     """
-    nx, ny = lattice_shape(n)
-    packing = hexagonal(nx, ny, orientation="layers", mass_disorder=MASS_DISORDER, seed=1)
-    dt = default_timestep(IMPACT_SPEED, packing.masses)
-    bins = Bins.covering(packing)
-    v0 = impulse_velocities(packing, IMPACT_SPEED, bins=bins)
+    nx, ny, packing, dt, bins, v0 = problem(n)
     names = [c for c in CASES if (alone or c not in ("bins", "thermo", "currents"))
              and (c != "numpy" or fastpath)]
     if hostreport is None:
