@@ -256,8 +256,9 @@ def test_currents_sampled_inside_the_steps_equal_those_reported_at_each_interval
 
 
 def test_a_second_sampler_the_host_read_off_and_a_full_one(monkeypatch):
-    """A second blocked reporter on the same integrator, and one with the host read off,
-    report each row at its step (the same rows); rows nobody takes are not dropped silently."""
+    """A second blocked reporter on the same integrator samples too, and one with the host
+    read off reports each row at its step (the same rows); rows nobody takes are not
+    dropped silently."""
     packing = _squeezed(True)
     simulation = _moving(packing, "verlet")
     writers = [MemoryWriter(), MemoryWriter()]
@@ -268,7 +269,7 @@ def test_a_second_sampler_the_host_read_off_and_a_full_one(monkeypatch):
         simulation.reporters.append(reporter)
     first, second = simulation.reporters
     assert first.describeNextReport(simulation)["steps"] == 20  # samples
-    assert second.describeNextReport(simulation)["steps"] == 5  # refused: each row
+    assert second.describeNextReport(simulation)["steps"] == 20  # a sampler of its own
     simulation.step(40)
     rows = [w.arrays()["currents"] for w in writers]
     assert rows[0]["step"].tolist() == rows[1]["step"].tolist() == [5, 10, 15, 20, 25, 30, 35, 40]
@@ -280,9 +281,86 @@ def test_a_second_sampler_the_host_read_off_and_a_full_one(monkeypatch):
     assert writers[0].arrays()["currents"]["step"].tolist()[-2:] == [45, 50]
     alone = g.make_simulation(packing, dt=0.005, platform="Reference")
     reader = hostreport.host_reader(alone)
-    assert reader.sample_currents(0.5, 3, 5, 2)
+    sampler = reader.sample_currents(0.5, 3, 5, 2)
     alone.step(16)  # rows at 5 and 10 kept, 15 has no room
     with pytest.raises(RuntimeError, match="left rows out"):
-        reader.take_currents()
+        sampler.take()
     with pytest.raises(ValueError, match=r"block=30 must be a multiple of interval=20"):
         g.CurrentDensityReporter(MemoryWriter(), 20, packing.box[0], 3, block=30)
+
+
+def _report_run(packing, integrator, chunks, block=None):
+    """Bins, thermo and (periodic) currents every 5 steps, each row at its step or taken in
+    the steps in blocks; the streams and the final positions and velocities."""
+    from openmm_granular.engine.reporters import drain
+
+    simulation = _moving(packing, integrator)
+    writer = MemoryWriter()
+    bins = g.Bins.covering(packing, 1.0)
+    reporters = [g.BinnedVelocityReporter(writer, 5, bins, block=block),
+                 g.ThermoReporter(writer, 5, packing, block=block)]
+    if all(packing.periodic):
+        reporters.append(g.CurrentDensityReporter(writer, 5, packing.box[0], 3, bin_width=1.0,
+                                                  block=block))
+    for reporter in reporters:
+        reporter.declare()
+        simulation.reporters.append(reporter)
+    for steps in chunks:
+        simulation.step(steps)
+    drain(simulation)
+    state = simulation.context.getState(getPositions=True, getVelocities=True)
+    final = np.hstack([state.getPositions(asNumpy=True)._value,
+                       state.getVelocities(asNumpy=True)._value])
+    return writer.arrays(), final, [bool(r._sampler) for r in reporters]
+
+
+@pytest.mark.filterwarnings("ignore:largest overlap")  # squeezed by 3 %: δ/σ up to ~0.1
+@pytest.mark.parametrize("periodic", [False, True])
+@pytest.mark.parametrize("integrator", ["verlet", "velocity-verlet"])
+def test_bins_and_thermo_sampled_inside_the_steps_equal_those_reported_at_each_interval(
+        integrator, periodic):
+    """The bins and thermo rows taken in the integrator's steps (one contact pass a step
+    shared by both samplers) are those of a read at each interval, to the bit, column by
+    column, and the trajectory is the same, whatever the chunks of ``simulation.step``."""
+    packing = _squeezed(periodic)
+    chunks = (37, 100, 263, 5, 95)
+    each, final_each, sampled_each = _report_run(packing, integrator, chunks)
+    block, final_block, sampled_block = _report_run(packing, integrator, chunks, block=50)
+    assert not any(sampled_each) and all(sampled_block)
+    assert each.keys() == block.keys() == ({"bins", "thermo", "currents"} if periodic
+                                           else {"bins", "thermo"})
+    for stream, columns in each.items():
+        assert columns["step"].tolist() == list(range(5, 501, 5))
+        for name, values in columns.items():
+            np.testing.assert_array_equal(block[stream][name], values, err_msg=f"{stream}/{name}")
+    assert np.array_equal(final_block, final_each)
+    thermo, profile = each["thermo"], each["bins"]
+    assert thermo["contact_number"].min() > 2 and thermo["potential"].min() > 0  # squeezed
+    assert np.abs(thermo["drift"]).max() < 1e-3
+    assert profile["potential_bin"].max() > 0 and np.nanmax(np.abs(profile["vx"])) > 1e-3
+
+
+def test_a_blocked_thermo_stops_at_the_row_whose_grain_left_the_domain():
+    """Blocked, the DomainError comes at the block's report, after the same rows as each
+    row at its step: none after the first row with a grain outside."""
+    from openmm_granular.engine.reporters import DomainError
+
+    packing = g.hexagonal(10, 4)
+    rows = []
+    for block in (None, 100):
+        simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
+        velocities = np.zeros((packing.n, 2))
+        velocities[np.argmax(packing.positions[:, 0])] = (5.0, 0.0)  # the last grain leaves
+        g.set_velocities(simulation, velocities)
+        writer = MemoryWriter()
+        reporter = g.ThermoReporter(writer, 10, packing, block=block)
+        reporter.declare()
+        simulation.reporters.append(reporter)
+        with pytest.raises(DomainError, match="left the open x domain"):
+            simulation.step(400)
+        assert bool(reporter._sampler) == (block is not None)
+        rows.append(writer.arrays()["thermo"])
+    assert rows[0]["step"].tolist() == rows[1]["step"].tolist()
+    assert 10 < rows[0]["step"][-1] < 400
+    for name, values in rows[0].items():
+        np.testing.assert_array_equal(rows[1][name], values, err_msg=name)

@@ -13,9 +13,11 @@ over the list of the force evaluation that gives f(t) (the leapfrog's, which the
 then reuses; velocity Verlet's forces of the instant are at hand after a step, and are not
 evaluated again); ``granularReadCurrents``
 the Fourier current densities of :class:`~.reporters.CurrentDensityReporter` from the same
-arrays, without copying them out; ``granularSampleCurrents`` and ``granularTakeCurrents``
-have the integrator take those currents inside its steps, where f(t) is at hand, and hand
-them over a block at a time (the reporter's ``block``).
+arrays, without copying them out.  A :class:`Sampler` (``granularSampleCurrents``,
+``granularSampleReports``, ``granularTake``) has the integrator take such rows inside its
+steps, where f(t) is at hand, and hand them over a block at a time (the reporters'
+``block``): the currents, or the values of a read with the contact sums and a velocity
+profile's bins (one contact pass a step for every sampler due at it).
 
 :func:`openmm_granular.engine.simulation.read_state` takes this path for a State that
 carries no positions (what the package's reporters ask OpenMM for where it applies) and
@@ -31,13 +33,15 @@ from __future__ import annotations
 import ctypes
 import functools
 import os
+from typing import NamedTuple
 
 import numpy as np
 
 from .fastpath import GrainSums, PairSums
 from .observables import is_harmonic
 
-__all__ = ["ENABLED", "HostRead", "HostReader", "host_reader"]
+__all__ = ["ENABLED", "HostRead", "HostReader", "Sampler", "bins_of", "currents_of",
+           "host_reader", "values_of"]
 
 #: Whether reports are read from the plugin's arrays where they can be
 #: (``$GRANULAR_HOST_REPORTS=0``: always through an OpenMM State).
@@ -89,17 +93,18 @@ class HostRead:
                  "kinetic_energy", "potential_energy", "max_abs_z", "sums", "grains")
 
     def __init__(self, positions, velocities, forces, energy, values, contacts):
-        self.time = float(values[0])
-        self.step = int(values[1])
-        self.box = values[2:4]  # views of the read's own array of values
+        v = values_of(values[np.newaxis])  # views of the read's own array of values
+        self.time = float(v["time"][0])
+        self.step = int(v["step"][0])
+        self.box = v["box"][0]
         self.positions, self.velocities, self.forces = positions, velocities, forces
-        self.kinetic_energy = float(values[4])
-        self.potential_energy = float(values[5])
-        self.max_abs_z = float(values[6])
-        self.sums = PairSums(energy, values[9:13].reshape(2, 2), int(values[7]),
-                             float(values[8])) if contacts else None
-        self.grains = GrainSums(values[13:17].reshape(2, 2), values[17:19], values[19:21],
-                                values[21:23])
+        self.kinetic_energy = float(v["kinetic"][0])
+        self.potential_energy = float(v["potential"][0])
+        self.max_abs_z = float(v["max_abs_z"][0])
+        self.sums = PairSums(energy, v["stress_sum"][0], int(v["contacts"][0]),
+                             float(v["max_overlap"][0])) if contacts else None
+        self.grains = GrainSums(v["kinetic_sum"][0], v["momentum"][0], v["low"][0],
+                                v["high"][0])
 
 
 class HostReader:
@@ -107,9 +112,8 @@ class HostReader:
 
     Parameters
     ----------
-    function, currents, sample, take : ctypes function
-        ``granularReadReport``, ``granularReadCurrents``, ``granularSampleCurrents`` and
-        ``granularTakeCurrents`` of the loaded plugin.
+    bindings : _Bindings
+        The loaded plugin's entry points.
     integrator : openmm.Integrator
         The plugin's Verlet integrator, bound to its context.
     n : int
@@ -127,16 +131,16 @@ class HostReader:
     True
     """
 
-    def __init__(self, function, currents, integrator, n, sample, take):
-        self._function = function
-        self._currents = currents
-        self._sample, self._take = sample, take
+    def __init__(self, bindings, integrator, n):
+        self._bindings = bindings
         self._integrator = integrator  # keeps the C++ object alive as long as we point at it
         self._address = int(integrator.this)
         self.n = n
         self._error = ctypes.create_string_buffer(_ERROR)
         self._harmonic = {}  # k.tobytes(): is_harmonic(k)
-        self._sampled = None  # (n_k, capacity) of the active sampler
+
+    def _failed(self, what):
+        raise RuntimeError(f"the plugin's {what} failed: {self._error.value.decode()}")
 
     def read(self, contacts=False) -> HostRead:
         """Read the current instant; with ``contacts``, also the contact sums (over the
@@ -152,12 +156,12 @@ class HostReader:
         positions, velocities, forces = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
         energy = np.empty(n) if contacts else None
         values = np.empty(_VALUES)
-        code = self._function(self._address, int(bool(contacts)), positions.ctypes.data,
+        code = self._bindings.read(self._address, int(bool(contacts)), positions.ctypes.data,
                               velocities.ctypes.data, forces.ctypes.data,
                               energy.ctypes.data if contacts else None, values.ctypes.data,
                               self._error, _ERROR)
         if code:
-            raise RuntimeError(f"the plugin's report read failed: {self._error.value.decode()}")
+            self._failed("report read")
         return HostRead(positions, velocities, forces, energy, values, contacts)
 
     def harmonic(self, k):
@@ -178,55 +182,190 @@ class HostReader:
         ``(step, time, j)`` as :func:`.simulation.read_currents` does.
         """
         out = np.empty(4 * n_k + 2)
-        if self._currents(self._address, float(k1), int(n_k), out.ctypes.data, self._error,
-                          _ERROR):
-            raise RuntimeError(f"the plugin's currents failed: {self._error.value.decode()}")
-        j = out[:4 * n_k].view(np.complex128).reshape(n_k, 2)
-        return int(out[-1]), float(out[-2]), j
+        if self._bindings.currents(self._address, float(k1), int(n_k), out.ctypes.data,
+                                   self._error, _ERROR):
+            self._failed("currents")
+        steps, times, j = currents_of(out[np.newaxis], n_k)
+        return int(steps[0]), float(times[0]), j[0]
 
 
     def sample_currents(self, k1, n_k, interval, capacity):
         """Have the integrator take the currents of :meth:`currents` inside its steps, at
         every step that is a multiple of ``interval`` after the current one, where the
         forces of that instant are at hand (no evaluation of their own, no State, no
-        Python), keeping up to ``capacity`` rows for :meth:`take_currents`.  Reduced units:
-        k1 in 1/σ.
+        Python), keeping up to ``capacity`` rows (:func:`currents_of` unpacks them).
+        Reduced units: k1 in 1/σ.
 
         Returns
         -------
-        bool
-            False where the integrator refused (another sampler is active).
+        Sampler or None
+            None where the integrator refused (the message is lost: the caller reads each
+            row at its step instead).
         """
-        code = self._sample(self._address, float(k1), int(n_k), int(interval), int(capacity),
-                            self._error, _ERROR)
-        if code:
-            return False
-        self._sampled = (int(n_k), int(capacity))
-        return True
+        handle = self._bindings.sample_currents(self._address, float(k1), int(n_k),
+                                                int(interval), int(capacity), self._error,
+                                                _ERROR)
+        width = 4 * int(n_k) + 2
+        return None if handle < 0 else Sampler(self, handle, width, int(capacity), width - 1)
 
-    def take_currents(self, current=True):
-        """The rows sampled since the last take, oldest first, and with ``current`` the
-        current instant's if it is a sampled step without a row yet (read as
-        :meth:`currents` reads it).  Returns ``(steps, times, j)``: int and float arrays of
-        the rows' steps and times (τ), and j, complex, shape (rows, n_k, 2), in σ/τ.
+    def sample_reports(self, interval, capacity, bins=None):
+        """Have the integrator take report rows inside its steps, as :meth:`sample_currents`
+        takes currents: the values of :meth:`read` with the contact sums (:func:`values_of`
+        unpacks them), and with ``bins`` the profile of :func:`.fastpath.bin_profile` after
+        them (:func:`bins_of`; x folded into the box where the System is periodic, as
+        :class:`~.reporters.BinnedVelocityReporter` folds it).  Every sampler due at a step
+        shares one contact pass.  Reduced units: the bins in σ.
+
+        Returns
+        -------
+        Sampler or None
+            None where the integrator refused.
+        """
+        count = 0 if bins is None else int(bins.count)
+        handle = self._bindings.sample_reports(
+            self._address, int(interval), int(capacity), count,
+            0.0 if bins is None else float(bins.origin), 1.0 if bins is None else float(bins.width),
+            self._error, _ERROR)
+        return None if handle < 0 else Sampler(self, handle, _VALUES + 5 * count, int(capacity), 1)
+
+
+class Sampler:
+    """Rows the integrator takes inside its steps (:meth:`HostReader.sample_currents`,
+    :meth:`HostReader.sample_reports`), handed over by :meth:`take`.
+
+    Examples
+    --------
+    Report rows every 5 steps of a lattice, with its bins:
+
+    >>> import openmm_granular as g
+    >>> packing = g.hexagonal(10, 4)
+    >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
+    >>> reader = host_reader(simulation)
+    >>> sampler = reader.sample_reports(5, 4, g.Bins.for_packing(packing)) if reader else None
+    >>> simulation.step(12)
+    >>> rows = sampler.take() if sampler else None
+    >>> rows is None or values_of(rows)["step"].tolist() == [5, 10]
+    True
+    """
+
+    def __init__(self, reader, handle, width, capacity, step_column):
+        self._reader, self._handle = reader, handle
+        self.width, self.capacity, self.step_column = width, capacity, step_column
+
+    def take(self, current=True):
+        """The rows taken since the last take, oldest first, and with ``current`` the
+        current instant's if it is a sampled step without a row yet (read as the reads
+        between steps read it): an array of shape (rows, width).
 
         Raises
         ------
         RuntimeError
-            No sampler is active, or it had to leave rows out (nobody took them for longer
-            than its capacity).
+            The sampler had to leave rows out (nobody took them for longer than its
+            capacity), or the plugin refused (the context changed under it).
         """
-        n_k, capacity = self._sampled
-        width = 4 * n_k + 2
-        out = np.empty((capacity + 1, width))
-        rows = self._take(self._address, int(bool(current)), out.ctypes.data, capacity + 1,
-                          self._error, _ERROR)
+        reader = self._reader
+        out = np.empty((self.capacity + 1, self.width))
+        rows = reader._bindings.take(reader._address, self._handle, int(bool(current)),
+                                     out.ctypes.data, self.capacity + 1, reader._error, _ERROR)
         if rows < 0:
-            raise RuntimeError(f"the plugin's sampled currents failed: "
-                               f"{self._error.value.decode()}")
-        out = out[:rows]
-        j = np.ascontiguousarray(out[:, :4 * n_k]).view(np.complex128).reshape(rows, n_k, 2)
-        return out[:, -1].astype(np.int64), out[:, -2].copy(), j
+            reader._failed("sampler")
+        return out[:rows]
+
+
+def currents_of(rows, n_k):
+    """The currents in rows of a currents :class:`Sampler` (or of a read); reduced units.
+
+    Parameters
+    ----------
+    rows : ndarray, shape (rows, 4 n_k + 2)
+        Re j_x, Im j_x, Re j_y, Im j_y of each wavenumber (σ/τ), then the time (τ) and the
+        step.
+    n_k : int
+        Number of wavenumbers.
+
+    Returns
+    -------
+    steps : ndarray of int, shape (rows,)
+        Steps of the rows.
+    times : ndarray, shape (rows,)
+        In τ.
+    j : ndarray of complex, shape (rows, n_k, 2)
+        j_x and j_y at each wavenumber, in σ/τ.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> steps, times, j = currents_of(np.array([[1.0, 2.0, 3.0, 4.0, 0.5, 50.0]]), 1)
+    >>> steps.tolist(), times.tolist(), j.tolist()
+    ([50], [0.5], [[[(1+2j), (3+4j)]]])
+    """
+    j = np.ascontiguousarray(rows[:, :4 * n_k]).view(np.complex128).reshape(len(rows), n_k, 2)
+    return rows[:, -1].astype(np.int64), rows[:, -2].copy(), j
+
+
+def values_of(rows):
+    """The values of report rows (a reports :class:`Sampler`'s, or a read's), by name;
+    reduced units.
+
+    Parameters
+    ----------
+    rows : ndarray, shape (rows, width)
+        The 23 values of ``REPORT_VALUES`` (``cpp/VerletIntegrator.h``) first in each row.
+
+    Returns
+    -------
+    dict of ndarray
+        Views of ``rows``, one entry a row: ``step`` (int), ``time`` (τ), ``box`` (σ),
+        ``kinetic``, ``potential`` (K), ``max_abs_z`` (σ, σ/τ), ``contacts`` (a count, as
+        floats: NaN in a read without the contact sums), ``max_overlap`` (δ/σ),
+        ``stress_sum`` (Σ r_α f_β, rows × 2 × 2, K), ``kinetic_sum`` (Σ m v_α v_β, K),
+        ``momentum`` (m σ/τ), ``low`` and ``high`` (the positions' bounds, σ).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> v = values_of(np.arange(23.0)[np.newaxis])
+    >>> v["step"].tolist(), v["stress_sum"].tolist(), v["high"].tolist()
+    ([1], [[[9.0, 10.0], [11.0, 12.0]]], [[21.0, 22.0]])
+    """
+    return {"step": rows[:, 1].astype(np.int64), "time": rows[:, 0], "box": rows[:, 2:4],
+            "kinetic": rows[:, 4], "potential": rows[:, 5], "max_abs_z": rows[:, 6],
+            "contacts": rows[:, 7], "max_overlap": rows[:, 8],
+            "stress_sum": rows[:, 9:13].reshape(-1, 2, 2),
+            "kinetic_sum": rows[:, 13:17].reshape(-1, 2, 2), "momentum": rows[:, 17:19],
+            "low": rows[:, 19:21], "high": rows[:, 21:23]}
+
+
+def bins_of(rows, count):
+    """The velocity profiles of report rows with bins; reduced units.
+
+    Parameters
+    ----------
+    rows : ndarray, shape (rows, 23 + 5 count)
+        Report rows (:func:`values_of`) with the profile after the values.
+    count : int
+        Number of bins.
+
+    Returns
+    -------
+    grains : ndarray of int, shape (rows, count)
+        Grains per bin.
+    vx, vy : ndarray, shape (rows, count)
+        Mean velocity per bin, in σ/τ (NaN in empty bins).
+    kinetic, potential : ndarray, shape (rows, count)
+        Energy per bin, in K.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> grains, vx, vy, kinetic, potential = bins_of(
+    ...     np.r_[np.zeros(23), 2, 0, 0.5, np.nan, 0, 0, 0.25, 0, 0.1, 0][np.newaxis], 2)
+    >>> grains.tolist(), vx.tolist(), kinetic.tolist()
+    ([[2, 0]], [[0.5, nan]], [[0.25, 0.0]])
+    """
+    profile = rows[:, _VALUES:_VALUES + 5 * count].reshape(len(rows), 5, count)
+    return (profile[:, 0].astype(np.int64), profile[:, 1], profile[:, 2], profile[:, 3],
+            profile[:, 4])
 
 
 def host_reader(simulation):
@@ -260,12 +399,22 @@ def host_reader(simulation):
 
     if not ENABLED or not plugin.is_native_verlet(simulation.integrator):
         return None
-    available, function, currents, sample, take = _bindings(str(plugin.load()))
+    bindings = _bindings(str(plugin.load()))
     error = ctypes.create_string_buffer(_ERROR)
-    if available(int(simulation.integrator.this), error, _ERROR):
+    if bindings.available(int(simulation.integrator.this), error, _ERROR):
         return None
-    return HostReader(function, currents, simulation.integrator,
-                      simulation.system.getNumParticles(), sample, take)
+    return HostReader(bindings, simulation.integrator, simulation.system.getNumParticles())
+
+
+class _Bindings(NamedTuple):
+    """The plugin's report entry points (``cpp/VerletIntegrator.cpp``), typed."""
+
+    available: object
+    read: object
+    currents: object
+    sample_currents: object
+    sample_reports: object
+    take: object
 
 
 @functools.cache
@@ -273,16 +422,16 @@ def _bindings(library_path):
     """The plugin's report entry points, typed (once per library)."""
     library = ctypes.CDLL(library_path)
     text = [ctypes.c_char_p, ctypes.c_int]
-    available = library.granularReportUnavailable
-    available.argtypes = [ctypes.c_void_p] + text
-    function = library.granularReadReport
-    function.argtypes = [ctypes.c_void_p, ctypes.c_int] + [ctypes.c_void_p] * 5 + text
-    currents = library.granularReadCurrents
-    currents.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_int, ctypes.c_void_p] + text
-    sample = library.granularSampleCurrents
-    sample.argtypes = [ctypes.c_void_p, ctypes.c_double] + [ctypes.c_int] * 3 + text
-    take = library.granularTakeCurrents
-    take.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_int] + text
-    for entry in (available, function, currents, sample, take):
+    address, integer, real = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+    bindings = _Bindings(library.granularReportUnavailable, library.granularReadReport,
+                         library.granularReadCurrents, library.granularSampleCurrents,
+                         library.granularSampleReports, library.granularTake)
+    bindings.available.argtypes = [address] + text
+    bindings.read.argtypes = [address, integer] + [address] * 5 + text
+    bindings.currents.argtypes = [address, real, integer, address] + text
+    bindings.sample_currents.argtypes = [address, real] + [integer] * 3 + text
+    bindings.sample_reports.argtypes = [address] + [integer] * 3 + [real] * 2 + text
+    bindings.take.argtypes = [address, integer, integer, address, integer] + text
+    for entry in bindings:
         entry.restype = ctypes.c_int
-    return available, function, currents, sample, take
+    return bindings

@@ -24,14 +24,14 @@ import numpy as np
 
 from .impulse import OVERLAP_WARNING
 from .fastpath import bin_profile
-from .hostreport import host_reader
+from .hostreport import bins_of, currents_of, values_of
 from .observables import is_harmonic, wavenumbers
-from .simulation import needs_forces, read_currents, read_state, reads_host
+from .reporting import INCLUDE, Periodic, check_interval, drain, next_report
+from .simulation import read_currents, read_state
 
 __all__ = ["BinnedVelocityReporter", "CurrentDensityReporter", "ThermoReporter",
            "TrajectoryReporter", "CheckpointReporter", "DomainError", "drain"]
 
-_INCLUDE = ["positions", "velocities", "forces", "energy"]
 #: What a report reads without the energy (the bins and the currents).
 _MOTION = ["positions", "velocities", "forces"]
 
@@ -47,51 +47,7 @@ class DomainError(RuntimeError):
     """
 
 
-def _next_report(simulation, interval, include, periodic=False):
-    """The dict form of ``describeNextReport`` for a report every ``interval`` steps; the
-    forces are left out where the integrator's velocities need none (velocity Verlet), and
-    everything where the reports are read from the context's arrays (:func:`.reads_host`).
-
-    Positions are asked for unwrapped (``periodic=False``): OpenMM's wrapping into the
-    box costs a State ~100 µs at N = 4000, and no report needs it (contacts take the
-    minimum image, e^{ikx} has the box's period, the bins fold x themselves)."""
-    if reads_host(simulation):
-        include = []
-    elif not needs_forces(simulation):
-        include = [name for name in include if name != "forces"]
-    return {"steps": interval - simulation.currentStep % interval, "periodic": periodic,
-            "include": list(include)}
-
-
-def _check_interval(interval):
-    if int(interval) != interval or interval < 1:
-        raise ValueError(f"interval={interval!r} must be an integer >= 1 (steps)")
-    return int(interval)
-
-
-class _Periodic:
-    """Shared reporter plumbing: report every ``interval`` steps."""
-
-    stream = None
-    include = _INCLUDE
-
-    def __init__(self, writer, interval):
-        self.writer = writer
-        self.interval = _check_interval(interval)
-
-    def describeNextReport(self, simulation):
-        return _next_report(simulation, self.interval, self.include)
-
-    def columns(self):
-        """``{column: (row shape, dtype, units)}`` of this reporter's stream."""
-        return {"step": ((), np.int64, "steps"), "time": ((), np.float64, "tau")}
-
-    def declare(self):
-        """Create this reporter's stream in its writer (before ``writer.start()``)."""
-        self.writer.declare(self.stream, **self.columns())
-
-
-class BinnedVelocityReporter(_Periodic):
+class BinnedVelocityReporter(Periodic):
     """Bin-averaged velocity profile v(x, t) along the impact direction (Fig. 2).
 
     Stream ``bins``: ``step``, ``time`` (τ), ``count`` (grains per bin), ``vx``, ``vy``
@@ -106,6 +62,12 @@ class BinnedVelocityReporter(_Periodic):
         Steps between reports.
     bins : Bins
         Lab-frame bins along x.
+    block : int, optional
+        Where the plugin's integrator takes the rows inside its steps
+        (:class:`~.reporting.Periodic`: the same numbers, bit for bit, without a State, a
+        force evaluation and Python per row), OpenMM calls the reporter every ``block``
+        steps (a multiple of ``interval``) and it writes a block's rows at once;
+        :func:`drain` writes those held back.  None (default): each row at its step.
 
     Examples
     --------
@@ -132,8 +94,8 @@ class BinnedVelocityReporter(_Periodic):
     stream = "bins"
     include = _MOTION  # energies per grain come from the contacts, not the State
 
-    def __init__(self, writer, interval, bins):
-        super().__init__(writer, interval)
+    def __init__(self, writer, interval, bins, *, block=None):
+        super().__init__(writer, interval, block)
         self.bins = bins
 
     def columns(self):
@@ -142,7 +104,7 @@ class BinnedVelocityReporter(_Periodic):
                 "vx": (n, np.float64, "sigma/tau"), "vy": (n, np.float64, "sigma/tau"),
                 "kinetic_bin": (n, np.float64, "K"), "potential_bin": (n, np.float64, "K")}
 
-    def report(self, simulation, state):
+    def report_row(self, simulation, state):
         snap = read_state(simulation, state, contacts=True)
         count, mean, kinetic, potential = bin_profile(
             self.bins, snap.positions, snap.velocities, snap.masses, snap.sums.particle_energy,
@@ -151,8 +113,17 @@ class BinnedVelocityReporter(_Periodic):
                            vx=mean[:, 0], vy=mean[:, 1], kinetic_bin=kinetic,
                            potential_bin=potential)
 
+    def start_sampler(self, simulation, reader, capacity):
+        return reader.sample_reports(self.interval, capacity, self.bins)
 
-class CurrentDensityReporter(_Periodic):
+    def write_rows(self, simulation, rows):
+        values = values_of(rows)
+        count, vx, vy, kinetic, potential = bins_of(rows, self.bins.count)
+        self.writer.extend(self.stream, step=values["step"], time=values["time"], count=count,
+                           vx=vx, vy=vy, kinetic_bin=kinetic, potential_bin=potential)
+
+
+class CurrentDensityReporter(Periodic):
     """Fourier current densities j_α(k, t) = N^{-1/2} Σ_i v_iα exp(i k x_i) (Fig. 3).
 
     Stream ``currents``: ``step``, ``time`` (τ), ``j`` (complex, shape (n_max, 2):
@@ -173,11 +144,8 @@ class CurrentDensityReporter(_Periodic):
         Nyquist wavenumber π / bin_width.
     block : int, optional
         Where the plugin's integrator takes the currents inside its steps
-        (:meth:`.hostreport.HostReader.sample_currents`: the same numbers, bit for bit,
-        without a State, a force evaluation and Python per row), OpenMM calls the reporter
-        every ``block`` steps (a multiple of ``interval``) and it writes a block's rows at
-        once; :func:`drain` writes those held back (after one's last ``simulation.step``).
-        None (default): each row when its step is reached, as OpenMM's reporters do.
+        (:meth:`.hostreport.HostReader.sample_currents`; see
+        :class:`BinnedVelocityReporter`); None (default): each row at its step.
 
     Examples
     --------
@@ -202,13 +170,7 @@ class CurrentDensityReporter(_Periodic):
     include = _MOTION
 
     def __init__(self, writer, interval, length, n_max, *, bin_width=1.0, block=None):
-        super().__init__(writer, interval)
-        if block is not None and (int(block) != block or block < 1 or block % self.interval):
-            raise ValueError(f"block={block!r} must be a multiple of interval="
-                             f"{self.interval} (steps)")
-        self.block = None if block is None else int(block)
-        # (simulation, HostReader) sampling for us, False where refused; the last row's step
-        self._sampler, self._last_step = None, -1
+        super().__init__(writer, interval, block)
         self.k = wavenumbers(length, n_max)
         if not (np.isfinite(bin_width) and bin_width > 0):
             raise ValueError(f"bin_width={bin_width!r} must be a finite length > 0 (in σ)")
@@ -225,67 +187,21 @@ class CurrentDensityReporter(_Periodic):
     def declare(self):
         self.writer.declare(self.stream, coords={"k": (self.k, "1/sigma")}, **self.columns())
 
-    def describeNextReport(self, simulation):
-        if self.block is not None and self._sampling(simulation):
-            return _next_report(simulation, self.block, self.include)
-        return _next_report(simulation, self.interval, self.include)
+    def report_row(self, simulation, state):
+        step, time, j = read_currents(simulation, state, self.k)
+        self.writer.extend(self.stream, step=[step], time=[time], j=j[np.newaxis])
 
-    def _sampling(self, simulation):
-        """Whether the integrator takes our currents in its steps (from the first call on)."""
-        if self._sampler is None and reads_host(simulation) and is_harmonic(self.k):
-            reader = host_reader(simulation)  # asked once: a refusal stays one
-            taken = reader is not None and reader.sample_currents(
-                self.k[0], self.k.size, self.interval, self.block // self.interval + 1)
-            self._sampler = (simulation, reader) if taken else False
-        return bool(self._sampler) and self._sampler[0] is simulation and reads_host(simulation)
+    def start_sampler(self, simulation, reader, capacity):
+        if not is_harmonic(self.k):
+            return None
+        return reader.sample_currents(self.k[0], self.k.size, self.interval, capacity)
 
-    def report(self, simulation, state):
-        step = simulation.context.getStepCount() if state is None else state.getStepCount()
-        if self._sampler and self._sampler[0] is simulation:  # the rows held back
-            here = reads_host(simulation) and step == simulation.context.getStepCount()
-            self._write(*self._sampler[1].take_currents(here))
-        if step % self.interval == 0 and step > self._last_step:
-            step, time, j = read_currents(simulation, state, self.k)
-            self._write([step], [time], j[np.newaxis])
-
-    def drain(self, simulation):
-        """Write the rows held back, and the current instant's if it is one of ours."""
-        if self._sampler and self._sampler[0] is simulation:
-            self.report(simulation, None)
-
-    def _write(self, steps, times, j):
-        if len(steps):
-            self.writer.extend(self.stream, step=steps, time=times, j=j)
-            self._last_step = int(steps[-1])
+    def write_rows(self, simulation, rows):
+        steps, times, j = currents_of(rows, self.k.size)
+        self.writer.extend(self.stream, step=steps, time=times, j=j)
 
 
-def drain(simulation):
-    """Have a simulation's reporters write the rows they hold back (before a checkpoint,
-    after a run's last step; see :class:`CurrentDensityReporter`'s ``block``).
-
-    Examples
-    --------
-    >>> import openmm_granular as g
-    >>> from openmm_granular.engine.runwriter import MemoryWriter
-    >>> packing = g.hexagonal(10, 4, periodic_x=True)
-    >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
-    >>> g.set_velocities(simulation, g.impulse_velocities(packing, 0.01))
-    >>> writer = MemoryWriter()
-    >>> reporter = g.CurrentDensityReporter(writer, 10, packing.box[0], 4, bin_width=0.5,
-    ...                                     block=100)
-    >>> reporter.declare()
-    >>> simulation.reporters.append(reporter)
-    >>> simulation.step(50)
-    >>> drain(simulation)
-    >>> writer.arrays()["currents"]["step"].tolist()
-    [10, 20, 30, 40, 50]
-    """
-    for reporter in simulation.reporters:
-        if hasattr(reporter, "drain"):
-            reporter.drain(simulation)
-
-
-class ThermoReporter(_Periodic):
+class ThermoReporter(Periodic):
     """Energies, stress tensor, pressure, contacts, momentum, largest overlap.
 
     Stream ``thermo``: ``step``, ``time`` (τ), ``kinetic``, ``potential``, ``total`` (K),
@@ -295,7 +211,8 @@ class ThermoReporter(_Periodic):
     ``max_overlap`` (largest δ/σ) and ``max_abs_z`` (largest |z|, |v_z|: stays 0).
     The area is the packing's box (L_x L_y; along an open axis, its domain).
     Warns once when the largest overlap exceeds δ/σ = 0.1, and raises
-    :class:`DomainError` (after writing the row) when a grain leaves an open domain.
+    :class:`DomainError` (after writing the row) when a grain leaves an open domain; with a
+    ``block``, at the block's report, with no row after that one.
 
     Parameters
     ----------
@@ -304,6 +221,10 @@ class ThermoReporter(_Periodic):
         Steps between reports.
     packing : Packing
         Supplies the box, its periodicity and the area.
+    block : int, optional
+        Steps between the reports that write the rows the plugin's integrator took inside
+        its steps (see :class:`BinnedVelocityReporter`); None (default): each row at its
+        step.
 
     Examples
     --------
@@ -328,8 +249,8 @@ class ThermoReporter(_Periodic):
 
     stream = "thermo"
 
-    def __init__(self, writer, interval, packing):
-        super().__init__(writer, interval)
+    def __init__(self, writer, interval, packing, *, block=None):
+        super().__init__(writer, interval, block)
         self.packing = packing
         self.area = float(np.prod(packing.box))
         self.initial_energy = None
@@ -353,39 +274,61 @@ class ThermoReporter(_Periodic):
             self.last_drift = float(thermo["drift"][-1])
             self.max_overlap = float(np.max(thermo["max_overlap"]))
 
-    def report(self, simulation, state):
+    def report_row(self, simulation, state):
         snap = read_state(simulation, state, contacts=True)
-        sums = snap.sums
-        overlap = sums.max_overlap
-        self.max_overlap = max(self.max_overlap, overlap)
-        energy = snap.total_energy
+        sums, grains = snap.sums, snap.grains
+        one = {"step": [snap.step], "time": [snap.time], "kinetic": [snap.kinetic_energy],
+               "potential": [snap.potential_energy], "max_abs_z": [snap.max_abs_z],
+               "contacts": [sums.contacts], "max_overlap": [sums.max_overlap],
+               "stress_sum": [sums.stress_sum], "kinetic_sum": [grains.stress_sum],
+               "momentum": [grains.momentum], "low": [grains.low], "high": [grains.high]}
+        self._write(simulation, len(snap.masses), {k: np.asarray(v) for k, v in one.items()})
+
+    def start_sampler(self, simulation, reader, capacity):
+        return reader.sample_reports(self.interval, capacity)
+
+    def write_rows(self, simulation, rows):
+        self._write(simulation, simulation.system.getNumParticles(), values_of(rows))
+
+    def _write(self, simulation, n, v):
+        """Write the rows of the values ``v`` (:func:`.hostreport.values_of`'s names, one
+        entry a row) up to the first whose grains left an open domain, then raise."""
+        p = self.packing
+        outside = [(v["low"][:, axis] < 0) | (v["high"][:, axis] > p.box[axis])
+                   if not p.periodic[axis] else np.zeros(len(v["step"]), bool)
+                   for axis in range(2)]
+        left = outside[0] | outside[1]
+        rows = int(np.argmax(left)) + 1 if left.any() else len(left)
+        v = {name: column[:rows] for name, column in v.items()}
+        energy = v["kinetic"] + v["potential"]
         if self.initial_energy is None:
-            self.initial_energy = energy
-        self.last_drift = (energy - self.initial_energy) / (abs(self.initial_energy) or 1.0)
-        grains = snap.grains
-        kinetic, contact = grains.stress_sum / self.area, sums.stress_sum / self.area
-        self.writer.append(
-            self.stream, step=snap.step, time=snap.time, kinetic=snap.kinetic_energy,
-            potential=snap.potential_energy, total=energy, drift=self.last_drift,
-            stress_kinetic=kinetic, stress_contact=contact,
-            pressure=0.5 * ((kinetic[0, 0] + contact[0, 0]) + (kinetic[1, 1] + contact[1, 1])),
-            contact_number=2.0 * sums.contacts / len(snap.masses), momentum=grains.momentum,
-            max_overlap=overlap, max_abs_z=snap.max_abs_z)
-        if overlap > OVERLAP_WARNING and not self._warned:
+            self.initial_energy = float(energy[0])
+        drift = (energy - self.initial_energy) / (abs(self.initial_energy) or 1.0)
+        kinetic, contact = v["kinetic_sum"] / self.area, v["stress_sum"] / self.area
+        overlap = v["max_overlap"]
+        self.writer.extend(
+            self.stream, step=v["step"], time=v["time"], kinetic=v["kinetic"],
+            potential=v["potential"], total=energy, drift=drift, stress_kinetic=kinetic,
+            stress_contact=contact,
+            pressure=0.5 * ((kinetic[:, 0, 0] + contact[:, 0, 0]) + (kinetic[:, 1, 1] + contact[:, 1, 1])),
+            contact_number=2.0 * v["contacts"] / n, momentum=v["momentum"],
+            max_overlap=overlap, max_abs_z=v["max_abs_z"])
+        self.last_drift = float(drift[-1])
+        self.max_overlap = max(self.max_overlap, float(overlap.max()))
+        over = overlap > OVERLAP_WARNING
+        if over.any() and not self._warned:
             self._warned = True
             warnings.warn(
-                f"largest overlap δ/σ = {overlap:.3g} at t = {snap.time:.4g} τ exceeds "
-                f"{OVERLAP_WARNING}: outside the small-strain range of the Hertz law; use a "
-                f"smaller impact speed", stacklevel=2)
-        p = self.packing
-        low, high = grains.low, grains.high
-        for axis, name in enumerate("xy"):
-            if not p.periodic[axis] and (low[axis] < 0 or high[axis] > p.box[axis]):
-                drain(simulation)  # every row up to here, then on disk
-                self.writer.flush()
-                raise DomainError(
-                    f"a grain left the open {name} domain [0, {p.box[axis]:g}] σ at t = "
-                    f"{snap.time:.4g} τ; give the packing more room or stop earlier")
+                f"largest overlap δ/σ = {overlap[over][0]:.3g} at t = "
+                f"{v['time'][over][0]:.4g} τ exceeds {OVERLAP_WARNING}: outside the "
+                f"small-strain range of the Hertz law; use a smaller impact speed", stacklevel=3)
+        if left.any():
+            name = "xy"[0 if outside[0][rows - 1] else 1]
+            drain(simulation)  # the other streams' rows up to here, then on disk
+            self.writer.flush()
+            raise DomainError(
+                f"a grain left the open {name} domain [0, {p.box['xy'.index(name)]:g}] σ at "
+                f"t = {v['time'][-1]:.4g} τ; give the packing more room or stop earlier")
 
 
 class TrajectoryReporter:
@@ -421,14 +364,14 @@ class TrajectoryReporter:
     def __init__(self, path, interval):
         from mdtraj.formats import HDF5TrajectoryFile
 
-        self.interval = _check_interval(interval)
+        self.interval = check_interval(interval)
         if Path(path).exists():
             raise FileExistsError(f"trajectory {path} exists")
         self._file = HDF5TrajectoryFile(str(path), "w", force_overwrite=False)
         self._topology_written = False
 
     def describeNextReport(self, simulation):
-        return _next_report(simulation, self.interval, _INCLUDE)
+        return next_report(simulation, self.interval, INCLUDE)
 
     def report(self, simulation, state):
         import mdtraj
@@ -486,11 +429,11 @@ class CheckpointReporter:
 
     def __init__(self, path, interval, writer):
         self.path = Path(path)
-        self.interval = _check_interval(interval)
+        self.interval = check_interval(interval)
         self.writer = writer
 
     def describeNextReport(self, simulation):
-        return _next_report(simulation, self.interval, [])
+        return next_report(simulation, self.interval, [])
 
     def report(self, simulation, state):
         drain(simulation)  # rows held back up to this step, before they are flushed

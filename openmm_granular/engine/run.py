@@ -28,6 +28,7 @@ from .impulse import (DEFAULT_IMPACT_SPEED, Bins, crossing_time, impulse_velocit
 from .integrators import check_timestep, default_timestep
 from .reporters import (BinnedVelocityReporter, CheckpointReporter, CurrentDensityReporter,
                         ThermoReporter, TrajectoryReporter, drain)
+from .reporting import chunk_steps
 from .runfile import FLUSH_SECONDS, Run, RunFile, checkpoint_path
 from .runwriter import MemoryWriter, RunWriter
 from .simulation import INTEGRATORS, make_simulation, read_state, set_velocities
@@ -369,13 +370,15 @@ class _Reporters:
         self.spec, self.packing, self.output = spec, packing, output
 
     def build(self, writer, *, trajectory=True):
-        s, packing = self.spec, self.packing
-        self.thermo = ThermoReporter(writer, s.thermo_interval, packing)
-        data = [BinnedVelocityReporter(writer, s.interval, s.bins), self.thermo]
+        s, packing, chunk = self.spec, self.packing, PROGRESS_STEPS  # a block: a chunk
+        self.thermo = ThermoReporter(writer, s.thermo_interval, packing,
+                                     block=chunk_steps(s.thermo_interval, chunk))
+        data = [BinnedVelocityReporter(writer, s.interval, s.bins,
+                                       block=chunk_steps(s.interval, chunk)), self.thermo]
         if s.n_max is not None:
-            block = s.current_interval * -(-PROGRESS_STEPS // s.current_interval)  # a chunk
             data.append(CurrentDensityReporter(writer, s.current_interval, packing.box[0],
-                                               s.n_max, bin_width=s.bins.width, block=block))
+                                               s.n_max, bin_width=s.bins.width,
+                                               block=chunk_steps(s.current_interval, chunk)))
         extra = []
         if trajectory and s.trajectory is not None:
             extra.append(TrajectoryReporter(s.trajectory, s.trajectory_interval))
@@ -388,12 +391,9 @@ class _Reporters:
 
 def _integrate(simulation, reporters, steps, dt, progress):
     """Step to ``steps``, a progress bar's chunk (≥ :data:`PROGRESS_STEPS`) at a time."""
-    shortest = min(r.interval for r in reporters.all)
-    chunk = shortest * -(-PROGRESS_STEPS // shortest)
-    thermo = reporters.thermo
-    # disable=None: tqdm stays quiet when stderr is not a terminal (logs, CI)
-    with tqdm(total=steps, initial=simulation.currentStep, unit="step",
-              disable=None if progress else True, desc="impulse") as bar:
+    chunk, thermo = chunk_steps(min(r.interval for r in reporters.all), PROGRESS_STEPS), reporters.thermo
+    with tqdm(total=steps, initial=simulation.currentStep, unit="step",  # disable=None: quiet
+              disable=None if progress else True, desc="impulse") as bar:  # off a terminal
         while simulation.currentStep < steps:
             n = min(chunk, steps - simulation.currentStep)
             simulation.step(n)

@@ -14,10 +14,12 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_library(OPENMM_LIBRARY NAMES OpenMM PATHS "${OPENMM_DIR}/lib" NO_DEFAULT_PATH REQUIRED)
-add_library(GranularHertz SHARED HertzForce.cpp VerletIntegrator.cpp ContactPass.cpp)
+add_library(GranularHertz SHARED HertzForce.cpp VerletIntegrator.cpp ContactPass.cpp ReportRows.cpp)
 # the contact sums round every product on its own, as the Python path does; their square
-# roots go to SIMD lanes only without errno (ContactPass.cpp)
+# roots go to SIMD lanes only without errno (ContactPass.cpp); the reports' per-grain
+# arithmetic rounds alike wherever it is called from (ReportRows.cpp)
 set_source_files_properties(ContactPass.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno")
+set_source_files_properties(ReportRows.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 target_include_directories(GranularHertz PRIVATE "${OPENMM_DIR}/include")
 target_link_libraries(GranularHertz PRIVATE "${OPENMM_LIBRARY}")
 # -fopenmp-simd: the `omp simd` reductions of the currents (no OpenMP runtime).

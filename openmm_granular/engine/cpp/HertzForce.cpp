@@ -180,6 +180,12 @@ public:
         sumPairs(positions, sums);  // the list of the evaluation that holds() speaks of
         return true;
     }
+    bool sumListed(const vector<Vec3>& positions, ContactSums& sums) override {
+        if (onDevice || !built)
+            return false;
+        sumPairs(positions, sums);
+        return true;
+    }
     void setStepping(bool on) override { stepping = on; }
     void remember(ContextImpl& context, const vector<Vec3>& positions) override {
         if (!memoEnabled)

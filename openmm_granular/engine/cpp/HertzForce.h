@@ -72,6 +72,10 @@ public:
      *  false, sums untouched, where it does not. */
     virtual bool sumHeld(OpenMM::ContextImpl& context, const std::vector<OpenMM::Vec3>& positions,
                          int groups, ContactSums& sums) = 0;
+    /** Fill sums over the list of the last evaluation, which the caller knows was made at
+     *  these positions (inside a step, just after it): no check, no evaluation; false,
+     *  sums untouched, where the force has no host list (on a device). */
+    virtual bool sumListed(const std::vector<OpenMM::Vec3>& positions, ContactSums& sums) = 0;
 };
 
 class HertzForce : public OpenMM::Force {

@@ -81,7 +81,7 @@ void GranularVerletIntegrator::step(int steps) {
         // f(t): velocity Verlet keeps the last step's; either may reuse a State's at s = 0
         if (s == 0 || changed || !synchronous)
             updateForces(s == 0 && !changed, groups);
-        if (sampler.active && !synchronous)
+        if (!samplers.empty() && !synchronous)
             sampleIfDue();  // the leapfrog's instant t, now that f(t) is at hand
         vector<Vec3>& x = *d.positions;
         vector<Vec3>& v = *d.velocities;
@@ -97,7 +97,7 @@ void GranularVerletIntegrator::step(int steps) {
         }
         d.time += dt;
         d.stepCount++;
-        if (sampler.active && synchronous)
+        if (!samplers.empty() && synchronous)
             sampleIfDue();  // velocity Verlet's instant t + dt, its forces just evaluated
     }
     if (synchronous && memo != nullptr && steps > 0)
@@ -128,102 +128,69 @@ std::string GranularVerletIntegrator::reportUnavailable() const {
     return "";
 }
 
-namespace {
-
-/* v(t) along one axis from the context's arrays: the stored velocity plus lag f/m (lag =
- * dt/2 for the leapfrog's v(t - dt/2), 0 for velocity Verlet): the reads' one rule. */
-inline double synchronousVelocity(const Vec3& v, const Vec3& f, double lag, double inverseMass,
-                                  int axis) {
-    return v[axis] + lag * f[axis] * inverseMass;
+GrainArrays GranularVerletIntegrator::grains() const {
+    const ReferencePlatform::PlatformData& d = *reinterpret_cast<const ReferencePlatform::PlatformData*>(data);
+    return GrainArrays{*d.positions, *d.velocities, *d.forces, mass, inverseMass,
+                       synchronous ? 0.0 : 0.5 * getStepSize()};
 }
 
-} // namespace
+double GranularVerletIntegrator::sumContacts(bool inStep, ContactSums& contacts) {
+    // The contact sums and the potential energy of the current instant: inside a step over
+    // the list of the forces just evaluated; outside, over those the context holds at these
+    // positions (velocity Verlet's after a step), else over an evaluation of f(t) with the
+    // sums, which the force remembers and the next step reuses.
+    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    const int groups = getIntegrationForceGroups();
+    if (inStep ? summer->sumListed(*d.positions, contacts)
+               : summer->sumHeld(*context, *d.positions, groups, contacts))
+        return memo->lastEnergy();  // the energy of the forces listed
+    summer->sumContacts(&contacts);
+    double potential;
+    try {
+        potential = context->calcForcesAndEnergy(true, true, groups);
+    }
+    catch (...) {
+        summer->sumContacts(nullptr);
+        throw;
+    }
+    summer->sumContacts(nullptr);
+    return potential;
+}
+
+void GranularVerletIntegrator::reportValues(const GrainSums& g, bool contactSums,
+                                            const ContactSums& contacts, double potential,
+                                            double* out) const {
+    const ReferencePlatform::PlatformData& d = *reinterpret_cast<const ReferencePlatform::PlatformData*>(data);
+    Vec3 a, b, c;
+    context->getPeriodicBoxVectors(a, b, c);
+    const double values[] = {d.time, (double) d.stepCount, a[0], b[1], 0.5 * (g.xx + g.yy),
+                             potential, g.maxZ,
+                             contactSums ? (double) contacts.contacts : NAN,
+                             contactSums ? contacts.maxOverlap : NAN,
+                             contacts.stress[0], contacts.stress[1], contacts.stress[2], contacts.stress[3],
+                             g.xx, g.xy, g.xy, g.yy, g.px, g.py, g.lowX, g.lowY, g.highX, g.highY};
+    static_assert(sizeof(values) == REPORT_VALUES * sizeof(double), "the values of a report read");
+    std::copy(values, values + REPORT_VALUES, out);
+}
 
 void GranularVerletIntegrator::readReport(bool sums, double* positionsOut, double* velocitiesOut,
                                           double* forcesOut, double* energy, double* out) {
     const std::string why = reportUnavailable();
     if (!why.empty())
         throw OpenMMException("GranularVerletIntegrator: " + why);
-    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
-    const int groups = getIntegrationForceGroups();
-    const int n = (int) inverseMass.size();
-    // f(t) at the current positions: those the context holds (velocity Verlet's after a
-    // step: the contacts are summed over their list, no evaluation), else evaluated outside
-    // a step with the sums, so that the force remembers it and the next step reuses it.
     double potential = NAN;
     ContactSums contacts;
     bool forcesHere = true;
     contacts.particleEnergy = energy;
-    if (sums && summer->sumHeld(*context, *d.positions, groups, contacts))
-        potential = memo->lastEnergy();  // the energy of the forces held
-    else if (sums) {
-        summer->sumContacts(&contacts);
-        try {
-            potential = context->calcForcesAndEnergy(true, true, groups);
-        }
-        catch (...) {
-            summer->sumContacts(nullptr);
-            throw;
-        }
-        summer->sumContacts(nullptr);
-    }
+    if (sums)
+        potential = sumContacts(false, contacts);
     else {  // v(t) of velocity Verlet needs no forces: NaN if none is at hand, as a State's
         forcesHere = forcesAtPositions(!synchronous);
         potential = forcesHere ? memo->lastEnergy() : NAN;  // the energy of those forces
     }
-    const vector<Vec3>& x = *d.positions;
-    const vector<Vec3>& v = *d.velocities;
-    const vector<Vec3>& f = *d.forces;
-    const double lag = synchronous ? 0.0 : 0.5 * getStepSize();
-    // the sums over the grains (kinetic tensor, momentum, bounds, largest |z|) in two
-    // independent sets by grain parity, in registers: one chain of dependent additions
-    // would cost more than the rest of the read
-    const double missing = forcesHere ? 1.0 : NAN;
-    struct Moments {
-        double xx = 0, yy = 0, xy = 0, px = 0, py = 0, z = 0;
-        double lowX = INFINITY, lowY = INFINITY, highX = -INFINITY, highY = -INFINITY;
-    };
-    auto one = [&](int i, Moments& s) {
-        const double ux = synchronousVelocity(v[i], f[i], lag, inverseMass[i], 0);
-        const double uy = synchronousVelocity(v[i], f[i], lag, inverseMass[i], 1);
-        positionsOut[2 * i] = x[i][0];
-        positionsOut[2 * i + 1] = x[i][1];
-        velocitiesOut[2 * i] = ux;
-        velocitiesOut[2 * i + 1] = uy;
-        forcesOut[2 * i] = f[i][0] * missing;
-        forcesOut[2 * i + 1] = f[i][1] * missing;
-        s.xx += mass[i] * ux * ux;
-        s.yy += mass[i] * uy * uy;
-        s.xy += mass[i] * ux * uy;
-        s.px += mass[i] * ux;
-        s.py += mass[i] * uy;
-        s.z = std::max(s.z, std::max(std::fabs(x[i][2]), std::fabs(v[i][2])));
-        s.lowX = std::min(s.lowX, x[i][0]);  // std::min(a, NaN) is a: NaN is left out
-        s.lowY = std::min(s.lowY, x[i][1]);
-        s.highX = std::max(s.highX, x[i][0]);
-        s.highY = std::max(s.highY, x[i][1]);
-    };
-    Moments even, odd;
-    int i = 0;
-    for (; i + 1 < n; i += 2) {
-        one(i, even);
-        one(i + 1, odd);
-    }
-    if (i < n)
-        one(i, even);
-    const double xx = even.xx + odd.xx, yy = even.yy + odd.yy, xy = even.xy + odd.xy;
-    const double kinetic = 0.5 * (xx + yy);
-    Vec3 a, b, c;
-    context->getPeriodicBoxVectors(a, b, c);
-    const double values[] = {d.time, (double) d.stepCount, a[0], b[1], kinetic, potential,
-                             std::max(even.z, odd.z),
-                             sums ? (double) contacts.contacts : NAN, sums ? contacts.maxOverlap : NAN,
-                             contacts.stress[0], contacts.stress[1], contacts.stress[2], contacts.stress[3],
-                             xx, xy, xy, yy, even.px + odd.px, even.py + odd.py,
-                             std::min(even.lowX, odd.lowX), std::min(even.lowY, odd.lowY),
-                             std::max(even.highX, odd.highX), std::max(even.highY, odd.highY)};
-    static_assert(sizeof(values) == REPORT_VALUES * sizeof(double), "the values of a report read");
-    std::copy(values, values + REPORT_VALUES, out);
+    const GrainSums g = sumGrains(grains(), positionsOut, velocitiesOut, forcesOut,
+                                  forcesHere ? 1.0 : NAN);
+    reportValues(g, sums, contacts, potential, out);
 }
 
 bool GranularVerletIntegrator::forcesAtPositions(bool evaluate) {
@@ -303,9 +270,6 @@ void GranularVerletIntegrator::readCurrents(double k1, int nk, double* out) {
 void GranularVerletIntegrator::currentsRow(double k1, int nk, double* out) {
     ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
     const vector<Vec3>& x = *d.positions;
-    const vector<Vec3>& v = *d.velocities;
-    const vector<Vec3>& f = *d.forces;
-    const double lag = synchronous ? 0.0 : 0.5 * getStepSize();
     const double turns = k1 / (2.0 * M_PI);  // per sigma
     const int n = (int) inverseMass.size();
     // e^(i k1 x) and v(t) of every grain first (simple loops, vectorised), padded to
@@ -321,9 +285,10 @@ void GranularVerletIntegrator::currentsRow(double k1, int nk, double* out) {
     double* sn = sines.data();
     for (int i = 0; i < n; i++)
         cs[i] = x[i][0] * turns;  // u, then cos 2 pi u (the phase loop reads contiguous u)
-    for (int i = 0; i < n; i++) {  // a loop of its own: it vectorises
-        vx[i] = synchronousVelocity(v[i], f[i], lag, inverseMass[i], 0);
-        vy[i] = synchronousVelocity(v[i], f[i], lag, inverseMass[i], 1);
+    const GrainArrays g = grains();
+    for (int i = 0; i < n; i++) {
+        vx[i] = synchronousVelocity(g, i, 0);
+        vy[i] = synchronousVelocity(g, i, 1);
     }
 #pragma omp simd
     for (int i = 0; i < n; i++)
@@ -369,59 +334,126 @@ void GranularVerletIntegrator::currentsRow(double k1, int nk, double* out) {
     out[4 * nk + 1] = (double) d.stepCount;
 }
 
-void GranularVerletIntegrator::sampleCurrents(double k1, int nk, int interval, int capacity) {
-    const std::string why = reportUnavailable();
-    if (!why.empty())
-        throw OpenMMException("GranularVerletIntegrator: " + why);
-    if (sampler.active)
-        throw OpenMMException("GranularVerletIntegrator: the currents are sampled already");
-    if (!(k1 > 0) || !std::isfinite(k1) || nk < 1 || interval < 1 || capacity < 1)
-        throw OpenMMException("GranularVerletIntegrator: sampling needs k1 > 0, nk >= 1, "
-                              "interval >= 1 and capacity >= 1");
-    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
-    sampler = Sampler();
-    sampler.active = true;
+int GranularVerletIntegrator::sampleCurrents(double k1, int nk, int interval, int capacity) {
+    if (!(k1 > 0) || !std::isfinite(k1) || nk < 1)
+        throw OpenMMException("GranularVerletIntegrator: sampling the currents needs k1 > 0 "
+                              "and nk >= 1");
+    Sampler sampler;
     sampler.k1 = k1;
     sampler.nk = nk;
     sampler.interval = interval;
     sampler.capacity = capacity;
-    sampler.through = d.stepCount;  // the current instant is not the sampler's
-    sampler.rows.reserve((size_t) capacity * (4 * nk + 2));
+    sampler.width = 4 * nk + 2;
+    return addSampler(sampler);
 }
 
-bool GranularVerletIntegrator::sampleDue() const {
+int GranularVerletIntegrator::sampleReports(int interval, int capacity, const BinGrid& bins) {
+    if (bins.count < 0 || (bins.count > 0 && !(bins.width > 0 && std::isfinite(bins.width)
+                                                && std::isfinite(bins.origin))))
+        throw OpenMMException("GranularVerletIntegrator: the bins need count >= 0, a finite "
+                              "width > 0 and a finite origin");
+    Sampler sampler;
+    sampler.currents = false;
+    sampler.bins = bins;
+    sampler.interval = interval;
+    sampler.capacity = capacity;
+    sampler.width = REPORT_VALUES + 5 * bins.count;
+    return addSampler(sampler);
+}
+
+int GranularVerletIntegrator::addSampler(Sampler sampler) {
+    const std::string why = reportUnavailable();
+    if (!why.empty())
+        throw OpenMMException("GranularVerletIntegrator: " + why);
+    if (sampler.interval < 1 || sampler.capacity < 1)
+        throw OpenMMException("GranularVerletIntegrator: sampling needs interval >= 1 and "
+                              "capacity >= 1");
+    const ReferencePlatform::PlatformData& d = *reinterpret_cast<const ReferencePlatform::PlatformData*>(data);
+    sampler.through = d.stepCount;  // the current instant is not the sampler's
+    sampler.rows.reserve((size_t) sampler.capacity * sampler.width);
+    samplers.push_back(std::move(sampler));
+    sampledEnergy.resize(inverseMass.size());
+    return (int) samplers.size() - 1;
+}
+
+GranularVerletIntegrator::Sampler& GranularVerletIntegrator::samplerOf(int handle) {
+    if (handle < 0 || handle >= (int) samplers.size())
+        throw OpenMMException("GranularVerletIntegrator: no sampler " + std::to_string(handle));
+    return samplers[handle];
+}
+
+int GranularVerletIntegrator::rowWidth(int handle) {
+    return samplerOf(handle).width;
+}
+
+bool GranularVerletIntegrator::sampleDue(const Sampler& sampler) const {
     const ReferencePlatform::PlatformData& d = *reinterpret_cast<const ReferencePlatform::PlatformData*>(data);
     return d.stepCount % sampler.interval == 0 && d.stepCount > sampler.through;
 }
 
-void GranularVerletIntegrator::sampleIfDue() {
-    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
-    if (!sampleDue())
-        return;
-    sampler.through = d.stepCount;
-    const size_t width = 4 * sampler.nk + 2;
-    if (sampler.rows.size() >= (size_t) sampler.capacity * width) {
-        sampler.overflow = true;  // nobody took the rows: say so at the next take
+void GranularVerletIntegrator::sampleRow(Sampler& sampler, bool inStep, bool& summed,
+                                         ContactSums& contacts, double& potential, double* out) {
+    // One row of a sampler at the current instant; the contact sums once for all samplers
+    // of the instant (summed says whether contacts and potential hold them already).
+    if (sampler.currents) {
+        if (!inStep && !synchronous)
+            forcesAtPositions(true);
+        currentsRow(sampler.k1, sampler.nk, out);
         return;
     }
-    sampler.rows.resize(sampler.rows.size() + width);
-    currentsRow(sampler.k1, sampler.nk, sampler.rows.data() + sampler.rows.size() - width);
+    if (!summed) {
+        contacts = ContactSums();
+        contacts.particleEnergy = sampledEnergy.data();
+        potential = sumContacts(inStep, contacts);
+        summed = true;
+    }
+    const GrainArrays g = grains();
+    reportValues(sumGrains(g, nullptr, nullptr, nullptr, 1.0), true, contacts, potential, out);
+    if (sampler.bins.count > 0) {  // x folded into a periodic box, as the State's path does
+        Vec3 a, b, c;
+        context->getPeriodicBoxVectors(a, b, c);
+        const double period = context->getSystem().usesPeriodicBoundaryConditions() ? a[0] : 0.0;
+        binRow(g, sampledEnergy.data(), sampler.bins, period, out + REPORT_VALUES);
+    }
 }
 
-int GranularVerletIntegrator::takeCurrents(bool current, double* out, int capacity) {
-    if (!sampler.active)
-        throw OpenMMException("GranularVerletIntegrator: the currents are not sampled");
-    if (sampler.overflow)
-        throw OpenMMException("GranularVerletIntegrator: the currents' sampler was full and "
-                              "left rows out (nobody took them for too long)");
+void GranularVerletIntegrator::sampleIfDue() {
     ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
-    const size_t width = 4 * sampler.nk + 2;
-    int count = (int) (sampler.rows.size() / width);
-    const bool due = current && sampleDue();
+    bool summed = false;
+    ContactSums contacts;
+    double potential = NAN;
+    for (Sampler& sampler : samplers) {
+        if (!sampleDue(sampler))
+            continue;
+        sampler.through = d.stepCount;
+        if (sampler.rows.size() >= (size_t) sampler.capacity * sampler.width) {
+            sampler.overflow = true;  // nobody took the rows: say so at the next take
+            continue;
+        }
+        sampler.rows.resize(sampler.rows.size() + sampler.width);
+        sampleRow(sampler, true, summed, contacts, potential,
+                  sampler.rows.data() + sampler.rows.size() - sampler.width);
+    }
+}
+
+int GranularVerletIntegrator::take(int handle, bool current, double* out, int capacity) {
+    const std::string why = reportUnavailable();
+    if (!why.empty())
+        throw OpenMMException("GranularVerletIntegrator: " + why);
+    Sampler& sampler = samplerOf(handle);
+    if (sampler.overflow)
+        throw OpenMMException("GranularVerletIntegrator: a sampler was full and left rows out "
+                              "(nobody took them for too long)");
+    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    const int count = (int) (sampler.rows.size() / sampler.width);
+    const bool due = current && sampleDue(sampler);
     if (count + (due ? 1 : 0) > capacity)
         throw OpenMMException("GranularVerletIntegrator: more sampled rows than the room given");
     if (due) {  // first: if the read throws, the rows stay for the next take
-        readCurrents(sampler.k1, sampler.nk, out + (size_t) count * width);
+        bool summed = false;
+        ContactSums contacts;
+        double potential = NAN;
+        sampleRow(sampler, false, summed, contacts, potential, out + (size_t) count * sampler.width);
         sampler.through = d.stepCount;
     }
     std::copy(sampler.rows.begin(), sampler.rows.end(), out);
@@ -484,6 +516,18 @@ extern "C" __attribute__((visibility("default"))) void registerGranularVerletSer
                                       new GranularPlugin::GranularVerletIntegratorProxy());
 }
 
+namespace {
+
+/* The plugin's integrator at a SWIG `this` address, or an exception. */
+GranularPlugin::GranularVerletIntegrator& verletAt(void* integrator) {
+    auto* verlet = dynamic_cast<GranularPlugin::GranularVerletIntegrator*>(static_cast<Integrator*>(integrator));
+    if (verlet == nullptr)
+        throw OpenMMException("not the plugin's GranularVerletIntegrator");
+    return *verlet;
+}
+
+} // namespace
+
 /* The host read of a report (GranularVerletIntegrator::readReport), for Python's ctypes:
  * integrator is the address of the OpenMM::Integrator (SWIG's `this`).  Returns 0, or 1
  * with the reason in error (error_size bytes). */
@@ -491,10 +535,7 @@ extern "C" __attribute__((visibility("default"))) int granularReadReport(
         void* integrator, int sums, double* positions, double* velocities, double* forces,
         double* energy, double* out, char* error, int errorSize) {
     try {
-        auto* verlet = dynamic_cast<GranularPlugin::GranularVerletIntegrator*>(static_cast<Integrator*>(integrator));
-        if (verlet == nullptr)
-            throw OpenMMException("not the plugin's GranularVerletIntegrator");
-        verlet->readReport(sums != 0, positions, velocities, forces, energy, out);
+        verletAt(integrator).readReport(sums != 0, positions, velocities, forces, energy, out);
         return 0;
     }
     catch (const std::exception& e) {
@@ -507,10 +548,7 @@ extern "C" __attribute__((visibility("default"))) int granularReadReport(
 extern "C" __attribute__((visibility("default"))) int granularReadCurrents(
         void* integrator, double k1, int nk, double* out, char* error, int errorSize) {
     try {
-        auto* verlet = dynamic_cast<GranularPlugin::GranularVerletIntegrator*>(static_cast<Integrator*>(integrator));
-        if (verlet == nullptr)
-            throw OpenMMException("not the plugin's GranularVerletIntegrator");
-        verlet->readCurrents(k1, nk, out);
+        verletAt(integrator).readCurrents(k1, nk, out);
         return 0;
     }
     catch (const std::exception& e) {
@@ -519,30 +557,43 @@ extern "C" __attribute__((visibility("default"))) int granularReadCurrents(
     }
 }
 
-/* Start the sampler of the currents (sampleCurrents), as granularReadReport. */
+/* Start a sampler of the currents (sampleCurrents): its handle, or -1 with the reason in
+ * error. */
 extern "C" __attribute__((visibility("default"))) int granularSampleCurrents(
         void* integrator, double k1, int nk, int interval, int capacity, char* error, int errorSize) {
     try {
-        auto* verlet = dynamic_cast<GranularPlugin::GranularVerletIntegrator*>(static_cast<Integrator*>(integrator));
-        if (verlet == nullptr)
-            throw OpenMMException("not the plugin's GranularVerletIntegrator");
-        verlet->sampleCurrents(k1, nk, interval, capacity);
-        return 0;
+        return verletAt(integrator).sampleCurrents(k1, nk, interval, capacity);
     }
     catch (const std::exception& e) {
         std::snprintf(error, errorSize, "%s", e.what());
-        return 1;
+        return -1;
     }
 }
 
-/* The sampled rows (takeCurrents): their number, or -1 with the reason in error. */
-extern "C" __attribute__((visibility("default"))) int granularTakeCurrents(
-        void* integrator, int current, double* out, int capacity, char* error, int errorSize) {
+/* Start a sampler of report rows (sampleReports; bins: count 0 for none), as
+ * granularSampleCurrents. */
+extern "C" __attribute__((visibility("default"))) int granularSampleReports(
+        void* integrator, int interval, int capacity, int bins, double origin, double width,
+        char* error, int errorSize) {
     try {
-        auto* verlet = dynamic_cast<GranularPlugin::GranularVerletIntegrator*>(static_cast<Integrator*>(integrator));
-        if (verlet == nullptr)
-            throw OpenMMException("not the plugin's GranularVerletIntegrator");
-        return verlet->takeCurrents(current != 0, out, capacity);
+        GranularPlugin::BinGrid grid;
+        grid.count = bins;
+        grid.origin = origin;
+        grid.width = width;
+        return verletAt(integrator).sampleReports(interval, capacity, grid);
+    }
+    catch (const std::exception& e) {
+        std::snprintf(error, errorSize, "%s", e.what());
+        return -1;
+    }
+}
+
+/* A sampler's rows (take): their number, or -1 with the reason in error. */
+extern "C" __attribute__((visibility("default"))) int granularTake(
+        void* integrator, int handle, int current, double* out, int capacity, char* error,
+        int errorSize) {
+    try {
+        return verletAt(integrator).take(handle, current != 0, out, capacity);
     }
     catch (const std::exception& e) {
         std::snprintf(error, errorSize, "%s", e.what());

@@ -17,17 +17,20 @@
  *
  * Between steps, readReport() gives the reporters what they read of a State, without one:
  * planar positions, synchronous velocities, the kinetic sums and the positions' bounds
- * from the platform's arrays, and (on request) the contact sums of one force evaluation (ContactSums), which
- * the next step reuses (ForceMemo); readCurrents() the Fourier current densities straight
- * from those arrays.  sampleCurrents() takes those currents inside step() instead, where
- * the forces and arrays of the instant are at hand, for takeCurrents() to hand over in
- * blocks.  Python calls them through granularReadReport, granularReadCurrents,
- * granularSampleCurrents and granularTakeCurrents (ctypes).
+ * from the platform's arrays (ReportRows.h), and (on request) the contact sums of one force
+ * evaluation (ContactSums), which the next step reuses (ForceMemo); readCurrents() the
+ * Fourier current densities straight from those arrays.  The samplers take such rows inside
+ * step() instead, where the forces of the instant are at hand: sampleCurrents() the
+ * currents, sampleReports() the values of readReport and a velocity profile's bins (one
+ * contact pass a step for all of them); take() hands a sampler's rows over in blocks.
+ * Python calls them through granularReadReport, granularReadCurrents,
+ * granularSampleCurrents, granularSampleReports and granularTake (ctypes).
  */
 #ifndef GRANULAR_VERLET_INTEGRATOR_H_
 #define GRANULAR_VERLET_INTEGRATOR_H_
 
 #include "HertzForce.h"
+#include "ReportRows.h"
 #include "openmm/Integrator.h"
 #include <string>
 #include <vector>
@@ -61,14 +64,21 @@ public:
     void readCurrents(double k1, int nk, double* out);
     /** From now on, take the currents of readCurrents (k1, nk) inside step() at every step
      *  that is a multiple of interval (after the current one), where the forces of that
-     *  instant are at hand, and keep up to capacity rows of them for takeCurrents().  One
-     *  sampler an integrator: throws if one is active. */
-    void sampleCurrents(double k1, int nk, int interval, int capacity);
-    /** Hand over the rows taken so far (readCurrents' layout, oldest first) and, with
-     *  current, the current instant's if its step is a multiple of the interval and it has
-     *  no row yet (read as readCurrents does); at most capacity rows; returns how many.
-     *  Throws if the sampler had to leave rows out (capacity reached), or none is active. */
-    int takeCurrents(bool current, double* out, int capacity);
+     *  instant are at hand, and keep up to capacity rows of them for take().  Returns the
+     *  sampler's handle. */
+    int sampleCurrents(double k1, int nk, int interval, int capacity);
+    /** The same for report rows: the REPORT_VALUES of readReport with the contact sums and,
+     *  where bins.count > 0, binRow's profile (5 bins.count values) after them, x folded
+     *  into the box where the System is periodic.  Every
+     *  sampler due at a step shares one contact pass over the forces just evaluated. */
+    int sampleReports(int interval, int capacity, const BinGrid& bins);
+    /** The width of a sampler's rows (doubles). */
+    int rowWidth(int handle);
+    /** Hand over a sampler's rows taken so far (oldest first) and, with current, the
+     *  current instant's if its step is a multiple of the interval and it has no row yet
+     *  (read as readCurrents and readReport do); at most capacity rows; returns how many.
+     *  Throws if the sampler had to leave rows out (capacity reached), or there is none. */
+    int take(int handle, bool current, double* out, int capacity);
 protected:
     void initialize(OpenMM::ContextImpl& context) override;
     void cleanup() override;
@@ -82,15 +92,27 @@ private:
     ForceMemo* memo = nullptr;  // the HertzForce whose State forces a step may reuse
     ContactSummer* summer = nullptr;  // the System's only force, when it is a HertzForce on the host
     bool synchronous;
-    struct Sampler {  // the currents taken inside step() (sampleCurrents)
-        bool active = false, overflow = false;
-        double k1 = 0;
-        int nk = 0, interval = 1, capacity = 0;
+    struct Sampler {  // rows taken inside step() (sampleCurrents, sampleReports)
+        bool currents = true, overflow = false;
+        double k1 = 0;               // the currents' k_1 (1/sigma) and number of them
+        int nk = 0;
+        BinGrid bins;                // the report rows' bins (count 0: none)
+        int interval = 1, capacity = 0, width = 0;
         long long through = 0;       // the last step with a row (taken or handed over)
-        std::vector<double> rows;    // rows not handed over yet, 4 nk + 2 doubles each
-    } sampler;
-    bool sampleDue() const;  // a sampled step without a row yet
+        std::vector<double> rows;    // rows not handed over yet, width doubles each
+    };
+    std::vector<Sampler> samplers;
+    std::vector<double> sampledEnergy;  // the energy per grain of a step's contact pass
+    int addSampler(Sampler sampler);
+    Sampler& samplerOf(int handle);
+    bool sampleDue(const Sampler& sampler) const;  // a sampled step without a row yet
     void sampleIfDue();
+    void sampleRow(Sampler& sampler, bool inStep, bool& summed, ContactSums& contacts,
+                   double& potential, double* out);
+    double sumContacts(bool inStep, ContactSums& contacts);
+    GrainArrays grains() const;
+    void reportValues(const GrainSums& sums, bool contactSums, const ContactSums& contacts,
+                      double potential, double* out) const;
     void currentsRow(double k1, int nk, double* out);
     void updateForces(bool reuse, int groups);
     bool forcesAtPositions(bool evaluate);
