@@ -18,11 +18,12 @@ configuration, all from the same packing, on the same platform with the same thr
   on ``Bins.covering(packing)``, :class:`~openmm_granular.engine.reporters.ThermoReporter`,
   :class:`~openmm_granular.engine.reporters.CurrentDensityReporter` with ``length =
   packing.box[0]``, writing into a real :class:`~openmm_granular.engine.runwriter.RunWriter`
-  in a temporary folder (default ``flush_seconds``), the currents with ``run_impulse``'s
-  ``block`` (taken inside the integrator's steps where the host read applies, written once
-  a block: ``--steps`` must be a multiple of it);
-* ``each``: the same, with each currents row reported at its step (no block: the path of
-  the package before the block, and of a reporter made without one) (case (b*));
+  in a temporary folder (default ``flush_seconds``), each with ``run_impulse``'s ``block``
+  (the rows taken inside the integrator's steps where the host read applies, written once
+  a block: ``--steps`` must be a multiple of the blocks; versions before 2026-12-20 block
+  the currents alone);
+* ``each``: the same, with each row reported at its step (no block: the path of the
+  package before the blocks, and of a reporter made without one) (case (b*));
 * ``state``: the same reporters through an OpenMM State (``engine.hostreport.ENABLED =
   False``: the State's vectors, the compiled sums), the path of the package before the
   host read, and the path wherever the host read does not apply (case (b''));
@@ -89,6 +90,7 @@ longest report interval, so that every timed call holds the same number of repor
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import statistics
@@ -117,11 +119,16 @@ from openmm_granular.engine.runfile import FLUSH_SECONDS, load_run
 from openmm_granular.engine.runwriter import RunWriter
 from openmm_granular.engine.simulation import make_simulation, set_velocities
 
-try:  # the block of currents taken inside the steps, as run_impulse sets it
+try:  # the blocks of rows taken inside the steps, as run_impulse sets them
     from openmm_granular.engine.reporters import drain
     from openmm_granular.engine.run import PROGRESS_STEPS
-except ImportError:  # a version before it: every case reports each row at its step
+except ImportError:  # a version before them: every case reports each row at its step
     drain = PROGRESS_STEPS = None
+
+#: The reporters that take a ``block`` in this version of the package (the currents
+#: alone before 2026-12-20).
+TAKE_BLOCKS = ({"bins", "thermo", "currents"}
+               if "block" in inspect.signature(ThermoReporter).parameters else {"currents"})
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_steps import _threads_in_use, lattice_shape  # noqa: E402  (shared helpers)
@@ -155,14 +162,14 @@ WARMUP_STEPS = 200
 #: Longest report interval: timed calls are multiples of it.
 PERIOD = max(INTERVALS.values())
 
-#: Steps between the currents' writes where the integrator takes them in its steps
-#: (``run_impulse``'s block; set by :func:`use_protocol`; None: no currents, or a version
-#: of the package without it).
-BLOCK = None
+#: Steps between the writes of each reporter whose rows the integrator takes in its steps
+#: (``run_impulse``'s blocks; set by :func:`use_protocol`; empty in a version of the
+#: package without them).
+BLOCKS = {}
 
 #: Row keys, in table order: no reporters, all of them (host read where it applies, compiled
-#: sums, the currents taken in the steps and written a block at a time, as ``run_impulse``
-#: runs them), the same with each currents row reported at its step (no block), all of them
+#: sums, the rows taken in the steps and written a block at a time, as ``run_impulse``
+#: runs them), the same with each row reported at its step (no block), all of them
 #: through a State (``hostreport.ENABLED = False``), all of them on the numpy path
 #: (``fastpath.COMPILED = False``, through a State), then each alone.
 CASES = ("none", "all", "each", "state", "numpy", "bins", "thermo", "currents")
@@ -174,23 +181,23 @@ REPORTERS = {"none": (), "all": ("bins", "thermo", "currents"),
              "numpy": ("bins", "thermo", "currents"), "bins": ("bins",),
              "thermo": ("thermo",), "currents": ("currents",)}
 
-#: Configurations whose currents go in blocks (where the host read applies).
-BLOCKED = ("all", "currents")
+#: Configurations whose rows go in blocks (where the host read applies).
+BLOCKED = ("all", "bins", "thermo", "currents")
 
 
 def use_protocol(name):
     """Benchmark the report intervals and n_max of one of :data:`PROTOCOLS`."""
-    global INTERVALS, N_MAX, PERIOD, CASES, BLOCK
+    global INTERVALS, N_MAX, PERIOD, CASES, BLOCKS
     intervals, N_MAX = PROTOCOLS[name]
     INTERVALS = dict(intervals)
-    every = INTERVALS.get("currents")
-    BLOCK = every * -(-PROGRESS_STEPS // every) if every and PROGRESS_STEPS else None
-    PERIOD = max([*INTERVALS.values(), BLOCK or 1])
+    BLOCKS = {r: every * -(-PROGRESS_STEPS // every) for r, every in INTERVALS.items()
+              if PROGRESS_STEPS and r in TAKE_BLOCKS}
+    PERIOD = max([*INTERVALS.values(), *BLOCKS.values()])
     for case in ("all", "each", "state", "numpy"):
         REPORTERS[case] = tuple(r for r in ("bins", "thermo", "currents") if r in INTERVALS)
     CASES = tuple(c for c in ("none", "all", "each", "state", "numpy", "bins", "thermo",
                               "currents")
-                  if all(r in INTERVALS for r in REPORTERS[c]) and (c != "each" or BLOCK))
+                  if all(r in INTERVALS for r in REPORTERS[c]) and (c != "each" or BLOCKS))
 
 
 def _n_max(packing):
@@ -199,12 +206,12 @@ def _n_max(packing):
 
 
 def _make_reporter(name, writer, packing, bins, blocked):
+    block = dict(block=BLOCKS[name]) if blocked and name in BLOCKS else {}
     if name == "bins":
-        return BinnedVelocityReporter(writer, INTERVALS["bins"], bins)
+        return BinnedVelocityReporter(writer, INTERVALS["bins"], bins, **block)
     if name == "thermo":
-        return ThermoReporter(writer, INTERVALS["thermo"], packing)
+        return ThermoReporter(writer, INTERVALS["thermo"], packing, **block)
     if name == "currents":
-        block = dict(block=BLOCK) if blocked and BLOCK else {}
         return CurrentDensityReporter(writer, INTERVALS["currents"], packing.box[0],
                                       _n_max(packing), **block)
     raise ValueError(f"unknown reporter {name!r}")
@@ -215,8 +222,8 @@ def _report_events(case, start, stop):
     due = set()
     for name in REPORTERS[case]:
         interval = INTERVALS[name]
-        if name == "currents" and case in BLOCKED and BLOCK:
-            interval = BLOCK
+        if case in BLOCKED and name in BLOCKS:
+            interval = BLOCKS[name]
         due.update(range((start // interval + 1) * interval, stop + 1, interval))
     return len(due)
 
@@ -504,7 +511,7 @@ def parse_args(argv=None):
         value = getattr(args, name)
         if value < PERIOD or value % PERIOD:
             parser.error(f"--{name.replace('_', '-')} must be a positive multiple of "
-                         f"{PERIOD} (the longest report interval, or the currents' block)")
+                         f"{PERIOD} (the longest report interval or block)")
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
     if any(n < 6 for n in args.sizes):
