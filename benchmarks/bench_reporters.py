@@ -20,7 +20,7 @@ configuration, all from the same packing, on the same platform with the same thr
   packing.box[0]``, writing into a real :class:`~openmm_granular.engine.runwriter.RunWriter`
   in a temporary folder (default ``flush_seconds``), each with ``run_impulse``'s ``block``
   (the rows taken inside the integrator's steps where the host read applies, written once
-  a block: ``--steps`` must be a multiple of the blocks; versions before 2026-12-20 block
+  a block: ``--steps`` must be a multiple of the blocks; versions before `d178cf8` block
   the currents alone);
 * ``each``: the same, with each row reported at its step (no block: the path of the
   package before the blocks, and of a reporter made without one) (case (b*));
@@ -126,7 +126,7 @@ except ImportError:  # a version before them: every case reports each row at its
     drain = PROGRESS_STEPS = None
 
 #: The reporters that take a ``block`` in this version of the package (the currents
-#: alone before 2026-12-20).
+#: alone before `d178cf8`).
 TAKE_BLOCKS = ({"bins", "thermo", "currents"}
                if "block" in inspect.signature(ThermoReporter).parameters else {"currents"})
 
