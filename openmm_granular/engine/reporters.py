@@ -6,7 +6,9 @@ and mdtraj's own.  Each turns the State into the synchronous
 :class:`~openmm_granular.engine.simulation.Snapshot` (one per State, shared by all reporters due
 at that step, with its pair forces computed once) and hands one row to its writer.  Where
 the plugin's integrator runs on Reference they ask OpenMM for an empty State and read the
-context's arrays instead (:mod:`~openmm_granular.engine.hostreport`).
+context's arrays instead (:mod:`~openmm_granular.engine.hostreport`), and, given a
+``block``, have the integrator take their rows inside its steps and write them a block at
+a time (:mod:`~openmm_granular.engine.reporting`).
 
 With a :class:`~openmm_granular.engine.runwriter.RunWriter`, call every reporter's
 ``declare()`` before ``writer.start()`` (``run_impulse`` does this).
@@ -310,7 +312,8 @@ class ThermoReporter(Periodic):
             self.stream, step=v["step"], time=v["time"], kinetic=v["kinetic"],
             potential=v["potential"], total=energy, drift=drift, stress_kinetic=kinetic,
             stress_contact=contact,
-            pressure=0.5 * ((kinetic[:, 0, 0] + contact[:, 0, 0]) + (kinetic[:, 1, 1] + contact[:, 1, 1])),
+            pressure=0.5 * ((kinetic[:, 0, 0] + contact[:, 0, 0])
+                            + (kinetic[:, 1, 1] + contact[:, 1, 1])),
             contact_number=2.0 * v["contacts"] / n, momentum=v["momentum"],
             max_overlap=overlap, max_abs_z=v["max_abs_z"])
         self.last_drift = float(drift[-1])

@@ -382,10 +382,6 @@ GranularVerletIntegrator::Sampler& GranularVerletIntegrator::samplerOf(int handl
     return samplers[handle];
 }
 
-int GranularVerletIntegrator::rowWidth(int handle) {
-    return samplerOf(handle).width;
-}
-
 bool GranularVerletIntegrator::sampleDue(const Sampler& sampler) const {
     const ReferencePlatform::PlatformData& d = *reinterpret_cast<const ReferencePlatform::PlatformData*>(data);
     return d.stepCount % sampler.interval == 0 && d.stepCount > sampler.through;

@@ -69,11 +69,9 @@ public:
     int sampleCurrents(double k1, int nk, int interval, int capacity);
     /** The same for report rows: the REPORT_VALUES of readReport with the contact sums and,
      *  where bins.count > 0, binRow's profile (5 bins.count values) after them, x folded
-     *  into the box where the System is periodic.  Every
-     *  sampler due at a step shares one contact pass over the forces just evaluated. */
+     *  into the box where the System is periodic.  Every sampler due at a step shares one
+     *  contact pass over the forces just evaluated. */
     int sampleReports(int interval, int capacity, const BinGrid& bins);
-    /** The width of a sampler's rows (doubles). */
-    int rowWidth(int handle);
     /** Hand over a sampler's rows taken so far (oldest first) and, with current, the
      *  current instant's if its step is a multiple of the interval and it has no row yet
      *  (read as readCurrents and readReport do); at most capacity rows; returns how many.
