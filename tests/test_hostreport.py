@@ -214,26 +214,34 @@ def test_the_plugin_refuses_a_read_it_cannot_make():
     assert b"not the plugin's" in error.value
 
 
-def _currents_run(packing, integrator, chunks, **options):
-    """A run's currents stream (every 5 steps, n_max = 6) and its final positions and
-    velocities, stepped in ``chunks``, then drained."""
+def _streamed_run(packing, integrator, chunks, block=None, streams=("currents",)):
+    """A run's streams (every 5 steps; the currents with n_max = 6), each row at its step or
+    taken in the steps in ``block`` s, stepped in ``chunks``, then drained: the streams, the
+    final positions and velocities, the steps of the first reporter's calls, and which
+    reporters sampled."""
     from openmm_granular.engine.reporters import drain
 
     simulation = _moving(packing, integrator)
     writer = MemoryWriter()
-    reporter = g.CurrentDensityReporter(writer, 5, packing.box[0], 6, bin_width=0.5, **options)
-    reporter.declare()
-    simulation.reporters.append(reporter)
+    make = {"bins": lambda: g.BinnedVelocityReporter(writer, 5, g.Bins.covering(packing, 1.0),
+                                                     block=block),
+            "thermo": lambda: g.ThermoReporter(writer, 5, packing, block=block),
+            "currents": lambda: g.CurrentDensityReporter(writer, 5, packing.box[0], 6,
+                                                         bin_width=0.5, block=block)}
+    reporters = [make[name]() for name in streams]
+    for reporter in reporters:
+        reporter.declare()
+        simulation.reporters.append(reporter)
     calls = []
-    report = reporter.report
-    reporter.report = lambda sim, state: (calls.append(sim.currentStep), report(sim, state))
+    report = reporters[0].report
+    reporters[0].report = lambda sim, state: (calls.append(sim.currentStep), report(sim, state))
     for steps in chunks:
         simulation.step(steps)
     drain(simulation)
     state = simulation.context.getState(getPositions=True, getVelocities=True)
     final = np.hstack([state.getPositions(asNumpy=True)._value,
                        state.getVelocities(asNumpy=True)._value])
-    return writer.arrays()["currents"], final, calls
+    return writer.arrays(), final, calls, [bool(r._sampler) for r in reporters]
 
 
 @pytest.mark.parametrize("periodic", [False, True])
@@ -245,8 +253,9 @@ def test_currents_sampled_inside_the_steps_equal_those_reported_at_each_interval
     the chunks of ``simulation.step`` (ending on a sampled step or not)."""
     packing = _squeezed(periodic)
     chunks = (37, 100, 263, 5, 95)  # 500 steps
-    each, final_each, calls_each = _currents_run(packing, integrator, chunks)
-    block, final_block, calls_block = _currents_run(packing, integrator, chunks, block=50)
+    each, final_each, calls_each, _ = _streamed_run(packing, integrator, chunks)
+    block, final_block, calls_block, _ = _streamed_run(packing, integrator, chunks, block=50)
+    each, block = each["currents"], block["currents"]
     assert each["step"].tolist() == list(range(5, 501, 5)) == block["step"].tolist()
     for column in ("time", "j"):
         np.testing.assert_array_equal(block[column], each[column])
@@ -289,31 +298,6 @@ def test_a_second_sampler_the_host_read_off_and_a_full_one(monkeypatch):
         g.CurrentDensityReporter(MemoryWriter(), 20, packing.box[0], 3, block=30)
 
 
-def _report_run(packing, integrator, chunks, block=None):
-    """Bins, thermo and (periodic) currents every 5 steps, each row at its step or taken in
-    the steps in blocks; the streams and the final positions and velocities."""
-    from openmm_granular.engine.reporters import drain
-
-    simulation = _moving(packing, integrator)
-    writer = MemoryWriter()
-    bins = g.Bins.covering(packing, 1.0)
-    reporters = [g.BinnedVelocityReporter(writer, 5, bins, block=block),
-                 g.ThermoReporter(writer, 5, packing, block=block)]
-    if all(packing.periodic):
-        reporters.append(g.CurrentDensityReporter(writer, 5, packing.box[0], 3, bin_width=1.0,
-                                                  block=block))
-    for reporter in reporters:
-        reporter.declare()
-        simulation.reporters.append(reporter)
-    for steps in chunks:
-        simulation.step(steps)
-    drain(simulation)
-    state = simulation.context.getState(getPositions=True, getVelocities=True)
-    final = np.hstack([state.getPositions(asNumpy=True)._value,
-                       state.getVelocities(asNumpy=True)._value])
-    return writer.arrays(), final, [bool(r._sampler) for r in reporters]
-
-
 @pytest.mark.filterwarnings("ignore:largest overlap")  # squeezed by 3 %: δ/σ up to ~0.1
 @pytest.mark.parametrize("periodic", [False, True])
 @pytest.mark.parametrize("integrator", ["verlet", "velocity-verlet"])
@@ -324,8 +308,9 @@ def test_bins_and_thermo_sampled_inside_the_steps_equal_those_reported_at_each_i
     column, and the trajectory is the same, whatever the chunks of ``simulation.step``."""
     packing = _squeezed(periodic)
     chunks = (37, 100, 263, 5, 95)
-    each, final_each, sampled_each = _report_run(packing, integrator, chunks)
-    block, final_block, sampled_block = _report_run(packing, integrator, chunks, block=50)
+    streams = ("bins", "thermo", "currents") if periodic else ("bins", "thermo")
+    each, final_each, _, sampled_each = _streamed_run(packing, integrator, chunks, None, streams)
+    block, final_block, _, sampled_block = _streamed_run(packing, integrator, chunks, 50, streams)
     assert not any(sampled_each) and all(sampled_block)
     assert each.keys() == block.keys() == ({"bins", "thermo", "currents"} if periodic
                                            else {"bins", "thermo"})

@@ -228,19 +228,19 @@ def drain(simulation):
 
     Examples
     --------
+    Bins every 10 steps in blocks of 100: after 50 steps they are held back until drained.
+
     >>> import openmm_granular as g
     >>> from openmm_granular.engine.runwriter import MemoryWriter
-    >>> packing = g.hexagonal(10, 4, periodic_x=True)
+    >>> packing = g.hexagonal(10, 4)
     >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
-    >>> g.set_velocities(simulation, g.impulse_velocities(packing, 0.01))
     >>> writer = MemoryWriter()
-    >>> reporter = g.CurrentDensityReporter(writer, 10, packing.box[0], 4, bin_width=0.5,
-    ...                                     block=100)
-    >>> reporter.declare()
-    >>> simulation.reporters.append(reporter)
+    >>> bins = g.BinnedVelocityReporter(writer, 10, g.Bins.for_packing(packing), block=100)
+    >>> bins.declare()
+    >>> simulation.reporters.append(bins)
     >>> simulation.step(50)
     >>> drain(simulation)
-    >>> writer.arrays()["currents"]["step"].tolist()
+    >>> writer.arrays()["bins"]["step"].tolist()
     [10, 20, 30, 40, 50]
     """
     for reporter in simulation.reporters:

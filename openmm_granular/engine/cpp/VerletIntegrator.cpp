@@ -338,13 +338,10 @@ int GranularVerletIntegrator::sampleCurrents(double k1, int nk, int interval, in
     if (!(k1 > 0) || !std::isfinite(k1) || nk < 1)
         throw OpenMMException("GranularVerletIntegrator: sampling the currents needs k1 > 0 "
                               "and nk >= 1");
-    Sampler sampler;
+    Sampler& sampler = addSampler(interval, capacity, 4 * nk + 2);
     sampler.k1 = k1;
     sampler.nk = nk;
-    sampler.interval = interval;
-    sampler.capacity = capacity;
-    sampler.width = 4 * nk + 2;
-    return addSampler(sampler);
+    return (int) samplers.size() - 1;
 }
 
 int GranularVerletIntegrator::sampleReports(int interval, int capacity, const BinGrid& bins) {
@@ -352,28 +349,30 @@ int GranularVerletIntegrator::sampleReports(int interval, int capacity, const Bi
                                                 && std::isfinite(bins.origin))))
         throw OpenMMException("GranularVerletIntegrator: the bins need count >= 0, a finite "
                               "width > 0 and a finite origin");
-    Sampler sampler;
+    Sampler& sampler = addSampler(interval, capacity, REPORT_VALUES + 5 * bins.count);
     sampler.currents = false;
     sampler.bins = bins;
-    sampler.interval = interval;
-    sampler.capacity = capacity;
-    sampler.width = REPORT_VALUES + 5 * bins.count;
-    return addSampler(sampler);
+    return (int) samplers.size() - 1;
 }
 
-int GranularVerletIntegrator::addSampler(Sampler sampler) {
+GranularVerletIntegrator::Sampler& GranularVerletIntegrator::addSampler(int interval, int capacity,
+                                                                        int width) {
     const std::string why = reportUnavailable();
     if (!why.empty())
         throw OpenMMException("GranularVerletIntegrator: " + why);
-    if (sampler.interval < 1 || sampler.capacity < 1)
+    if (interval < 1 || capacity < 1)
         throw OpenMMException("GranularVerletIntegrator: sampling needs interval >= 1 and "
                               "capacity >= 1");
     const ReferencePlatform::PlatformData& d = *reinterpret_cast<const ReferencePlatform::PlatformData*>(data);
+    samplers.emplace_back();
+    Sampler& sampler = samplers.back();
+    sampler.interval = interval;
+    sampler.capacity = capacity;
+    sampler.width = width;
     sampler.through = d.stepCount;  // the current instant is not the sampler's
-    sampler.rows.reserve((size_t) sampler.capacity * sampler.width);
-    samplers.push_back(std::move(sampler));
+    sampler.rows.reserve((size_t) capacity * width);
     sampledEnergy.resize(inverseMass.size());
-    return (int) samplers.size() - 1;
+    return sampler;
 }
 
 GranularVerletIntegrator::Sampler& GranularVerletIntegrator::samplerOf(int handle) {

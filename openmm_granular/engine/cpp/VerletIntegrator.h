@@ -101,7 +101,7 @@ private:
     };
     std::vector<Sampler> samplers;
     std::vector<double> sampledEnergy;  // the energy per grain of a step's contact pass
-    int addSampler(Sampler sampler);
+    Sampler& addSampler(int interval, int capacity, int width);  // a new one, at its kind's defaults
     Sampler& samplerOf(int handle);
     bool sampleDue(const Sampler& sampler) const;  // a sampled step without a row yet
     void sampleIfDue();
