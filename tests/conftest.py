@@ -33,13 +33,15 @@ def double_platform():
 @pytest.fixture
 def streaming_reporters():
     """A factory of the three streaming reporters (bins, thermo every ``interval`` steps,
-    currents every ``current_interval`` with ``n_max`` wavenumbers), declared in ``writer``."""
+    currents every ``current_interval`` with ``n_max`` wavenumbers; with ``block``, their
+    rows taken inside the steps), declared in ``writer``."""
     import openmm_granular as g
 
-    def make(writer, packing, bins, interval, current_interval, n_max):
-        reporters = [g.BinnedVelocityReporter(writer, interval, bins),
-                     g.ThermoReporter(writer, interval, packing),
-                     g.CurrentDensityReporter(writer, current_interval, packing.box[0], n_max)]
+    def make(writer, packing, bins, interval, current_interval, n_max, block=None):
+        reporters = [g.BinnedVelocityReporter(writer, interval, bins, block=block),
+                     g.ThermoReporter(writer, interval, packing, block=block),
+                     g.CurrentDensityReporter(writer, current_interval, packing.box[0], n_max,
+                                              block=block)]
         for reporter in reporters:
             reporter.declare()
         return reporters

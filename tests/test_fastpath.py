@@ -13,10 +13,14 @@ import pytest
 import openmm_granular as g
 from openmm_granular.engine import fastpath, hostreport, plugin
 from openmm_granular.engine.runwriter import MemoryWriter
+from openmm_granular.engine.reporters import drain
 from openmm_granular.engine.simulation import reads_host
 
 #: (host read, compiled sums) of each path.
-PATHS = {"host": (True, True), "compiled": (False, True), "numpy": (False, False)}
+#: Each path's (host read, compiled sums, block): "blocks" is run_impulse's path, the rows
+#: taken inside the integrator's steps.
+PATHS = {"blocks": (True, True, 100), "host": (True, True, None),
+         "compiled": (False, True, None), "numpy": (False, False, None)}
 
 
 def _packing(kind):
@@ -27,7 +31,7 @@ def _packing(kind):
 
 
 def _streams(packing, path, monkeypatch, make_reporters):
-    host, compiled = PATHS[path]
+    host, compiled, block = PATHS[path]
     monkeypatch.setattr(fastpath, "COMPILED", compiled)
     monkeypatch.setattr(hostreport, "ENABLED", host)
     simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
@@ -38,13 +42,16 @@ def _streams(packing, path, monkeypatch, make_reporters):
     g.set_velocities(simulation, g.impulse_velocities(packing, 0.05))
     writer = MemoryWriter()
     n_max = min(8, int(packing.box[0] // 2))
-    reporters = make_reporters(writer, packing, g.Bins.for_packing(packing), 10, 5, n_max)
+    reporters = make_reporters(writer, packing, g.Bins.for_packing(packing), 10, 5, n_max, block)
     simulation.reporters.extend(reporters)
     simulation.step(300)
+    drain(simulation)
+    if block and host and plugin.resolve(None, "Reference") == "plugin":
+        assert all(reporter._sampler for reporter in reporters)  # in blocks, not row by row
     return writer.arrays()
 
 
-@pytest.mark.parametrize("path", ["host", "compiled"])
+@pytest.mark.parametrize("path", ["blocks", "host", "compiled"])
 @pytest.mark.parametrize("kind", ["open lattice", "periodic lattice", "jammed", "open jammed"])
 def test_every_stream_of_a_fast_path_equals_the_numpy_path(kind, path, monkeypatch,
                                                            streaming_reporters):
