@@ -39,8 +39,8 @@ import time
 import numpy as np
 import openmm
 
-from openmm_granular.engine import plugin as native
-from openmm_granular.engine.system import build_system, get_platform
+from openmm_granular.engine.law import plugin as native
+from openmm_granular.engine.law.system import build_system, get_platform
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from compare_lammps import DT, front, make_problem  # noqa: E402  the same problem

@@ -23,10 +23,10 @@ import time
 
 import numpy as np
 
-import openmm_granular.engine.fire as fire
-from openmm_granular.engine.fire import State as _State
-from openmm_granular.engine.fire import _forces
-from openmm_granular.engine.jamming import JammingError, jammed
+import openmm_granular.engine.model.fire as fire
+from openmm_granular.engine.model.fire import State as _State
+from openmm_granular.engine.model.fire import _forces
+from openmm_granular.engine.model.jamming import JammingError, jammed
 
 
 def time_force_loops(n, repeats=50):

@@ -14,21 +14,21 @@ configuration, all from the same packing, on the same platform with the same thr
   ``fig2`` (the Fig. 2 protocols: bins and thermo every 50 steps, no currents), ``fig3``
   (the Fig. 3 protocols: bins and thermo every 200 steps, currents every 20 with n_max =
   24) or ``mixed`` (bins and thermo every 100, currents every 20 with n_max = 64, the
-  default of earlier versions); :class:`~openmm_granular.engine.reporters.BinnedVelocityReporter`
-  on ``Bins.covering(packing)``, :class:`~openmm_granular.engine.reporters.ThermoReporter`,
-  :class:`~openmm_granular.engine.reporters.CurrentDensityReporter` with ``length =
-  packing.box[0]``, writing into a real :class:`~openmm_granular.engine.runwriter.RunWriter`
+  default of earlier versions); :class:`~openmm_granular.engine.reports.reporters.BinnedVelocityReporter`
+  on ``Bins.covering(packing)``, :class:`~openmm_granular.engine.reports.reporters.ThermoReporter`,
+  :class:`~openmm_granular.engine.reports.reporters.CurrentDensityReporter` with ``length =
+  packing.box[0]``, writing into a real :class:`~openmm_granular.engine.runfile.writer.RunWriter`
   in a temporary folder (default ``flush_seconds``), each with ``run_impulse``'s ``block``
   (the rows taken inside the integrator's steps where the host read applies, written once
   a block: ``--steps`` must be a multiple of the blocks; versions before `d178cf8` block
   the currents alone);
 * ``each``: the same, with each row reported at its step (no block: the path of the
   package before the blocks, and of a reporter made without one) (case (b*));
-* ``state``: the same reporters through an OpenMM State (``engine.hostreport.ENABLED =
+* ``state``: the same reporters through an OpenMM State (``engine.native_reads.ENABLED =
   False``: the State's vectors, the compiled sums), the path of the package before the
   host read, and the path wherever the host read does not apply (case (b''));
 * ``numpy``: the same reporters on the numpy path (through a State,
-  ``engine.fastpath.COMPILED = False``
+  ``engine.compiled_sums.COMPILED = False``
   while its calls run): what the compiled sums save, side by side (case (b'));
 * ``bins``, ``thermo``, ``currents``: each reporter alone, at the same interval, into its
   own RunWriter (case (c); ``--no-alone`` skips them).
@@ -103,25 +103,26 @@ import numpy as np
 import openmm
 
 try:
-    from openmm_granular.engine import fastpath
+    from openmm_granular.engine.reports import compiled_sums
 except ImportError:  # a version before the compiled sums: no numpy case to compare
-    fastpath = None
+    compiled_sums = None
 try:
-    from openmm_granular.engine import hostreport
+    from openmm_granular.engine.reports import native_reads
 except ImportError:  # a version before the host read: no State case to compare
-    hostreport = None
-from openmm_granular.engine.impulse import Bins, impulse_velocities
-from openmm_granular.engine.integrators import default_timestep
-from openmm_granular.engine.lattices import hexagonal
-from openmm_granular.engine.reporters import (BinnedVelocityReporter, CurrentDensityReporter,
+    native_reads = None
+from openmm_granular.engine.model.impulse import Bins, impulse_velocities
+from openmm_granular.engine.law.integrators import default_timestep
+from openmm_granular.engine.model.lattices import hexagonal
+from openmm_granular.engine.reports.reporters import (BinnedVelocityReporter, CurrentDensityReporter,
                                        ThermoReporter)
-from openmm_granular.engine.runfile import FLUSH_SECONDS, load_run
-from openmm_granular.engine.runwriter import RunWriter
-from openmm_granular.engine.simulation import make_simulation, set_velocities
+from openmm_granular.engine.runfile.reader import FLUSH_SECONDS, load_run
+from openmm_granular.engine.runfile.writer import RunWriter
+from openmm_granular.engine.run.simulation import make_simulation
+from openmm_granular.engine.reports.state import set_velocities
 
 try:  # the blocks of rows taken inside the steps, as run_impulse sets them
-    from openmm_granular.engine.reporters import drain
-    from openmm_granular.engine.run import PROGRESS_STEPS
+    from openmm_granular.engine.reports.reporters import drain
+    from openmm_granular.engine.run.impulse_run import PROGRESS_STEPS
 except ImportError:  # a version before them: every case reports each row at its step
     drain = PROGRESS_STEPS = None
 
@@ -170,8 +171,8 @@ BLOCKS = {}
 #: Row keys, in table order: no reporters, all of them (host read where it applies, compiled
 #: sums, the rows taken in the steps and written a block at a time, as ``run_impulse``
 #: runs them), the same with each row reported at its step (no block), all of them
-#: through a State (``hostreport.ENABLED = False``), all of them on the numpy path
-#: (``fastpath.COMPILED = False``, through a State), then each alone.
+#: through a State (``native_reads.ENABLED = False``), all of them on the numpy path
+#: (``compiled_sums.COMPILED = False``, through a State), then each alone.
 CASES = ("none", "all", "each", "state", "numpy", "bins", "thermo", "currents")
 
 #: Reporters of each configuration.
@@ -284,10 +285,10 @@ class _Case:
 def _paths(case):
     """Set the report paths of a configuration: the host read off for ``state`` and
     ``numpy``, the compiled sums off for ``numpy``."""
-    if fastpath is not None:
-        fastpath.COMPILED = case != "numpy"
-    if hostreport is not None:
-        hostreport.ENABLED = case not in ("state", "numpy")
+    if compiled_sums is not None:
+        compiled_sums.COMPILED = case != "numpy"
+    if native_reads is not None:
+        native_reads.ENABLED = case not in ("state", "numpy")
 
 
 #: How the timed calls of a configuration are summarised (``--statistic``).
@@ -377,8 +378,8 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
     """
     nx, ny, packing, dt, bins, v0 = problem(n)
     names = [c for c in CASES if (alone or c not in ("bins", "thermo", "currents"))
-             and (c != "numpy" or fastpath)]
-    if hostreport is None:
+             and (c != "numpy" or compiled_sums)]
+    if native_reads is None:
         names = [c for c in names if c != "state"]
     # A case steps one call in len(names) of the rounds, so its writer's wall clock runs
     # len(names) times as fast as its own stepping: its flushes are spaced to match, as
@@ -419,7 +420,7 @@ def bench_size(n, *, steps, repeats, folder, platform="CPU", threads=None, alone
 
 
 _LABELS = {"none": "(a) no reporters",
-           "all": "(b) all reporters" + (" (compiled sums)" if fastpath else ""),
+           "all": "(b) all reporters" + (" (compiled sums)" if compiled_sums else ""),
            "each": "(b*) all reporters, each currents row reported at its step",
            "state": "(b'') all reporters through a State (compiled sums)",
            "numpy": "(b') all reporters, numpy path",

@@ -3,9 +3,9 @@
 For each N, a jammed packing (``jammed(n, 1e-2, seed=1)``, periodic) is sheared affinely by
 γ = 0.01 and given random velocities (seeded, 0.05 σ/τ); σ_xy is then measured
 
-* ``fresh``: :func:`openmm_granular.engine.sheared.shear_stress` without a neighbour list: a
+* ``fresh``: :func:`openmm_granular.engine.run.sheared.shear_stress` without a neighbour list: a
   cKDTree search of the sheared box every call (the strain experiments before 2026-12-15);
-* ``meter``: :func:`openmm_granular.engine.sheared.stress_meter`: the candidate pairs kept
+* ``meter``: :func:`openmm_granular.engine.run.sheared.stress_meter`: the candidate pairs kept
   between calls (here never searched again: the grains do not move between calls, as in a
   report interval shorter than the skin's travel time), a compiled sum over them.
 
@@ -28,9 +28,9 @@ import time
 
 import numpy as np
 
-from openmm_granular.engine.forces import ContactLaw
-from openmm_granular.engine.jamming import jammed
-from openmm_granular.engine.sheared import shear_stress, stress_meter
+from openmm_granular.engine.law.forces import ContactLaw
+from openmm_granular.engine.model.jamming import jammed
+from openmm_granular.engine.run.sheared import shear_stress, stress_meter
 
 
 def measure(n, repeats, gamma=0.01, interval=20):

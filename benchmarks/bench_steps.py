@@ -10,7 +10,7 @@ particles and the same masses:
   ``default_timestep(U_p, masses)``) built by :func:`openmm_granular.make_simulation`
   with ``integrator="verlet"`` (OpenMM's leapfrog ``VerletIntegrator``);
 * ``Hertz velocity-verlet``: the same with ``integrator="velocity-verlet"``
-  (:class:`openmm_granular.engine.integrators.VelocityVerletIntegrator`, a ``CustomIntegrator``);
+  (:class:`openmm_granular.engine.law.integrators.VelocityVerletIntegrator`, a ``CustomIntegrator``);
 * ``no-force``: an ``openmm.System`` with the same particles and masses and no force at
   all, stepped by a plain ``openmm.VerletIntegrator`` with the same dt, started from the
   same positions and velocities.  It is the platform's own per-step floor: integration,
@@ -52,11 +52,12 @@ import time
 import numpy as np
 import openmm
 
-from openmm_granular.engine.impulse import impulse_velocities
-from openmm_granular.engine.integrators import default_timestep
-from openmm_granular.engine.lattices import hexagonal
-from openmm_granular.engine.simulation import make_simulation, set_velocities
-from openmm_granular.engine.system import get_platform
+from openmm_granular.engine.model.impulse import impulse_velocities
+from openmm_granular.engine.law.integrators import default_timestep
+from openmm_granular.engine.model.lattices import hexagonal
+from openmm_granular.engine.run.simulation import make_simulation
+from openmm_granular.engine.reports.state import set_velocities
+from openmm_granular.engine.law.system import get_platform
 
 #: Impact speed U_p of the benchmark, in σ/τ.
 IMPACT_SPEED = 0.01

@@ -18,7 +18,7 @@ The engines
   CPU platform with ``Threads`` = 1, 2, ...  (OpenMM's Verlet integrator is leapfrog:
   the same positions as velocity Verlet; its velocities are synchronised when read.)
   With ``contact_force="plugin"`` the integrator is the plugin's leapfrog
-  (``openmm_granular.engine.plugin.verlet_integrator``: the same scheme without OpenMM's
+  (``openmm_granular.engine.law.plugin.verlet_integrator``: the same scheme without OpenMM's
   per-particle overhead), as ``make_simulation`` chooses it.
 * ``openmm-reference[plugin]``: the same with the native Hertz force on the Reference
   platform (double precision), in every thread group: the Reference platform itself is
@@ -43,7 +43,7 @@ styles write the Hertz force as F = Kn sqrt(R_eff) δ^{3/2} with R_eff = R_i R_j
 (the 3D Hertz law; LAMMPS has no separate 2D contact law), so our
 F = (5/2)(K/σ^{5/2}) δ^{3/2} needs Kn = (5/2) K σ^{-5/2} / sqrt(σ/4) = 5 K/σ^3 for σ = 1
 disks (R_eff = 1/4).  Before timing, every engine's pair force is checked against
-:func:`openmm_granular.engine.forces.hertz_force_magnitude` on isolated pairs at several overlaps
+:func:`openmm_granular.engine.law.forces.hertz_force_magnitude` on isolated pairs at several overlaps
 (and, for LAMMPS, with relative velocities, so that any damping or friction would show).
 
 More than one thread: LAMMPS with its OPENMP package (``-sf omp -pk omp N``; the PyPI
@@ -107,12 +107,12 @@ from pathlib import Path
 import numpy as np
 import openmm
 
-from openmm_granular.engine.contacts import find_contacts
-from openmm_granular.engine.forces import hertz_energy, hertz_force_magnitude
-from openmm_granular.engine.impulse import Bins, impulse_velocities
-from openmm_granular.engine.lattices import grain_spacing, hexagonal
-from openmm_granular.engine.packing import Packing
-from openmm_granular.engine.system import build_system, get_platform
+from openmm_granular.engine.model.contacts import find_contacts
+from openmm_granular.engine.law.forces import hertz_energy, hertz_force_magnitude
+from openmm_granular.engine.model.impulse import Bins, impulse_velocities
+from openmm_granular.engine.model.lattices import grain_spacing, hexagonal
+from openmm_granular.engine.model.packing import Packing
+from openmm_granular.engine.law.system import build_system, get_platform
 
 #: Impact speed U_p of the leftmost column, in σ/τ.
 IMPACT_SPEED = 1.0
@@ -266,7 +266,7 @@ def _context(system, dt, platform, properties, contact_force):
     # as make_simulation does: with the plugin's force, the plugin's leapfrog (the scheme of
     # openmm.VerletIntegrator without its per-particle overhead)
     if contact_force == "plugin":
-        from openmm_granular.engine.plugin import verlet_integrator
+        from openmm_granular.engine.law.plugin import verlet_integrator
 
         integrator = verlet_integrator(float(dt))
     else:

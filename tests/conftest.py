@@ -8,7 +8,7 @@ import os
 
 import pytest
 
-from openmm_granular.engine.system import available_platforms
+from openmm_granular.engine.law.system import available_platforms
 
 HAVE_OPENCL = "OpenCL" in available_platforms()
 

@@ -1,8 +1,12 @@
 """The shape of the package: layers that import downwards only, no cycles, small rooms."""
 
 import ast
+import importlib
+import io
+import pkgutil
 import re
 import subprocess
+import tokenize
 import sys
 from pathlib import Path
 
@@ -14,7 +18,9 @@ from openmm_granular.workflow import store
 PACKAGE = Path(openmm_granular.__file__).resolve().parent
 #: The layers, bottom first: a module may import its own layer and the ones below.
 LAYERS = ("engine", "analysis", "workflow", "paper", "cli")
-#: Limits of a module and of a function (lines of code: no docstring, blanks, comments).
+#: The engine's subpackages, bottom first: each imports only itself and the ones before it.
+ROOMS = ("law", "model", "reports", "runfile", "run")
+#: Limits of a module and of a function (lines of code: no docstrings, blanks, comments).
 MODULE_LINES, FUNCTION_LINES = 500, 80
 
 
@@ -67,12 +73,37 @@ def test_every_layer_imports_only_its_own_and_the_ones_below():
     assert upward == []
 
 
+def _room(module):
+    parts = module.split(".")
+    return parts[2] if len(parts) > 2 and parts[1] == "engine" and parts[2] in ROOMS else None
+
+
+def test_the_engines_rooms_import_only_their_own_and_the_ones_before():
+    """law → model → reports → runfile → run; every module of the engine is in a room."""
+    upward, homeless = [], []
+    for module, deps in _graph().items():
+        if module.startswith("openmm_granular.engine.") and not _room(module):
+            homeless.append(module)
+        mine = _room(module)
+        for dep in deps:
+            theirs = _room(dep)
+            if mine and theirs and ROOMS.index(theirs) > ROOMS.index(mine):
+                upward.append(f"{module} -> {dep}")
+    assert upward == []
+    assert homeless == []
+    for room in ROOMS:  # each room's docstring names the modules it holds
+        package = importlib.import_module(f"openmm_granular.engine.{room}")
+        for info in pkgutil.iter_modules(package.__path__):
+            assert f"``{info.name}``" in package.__doc__, (room, info.name)
+
+
 @pytest.mark.parametrize("modules", [
     ["analysis.attenuation", "analysis.fits", "analysis.fluid", "analysis.fronts",
      "analysis.spectra", "analysis.modes", "analysis.theory", "analysis.shear", "analysis.ensemble",
      "analysis.render"],
-    ["engine.packing", "engine.lattices", "engine.contacts", "engine.observables",
-     "engine.impulse", "engine.runfile"],
+    ["engine.model.packing", "engine.model.lattices", "engine.model.contacts",
+     "engine.model.impulse", "engine.reports.observables", "engine.runfile.reader",
+     "engine.runfile.writer", "engine.runfile.integrity"],
     ["paper.report", "paper.claims", "paper.registry"],
 ])
 def test_analysis_run_files_and_the_report_need_no_openmm(modules):
@@ -84,31 +115,67 @@ def test_analysis_run_files_and_the_report_need_no_openmm(modules):
     assert out == "[]"
 
 
-def _code_lines(path, node):
-    body = node.body
-    first = body[0]
-    start = first.lineno
-    if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(
-            first.value.value, str):
-        start = first.end_lineno + 1  # the docstring does not count
-    lines = path.read_text().splitlines()[start - 1:node.end_lineno]
-    return sum(1 for line in lines if line.strip() and not line.strip().startswith("#"))
+def _docstring_lines(tree):
+    """The line numbers the docstrings of a module's module, classes and functions take."""
+    lines = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            first = node.body[0] if node.body else None
+            if (isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+                    and isinstance(first.value.value, str)):
+                lines.update(range(first.lineno, first.end_lineno + 1))
+    return lines
+
+
+def _code_lines(text, tree, start=1, stop=None):
+    """Lines of code from ``start`` to ``stop``: no docstrings, blank lines or comments."""
+    lines = text.splitlines()[start - 1:stop]
+    skip = _docstring_lines(tree)
+    return sum(1 for number, line in enumerate(lines, start)
+               if line.strip() and not line.strip().startswith("#") and number not in skip)
+
+
+def test_code_lines_count_code_only():
+    text = 'x = 1\n\n# a comment\ndef f():\n    """Doc\n\n    more.\n    """\n    return 2\n'
+    tree = ast.parse(text)
+    assert _code_lines(text, tree) == 3
+    assert _code_lines(text, tree, 4, 9) == 2
 
 
 def test_modules_and_functions_stay_small_unless_a_reason_is_written():
-    """≤ 500 lines a module, ≤ 80 lines of code a function, or ``# long: <reason>`` on
-    the function's first lines."""
+    """≤ 500 lines of code a module, ≤ 80 a function (docstrings, blanks and comments do not
+    count), or ``# long: <reason>`` on the function's first lines."""
     too_long = []
     for name, path in _modules().items():
         text = path.read_text()
-        if text.count("\n") > MODULE_LINES:
-            too_long.append(f"module {name}: {text.count(chr(10))} lines")
-        for node in ast.walk(ast.parse(text)):
+        tree = ast.parse(text)
+        if _code_lines(text, tree) > MODULE_LINES:
+            too_long.append(f"module {name}: {_code_lines(text, tree)} lines of code")
+        for node in ast.walk(tree):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 head = "\n".join(text.splitlines()[node.lineno - 1:node.lineno + 2])
-                if _code_lines(path, node) > FUNCTION_LINES and "# long:" not in head:
-                    too_long.append(f"{name}.{node.name}: {_code_lines(path, node)} lines")
+                lines = _code_lines(text, tree, node.body[0].lineno, node.end_lineno)
+                if lines > FUNCTION_LINES and "# long:" not in head:
+                    too_long.append(f"{name}.{node.name}: {lines} lines")
     assert too_long == []
+
+
+def _continued_lines(text):
+    """Lines of ``text`` that end in a backslash outside a string (a line continuation)."""
+    in_string = set()
+    for token in tokenize.generate_tokens(io.StringIO(text).readline):
+        if token.type == tokenize.STRING:
+            in_string.update(range(token.start[0], token.end[0]))
+    return [number for number, line in enumerate(text.splitlines(), 1)
+            if line.rstrip().endswith("\\") and number not in in_string]
+
+
+def test_no_line_is_continued_with_a_backslash():
+    """Brackets continue a line; a backslash hides the statement from source tools."""
+    assert _continued_lines('x = 1 + \\\n    2\ny = """a \\\nb"""\n') == [1]
+    found = [f"{name}:{number}" for name, path in _modules().items()
+             for number in _continued_lines(path.read_text())]
+    assert found == []
 
 
 def test_the_top_level_names_are_the_engines_and_all_resolve():
@@ -125,14 +192,12 @@ def test_the_top_level_names_are_the_engines_and_all_resolve():
 
 def _public_objects():
     """(qualified name, object) of every public function and class of engine and analysis."""
-    import importlib
     import inspect
-    import pkgutil
 
     for layer in ("engine", "analysis"):
         package = importlib.import_module(f"openmm_granular.{layer}")
-        for info in pkgutil.iter_modules(package.__path__):
-            module = importlib.import_module(f"{package.__name__}.{info.name}")
+        for info in pkgutil.walk_packages(package.__path__, f"{package.__name__}."):
+            module = importlib.import_module(info.name)
             for name in getattr(module, "__all__", []):
                 obj = getattr(module, name)
                 if not (inspect.isfunction(obj) or inspect.isclass(obj)):

@@ -7,7 +7,7 @@ import pytest
 
 import openmm_granular as g
 from openmm_granular.analysis.attenuation import analyse, profile
-from openmm_granular.engine.lattices import LAYER_SPACING, grain_spacing, lanes
+from openmm_granular.engine.model.lattices import LAYER_SPACING, grain_spacing, lanes
 from openmm_granular.paper.claims import verdict
 from openmm_granular.paper.study import Case, run_case
 from openmm_granular.analysis.theory import ratio_variance
@@ -94,7 +94,7 @@ def strong_disorder(tmp_path_factory):
         return g.hexagonal(120, 4, mass_disorder=0.4, mass_distribution="truncated",
                            seed=seed, room=(30.0, 20.0))
 
-    duration = 1.6 * g.engine.impulse.crossing_time(make(0), 0.01)
+    duration = 1.6 * g.engine.model.impulse.crossing_time(make(0), 0.01)
     case = Case("layers-eps0.4", make, 0.01, (0, 1), duration=duration, interval=100,
                 platform="CPU", parameters=dict(epsilon=0.4))
     summary, profiles = run_case(case, out)
@@ -141,14 +141,14 @@ def test_study_reuses_complete_runs_and_redoes_changed_ones(strong_disorder):
 
 
 def test_a_seed_whose_packing_cannot_be_prepared_is_left_out_and_recorded(tmp_path):
-    from openmm_granular.engine.jamming import JammingError
+    from openmm_granular.engine.model.jamming import JammingError
 
     def make(seed):
         if seed == 1:
             raise JammingError("FIRE did not converge (a test)", None)
         return g.hexagonal(60, 3, mass_disorder=0.1, seed=seed, room=(30.0, 20.0))
 
-    case = Case("flaky", make, 0.01, (0, 1), duration=g.engine.impulse.crossing_time(make(0), 0.01),
+    case = Case("flaky", make, 0.01, (0, 1), duration=g.engine.model.impulse.crossing_time(make(0), 0.01),
                 interval=100, platform="CPU")
     with pytest.warns(UserWarning, match="seed 1 left out"):
         summary, profiles = run_case(case, tmp_path)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.engine.simulation import read_state
+from openmm_granular.engine.reports.state import read_state
 
 U_P = 0.01
 
@@ -19,7 +19,7 @@ def test_energy_conserved_over_a_100_grain_crossing_at_default_dt(double_platfor
     # hexagonal, ε = 0.1: the soliton crosses >100 grains (layers) at the default time step
     p = g.hexagonal(140, 4, mass_disorder=0.1, seed=1)
     run = g.run_impulse(p, U_P, duration=200.0, interval=200, **double_platform)
-    crossed = (_front(run) - p.positions[:, 0].min()) / g.engine.lattices.LAYER_SPACING
+    crossed = (_front(run) - p.positions[:, 0].min()) / g.engine.model.lattices.LAYER_SPACING
     assert crossed > 100
     assert run.energy_drift < 1e-5, run.summary()
     np.testing.assert_array_equal(run.streams["thermo"]["max_abs_z"], 0.0)
@@ -97,5 +97,5 @@ def test_energy_conserved_at_the_papers_size(double_platform):
     # N = 4000 as in the paper (200 layers of 20), ε = 0.1, soliton over 100 grains
     p = g.hexagonal(200, 20, mass_disorder=0.1, seed=11)
     run = g.run_impulse(p, U_P, duration=200.0, interval=500, **double_platform)
-    assert (_front(run) - p.positions[:, 0].min()) / g.engine.lattices.LAYER_SPACING > 100
+    assert (_front(run) - p.positions[:, 0].min()) / g.engine.model.lattices.LAYER_SPACING > 100
     assert run.energy_drift < 1e-5, run.summary()

@@ -12,7 +12,7 @@ import pytest
 
 import openmm_granular as g
 from openmm_granular import cli
-from openmm_granular.engine.integrity import RunFileDamaged, check, salvage
+from openmm_granular.engine.runfile.integrity import RunFileDamaged, check, salvage
 
 
 @pytest.fixture(scope="module")
@@ -93,7 +93,7 @@ def test_truncated_and_foreign_files_are_refused(run_file, tmp_path):
 
 
 def test_a_checked_file_is_trusted_until_it_changes(run_file, tmp_path, monkeypatch):
-    from openmm_granular.engine import integrity
+    from openmm_granular.engine.runfile import integrity
 
     copy = tmp_path / "copy.h5"
     shutil.copy(run_file, copy)
@@ -310,7 +310,7 @@ def test_two_processes_building_the_plugin_at_once_both_get_a_working_one(tmp_pa
         pytest.skip("no cmake: the plugin cannot be built here")
     env = dict(os.environ, GRANULAR_PLUGIN_CACHE=str(tmp_path / "cache"))
     code = ("import numpy as np, openmm_granular as g\n"
-            "from openmm_granular.engine import plugin\n"
+            "from openmm_granular.engine.law import plugin\n"
             "plugin.load()\n"
             "run = g.run_impulse(g.hexagonal(20, 4), 0.01, steps=200, platform='Reference',"
             " contact_force='plugin')\n"
@@ -322,7 +322,7 @@ def test_two_processes_building_the_plugin_at_once_both_get_a_working_one(tmp_pa
         assert b.returncode == 0, err[-3000:]
     energies = {out.strip().splitlines()[-1] for out, _ in outputs}
     assert len(energies) == 1  # the same library, the same run
-    from openmm_granular.engine import plugin
+    from openmm_granular.engine.law import plugin
 
     libraries = list((tmp_path / "cache").rglob(plugin.LIBRARY))
     assert len(libraries) == 1

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.engine.jamming import JammingError, jammed, open_x, rattlers
-from openmm_granular.engine.observables import stress_tensor
+from openmm_granular.engine.model.jamming import JammingError, jammed, open_x, rattlers
+from openmm_granular.engine.reports.observables import stress_tensor
 from openmm_granular.analysis.theory import PRESSURE_ENERGY_EXPONENT
 
 N = 256
@@ -99,7 +99,7 @@ def test_rattlers_are_removed_iteratively():
 def test_the_store_returns_the_same_packing_and_remakes_another(cache, ladder, monkeypatch):
     from openmm_granular.workflow import products
 
-    monkeypatch.setattr("openmm_granular.engine.jamming.jammed",
+    monkeypatch.setattr("openmm_granular.engine.model.jamming.jammed",
                         lambda *a, **k: pytest.fail("jammed again"))
     again = _jammed(cache, N, 1e-2, seed=1)  # reused: no jamming
     np.testing.assert_array_equal(again.positions, ladder[1e-2].positions)
@@ -132,7 +132,7 @@ def test_open_x_gives_an_impulse_geometry_that_runs(ladder):
     (dict(n=40, aspect=10.0), r"aspect=10 .* use n >= 61"),
 ])
 def test_bad_input(kwargs, message, monkeypatch):
-    from openmm_granular.engine import fire
+    from openmm_granular.engine.model import fire
 
     # refused before any minimisation starts
     monkeypatch.setattr(fire.State, "minimise", lambda *a, **k: pytest.fail("minimised"))
@@ -149,7 +149,7 @@ def test_failure_to_converge_raises_with_the_last_state():
 
 def _hessian(packing):
     """The dynamical matrix of the Hertz packing (unit masses), by central differences."""
-    from openmm_granular.engine.fire import State as _State, _forces
+    from openmm_granular.engine.model.fire import State as _State, _forces
 
     state = _State(packing.positions.copy(), packing.radii, packing.box.copy(), 2.5)
     pi, pj = state._pairs(0.0)
@@ -169,7 +169,7 @@ def _hessian(packing):
 
 def test_fire_step_bound_is_above_the_highest_mode():
     """The Gershgorin bound that caps FIRE's step holds the true highest frequency."""
-    from openmm_granular.engine.fire import _max_frequency
+    from openmm_granular.engine.model.fire import _max_frequency
 
     for pressure in (1e-6, 1e-2):
         packing = jammed(64, pressure, seed=2)
@@ -184,7 +184,7 @@ def test_pressure_control_survives_a_rearrangement(monkeypatch):
     7e-8) when tightened; the search then looped on a bracket mixing two basins for 100
     iterations.  Now it tightens in place, goes back to the state above once, drops an
     inverted bracket, and finds the pressure (this seed and step cap hit exactly that)."""
-    import openmm_granular.engine.fire as fire
+    import openmm_granular.engine.model.fire as fire
 
     monkeypatch.setattr(fire, "STABLE_STEP", 1.0)
     packing = jammed(256, 1e-6, seed=3)

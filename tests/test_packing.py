@@ -5,7 +5,7 @@ import pytest
 
 import openmm_granular as g
 from openmm_granular import PackingError, PlatformError
-from openmm_granular.engine.lattices import LAYER_SPACING
+from openmm_granular.engine.model.lattices import LAYER_SPACING
 
 
 @pytest.mark.parametrize("orientation", ["layers", "rows"])
@@ -159,8 +159,8 @@ def test_collision_time_matches_direct_integration():
 
 def test_compressed_lattice_overlaps_every_contact_by_delta0():
     import openmm_granular as g
-    from openmm_granular.engine.contacts import find_contacts
-    from openmm_granular.engine.lattices import LAYER_SPACING, grain_spacing
+    from openmm_granular.engine.model.contacts import find_contacts
+    from openmm_granular.engine.model.lattices import LAYER_SPACING, grain_spacing
 
     p = g.hexagonal(10, 6, periodic_x=True, compression=0.02)
     contacts = find_contacts(p.positions, p.radii, p.box, p.periodic)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.engine.simulation import read_state
+from openmm_granular.engine.reports.state import read_state
 
 U_P = 0.01
 

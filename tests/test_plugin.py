@@ -14,11 +14,11 @@ import openmm
 import pytest
 
 import openmm_granular as g
-from openmm_granular.engine import plugin
-from openmm_granular.engine.contacts import find_contacts
-from openmm_granular.engine.forces import contact_law
-from openmm_granular.engine.simulation import read_state, set_velocities
-from openmm_granular.engine.system import available_platforms, box_vectors, build_system
+from openmm_granular.engine.law import plugin
+from openmm_granular.engine.model.contacts import find_contacts
+from openmm_granular.engine.law.forces import contact_law
+from openmm_granular.engine.reports.state import read_state, set_velocities
+from openmm_granular.engine.law.system import available_platforms, box_vectors, build_system
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -223,7 +223,7 @@ def test_device_kernel_follows_the_atoms_it_reorders():
 
 def test_auto_platform_is_reference_with_the_plugin():
     """The default platform: Reference (the plugin's fastest host), recorded by name."""
-    from openmm_granular.engine.system import platform_name
+    from openmm_granular.engine.law.system import platform_name
 
     assert platform_name("auto") == "Reference"
     assert platform_name("CPU") == "CPU"
@@ -277,14 +277,14 @@ def test_auto_falls_back_with_a_message_where_the_plugin_cannot_be_built(tmp_pat
     script = textwrap.dedent("""
         import warnings
         import openmm_granular as g
-        from openmm_granular.engine import plugin
+        from openmm_granular.engine.law import plugin
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             assert plugin.resolve(None, "CPU") == "custom"
         assert any("CustomNonbondedForce" in str(w.message) and "cmake" in str(w.message)
                    for w in caught), [str(w.message) for w in caught]
         assert plugin.resolve(None, "OpenCL") == "custom"
-        from openmm_granular.engine.system import platform_name
+        from openmm_granular.engine.law.system import platform_name
         assert platform_name("auto") == "CPU"  # Reference with the custom force is slow
         try:
             plugin.resolve("plugin")
@@ -343,7 +343,7 @@ def test_make_simulation_uses_the_native_integrators_with_the_plugin():
     """"verlet" (the default) is the plugin's leapfrog, "velocity-verlet" its velocity
     Verlet (no velocity lag); both read the same synchronous velocities as OpenMM's
     leapfrog with the custom force."""
-    from openmm_granular.engine.integrators import velocity_lag
+    from openmm_granular.engine.law.integrators import velocity_lag
 
     packing = g.hexagonal(30, 4, mass_disorder=0.1, seed=1)
     made = {name: g.make_simulation(packing, dt=0.005, platform="Reference",

@@ -191,7 +191,7 @@ def test_fig2_parameter_errors_name_the_key(tmp_path, text, message):
 
 def test_fig3_impact_speed_injects_the_asked_energy():
     import openmm_granular as g
-    from openmm_granular.engine.impulse import impact_speed_for, injected_energy
+    from openmm_granular.engine.model.impulse import impact_speed_for, injected_energy
 
     p = g.hexagonal(20, 4, mass_disorder=0.2, seed=1, periodic_x=True)
     bins = g.Bins.covering(p, 1.0)
@@ -206,7 +206,7 @@ def test_fig3_refuses_unresolvable_wavenumbers_before_jamming(tmp_path, monkeypa
     config = tmp_path / "fig3.toml"
     config.write_text(registry.config_path("fluid_state").read_text().replace(
         "[quick]", "[quick]\nn_max = 24", 1).replace("\nn_max = 8", "", 1))
-    monkeypatch.setattr("openmm_granular.engine.jamming.jammed",
+    monkeypatch.setattr("openmm_granular.engine.model.jamming.jammed",
                         lambda *a, **k: pytest.fail("jammed before the check"))
     with pytest.raises(ValueError, match=r"fig3.toml: key n_max = 24 is beyond the bins' "
                                          r"Nyquist limit .* n = 256 .* n_max <= 16"):

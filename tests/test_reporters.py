@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.engine.integrators import velocity_lag
-from openmm_granular.engine.observables import stress_tensor
-from openmm_granular.engine.runwriter import MemoryWriter
-from openmm_granular.engine.simulation import read_state
+from openmm_granular.engine.law.integrators import velocity_lag
+from openmm_granular.engine.reports.observables import stress_tensor
+from openmm_granular.engine.runfile.writer import MemoryWriter
+from openmm_granular.engine.reports.state import read_state
 
 
 def _moving_simulation(packing, steps=300, seed=0, platform="Reference"):
@@ -193,16 +193,16 @@ def test_xarray_view_of_a_run(tmp_path):
     g.run_impulse(p, 0.01, steps=200, interval=50, n_max=5, platform="Reference",
                   output=tmp_path / "r.h5")
     run = g.load_run(tmp_path / "r.h5")
-    ds = g.engine.runfile.to_xarray(run, "currents")
+    ds = g.engine.to_xarray(run, "currents")
     assert isinstance(ds, xr.Dataset) and ds["j"].dims == ("time", "k", "axis")
     np.testing.assert_allclose(ds["k"], 2 * np.pi * np.arange(1, 6) / p.box[0])
-    assert g.engine.runfile.to_xarray(run, "bins")["vx"].dims == ("time", "bin")
+    assert g.engine.to_xarray(run, "bins")["vx"].dims == ("time", "bin")
 
 
 def test_current_densities_match_the_definition():
     """j_α(k) = N^{-1/2} Σ_i v_iα e^{i k x_i}: the compiled recurrence for k_n = n k_1 and
     the general path both equal the sum written out."""
-    from openmm_granular.engine.observables import current_densities, wavenumbers
+    from openmm_granular.engine.reports.observables import current_densities, wavenumbers
 
     rng = np.random.default_rng(4)
     x = rng.uniform(-30.0, 230.0, (3000, 2))  # unwrapped beyond the box too
@@ -221,10 +221,10 @@ def test_velocity_verlet_reports_need_no_forces_and_equal_leapfrogs(host, monkey
     """With velocity Verlet the reporters' States carry no forces (none are needed for
     v(t)), and nothing at all where the reports are read from the context's arrays; every
     stream equals the leapfrog run's to the round-off of the two schemes."""
-    from openmm_granular.engine import hostreport
-    from openmm_granular.engine.simulation import reads_host
+    from openmm_granular.engine.reports import native_reads
+    from openmm_granular.engine.reports.state import reads_host
 
-    monkeypatch.setattr(hostreport, "ENABLED", host)
+    monkeypatch.setattr(native_reads, "ENABLED", host)
     packing = g.hexagonal(30, 6, mass_disorder=0.1, seed=4, periodic_x=True)
     streams = {}
     for integrator in ("verlet", "velocity-verlet"):

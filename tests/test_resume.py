@@ -17,7 +17,7 @@ import sys
 import threading
 from pathlib import Path
 import openmm_granular as g
-from openmm_granular.engine import reporters
+from openmm_granular.engine.reports import reporters
 
 checkpoint = reporters.CheckpointReporter.report
 

@@ -32,7 +32,7 @@ def test_run_file_round_trip_matches_memory(tmp_path):
 
 
 def test_rows_written_a_block_at_a_time_are_the_rows_written_one_by_one(tmp_path):
-    from openmm_granular.engine.runwriter import MemoryWriter, RunWriter
+    from openmm_granular.engine.runfile.writer import MemoryWriter, RunWriter
     rng = np.random.default_rng(3)
     steps, times = np.arange(0, 70, 10), rng.random(7)
     j = rng.normal(size=(7, 3, 2)) + 1j * rng.normal(size=(7, 3, 2))
@@ -88,7 +88,7 @@ def test_reporters_work_in_a_plain_simulation_next_to_openmm_and_mdtraj(tmp_path
     p = g.hexagonal(12, 4)
     sim = g.make_simulation(p, dt=0.01, platform="Reference")
     g.set_velocities(sim, g.impulse_velocities(p, 0.01))
-    writer = g.engine.runwriter.MemoryWriter()
+    writer = g.engine.runfile.writer.MemoryWriter()
     sim.reporters += [
         g.BinnedVelocityReporter(writer, 10, g.Bins.covering(p)),
         g.ThermoReporter(writer, 25, p),

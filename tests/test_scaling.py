@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.engine.lattices import LAYER_SPACING
+from openmm_granular.engine.model.lattices import LAYER_SPACING
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +21,7 @@ def profiles():
     # (∝ U_p^{4/5}) never carry a grain across a bin edge
     bins = g.Bins.covering(p, LAYER_SPACING, origin=p.positions[:, 0].min() - LAYER_SPACING / 2)
     platform = (dict(platform="OpenCL", precision="double")
-                if "OpenCL" in g.engine.system.available_platforms() else dict(platform="Reference"))
+                if "OpenCL" in g.engine.law.system.available_platforms() else dict(platform="Reference"))
     out = {}
     for u in (1e-2, 1e-3, 1e-4):
         # the same number of steps at dt ∝ t_c ∝ U_p^{-1/5}: reports at equal t U_p^{1/5}

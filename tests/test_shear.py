@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.engine.jamming import jammed
+from openmm_granular.engine.model.jamming import jammed
 from openmm_granular.analysis.shear import square_modulus, step_modulus
-from openmm_granular.engine.sheared import sheared_contacts
-from openmm_granular.engine.strain import load_strain, save_strain, square_strain, step_strain
+from openmm_granular.engine.run.sheared import sheared_contacts
+from openmm_granular.engine.run.strain import load_strain, save_strain, square_strain, step_strain
 from openmm_granular.analysis.theory import lattice_frequencies
 
 
@@ -130,7 +130,7 @@ def test_square_wave_strain_file_round_trip(tmp_path):
 
 
 def test_the_stress_meter_equals_a_fresh_sheared_search_as_grains_move_and_the_strain_switches():
-    from openmm_granular.engine.sheared import shear_stress, stress_meter
+    from openmm_granular.engine.run.sheared import shear_stress, stress_meter
 
     p = jammed(128, 1e-2, seed=3)
     law = g.ContactLaw(p.radii, 1.0, 2.5, True)
@@ -153,7 +153,7 @@ def test_a_neighbour_list_keeps_its_pairs_when_folded_grains_cross_the_box_edge(
     """Positions folded into a periodic box (the stress meter's sheared coordinates) jump by
     L where a grain crosses an edge: not a move.  Counted as one, a fluid's σ_xy report
     searched its pairs afresh at nearly every report (574 of 750 at N = 4000)."""
-    from openmm_granular.engine.contacts import NeighborList
+    from openmm_granular.engine.model.contacts import NeighborList
 
     p = jammed(128, 1e-2, seed=3)
     nl = NeighborList(p.radii, (True, True))

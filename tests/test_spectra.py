@@ -116,8 +116,8 @@ def test_compressed_lattice_phonons_match_lattice_dynamics(orientation):
     lattice dynamics (stress term included) on both branches and orientations.
     """
     import openmm_granular as g
-    from openmm_granular.engine.reporters import CurrentDensityReporter
-    from openmm_granular.engine.runwriter import MemoryWriter
+    from openmm_granular.engine.reports.reporters import CurrentDensityReporter
+    from openmm_granular.engine.runfile.writer import MemoryWriter
     from openmm_granular.analysis.modes import dispersion, sound_speed
     from openmm_granular.analysis.theory import lattice_frequencies
 

@@ -12,8 +12,8 @@ import pytest
 
 from openmm_granular.analysis.attenuation import analyse, profile_of_run
 from openmm_granular.analysis.fits import fit_exponential, fit_power_law
-from openmm_granular.engine.lattices import grain_spacing
-from openmm_granular.engine.runfile import load_run
+from openmm_granular.engine.model.lattices import grain_spacing
+from openmm_granular.engine.runfile.reader import load_run
 from openmm_granular.workflow.scaling import scaling
 from openmm_granular.workflow.sweep import load_spec, run_task, sweep, tasks
 from openmm_granular.analysis.theory import PRESSURE_ENERGY_EXPONENT
@@ -231,11 +231,11 @@ def _fluid_spec(out, seeds=(0, 1), duration=400.0, energies=(0.2, 0.5, 1.0)):
 @pytest.mark.filterwarnings("ignore:largest overlap")
 def test_fluid_sweep_rows_match_their_files_and_the_ensemble_averages_them(tmp_path):
     """N = 64 jammed packings, 2 seeds × 3 energies on 2 workers, then a rerun (~25 s)."""
-    from openmm_granular.engine.impulse import injected_energy
+    from openmm_granular.engine.model.impulse import injected_energy
     from openmm_granular.analysis.fluid import analyse as fluid_analyse
-    from openmm_granular.engine.impulse import Bins
-    from openmm_granular.engine.integrators import default_timestep
-    from openmm_granular.engine.jamming import jammed
+    from openmm_granular.engine.model.impulse import Bins
+    from openmm_granular.engine.law.integrators import default_timestep
+    from openmm_granular.engine.model.jamming import jammed
 
     out = tmp_path / "f"
     rows = sweep(_fluid_spec(out), workers=2, progress=False)
@@ -336,9 +336,9 @@ class _Stop(Exception):
 @pytest.mark.filterwarnings("ignore:largest overlap")
 def test_an_interrupted_fluid_task_resumes_and_a_stale_partial_is_not_kept(tmp_path,
                                                                             monkeypatch):
-    from openmm_granular.engine import reporters
-    from openmm_granular.engine import run as run_module
-    from openmm_granular.engine.run import checkpoint_path
+    from openmm_granular.engine.reports import reporters
+    from openmm_granular.engine.run import impulse_run as run_module
+    from openmm_granular.engine.run.impulse_run import checkpoint_path
 
     store = tmp_path / "r" / "store"
 
@@ -449,7 +449,7 @@ def test_a_packing_that_cannot_be_made_is_a_failed_row_not_a_failed_sweep(tmp_pa
     """A JammingError is deterministic (a retry fails again): the task returns a row with
     status "failed", the reason and NaN numbers, and the ensemble averages the rest."""
     from openmm_granular.workflow import sweep as sw
-    from openmm_granular.engine.jamming import JammingError
+    from openmm_granular.engine.model.jamming import JammingError
 
     def refuse(*args, **kwargs):
         raise JammingError("FIRE did not reach max|F| < 1e-08 in 10 steps", {})

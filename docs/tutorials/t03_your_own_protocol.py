@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt
 from openmm.app import StateDataReporter
 
 import openmm_granular as g
-from openmm_granular.engine.runwriter import MemoryWriter
+from openmm_granular.engine.runfile.writer import MemoryWriter
 
 packing = g.chain(120)
 dt = g.default_timestep(0.05, packing.masses)

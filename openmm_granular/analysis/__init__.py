@@ -11,7 +11,7 @@ a strain record), ``theory`` (Nesterenko's wave, the quasi-particle collision mo
 shock and energy scalings), ``render`` (pictures of grains from run files and
 trajectories) and ``plotting`` (the matplotlib set-up every figure shares).
 
-Everything here reads what the engine wrote (:func:`openmm_granular.engine.runfile.
+Everything here reads what the engine wrote (:func:`openmm_granular.engine.runfile.reader.
 load_run`, or arrays) and imports only the engine's OpenMM-free modules.  Reduced units
 throughout: σ, m, K, τ.
 """

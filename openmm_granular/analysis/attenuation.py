@@ -26,7 +26,7 @@ import numpy as np
 from .fits import (Fit, Regimes, fit_arrival_times, fit_exponential, fit_power_law,
                    fit_regimes)
 from .fronts import arrivals, track_front, track_pulse
-from ..engine.impulse import Bins
+from ..engine.model.impulse import Bins
 
 __all__ = ["Profile", "Attenuation", "profile", "profile_of_run", "analyse",
            "DEFAULT_SKIP"]
@@ -181,15 +181,15 @@ def profile(x, time, vx, *, kinetic=None, potential=None, spacing=1.0, front_lev
 
 
 def profile_of_run(run, *, spacing=1.0, **options):
-    """:func:`profile` of an :class:`~openmm_granular.engine.runfile.Run` or a loaded run file.
+    """:func:`profile` of an :class:`~openmm_granular.engine.runfile.reader.Run` or a loaded run file.
 
     All quantities in reduced units (σ = m = K = 1).
 
     Parameters
     ----------
-    run : ImpulseRun or dict
-        What :func:`~openmm_granular.engine.run.run_impulse` returns or
-        :func:`~openmm_granular.engine.runfile.load_run` reads.
+    run : Run or dict
+        What :func:`~openmm_granular.engine.run.impulse_run.run_impulse` returns or
+        :func:`~openmm_granular.engine.runfile.reader.load_run` reads.
     spacing : float
         Grain spacing along x, in σ (see :func:`profile`).
     **options

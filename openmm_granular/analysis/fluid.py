@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..engine.impulse import remove_drift  # noqa: F401  (the fluid's frame)
+from ..engine.model.impulse import remove_drift  # noqa: F401  (the fluid's frame)
 
 __all__ = ["remove_drift", "disintegration_time", "block_average", "pulse_contrast", "analyse"]
 
@@ -175,7 +175,7 @@ def analyse(run, *, t_start=None, segment=None, k_max=None, blocks=10):
 
     Parameters
     ----------
-    run : ImpulseRun or dict
+    run : Run or dict
         A run in a periodic box with the ``bins``, ``thermo`` and ``currents`` streams
         (``run_impulse(..., n_max=..., remove_drift=True)``), or its loaded file.
     t_start : float, optional

@@ -46,7 +46,7 @@ def load_frames(path):
     """
     from mdtraj.formats import HDF5TrajectoryFile
 
-    from ..engine.runfile import load_run
+    from ..engine.runfile.reader import load_run
 
     run = load_run(path)
     name = run["parameters"].get("trajectory")

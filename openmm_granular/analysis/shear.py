@@ -1,4 +1,4 @@
-"""The shear modulus from a strain record (:mod:`openmm_granular.engine.strain`).
+"""The shear modulus from a strain record (:mod:`openmm_granular.engine.run.strain`).
 
 A step strain gives
 
@@ -58,7 +58,7 @@ class StepStrain:
     :func:`step_modulus`:
 
     >>> import numpy as np
-    >>> from openmm_granular.engine.strain import StrainRecord
+    >>> from openmm_granular.engine.run.strain import StrainRecord
     >>> from openmm_granular.analysis.shear import StepStrain, step_modulus
     >>> time = 0.1 * np.arange(1, 21)
     >>> strain = np.where(time > 1.0, 0.01, 0.0)
@@ -80,7 +80,7 @@ class StepStrain:
 
 
 def step_modulus(record, *, blocks=5):
-    """G from a step-strain record (:func:`openmm_granular.engine.strain.step_strain`).
+    """G from a step-strain record (:func:`openmm_granular.engine.run.strain.step_strain`).
 
     Parameters
     ----------
@@ -98,7 +98,7 @@ def step_modulus(record, *, blocks=5):
     σ_xy = 1 before the step and 1 - G γ after it, with G = 2 and γ = 0.01:
 
     >>> import numpy as np
-    >>> from openmm_granular.engine.strain import StrainRecord
+    >>> from openmm_granular.engine.run.strain import StrainRecord
     >>> from openmm_granular.analysis.shear import step_modulus
     >>> time = 0.1 * np.arange(1, 21)
     >>> strain = np.where(time > 1.0, 0.01, 0.0)
@@ -159,7 +159,7 @@ class SquareStrain:
     G at once:
 
     >>> import numpy as np
-    >>> from openmm_granular.engine.strain import StrainRecord
+    >>> from openmm_granular.engine.run.strain import StrainRecord
     >>> from openmm_granular.analysis.shear import square_modulus
     >>> time = 0.1 * np.arange(1, 46)
     >>> strain = 0.01 * (np.arange(45) // 5 % 2)
@@ -188,7 +188,7 @@ class SquareStrain:
 
 
 def square_modulus(record):
-    """G by the lock-in fit of a square-wave record (``engine.strain.square_strain``).
+    """G by the lock-in fit of a square-wave record (``engine.run.strain.square_strain``).
 
     The mean σ_xy of each half-period (its first ``settle`` steps left out) is fitted by
     least squares as
@@ -218,7 +218,7 @@ def square_modulus(record):
     -G γ with G = 2 on a slow drift of 0.01 K/σ² per τ, which the fit removes:
 
     >>> import numpy as np
-    >>> from openmm_granular.engine.strain import StrainRecord
+    >>> from openmm_granular.engine.run.strain import StrainRecord
     >>> from openmm_granular.analysis.shear import square_modulus
     >>> time = 0.1 * np.arange(1, 46)
     >>> strain = 0.01 * (np.arange(45) // 5 % 2)

@@ -1,7 +1,7 @@
 """Current correlations, power spectra and their peaks: the fluctuating state's modes (Fig. 3).
 
 Input: the ``currents`` stream, j_α(k, t) = N^{-1/2} Σ_i v_iα exp(i k x_i) with k along x
-(:class:`~openmm_granular.engine.reporters.CurrentDensityReporter`).  In 2D with k along x the
+(:class:`~openmm_granular.engine.reports.reporters.CurrentDensityReporter`).  In 2D with k along x the
 longitudinal current is j_x and the transverse current is j_y alone: there is one
 transverse direction, so no factor 1/2 from averaging two of them as 3D codes do.
 

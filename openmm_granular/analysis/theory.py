@@ -9,7 +9,7 @@ import numpy as np
 
 # Nesterenko's speed sets the engine's default run length, so it is defined beside the
 # impulse (one place for the rule) and presented here with the rest of the theory
-from ..engine.impulse import NESTERENKO_PREFACTOR, nesterenko_speed  # noqa: F401
+from ..engine.model.impulse import NESTERENKO_PREFACTOR, nesterenko_speed  # noqa: F401
 
 __all__ = ["nesterenko_speed", "nesterenko_width", "NESTERENKO_PREFACTOR",
            "transmitted_energy", "reflected_energy", "collision_model_energy",

@@ -41,7 +41,7 @@ def add(commands):
 
 def _packing_options(g):
     """The options that build the packing of ``impulse``."""
-    from ..engine.lattices import ORIENTATIONS
+    from ..engine.model.lattices import ORIENTATIONS
 
     g.add_argument("--packing", choices=("hexagonal", "chain"), default="hexagonal",
                    help="hexagonal lattice periodic in y, or 1D chain along x (default: "
@@ -66,11 +66,11 @@ def _packing_options(g):
 
 def _run_options(g):
     """The options of the run itself (impulse, time step, platform, force)."""
-    from ..engine.impulse import DEFAULT_IMPACT_SPEED
-    from ..engine.integrators import MIN_STEPS_PER_COLLISION, STEPS_PER_COLLISION
-    from ..engine.plugin import CONTACT_FORCES
-    from ..engine.simulation import INTEGRATORS
-    from ..engine.system import PRECISIONS
+    from ..engine.model.impulse import DEFAULT_IMPACT_SPEED
+    from ..engine.law.integrators import MIN_STEPS_PER_COLLISION, STEPS_PER_COLLISION
+    from ..engine.law.plugin import CONTACT_FORCES
+    from ..engine.run.simulation import INTEGRATORS
+    from ..engine.law.system import PRECISIONS
 
     g.add_argument("--up", type=POSITIVE, default=DEFAULT_IMPACT_SPEED, metavar="U_P",
                    help=f"impact speed U_p in σ/τ (default {DEFAULT_IMPACT_SPEED:g})")
@@ -128,7 +128,7 @@ def _output_options(g):
 
 def _packing(args):
     """The packing the options describe; refuses options of the other kind of packing."""
-    from ..engine.lattices import ORIENTATIONS, chain, hexagonal
+    from ..engine.model.lattices import ORIENTATIONS, chain, hexagonal
 
     if args.packing == "chain":
         extra = [f"--{k}" for k in ("nx", "ny", "orientation") if getattr(args, k) is not None]
@@ -164,8 +164,8 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
 def _impulse(args):
     import openmm
 
-    from ..engine.reporters import DomainError
-    from ..engine.run import run_impulse
+    from ..engine.reports.reporters import DomainError
+    from ..engine.run.impulse_run import run_impulse
 
     out = Path(args.out)
     try:
@@ -200,8 +200,8 @@ def _impulse(args):
 def _resume(args):
     import openmm
 
-    from ..engine.reporters import DomainError
-    from ..engine.run import resume_run
+    from ..engine.reports.reporters import DomainError
+    from ..engine.run.impulse_run import resume_run
 
     try:
         run = resume_run(args.run, progress=not args.no_progress)

@@ -63,7 +63,7 @@ def add(commands):
 
 
 def _build_plugin(args):
-    from ..engine import plugin
+    from ..engine.law import plugin
 
     try:
         path = plugin.build(rebuild=args.rebuild, verbose=args.verbose)
@@ -79,11 +79,11 @@ def _build_plugin(args):
 def _platforms(args):
     import openmm
 
-    from ..engine.system import FIXED_PRECISION, PLATFORMS, available_platforms
+    from ..engine.law.system import FIXED_PRECISION, PLATFORMS, available_platforms
 
     names = sorted(available_platforms(),
                    key=lambda n: -openmm.Platform.getPlatformByName(n).getSpeed())
-    from ..engine import plugin
+    from ..engine.law import plugin
 
     for name in names:
         precision = FIXED_PRECISION.get(name, "single, mixed (default), double")

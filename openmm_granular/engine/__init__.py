@@ -1,22 +1,26 @@
 """The engine: packings, the Hertz contact law in OpenMM, runs and their files.
 
-Data flows one way through its rooms: builders make a :class:`~.packing.Packing`
-(``lattices``: hexagonal lattices and chains; ``jamming``: jammed packings, minimised by
-``fire``), the contact law (``forces``: the one-sided Hertz law, its numpy reference and
-OpenMM ``CustomNonbondedForce``; ``plugin``: the native Hertz force and Verlet
-integrator, with their C++ in ``cpp/``) and ``system`` turn it into an OpenMM
-``System``; ``integrators`` and ``simulation`` integrate it; ``impulse`` sets the
-initial kick and the bins; ``reporters`` stream what the analysis needs into the run
-file (``runwriter`` writes it, ``runfile`` reads it, ``integrity`` checks a file before
-it is read); ``run`` puts these together into one impulse run
-(:class:`~.run.RunSpec` → :class:`~.runfile.Run`); ``strain`` drives a periodic box
-through a shear strain (``sheared``: the sheared box's contacts and σ_xy).  ``contacts``
-and ``observables`` are the pure-array measurements the reporters make while a run goes.
+Five subpackages, each importing only itself and the ones before it:
 
-Modules that need no OpenMM (``packing``, ``lattices``, ``contacts``, ``observables``,
-``impulse``, ``runfile``, ``integrity``) never import it: the analysis builds on them
-alone.  Names are loaded on first use, so ``import openmm_granular.engine.packing`` does
-not start OpenMM.
+``law``
+    The one-sided Hertz law (``forces``), the native plugin that carries it (``plugin``,
+    its C++ in ``cpp/``), the OpenMM ``System`` (``system``) and velocity Verlet
+    (``integrators``).
+``model``
+    The :class:`~.model.packing.Packing` and its builders (``lattices``, ``jamming`` with
+    its minimiser ``fire``), the contacts, the impulse and its bins.
+``reports``
+    What a running simulation is reduced to (one numpy definition, a native and a compiled
+    backend) and the OpenMM reporters that stream it.
+``runfile``
+    The run file: its writer, its reader and its integrity check.
+``run``
+    The experiments: a simulation of a packing, the impulse run (:class:`RunSpec` →
+    :func:`run_impulse` → :class:`Run`) and the strain of a periodic box.
+
+Rooms that need no OpenMM (``model`` but ``jamming``, ``reports.observables``,
+``runfile``) never import it: the analysis builds on them alone.  Names are loaded on
+first use, so ``import openmm_granular.engine.model.packing`` does not start OpenMM.
 
 Reduced units throughout: mean diameter σ = 1, mean mass m = 1, contact stiffness K = 1,
 time τ = σ (m/K)^{1/2}.
@@ -25,27 +29,27 @@ time τ = σ (m/K)^{1/2}.
 import importlib
 import importlib.util
 
-#: Every public name of the engine and the module that defines it.
+#: Every public name of the engine and the room that defines it.
 EXPORTS = {
-    "Packing": "packing", "PackingError": "packing", "save_packing": "packing",
-    "load_packing": "packing",
-    "hexagonal": "lattices", "chain": "lattices",
-    "jammed": "jamming", "open_x": "jamming", "JammingError": "jamming",
-    "find_contacts": "contacts",
-    "hertz_energy": "forces", "hertz_force_magnitude": "forces", "hertz_force": "forces",
-    "ContactLaw": "forces",
-    "build_system": "system", "get_platform": "system", "PlatformError": "system",
-    "VelocityVerletIntegrator": "integrators", "collision_time": "integrators",
-    "default_timestep": "integrators",
-    "make_simulation": "simulation", "read_state": "simulation",
-    "set_velocities": "simulation",
-    "Bins": "impulse", "impulse_velocities": "impulse",
-    "BinnedVelocityReporter": "reporters", "CurrentDensityReporter": "reporters",
-    "ThermoReporter": "reporters", "TrajectoryReporter": "reporters",
-    "CheckpointReporter": "reporters", "DomainError": "reporters",
-    "RunSpec": "run", "Run": "run", "run_impulse": "run", "resume_run": "run",
-    "ImpulseRun": "run",
-    "RunFile": "runfile", "load_run": "runfile", "to_xarray": "runfile",
+    "Packing": "model.packing", "PackingError": "model.packing",
+    "save_packing": "model.packing", "load_packing": "model.packing",
+    "hexagonal": "model.lattices", "chain": "model.lattices",
+    "jammed": "model.jamming", "open_x": "model.jamming", "JammingError": "model.jamming",
+    "find_contacts": "model.contacts",
+    "Bins": "model.impulse", "impulse_velocities": "model.impulse",
+    "hertz_energy": "law.forces", "hertz_force_magnitude": "law.forces",
+    "hertz_force": "law.forces", "ContactLaw": "law.forces",
+    "build_system": "law.system", "get_platform": "law.system", "PlatformError": "law.system",
+    "VelocityVerletIntegrator": "law.integrators", "collision_time": "law.integrators",
+    "default_timestep": "law.integrators",
+    "read_state": "reports.state", "set_velocities": "reports.state",
+    "BinnedVelocityReporter": "reports.reporters", "CurrentDensityReporter": "reports.reporters",
+    "ThermoReporter": "reports.reporters", "TrajectoryReporter": "reports.reporters",
+    "CheckpointReporter": "reports.reporters", "DomainError": "reports.reporters",
+    "RunFile": "runfile.reader", "load_run": "runfile.reader", "to_xarray": "runfile.reader",
+    "make_simulation": "run.simulation",
+    "RunSpec": "run.impulse_run", "Run": "runfile.reader", "run_impulse": "run.impulse_run",
+    "resume_run": "run.impulse_run",
 }
 
 __all__ = list(EXPORTS)
@@ -53,7 +57,7 @@ __all__ = list(EXPORTS)
 
 def __getattr__(name):
     module = EXPORTS.get(name)
-    if module is None:  # a room of the engine, imported on first use
+    if module is None:  # a subpackage of the engine, imported on first use
         if importlib.util.find_spec(f"{__name__}.{name}") is None:
             raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
         value = importlib.import_module(f"{__name__}.{name}")

@@ -36,12 +36,12 @@ import numpy as np
 from . import protocol
 from .registry import config_path
 from .figures import amplitude_decay, legend_text, pyplot, save, waterfall
-from ..engine.jamming import open_x
+from ..engine.model.jamming import open_x
 from ..workflow.products import jammed_packing
 from ..workflow.store import Store
-from ..engine.lattices import ORIENTATIONS, hexagonal
-from ..engine.impulse import crossing_time
-from ..engine.runfile import load_run
+from ..engine.model.lattices import ORIENTATIONS, hexagonal
+from ..engine.model.impulse import crossing_time
+from ..engine.runfile.reader import load_run
 from .claims import PAPER
 from .study import Case, run_case
 

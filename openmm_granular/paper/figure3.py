@@ -8,7 +8,7 @@ products):
 1. Two jammed packings of the same N, seed and box shape (periodic): the fragile one at
    P ≈ 1e-6 and the compressed one at P ≈ 1e-1, whose potential energy is E_PC.
 2. The paper chose its impact so that the injected energy E_SW equals E_PC: U_p follows
-   from E_SW = ½ M_0 U_p² (1 - M_0/M) (:func:`~openmm_granular.engine.impulse.impact_speed_for`: the impulse on the grains
+   from E_SW = ½ M_0 U_p² (1 - M_0/M) (:func:`~openmm_granular.engine.model.impulse.impact_speed_for`: the impulse on the grains
    of bin 0, mass M_0, then boosted to the centre-of-mass frame), for E_SW = f E_PC with
    each factor f of the parameter file (f = 1: the paper's choice).  In K = σ = m = 1 the
    resulting U_p is of order 1 and the first collisions overlap grains by a sizeable
@@ -17,7 +17,7 @@ products):
    the disintegration time on (:func:`~openmm_granular.analysis.fluid.disintegration_time`);
    pressure and granular temperature (block averages), the current spectra and their
    peaks (:func:`~openmm_granular.analysis.fluid.analyse`), and a square-wave strain from the
-   last state (:func:`~openmm_granular.engine.strain.square_strain`: the strain switched
+   last state (:func:`~openmm_granular.engine.run.strain.square_strain`: the strain switched
    0, γ, 0, … ``shear_cycles`` times, ``shear_half_period`` τ at each; a lock-in version
    of the step strain, since one step's jump γG drowns in a hot state's σ_xy noise: on
    the N = 256 quick state one step of γ = 1e-3 gave G = 0.09 ± 0.24).  The compressed
@@ -50,9 +50,10 @@ from ..analysis.shear import square_modulus
 from ..analysis.modes import HALF_WIDTH_EXPONENTS
 from ..analysis.spectra import longitudinal, power_spectrum
 from ..analysis.theory import PRESSURE_ENERGY_EXPONENT, SOUND_ENERGY_EXPONENT
-from ..engine.impulse import Bins, impact_speed_for
-from ..engine.simulation import make_simulation, set_velocities
-from ..engine.strain import square_strain
+from ..engine.model.impulse import Bins, impact_speed_for
+from ..engine.run.simulation import make_simulation
+from ..engine.reports.state import set_velocities
+from ..engine.run.strain import square_strain
 from ..workflow.products import jammed_packing, run_file, strain_record
 from ..workflow.store import Store, say
 from ..workflow.tasks import BIN_WIDTH, check_wavenumbers, compressed_energy, fluid_spec

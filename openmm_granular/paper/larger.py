@@ -62,8 +62,8 @@ def _profiles(case, skip):
     """Per-seed amplitude and arrival time on the first seed's grid (as run_case averages)."""
     from ..analysis.attenuation import profile_of_run
     from ..analysis.ensemble import on_grid
-    from ..engine.lattices import grain_spacing
-    from ..engine.runfile import load_run
+    from ..engine.model.lattices import grain_spacing
+    from ..engine.runfile.reader import load_run
 
     profiles = []
     for path in case["runs"]:
@@ -142,7 +142,7 @@ def decay_runs(label, paths, *, skip=(10.0, 20.0), impact_speed=0.01):
         As each case of :func:`decay_far`; ``parameters`` holds ``runs`` and ``n``.
     """
     from ..analysis.attenuation import analyse
-    from ..engine.runfile import load_run
+    from ..engine.runfile.reader import load_run
 
     paths = [str(p) for p in paths]
     grid, amplitude, arrival = _profiles(dict(runs=paths), tuple(skip))

@@ -43,7 +43,7 @@ import openmm
 from .. import __version__
 from ..engine import hexagonal, run_impulse
 from . import protocol
-from ..engine.lattices import ORIENTATIONS
+from ..engine.model.lattices import ORIENTATIONS
 
 
 
@@ -113,10 +113,10 @@ def transverse_growth(orientation, p):
         ``time`` (τ) and ``transverse_energy`` (T_y, K) at every report, and ``growth``:
         max T_y / T_y(0).
     """
-    from ..engine.runwriter import MemoryWriter
-    from ..engine.reporters import ThermoReporter
-    from ..engine.run import RunSpec
-    from ..engine.simulation import set_velocities
+    from ..engine.runfile.writer import MemoryWriter
+    from ..engine.reports.reporters import ThermoReporter
+    from ..engine.run.impulse_run import RunSpec
+    from ..engine.reports.state import set_velocities
 
     packing = hexagonal(p["nx"], p["ny"], orientation=orientation)
     u = p["impact_speed"]

@@ -43,7 +43,7 @@ def load_parameters(path, keys, *, table, quick=False, quick_table="quick"):
     -------
     dict
         A ``platform`` key of ``"auto"`` is replaced by the platform it stands for
-        (:func:`openmm_granular.engine.system.platform_name`).
+        (:func:`openmm_granular.engine.law.system.platform_name`).
     """
     with open(path, "rb") as f:
         config = tomllib.load(f)
@@ -63,7 +63,7 @@ def load_parameters(path, keys, *, table, quick=False, quick_table="quick"):
     if missing:
         raise ValueError(f"{path}: missing keys {sorted(missing)} in [{table}]")
     if "platform" in p:  # "auto" becomes the platform it stands for here, as runs record it
-        from ..engine.system import platform_name
+        from ..engine.law.system import platform_name
 
         p["platform"] = platform_name(p["platform"])
     return p
@@ -130,7 +130,7 @@ def summary_key(name, config, *, quick, module=None):
     module : str, optional
         The module that runs it (default: the registry's).
     """
-    from ..engine.system import platform_name
+    from ..engine.law.system import platform_name
     from .registry import module_name
 
     return Key("summary", output_name(name, quick),

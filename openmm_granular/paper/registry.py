@@ -136,8 +136,8 @@ def get(name):
     try:
         return _BY_NAME[name]
     except KeyError:
-        raise ValueError(f"unknown protocol {name!r}; choose from {', '.join(_BY_NAME)}") \
-            from None
+        choices = ", ".join(_BY_NAME)
+        raise ValueError(f"unknown protocol {name!r}; choose from {choices}") from None
 
 
 def select(only=None):

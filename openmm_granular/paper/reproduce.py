@@ -104,7 +104,7 @@ def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler
         raise ValueError(f"workers={workers!r} must be an integer >= 1")
     chosen = list(protocols) if protocols is not None else registry.select(only)
     if platform is not None:
-        from ..engine.system import available_platforms
+        from ..engine.law.system import available_platforms
 
         if platform != "auto" and platform not in available_platforms():
             raise ValueError(f"platform={platform!r} is not available here; available: "

@@ -21,8 +21,8 @@ import numpy as np
 from .. import engine as g
 from .. import __version__
 from . import protocol
-from ..engine.impulse import crossing_time
-from ..engine.jamming import open_x
+from ..engine.model.impulse import crossing_time
+from ..engine.model.jamming import open_x
 from ..workflow.products import jammed_packing, run_file
 from ..workflow.store import Store
 from ..analysis.render import snapshots

@@ -105,7 +105,7 @@ def records(paths):
     """
     from ..analysis.fluid import disintegration_time
     from ..analysis.spectra import longitudinal
-    from ..engine.runfile import load_run
+    from ..engine.runfile.reader import load_run
 
     out, steps, ks = [], [], []
     for path in paths:

@@ -13,7 +13,7 @@ solitary-wave energy over the seeds on a common grid of grains travelled, and fi
 - the energy T_n/T_0: an exponential rate over the exponential range (or the whole usable
   range when no exponential regime is identified), beside the quasi-particle collision
   model evaluated on the same realised masses along the lattice's lanes
-  (:func:`~openmm_granular.engine.lattices.lanes`) and fitted over the same range.
+  (:func:`~openmm_granular.engine.model.lattices.lanes`) and fitted over the same range.
 
 Every fitted number carries the larger of its fit error and the seed-to-seed standard
 error (:func:`~openmm_granular.analysis.ensemble.combined_error`), added in quadrature to a
@@ -36,9 +36,9 @@ from .claims import PAPER, RESOLUTION, verdict
 from ..analysis.attenuation import DEFAULT_SKIP, analyse, profile_of_run
 from ..analysis.ensemble import combined_error, ensemble_mean, mean_and_error, on_grid
 from ..analysis.fits import fit_arrival_times, fit_exponential, fit_power_law
-from ..engine.jamming import JammingError
-from ..engine.lattices import grain_spacing, lanes
-from ..engine.run import RunSpec
+from ..engine.model.jamming import JammingError
+from ..engine.model.lattices import grain_spacing, lanes
+from ..engine.run.impulse_run import RunSpec
 from ..workflow.products import run_file
 from ..workflow.store import Store
 from ..analysis.theory import (SHOCK_DECAY_EXPONENT, SHOCK_TIME_EXPONENT, collision_model_energy,
@@ -64,7 +64,7 @@ class Case:
     interval : int, optional
         Steps between bin reports.
     platform : str
-        OpenMM platform, or ``"auto"`` (:func:`openmm_granular.engine.system.platform_name`).
+        OpenMM platform, or ``"auto"`` (:func:`openmm_granular.engine.law.system.platform_name`).
     parameters : dict
         Extra numbers to record in the summary (ε, orientation, N, ...).
     """

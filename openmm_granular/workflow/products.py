@@ -5,14 +5,14 @@ and returns the product: reused when the store holds one with the same key, made
 published atomically) otherwise.  The key of each:
 
 * a packing: its builder's name and every argument (seed included), and the code of the
-  builder's module (:mod:`~openmm_granular.engine.jamming` for a jammed packing);
+  builder's module (:mod:`~openmm_granular.engine.model.jamming` for a jammed packing);
 * a run file (and its trajectory, if any): the packing's digest (its arrays), the run's
-  :meth:`~openmm_granular.engine.run.RunSpec.identity` and the code of
-  :mod:`~openmm_granular.engine.run`.  A run killed on the way resumes from its last
+  :meth:`~openmm_granular.engine.run.impulse_run.RunSpec.identity` and the code of
+  :mod:`~openmm_granular.engine.run.impulse_run`.  A run killed on the way resumes from its last
   checkpoint (its partial file is named by the key, so only a run of the same key is
   ever continued);
 * a strain record: the digest of the state it starts from, its own parameters, and the
-  code of :mod:`~openmm_granular.engine.strain`.
+  code of :mod:`~openmm_granular.engine.run.strain`.
 
 Reduced units throughout: σ, m, K, τ.
 """
@@ -40,7 +40,7 @@ def packing_digest(packing):
 
 
 def jammed_packing(store, n, pressure, *, seed, progress=False, **options):
-    """A jammed periodic packing (:func:`~openmm_granular.engine.jamming.jammed`).
+    """A jammed periodic packing (:func:`~openmm_granular.engine.model.jamming.jammed`).
 
     Parameters
     ----------
@@ -60,13 +60,13 @@ def jammed_packing(store, n, pressure, *, seed, progress=False, **options):
     -------
     Packing
     """
-    from ..engine.jamming import jammed
-    from ..engine.packing import load_packing, save_packing
+    from ..engine.model.jamming import jammed
+    from ..engine.model.packing import load_packing, save_packing
 
     params = dict(builder="jammed", n=int(n), pressure=float(pressure), seed=int(seed),
                   **options)
     key = Key("packing", f"jammed-n{int(n)}-P{float(pressure):g}-seed{int(seed)}", params,
-              code=code_digest("openmm_granular.engine.jamming"))
+              code=code_digest("openmm_granular.engine.model.jamming"))
     packing, _, _ = store.fetch(
         key, lambda: jammed(n, pressure, seed=seed, progress=progress, **options),
         suffix=".h5", load=load_packing, save=save_packing)
@@ -76,7 +76,7 @@ def jammed_packing(store, n, pressure, *, seed, progress=False, **options):
 def run_key(packing, spec, label):
     """The store key of the run of ``spec`` on ``packing``."""
     return Key("run", label, spec.identity(), inputs=(packing_digest(packing),),
-               code=code_digest("openmm_granular.engine.run"))
+               code=code_digest("openmm_granular.engine.run.impulse_run"))
 
 
 def run_file(store, packing, spec, *, label, progress=False):
@@ -95,7 +95,7 @@ def run_file(store, packing, spec, *, label, progress=False):
     Returns
     -------
     (Run, str)
-        The run (:func:`~openmm_granular.engine.runfile.load_run` of its file) and
+        The run (:func:`~openmm_granular.engine.runfile.reader.load_run` of its file) and
         ``"reused"``, ``"ran"``, ``"resumed"`` or ``"finished"`` (complete, killed
         before it was published).
 
@@ -108,8 +108,8 @@ def run_file(store, packing, spec, *, label, progress=False):
     """
     from openmm import OpenMMException
 
-    from ..engine.run import resume_run, run_impulse
-    from ..engine.runfile import RunFile, checkpoint_path, load_run
+    from ..engine.run.impulse_run import resume_run, run_impulse
+    from ..engine.runfile.reader import RunFile, checkpoint_path, load_run
 
     key = run_key(packing, spec, label)
     final = store.path(key, ".h5")
@@ -147,7 +147,7 @@ def run_file(store, packing, spec, *, label, progress=False):
 def strain_record(store, make, *, label, state, params):
     """A strain record made by ``make()``, reused when made from the same ``state``.
 
-    The record is a :class:`~openmm_granular.engine.strain.StrainRecord`; its key holds
+    The record is a :class:`~openmm_granular.engine.run.strain.StrainRecord`; its key holds
     the state's digest and ``params``.
 
     Parameters
@@ -165,12 +165,12 @@ def strain_record(store, make, *, label, state, params):
     -------
     StrainRecord
     """
-    from ..engine.strain import load_strain, save_strain
+    from ..engine.run.strain import load_strain, save_strain
 
     digest = hashlib.sha256(b"".join(np.ascontiguousarray(q, float).tobytes()
                                      for q in state)).hexdigest()
     key = Key("strain", label, params, inputs=(digest,),
-              code=code_digest("openmm_granular.engine.strain"))
+              code=code_digest("openmm_granular.engine.run.strain"))
     record, _, _ = store.fetch(key, make, suffix=".h5", load=load_strain,
                                save=save_strain)
     return record

@@ -138,7 +138,7 @@ def code_digest(*modules, files=()):
     Parameters
     ----------
     *modules : str
-        Dotted names of modules (``"openmm_granular.engine.jamming"``, or a module of
+        Dotted names of modules (``"openmm_granular.engine.model.jamming"``, or a module of
         one's own: a protocol being developed, a test's stub); the package modules they
         import are followed, others (numpy, OpenMM) are not.
     files : sequence of (str, str or Path)
@@ -148,7 +148,7 @@ def code_digest(*modules, files=()):
     -------
     str
         Hex digest over the sorted module names and their source bytes; the C++ of the
-        native plugin is included whenever ``openmm_granular.engine.plugin`` is.
+        native plugin is included whenever ``openmm_granular.engine.law.plugin`` is.
     """
     sources = {}
     for name in modules:
@@ -158,10 +158,12 @@ def code_digest(*modules, files=()):
     digest = hashlib.sha256()
     for name in sorted(sources):
         digest.update(name.encode() + b"\0" + Path(sources[name]).read_bytes() + b"\0")
-    if f"{_PACKAGE}.engine.plugin" in sources:
-        for cpp in sorted((_ROOT / "engine" / "cpp").iterdir()):
-            if cpp.is_file():
-                digest.update(cpp.name.encode() + b"\0" + cpp.read_bytes())
+    if f"{_PACKAGE}.engine.law.plugin" in sources:
+        tree = _ROOT / "engine" / "cpp"
+        for cpp in sorted(tree.rglob("*")):
+            if cpp.is_file() and cpp.suffix in (".cpp", ".h", ".txt", ".i"):
+                digest.update(cpp.relative_to(tree).as_posix().encode() + b"\0"
+                              + cpp.read_bytes())
     return digest.hexdigest()
 
 

@@ -3,9 +3,9 @@
 A sweep is a base run, parameters to vary and seeds: one task per (combination, seed).
 The task's kind is the base key ``task``:
 
-- ``"impulse"`` (default): an impulse run (:func:`~openmm_granular.engine.run.run_impulse`) into
+- ``"impulse"`` (default): an impulse run (:func:`~openmm_granular.engine.run.impulse_run.run_impulse`) into
   a packing open in x, a hexagonal lattice or a jammed packing cut open
-  (:func:`~openmm_granular.engine.jamming.open_x`); its row has the amplitude decay rate over
+  (:func:`~openmm_granular.engine.model.jamming.open_x`); its row has the amplitude decay rate over
   the usable bins, and the regime-selected decay fits
   (:func:`~openmm_granular.analysis.attenuation.analyse`: exponential rate, power-law exponent,
   shock-time exponent, the chosen model and crossover) of that one run.  Ensemble: the
@@ -14,7 +14,7 @@ The task's kind is the base key ``task``:
   (:mod:`~openmm_granular.paper.figure3`): a periodic jammed packing (``n``, ``pressure``,
   ``aspect``, ``force_tolerance``), hit at ``impact_speed`` or with the energy
   E_SW = ``energy_factor`` × E_PC (E_PC: the potential energy of the packing of the same
-  n, aspect and seed jammed at ``compressed_pressure``; :func:`~openmm_granular.engine.impulse.
+  n, aspect and seed jammed at ``compressed_pressure``; :func:`~openmm_granular.engine.model.impulse.
   impact_speed_for`), the drift removed, the currents j(k) recorded
   (:func:`~openmm_granular.workflow.tasks.fluid_spec`), then
   :func:`~openmm_granular.analysis.fluid.analyse`.  Its row has ``impact_speed`` (U_p, σ/τ),
@@ -91,7 +91,7 @@ exactly one), ``compressed_pressure`` = 0.1, ``duration`` (τ, required),
 small boxes need fewer), ``segment`` (reports per Welch segment; default an eighth of
 the record), ``k_max`` (1/σ, end of the sound regime; default the lowest quarter of k),
 ``max_overlap`` = 1.0, ``platform`` = "auto" (Reference with the native plugin, else
-CPU: :func:`openmm_granular.engine.system.platform_name`), ``threads``.  Every key is checked before
+CPU: :func:`openmm_granular.engine.law.system.platform_name`), ``threads``.  Every key is checked before
 anything runs: its type, its range, and that it belongs to the task.
 
 Threads: each OpenMM CPU context uses ``threads`` (a base or varied key, default 1), so

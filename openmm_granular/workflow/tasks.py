@@ -3,7 +3,7 @@
 Two kinds (the sweep's base key ``task``):
 
 - ``"impulse"``: an impulse into a packing open in x (a hexagonal lattice, or a jammed
-  packing cut open by :func:`~openmm_granular.engine.jamming.open_x`); its row has the
+  packing cut open by :func:`~openmm_granular.engine.model.jamming.open_x`); its row has the
   amplitude decay rate over the usable bins and the regime-selected decay fits
   (:func:`~openmm_granular.analysis.attenuation.analyse`) of that one run.
 - ``"fluid"``: a fluctuating-state run as the Fig. 3 study makes one
@@ -65,7 +65,7 @@ def check_wavenumbers(n, aspect, n_max):
     """Refuse an ``n_max`` that no jammed box of n grains can resolve, before any jamming.
 
     The currents j(k), k = 2πn/L_x, are limited by the Nyquist wavenumber π/σ of the
-    1 σ bins (:class:`~openmm_granular.engine.reporters.CurrentDensityReporter`): n_max ≤ L_x/2.
+    1 σ bins (:class:`~openmm_granular.engine.reports.reporters.CurrentDensityReporter`): n_max ≤ L_x/2.
     L_x is known only after jamming, but n disks of diameters 1:1.4 (mean 1) at aspect
     L_x/L_y and packing fraction φ > 0.75 have L_x² < aspect n a / 0.75, a the mean
     disk area: an ``n_max`` beyond that bound cannot run with any seed.
@@ -84,7 +84,7 @@ def check_wavenumbers(n, aspect, n_max):
     ValueError
         Naming ``n_max``, the largest that could run and the box bound.
     """
-    from ..engine.jamming import LOOSEST_JAMMED_FRACTION, jammed_box
+    from ..engine.model.jamming import LOOSEST_JAMMED_FRACTION, jammed_box
 
     widest = jammed_box(n, LOOSEST_JAMMED_FRACTION, aspect=aspect)[0]
     limit = int(widest // (2.0 * BIN_WIDTH))
@@ -96,7 +96,7 @@ def check_wavenumbers(n, aspect, n_max):
 
 
 def fluid_spec(packing, speed, p):
-    """The :class:`~openmm_granular.engine.run.RunSpec` of one fluctuating-state run.
+    """The :class:`~openmm_granular.engine.run.impulse_run.RunSpec` of one fluctuating-state run.
 
     dt = t_c / ``timestep_divisor`` at U_p (the first, violent collisions), enough steps
     for ``duration``, the currents j(k) for n = 1 … ``n_max`` every ``current_interval``
@@ -119,9 +119,9 @@ def fluid_spec(packing, speed, p):
     RunSpec
         Its bins :data:`BIN_WIDTH` wide from the leftmost grain (bin 0 is hit).
     """
-    from ..engine.impulse import Bins
-    from ..engine.integrators import default_timestep
-    from ..engine.run import RunSpec
+    from ..engine.model.impulse import Bins
+    from ..engine.law.integrators import default_timestep
+    from ..engine.run.impulse_run import RunSpec
 
     dt = float(default_timestep(speed, packing.masses) * 300.0 / p["timestep_divisor"])
     return RunSpec.build(packing, float(speed), dt=dt, steps=int(np.ceil(p["duration"] / dt)),
@@ -138,8 +138,8 @@ def compressed_energy(packing):
 
 def _packing(params, seed, store):
     """The packing of an impulse task: a hexagonal lattice, or a jammed one cut open."""
-    from ..engine.jamming import open_x
-    from ..engine.lattices import hexagonal
+    from ..engine.model.jamming import open_x
+    from ..engine.model.lattices import hexagonal
 
     p = {k: v for k, v in params.items() if k in PACKING_KEYS[params["packing"]]}
     if params["packing"] == "hexagonal":
@@ -179,9 +179,9 @@ def run_task(params, seed, label, store):
         docstring; NaN where there is none: ``note`` says why) and ``seconds`` (wall
         clock).
     """
-    from ..engine.jamming import JammingError
-    from ..engine.packing import PackingError
-    from ..engine.system import platform_name
+    from ..engine.model.jamming import JammingError
+    from ..engine.model.packing import PackingError
+    from ..engine.law.system import platform_name
 
     task = params.get("task", "impulse")
     p = dict(params)
@@ -213,9 +213,9 @@ def _impulse_task(p, seed, label, store):
     """An impulse run into an open packing; the amplitude decay of that run."""
     from ..analysis.attenuation import analyse, profile_of_run
     from ..analysis.fits import fit_exponential
-    from ..engine.integrators import default_timestep
-    from ..engine.lattices import grain_spacing
-    from ..engine.run import RunSpec
+    from ..engine.law.integrators import default_timestep
+    from ..engine.model.lattices import grain_spacing
+    from ..engine.run.impulse_run import RunSpec
 
     packing = _packing(p, seed, store)
     speed = float(p["impact_speed"])
@@ -253,7 +253,7 @@ def _impulse_task(p, seed, label, store):
 
 def _fluid_task(p, seed, label, store):
     """A fluctuating-state run as the Fig. 3 study makes one; its pressure, c_L, z."""
-    from ..engine.impulse import Bins, impact_speed_for, injected_energy
+    from ..engine.model.impulse import Bins, impact_speed_for, injected_energy
 
     shape = {k: p[k] for k in ("aspect", "force_tolerance") if k in p}
     packing = jammed_packing(store, p["n"], p["pressure"], seed=seed, **shape)

@@ -3,14 +3,14 @@
 They follow OpenMM 8's reporter protocol (``describeNextReport`` returning the dict form,
 ``report(simulation, state)``), so they sit in ``Simulation.reporters`` next to OpenMM's
 and mdtraj's own.  Each turns the State into the synchronous
-:class:`~openmm_granular.engine.simulation.Snapshot` (one per State, shared by all reporters due
+:class:`~openmm_granular.engine.reports.state.Snapshot` (one per State, shared by all reporters due
 at that step, with its pair forces computed once) and hands one row to its writer.  Where
 the plugin's integrator runs on Reference they ask OpenMM for an empty State and read the
-context's arrays instead (:mod:`~openmm_granular.engine.hostreport`), and, given a
+context's arrays instead (:mod:`~openmm_granular.engine.reports.native_reads`), and, given a
 ``block``, have the integrator take their rows inside its steps and write them a block at
-a time (:mod:`~openmm_granular.engine.reporting`).
+a time (:mod:`~openmm_granular.engine.reports.schedule`).
 
-With a :class:`~openmm_granular.engine.runwriter.RunWriter`, call every reporter's
+With a :class:`~openmm_granular.engine.runfile.writer.RunWriter`, call every reporter's
 ``declare()`` before ``writer.start()`` (``run_impulse`` does this).
 
 Reduced units throughout: σ, m, K, τ; stresses in K/σ².
@@ -24,12 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .impulse import OVERLAP_WARNING
-from .fastpath import bin_profile
-from .hostreport import bins_of, currents_of, values_of
+from ..model.impulse import OVERLAP_WARNING
+from .compiled_sums import bin_profile
+from .native_reads import bins_of, currents_of, values_of
 from .observables import is_harmonic, wavenumbers
-from .reporting import INCLUDE, Periodic, check_interval, drain, next_report
-from .simulation import read_currents, read_state
+from .schedule import INCLUDE, Periodic, check_interval, drain, next_report
+from .state import read_currents, read_state
 
 __all__ = ["BinnedVelocityReporter", "CurrentDensityReporter", "ThermoReporter",
            "TrajectoryReporter", "CheckpointReporter", "DomainError", "drain"]
@@ -66,7 +66,7 @@ class BinnedVelocityReporter(Periodic):
         Lab-frame bins along x.
     block : int, optional
         Where the plugin's integrator takes the rows inside its steps
-        (:class:`~.reporting.Periodic`: the same numbers, bit for bit, without a State, a
+        (:class:`~.schedule.Periodic`: the same numbers, bit for bit, without a State, a
         force evaluation and Python per row), OpenMM calls the reporter every ``block``
         steps (a multiple of ``interval``) and it writes a block's rows at once;
         :func:`drain` writes those held back.  None (default): each row at its step.
@@ -76,7 +76,7 @@ class BinnedVelocityReporter(Periodic):
     An impulse into a lattice of 10 layers of 4 grains, one layer per bin:
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.runwriter import MemoryWriter
+    >>> from openmm_granular.engine.runfile.writer import MemoryWriter
     >>> packing = g.hexagonal(10, 4)
     >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
     >>> bins = g.Bins.for_packing(packing)
@@ -146,13 +146,13 @@ class CurrentDensityReporter(Periodic):
         Nyquist wavenumber π / bin_width.
     block : int, optional
         Where the plugin's integrator takes the currents inside its steps
-        (:meth:`.hostreport.HostReader.sample_currents`; see
+        (:meth:`.native_reads.HostReader.sample_currents`; see
         :class:`BinnedVelocityReporter`); None (default): each row at its step.
 
     Examples
     --------
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.runwriter import MemoryWriter
+    >>> from openmm_granular.engine.runfile.writer import MemoryWriter
     >>> packing = g.hexagonal(10, 4, periodic_x=True)
     >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
     >>> g.set_velocities(simulation, g.impulse_velocities(packing, 0.01))
@@ -208,7 +208,7 @@ class ThermoReporter(Periodic):
 
     Stream ``thermo``: ``step``, ``time`` (τ), ``kinetic``, ``potential``, ``total`` (K),
     ``drift`` ((E - E_0)/|E_0|), ``stress_kinetic`` and ``stress_contact`` (2×2, K/σ²,
-    positive in compression; see :func:`openmm_granular.engine.observables.stress_tensor`),
+    positive in compression; see :func:`openmm_granular.engine.reports.observables.stress_tensor`),
     ``pressure`` (tr σ / 2, K/σ²), ``contact_number`` (Z), ``momentum`` (m σ/τ),
     ``max_overlap`` (largest δ/σ) and ``max_abs_z`` (largest |z|, |v_z|: stays 0).
     The area is the packing's box (L_x L_y; along an open axis, its domain).
@@ -233,7 +233,7 @@ class ThermoReporter(Periodic):
     The energy of an impulse is conserved, and the grains stay in the plane:
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.runwriter import MemoryWriter
+    >>> from openmm_granular.engine.runfile.writer import MemoryWriter
     >>> packing = g.hexagonal(10, 4)
     >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
     >>> g.set_velocities(simulation, g.impulse_velocities(packing, 0.01))
@@ -293,7 +293,7 @@ class ThermoReporter(Periodic):
         self._write(simulation, simulation.system.getNumParticles(), values_of(rows))
 
     def _write(self, simulation, n, v):
-        """Write the rows of the values ``v`` (:func:`.hostreport.values_of`'s names, one
+        """Write the rows of the values ``v`` (:func:`.native_reads.values_of`'s names, one
         entry a row) up to the first whose grains left an open domain, then raise."""
         p = self.packing
         outside = [(v["low"][:, axis] < 0) | (v["high"][:, axis] > p.box[axis])
@@ -418,7 +418,7 @@ class CheckpointReporter:
     A new simulation of the packing continues from the checkpoint's step:
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.runwriter import MemoryWriter
+    >>> from openmm_granular.engine.runfile.writer import MemoryWriter
     >>> packing = g.hexagonal(10, 4)
     >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
     >>> path = getfixture("tmp_path") / "run.h5.chk"

@@ -2,19 +2,21 @@
 
 Every stream of the three streaming reporters, written by the same run three times, must
 agree to round-off, on a disordered lattice and a jammed packing, each periodic and open
-along x: read from the context's arrays by the plugin (``engine.hostreport``, where the
-plugin is here), from an OpenMM State with the compiled sums (``engine.fastpath``), and
-from a State on the numpy path (``fastpath.COMPILED = False``).
+along x: read from the context's arrays by the plugin (``engine.native_reads``, where the
+plugin is here), from an OpenMM State with the compiled sums (``engine.compiled_sums``), and
+from a State on the numpy path (``compiled_sums.COMPILED = False``).
 """
 
 import numpy as np
 import pytest
 
 import openmm_granular as g
-from openmm_granular.engine import fastpath, hostreport, plugin
-from openmm_granular.engine.runwriter import MemoryWriter
-from openmm_granular.engine.reporters import drain
-from openmm_granular.engine.simulation import reads_host
+from openmm_granular.engine.reports import compiled_sums
+from openmm_granular.engine.reports import native_reads
+from openmm_granular.engine.law import plugin
+from openmm_granular.engine.runfile.writer import MemoryWriter
+from openmm_granular.engine.reports.reporters import drain
+from openmm_granular.engine.reports.state import reads_host
 
 #: (host read, compiled sums) of each path.
 #: Each path's (host read, compiled sums, block): "blocks" is run_impulse's path, the rows
@@ -32,8 +34,8 @@ def _packing(kind):
 
 def _streams(packing, path, monkeypatch, make_reporters):
     host, compiled, block = PATHS[path]
-    monkeypatch.setattr(fastpath, "COMPILED", compiled)
-    monkeypatch.setattr(hostreport, "ENABLED", host)
+    monkeypatch.setattr(compiled_sums, "COMPILED", compiled)
+    monkeypatch.setattr(native_reads, "ENABLED", host)
     simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
     if host and plugin.resolve(None, "Reference") == "plugin":
         assert reads_host(simulation)  # the host path must not silently fall back
@@ -78,12 +80,12 @@ def test_every_stream_of_a_fast_path_equals_the_numpy_path(kind, path, monkeypat
 def test_the_compiled_sums_of_a_state_by_hand():
     """Three grains: two overlap by 0.1 σ, the third is alone in its bin; NaN positions
     (a grain that left) fall outside every bin on both paths."""
-    from openmm_granular.engine.contacts import NeighborList
-    from openmm_granular.engine.forces import ContactLaw
+    from openmm_granular.engine.model.contacts import NeighborList
+    from openmm_granular.engine.law.forces import ContactLaw
 
     x = np.array([[0.5, 0.5], [1.4, 0.5], [3.5, 0.5]])
     law = ContactLaw(np.full(3, 0.5), 1.0, 2.5, False)
-    sums = fastpath.pair_sums(x, np.array([10.0, 10.0]), law, NeighborList(law.radii, (0, 0)))
+    sums = compiled_sums.pair_sums(x, np.array([10.0, 10.0]), law, NeighborList(law.radii, (0, 0)))
     V, F = 0.1**2.5, 2.5 * 0.1**1.5  # energy (K) and force (K/σ) of the pair
     np.testing.assert_allclose(sums.particle_energy, [V / 2, V / 2, 0], rtol=1e-14)
     np.testing.assert_allclose(sums.stress_sum, [[0.9 * F, 0], [0, 0]], rtol=1e-13, atol=1e-18)
@@ -91,24 +93,24 @@ def test_the_compiled_sums_of_a_state_by_hand():
     v = np.array([[1.0, 0.0], [3.0, 1.0], [np.nan, 0.0]])
     bins = g.Bins(0.0, 1.0, 4)
     for compiled in (True, False):
-        fastpath.COMPILED = compiled
+        compiled_sums.COMPILED = compiled
         try:
-            count, mean, kinetic, potential = fastpath.bin_profile(
+            count, mean, kinetic, potential = compiled_sums.bin_profile(
                 bins, np.vstack([x[:2], [np.nan, 0.5]]), v, np.array([1.0, 2.0, 1.0]),
                 sums.particle_energy)
         finally:
-            fastpath.COMPILED = True
+            compiled_sums.COMPILED = True
         assert count.tolist() == [1, 1, 0, 0]
         np.testing.assert_allclose(mean[:2], [[1.0, 0.0], [3.0, 1.0]])
         assert np.isnan(mean[2:]).all()
         np.testing.assert_allclose(kinetic, [0.5, 10.0, 0, 0])
         np.testing.assert_allclose(potential, [V / 2, V / 2, 0, 0])
-        fastpath.COMPILED = compiled
+        compiled_sums.COMPILED = compiled
         try:
-            grains = fastpath.grain_sums(np.vstack([x[:2], [np.nan, 0.5]]), v[:2].tolist() + [
+            grains = compiled_sums.grain_sums(np.vstack([x[:2], [np.nan, 0.5]]), v[:2].tolist() + [
                 [0.0, 0.0]], np.array([1.0, 2.0, 1.0]))
         finally:
-            fastpath.COMPILED = True
+            compiled_sums.COMPILED = True
         assert (grains.low.tolist(), grains.high.tolist()) == ([0.5, 0.5], [1.4, 0.5])
         np.testing.assert_allclose(grains.stress_sum, [[19.0, 6.0], [6.0, 2.0]], rtol=1e-15)
         np.testing.assert_allclose(grains.momentum, [7.0, 2.0], rtol=1e-15)
@@ -122,12 +124,12 @@ def test_bin_profile_sums_runs_of_one_bin_and_bins_visited_again():
                                          rng.uniform(-1, 6, 40)]), np.zeros(75)])
     v, m, e = rng.normal(size=(75, 2)), rng.uniform(0.5, 1.5, 75), rng.uniform(0, 1, 75)
     bins = g.Bins(0.0, 1.0, 5)
-    fast = fastpath.bin_profile(bins, x, v, m, e)
-    fastpath.COMPILED = False
+    fast = compiled_sums.bin_profile(bins, x, v, m, e)
+    compiled_sums.COMPILED = False
     try:
-        slow = fastpath.bin_profile(bins, x, v, m, e)
+        slow = compiled_sums.bin_profile(bins, x, v, m, e)
     finally:
-        fastpath.COMPILED = True
+        compiled_sums.COMPILED = True
     assert fast[0].tolist() == slow[0].tolist() and fast[0].sum() < 75  # some fall outside
     for got, want in zip(fast[1:], slow[1:]):
         np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-15)
@@ -137,7 +139,7 @@ def test_the_phases_give_cos_and_sin_to_a_few_ulp():
     """The currents' e^{i k_1 x} (quarter turns taken out, a Taylor series for the rest)
     against libm, on positions spanning several periods, the quarter turns' edges
     (u = (2m + 1)/8, where the reduction switches quadrant) and the period's ends."""
-    from openmm_granular.engine.observables import _phases
+    from openmm_granular.engine.reports.observables import _phases
 
     period = 37.3
     edges = (np.arange(-24, 25) + 0.5) / 4 * period
@@ -154,7 +156,7 @@ def test_the_phases_give_cos_and_sin_to_a_few_ulp():
 
 
 def test_harmonic_currents_equal_the_matrix_of_exponentials():
-    from openmm_granular.engine.observables import current_densities
+    from openmm_granular.engine.reports.observables import current_densities
 
     rng = np.random.default_rng(2)
     x = np.column_stack([rng.uniform(-5, 605, 3000), rng.uniform(0, 20, 3000)])
@@ -171,10 +173,10 @@ def test_state_vectors_read_raw_equal_the_public_calls(monkeypatch):
     same numbers, and so the same snapshot."""
     from openmm import unit
 
-    from openmm_granular.engine import simulation as sim_module
-    from openmm_granular.engine import statenumbers
+    from openmm_granular.engine.reports import state as sim_module
+    from openmm_granular.engine.reports import statenumbers
 
-    monkeypatch.setattr(hostreport, "ENABLED", False)  # the State's path
+    monkeypatch.setattr(native_reads, "ENABLED", False)  # the State's path
     packing = g.hexagonal(10, 4, mass_disorder=0.1, seed=1)
     sim = g.make_simulation(packing, dt=0.01, platform="Reference")
     g.set_velocities(sim, g.impulse_velocities(packing, 0.05))

@@ -1,6 +1,6 @@
 """The native Hertz force: a C++ OpenMM plugin, built on first use, with a portable fallback.
 
-The one-sided Hertz law of :mod:`openmm_granular.engine.forces` has two implementations:
+The one-sided Hertz law of :mod:`openmm_granular.engine.law.forces` has two implementations:
 
 ``"custom"``
     An OpenMM ``CustomNonbondedForce`` (:func:`~.forces.hertz_force`): every platform, and
@@ -46,7 +46,7 @@ __all__ = ["CONTACT_FORCES", "SOURCE", "build", "load", "status", "resolve", "pl
 #: Accepted values of ``contact_force`` (``"auto"`` resolves to one of the other two).
 CONTACT_FORCES = ("auto", "custom", "plugin")
 #: The C++ sources of the plugin.
-SOURCE = Path(__file__).with_name("cpp")
+SOURCE = Path(__file__).resolve().parent.parent / "cpp"
 #: Neighbour-list skin of the plugin force, in σ.
 DEFAULT_SKIN = 0.3
 #: Platforms on which the plugin runs on the host (the others need a device kernel).

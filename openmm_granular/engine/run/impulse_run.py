@@ -6,7 +6,7 @@ stand for) and validated when it is built, so a bad value is refused, naming it,
 any file or context exists.  :func:`run_impulse` integrates a spec, streaming its reports
 into a run file (:mod:`.runfile`), and returns a :class:`Run`; :func:`resume_run`
 continues an interrupted run file from its last checkpoint.  The same :class:`Run` is
-what :func:`~openmm_granular.engine.runfile.load_run` reads back.
+what :func:`~openmm_granular.engine.runfile.reader.load_run` reads back.
 
 Reduced units throughout: σ, m, K, τ = σ (m/K)^{1/2}.
 """
@@ -22,16 +22,18 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from .forces import HERTZ_ALPHA
-from .impulse import (DEFAULT_IMPACT_SPEED, Bins, crossing_time, impulse_velocities,
-                      remove_drift)
-from .integrators import check_timestep, default_timestep
-from .reporters import (BinnedVelocityReporter, CheckpointReporter, CurrentDensityReporter,
-                        ThermoReporter, TrajectoryReporter, drain)
-from .reporting import chunk_steps
-from .runfile import FLUSH_SECONDS, Run, RunFile, checkpoint_path
-from .runwriter import MemoryWriter, RunWriter
-from .simulation import INTEGRATORS, make_simulation, read_state, set_velocities
+from ..law.forces import HERTZ_ALPHA
+from ..law.integrators import check_timestep, default_timestep
+from ..model.impulse import (DEFAULT_IMPACT_SPEED, Bins, crossing_time, impulse_velocities,
+                             remove_drift)
+from ..reports.reporters import (BinnedVelocityReporter, CheckpointReporter,
+                                 CurrentDensityReporter, ThermoReporter, TrajectoryReporter,
+                                 drain)
+from ..reports.schedule import chunk_steps
+from ..reports.state import read_state, set_velocities
+from ..runfile.reader import FLUSH_SECONDS, Run, RunFile, checkpoint_path
+from ..runfile.writer import MemoryWriter, RunWriter
+from .simulation import INTEGRATORS, make_simulation
 
 __all__ = ["RunSpec", "run_impulse", "resume_run", "DEFAULT_REPORTS"]
 
@@ -43,9 +45,6 @@ UNITS = dict(impact_speed="sigma/tau", dt="tau", K="K", bin_width="sigma",
              bin_origin="sigma", interval="steps", thermo_interval="steps",
              current_interval="steps", checkpoint_interval="steps",
              trajectory_interval="steps", flush_seconds="s (wall clock)")
-
-#: Backwards-compatible name of :class:`Run` (what ``run_impulse`` returned before 0.2).
-ImpulseRun = Run
 
 
 def _steps(name, value, *, optional=False):
@@ -223,8 +222,8 @@ class RunSpec:
             runs (bins that hit no grain, a step beyond t_c/10, ``remove_drift`` in an
             open box, wavenumbers beyond the bins' Nyquist limit, ...).
         """
-        from .plugin import resolve
-        from .system import get_platform, platform_name, platform_precision
+        from ..law.plugin import resolve
+        from ..law.system import get_platform, platform_name, platform_precision
 
         unknown = set(options) - {f.name for f in dataclasses.fields(cls)}
         if unknown:
@@ -234,12 +233,13 @@ class RunSpec:
                 packing, bin_width)
         K, alpha = options.get("K", 1.0), options.get("alpha", HERTZ_ALPHA)
         impact_speed = _finite("impact_speed", impact_speed, lambda v: v > 0, "> 0 (σ/τ)")
-        dt = default_timestep(impact_speed, packing.masses, K=K, alpha=alpha) if dt is None \
-            else dt
+        if dt is None:
+            dt = default_timestep(impact_speed, packing.masses, K=K, alpha=alpha)
         check_timestep(dt, impact_speed, packing.masses, K=K, alpha=alpha)
         if steps is None:
-            duration = 0.8 * crossing_time(packing, impact_speed) if duration is None \
-                else _finite("duration", duration, lambda v: v > 0, "a finite time > 0 (τ)")
+            if duration is None:
+                duration = 0.8 * crossing_time(packing, impact_speed)
+            duration = _finite("duration", duration, lambda v: v > 0, "a finite time > 0 (τ)")
             steps = int(np.ceil(duration / dt))
         steps = _steps("steps", steps)
         interval = max(1, steps // DEFAULT_REPORTS) if interval is None else interval
@@ -303,7 +303,7 @@ class RunSpec:
 
     def simulation(self, packing):
         """An ``openmm.app.Simulation`` of ``packing`` for this spec, at rest."""
-        from .system import FIXED_PRECISION
+        from ..law.system import FIXED_PRECISION
 
         return make_simulation(packing, dt=self.dt, platform=self.platform,
                                precision=None if self.platform in FIXED_PRECISION

@@ -4,7 +4,7 @@ Two routes give the same trajectory (positions agree to round-off):
 
 * OpenMM's ``VerletIntegrator`` is leapfrog: its ``State`` velocities lag the positions
   by half a step, v(t - dt/2).  The package synchronises them where they are read,
-  v(t) = v(t - dt/2) + (dt/2) f(t)/m (:func:`openmm_granular.engine.simulation.read_state`).
+  v(t) = v(t - dt/2) + (dt/2) f(t)/m (:func:`openmm_granular.engine.reports.state.read_state`).
 * :class:`VelocityVerletIntegrator` (a ``CustomIntegrator``) keeps v(t) synchronous
   directly, at a measured extra cost per step (see ``benchmarks/``).
 
@@ -59,7 +59,7 @@ class VelocityVerletIntegrator(openmm.CustomIntegrator):
     are exchanged and the kinetic energy is recovered.
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.integrators import default_timestep
+    >>> from openmm_granular.engine.law.integrators import default_timestep
     >>> p = g.chain(2)
     >>> sim = g.make_simulation(p, dt=default_timestep(0.1, p.masses), platform="Reference",
     ...                         integrator="velocity-verlet", contact_force="custom")
@@ -99,7 +99,7 @@ def velocity_lag(integrator):
     ----------
     integrator : openmm.Integrator
         ``VerletIntegrator`` or the plugin's leapfrog
-        (:func:`openmm_granular.engine.plugin.verlet_integrator`): lag dt/2;
+        (:func:`openmm_granular.engine.law.plugin.verlet_integrator`): lag dt/2;
         :class:`VelocityVerletIntegrator` or the plugin's velocity Verlet: lag 0.
 
     Returns
@@ -110,7 +110,7 @@ def velocity_lag(integrator):
     Examples
     --------
     >>> import openmm
-    >>> from openmm_granular.engine.integrators import VelocityVerletIntegrator, velocity_lag
+    >>> from openmm_granular.engine.law.integrators import VelocityVerletIntegrator, velocity_lag
     >>> velocity_lag(openmm.VerletIntegrator(0.002))
     0.001
     >>> velocity_lag(VelocityVerletIntegrator(0.002))
@@ -230,7 +230,7 @@ def check_timestep(dt, speed, masses, *, K=1.0, alpha=HERTZ_ALPHA):
     dt = 1 τ (fewer than 10 steps per collision) is refused.
 
     >>> import numpy as np
-    >>> from openmm_granular.engine.integrators import check_timestep
+    >>> from openmm_granular.engine.law.integrators import check_timestep
     >>> check_timestep(0.1, 0.01, np.ones(4))
     0.1
     >>> check_timestep(1.0, 0.01, np.ones(4))  # doctest: +ELLIPSIS

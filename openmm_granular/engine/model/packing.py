@@ -135,7 +135,7 @@ class Packing:
         return self.positions.shape[0]
 
     def contacts(self, *, margin=0.0):
-        """Pairs closer than contact (see :func:`openmm_granular.engine.contacts.find_contacts`)."""
+        """Pairs closer than contact (see :func:`openmm_granular.engine.model.contacts.find_contacts`)."""
         return find_contacts(self.positions, self.radii, self.box, self.periodic, margin=margin)
 
     def check_overlaps(self, max_overlap=0.1):

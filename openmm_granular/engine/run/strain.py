@@ -12,7 +12,7 @@ shear.square_modulus`).  Records are saved to HDF5 and read back by
 
 σ is the package's pressure tensor (positive in compression: the Cauchy shear stress is
 -σ_xy), its kinetic and contact parts both included, measured by
-:func:`~openmm_granular.engine.sheared.stress_meter` (the sheared box's contacts and
+:func:`~openmm_granular.engine.run.sheared.stress_meter` (the sheared box's contacts and
 stress are in :mod:`.sheared`).
 
 Reduced units: σ, m, K, τ; stresses in K/σ².
@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .sheared import check_shear, shear_stress, stress_meter
-from .simulation import read_state
+from ..reports.state import read_state
 
 __all__ = ["StrainRecord", "step_strain", "square_strain", "save_strain", "load_strain"]
 
@@ -61,7 +61,7 @@ class StrainRecord:
     What :func:`step_strain` records (a jammed packing at rest, sheared by γ = 0.01):
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.strain import step_strain
+    >>> from openmm_granular.engine.run.strain import step_strain
     >>> p = g.jammed(32, 1e-2, seed=0)
     >>> simulation = g.make_simulation(p, dt=0.02, platform="Reference")
     >>> record = step_strain(simulation, p, 0.01, before=20, after=40, interval=10)
@@ -136,7 +136,7 @@ def _check_box(packing, gamma):
 
 
 def _law(simulation, law):
-    from .forces import contact_law
+    from ..law.forces import contact_law
 
     return law or contact_law(simulation.system)
 
@@ -157,7 +157,7 @@ def step_strain(simulation, packing, gamma, *, before, after, interval, law=None
     interval : int
         Steps between stress reports.
     law : ContactLaw, optional
-        Default: the simulation's (:func:`~openmm_granular.engine.forces.contact_law`).
+        Default: the simulation's (:func:`~openmm_granular.engine.law.forces.contact_law`).
     settle : int
         Steps after the step to leave out of the average (the transient).
 
@@ -172,7 +172,7 @@ def step_strain(simulation, packing, gamma, *, before, after, interval, law=None
     (positive in compression: the shear stress -σ_xy rises):
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.strain import step_strain
+    >>> from openmm_granular.engine.run.strain import step_strain
     >>> p = g.jammed(32, 1e-2, seed=0)
     >>> simulation = g.make_simulation(p, dt=0.02, platform="Reference")
     >>> record = step_strain(simulation, p, 0.01, before=20, after=40, interval=10)
@@ -215,7 +215,7 @@ def square_strain(simulation, packing, gamma, *, half_period, cycles, interval, 
         Of ``packing`` (fully periodic, unsheared), at any state.
     packing : Packing
     gamma : float
-        Strain amplitude (dimensionless), within OpenMM's reduced box form (:func:`~openmm_granular.engine.sheared.check_shear`).
+        Strain amplitude (dimensionless), within OpenMM's reduced box form (:func:`~openmm_granular.engine.run.sheared.check_shear`).
     half_period : int
         Steps at each strain (a multiple of ``interval``).
     cycles : int
@@ -237,7 +237,7 @@ def square_strain(simulation, packing, gamma, *, half_period, cycles, interval, 
     Two strained half-periods between three unstrained ones:
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.strain import square_strain
+    >>> from openmm_granular.engine.run.strain import square_strain
     >>> p = g.jammed(32, 1e-2, seed=0)
     >>> simulation = g.make_simulation(p, dt=0.02, platform="Reference")
     >>> record = square_strain(simulation, p, 0.01, half_period=20, cycles=2, interval=10)
@@ -283,7 +283,7 @@ def save_strain(record, path, **attrs):
     Examples
     --------
     >>> import numpy as np
-    >>> from openmm_granular.engine.strain import StrainRecord, save_strain
+    >>> from openmm_granular.engine.run.strain import StrainRecord, save_strain
     >>> record = StrainRecord("step", np.array([0.2, 0.4]), np.array([0.0, -1e-3]),
     ...                       np.array([0.0, 0.01]), 0.01, 10, 0.02, 0, 10, -1e-3)
     >>> path = save_strain(record, getfixture("tmp_path") / "strain" / "step.h5", seed=0)
@@ -318,7 +318,7 @@ def load_strain(path, **attrs):
     Examples
     --------
     >>> import numpy as np
-    >>> from openmm_granular.engine.strain import StrainRecord, load_strain, save_strain
+    >>> from openmm_granular.engine.run.strain import StrainRecord, load_strain, save_strain
     >>> record = StrainRecord("step", np.array([0.2, 0.4]), np.array([0.0, -1e-3]),
     ...                       np.array([0.0, 0.01]), 0.01, 10, 0.02, 0, 10, -1e-3)
     >>> path = save_strain(record, getfixture("tmp_path") / "step.h5", seed=0)

@@ -216,7 +216,7 @@ class ContactLaw:
         Parameters
         ----------
         contacts : Contacts
-            From :func:`openmm_granular.engine.contacts.find_contacts`.
+            From :func:`openmm_granular.engine.model.contacts.find_contacts`.
 
         Returns
         -------
@@ -236,11 +236,11 @@ class ContactLaw:
 def contact_law(system):
     """The Hertz law of a System built by this package (either implementation).
 
-    :func:`~openmm_granular.engine.system.build_system` attaches the law it built the
+    :func:`~openmm_granular.engine.law.system.build_system` attaches the law it built the
     force from (``system.granular_contact_law``): that is what is returned.  Only a
     System that lost it (deserialised from XML, or copied from a Context) has its law
     read from its ``HertzContact`` force: the custom force's parameters, or the native
-    force's serialised form (:func:`~openmm_granular.engine.plugin.read_plugin_force`).
+    force's serialised form (:func:`~openmm_granular.engine.law.plugin.read_plugin_force`).
 
     Parameters
     ----------
@@ -262,7 +262,7 @@ def contact_law(system):
 
     >>> import openmm
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.forces import contact_law
+    >>> from openmm_granular.engine.law.forces import contact_law
     >>> system, _ = g.build_system(g.chain(3))
     >>> law = contact_law(system)
     >>> law.K, law.alpha, law.periodic

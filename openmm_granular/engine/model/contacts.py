@@ -96,7 +96,7 @@ def minimum_image(delta, box, periodic):
     In a 10 σ box periodic in x only, a separation of 9 σ along x is -1 σ to the nearest
     image; the open y axis never wraps.
 
-    >>> from openmm_granular.engine.contacts import minimum_image
+    >>> from openmm_granular.engine.model.contacts import minimum_image
     >>> minimum_image([[9.0, 9.0]], [10.0, 10.0], (True, False)).tolist()
     [[-1.0, 9.0]]
     """
@@ -222,7 +222,7 @@ class NeighborList:
 
     >>> import numpy as np
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.contacts import NeighborList
+    >>> from openmm_granular.engine.model.contacts import NeighborList
     >>> p = g.hexagonal(4, 4, periodic_x=True, compression=0.01)
     >>> nl = NeighborList(p.radii, p.periodic)
     >>> nl.contacts(p.positions, p.box).i.size

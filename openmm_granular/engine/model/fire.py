@@ -1,6 +1,6 @@
 """FIRE 2.0 energy minimisation of a periodic disk packing, compiled with numba.
 
-The minimiser of :func:`~openmm_granular.engine.jamming.jammed`: a Verlet neighbour list
+The minimiser of :func:`~openmm_granular.engine.model.jamming.jammed`: a Verlet neighbour list
 from scipy's cKDTree (rebuilt when a grain has moved half the skin), the Hertz forces in a
 numba loop, and FIRE 2.0's velocity mixing and step control (Guénolé et al. 2020), with
 the largest step capped at :data:`STABLE_STEP`/ω_max (a Gershgorin bound on the highest
@@ -185,7 +185,7 @@ class State:
     Two disks overlapping by 0.1 σ in a periodic box are pushed apart by FIRE:
 
     >>> import numpy as np
-    >>> from openmm_granular.engine.fire import State
+    >>> from openmm_granular.engine.model.fire import State
     >>> state = State(np.array([[1.0, 2.0], [1.9, 2.0]]), np.array([0.5, 0.5]),
     ...               np.array([4.0, 4.0]), alpha=2.5)
     >>> m = state.measure()

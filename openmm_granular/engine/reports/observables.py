@@ -35,7 +35,7 @@ def wavenumbers(length, n_max):
     The modes that fit a box of length L: k_n L / 2π = n.
 
     >>> import numpy as np
-    >>> from openmm_granular.engine.observables import wavenumbers
+    >>> from openmm_granular.engine.reports.observables import wavenumbers
     >>> k = wavenumbers(8.0, 3)
     >>> bool(np.allclose(k * 8.0 / (2 * np.pi), [1, 2, 3]))
     True
@@ -72,7 +72,7 @@ def current_densities(positions, velocities, k):
     current of modulus √N / 2 = √2 at k_1 and no transverse one; a uniform flow has none.
 
     >>> import numpy as np
-    >>> from openmm_granular.engine.observables import current_densities, wavenumbers
+    >>> from openmm_granular.engine.reports.observables import current_densities, wavenumbers
     >>> x = np.column_stack([np.arange(8) + 0.5, np.full(8, 0.5)])
     >>> k = wavenumbers(8.0, 1)
     >>> wave = np.column_stack([np.cos(k[0] * x[:, 0]), np.zeros(8)])
@@ -233,7 +233,7 @@ def stress_tensor(velocities, masses, contacts, pair_force, area):
 
     >>> import numpy as np
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.observables import stress_tensor
+    >>> from openmm_granular.engine.reports.observables import stress_tensor
     >>> p = g.hexagonal(4, 4, periodic_x=True, compression=0.01)
     >>> c = p.contacts()
     >>> _, pair_force = g.ContactLaw(p.radii, 1.0, 2.5, True).pair_terms(c)
@@ -274,7 +274,7 @@ def particle_energies(n, contacts, pair_energy):
     Two disks overlapping by 0.1 σ share V = 0.1^{5/2} K; a third, far away, has none.
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.observables import particle_energies
+    >>> from openmm_granular.engine.reports.observables import particle_energies
     >>> c = g.find_contacts([[1.0, 1.0], [1.9, 1.0], [5.0, 5.0]], [0.5, 0.5, 0.5],
     ...                     [10.0, 10.0], (False, False))
     >>> e = particle_energies(3, c, g.hertz_energy(c.distance, c.sigma))
@@ -299,7 +299,7 @@ def contact_number(n, contacts):
     Every grain of a compressed hexagonal lattice touches six others:
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.observables import contact_number
+    >>> from openmm_granular.engine.reports.observables import contact_number
     >>> p = g.hexagonal(4, 4, periodic_x=True, compression=0.01)
     >>> contact_number(p.n, p.contacts())
     6.0

@@ -5,7 +5,7 @@ at z = 0 with v_z = 0; all pair separations then lie in the plane, so f_z = 0 ex
 z, v_z stay exactly 0 for ever.  No thermostat, barostat or centre-of-mass remover is
 added: the dynamics is Newtonian and conserves energy.
 
-Reduced units throughout (σ, m, K; see :mod:`openmm_granular.engine.forces`).
+Reduced units throughout (σ, m, K; see :mod:`openmm_granular.engine.law.forces`).
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def box_vectors(packing):
     An open x gets two cutoffs (2 σ) of padding; the periodic y keeps its period:
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.system import box_vectors
+    >>> from openmm_granular.engine.law.system import box_vectors
     >>> packing = g.hexagonal(10, 4)
     >>> [round(float(x), 6) for x in packing.box]
     [19.794229, 4.0]
@@ -102,7 +102,7 @@ def build_system(packing, *, K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1, contact_
         :meth:`Packing.check_overlaps`.
     contact_force : {"custom", "plugin", "auto"}
         The Hertz force: OpenMM's ``CustomNonbondedForce`` or the native plugin
-        (:mod:`openmm_granular.engine.plugin`); ``"auto"`` as :func:`openmm_granular.engine.plugin.resolve`
+        (:mod:`openmm_granular.engine.law.plugin`); ``"auto"`` as :func:`openmm_granular.engine.law.plugin.resolve`
         decides for the CPU platform.
     threads : int
         Threads of the plugin's pair loop (the custom force takes the platform's).
@@ -111,7 +111,7 @@ def build_system(packing, *, K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1, contact_
     -------
     system : openmm.System
         Particles with the packing's masses and one Hertz force named ``HertzContact``;
-        its :class:`~openmm_granular.engine.forces.ContactLaw` rides along as
+        its :class:`~openmm_granular.engine.law.forces.ContactLaw` rides along as
         ``system.granular_contact_law`` (carried forward from here, never read back).
     topology : openmm.app.Topology
         One chain, one residue ``GRN`` with one atom ``G`` per grain, and the box, so that
@@ -187,7 +187,7 @@ def platform_name(name=DEFAULT_PLATFORM):
     --------
     A named platform is kept; ``"auto"`` depends on whether the plugin loads here:
 
-    >>> from openmm_granular.engine.system import platform_name
+    >>> from openmm_granular.engine.law.system import platform_name
     >>> platform_name("CPU")
     'CPU'
     >>> platform_name("auto") in ("Reference", "CPU")

@@ -3,13 +3,13 @@
 Layout (see ``docs/run-format.md``)::
 
     /                 attrs: format, format_version, program, version, openmm_version
-    /packing          the Packing (openmm_granular.engine.packing.save_packing)
+    /packing          the Packing (openmm_granular.engine.model.packing.save_packing)
     /parameters       attrs: every run parameter; attrs "<name>_units" give units
     /<stream>/<col>   one group per stream, each column a chunked, resizable dataset
                       along its first axis (one row per report)
     /<stream>/rows    scalar: how many rows are complete and flushed
 
-The writers (:mod:`.runwriter`) append in HDF5's SWMR mode, so a file is readable at
+The writers (:mod:`.writer`) append in HDF5's SWMR mode, so a file is readable at
 every moment, also while the run goes and after a crash; readers use :class:`RunFile` (a
 context manager: slices of a stream, the final state) or :func:`load_run` (everything,
 as a :class:`Run`).  Neither needs OpenMM.
@@ -24,8 +24,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from ..model.packing import load_packing
 from .integrity import check
-from .packing import load_packing
 
 __all__ = ["Run", "RunFile", "load_run", "to_xarray", "checkpoint_path", "RUN_FORMAT"]
 
@@ -47,7 +47,7 @@ def checkpoint_path(output):
     Examples
     --------
     >>> from pathlib import Path
-    >>> from openmm_granular.engine.runfile import checkpoint_path
+    >>> from openmm_granular.engine.runfile.reader import checkpoint_path
     >>> checkpoint_path("runs/run.h5") == Path("runs") / "run.h5.chk"
     True
     """
@@ -59,7 +59,7 @@ def checkpoint_path(output):
 class Run:
     """One impulse run: its packing, parameters, streams and final state.
 
-    What :func:`~openmm_granular.engine.run.run_impulse` returns and :func:`load_run`
+    What :func:`~openmm_granular.engine.run.impulse_run.run_impulse` returns and :func:`load_run`
     reads back.  ``run["bins"]``, ``run["packing"]``, ``run["parameters"]``,
     ``run["final"]``, ``run["attrs"]`` and ``"currents" in run`` also work (the dict a
     run file was read into before 0.2).  All quantities in reduced units (σ = m = K = 1).
@@ -69,7 +69,7 @@ class Run:
     packing : Packing
     parameters : dict
         Every run parameter (``dt`` in τ, ``impact_speed`` in σ/τ, ...; see
-        :class:`~openmm_granular.engine.run.RunSpec`).
+        :class:`~openmm_granular.engine.run.impulse_run.RunSpec`).
     streams : dict
         ``{"bins": {...}, "thermo": {...}, "currents": {...}}`` of numpy arrays, one row
         per report (see the reporters).
@@ -110,8 +110,8 @@ class Run:
 
     @property
     def bins(self):
-        """The :class:`~openmm_granular.engine.impulse.Bins` of the profiles."""
-        from .impulse import Bins
+        """The :class:`~openmm_granular.engine.model.impulse.Bins` of the profiles."""
+        from ..model.impulse import Bins
 
         p = self.parameters
         return Bins(p["bin_origin"], p["bin_width"], p["bin_count"])
@@ -187,9 +187,9 @@ class RunFile:
         No such file.
     ValueError
         A file that is not an openmm-granular run file (or not HDF5 at all), or
-        :class:`~openmm_granular.engine.integrity.RunFileDamaged` (a ValueError): a file
+        :class:`~openmm_granular.engine.runfile.integrity.RunFileDamaged` (a ValueError): a file
         HDF5 cannot read whole, checked in a child process first
-        (:func:`~openmm_granular.engine.integrity.check`), so a damaged file is refused
+        (:func:`~openmm_granular.engine.runfile.integrity.check`), so a damaged file is refused
         within seconds instead of hanging the reader.
 
     Examples
@@ -243,7 +243,7 @@ class RunFile:
 
     @property
     def packing(self):
-        """The :class:`~openmm_granular.engine.packing.Packing` the run started from."""
+        """The :class:`~openmm_granular.engine.model.packing.Packing` the run started from."""
         return load_packing(self.file)
 
     @property

@@ -57,7 +57,7 @@ def draw_masses(n, mass_disorder, *, distribution="normal", bounds=(0.1, 1.9), s
     Mean mass 1 and relative spread ε; truncation keeps every mass inside the bounds,
     at the price of a smaller spread than ε:
 
-    >>> from openmm_granular.engine.lattices import draw_masses
+    >>> from openmm_granular.engine.model.lattices import draw_masses
     >>> m = draw_masses(1000, 0.1, seed=0)
     >>> round(float(m.mean()), 1), round(float(m.std()), 1)
     (1.0, 0.1)
@@ -241,7 +241,7 @@ def lanes(packing):
 
     >>> import numpy as np
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.lattices import lanes
+    >>> from openmm_granular.engine.model.lattices import lanes
     >>> p = g.hexagonal(4, 3)
     >>> lanes(p).shape, lanes(p)[0].tolist()
     ((3, 4), [0, 3, 6, 9])
@@ -264,7 +264,7 @@ def grain_spacing(packing):
     Examples
     --------
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.lattices import grain_spacing
+    >>> from openmm_granular.engine.model.lattices import grain_spacing
     >>> round(grain_spacing(g.hexagonal(4, 3)), 6)
     0.866025
     >>> grain_spacing(g.hexagonal(4, 4, orientation="rows")), grain_spacing(g.chain(3))

@@ -5,8 +5,8 @@ block of rows every ``block`` steps.
 OpenMM asks each reporter when its next report is due (``describeNextReport``) and calls
 ``report(simulation, state)`` then.  A :class:`Periodic` reporter asks for one every
 ``interval`` steps and writes one row from the State (or the host read of
-:mod:`~openmm_granular.engine.hostreport`).  Given a ``block`` and where the host read
-applies, it instead starts a :class:`~openmm_granular.engine.hostreport.Sampler` (the rows
+:mod:`~openmm_granular.engine.reports.native_reads`).  Given a ``block`` and where the host read
+applies, it instead starts a :class:`~openmm_granular.engine.reports.native_reads.Sampler` (the rows
 taken at the same steps, with the same arithmetic, to the bit), asks OpenMM for a report
 every ``block`` steps only, and writes the rows taken since the last one at once: no
 State, no force evaluation and no Python per row.  :func:`drain` writes the rows held back
@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .hostreport import host_reader
-from .simulation import needs_forces, reads_host
+from .native_reads import host_reader
+from .state import needs_forces, reads_host
 
 __all__ = ["Periodic", "check_block", "check_interval", "chunk_steps", "drain", "next_report"]
 
@@ -141,7 +141,7 @@ class Periodic:
     A stream of the step and time alone, every 5 steps, in blocks of 20:
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.runwriter import MemoryWriter
+    >>> from openmm_granular.engine.runfile.writer import MemoryWriter
     >>> class Clock(Periodic):
     ...     stream = "clock"
     ...     def report_row(self, simulation, state):
@@ -205,7 +205,7 @@ class Periodic:
         return bool(self._sampler) and self._sampler[0] is simulation and reads_host(simulation)
 
     def start_sampler(self, simulation, reader, capacity):
-        """The :class:`~.hostreport.Sampler` of this stream's rows on ``reader``'s
+        """The :class:`~.native_reads.Sampler` of this stream's rows on ``reader``'s
         integrator (``capacity`` rows), or None (the default): each row at its step."""
         return None
 
@@ -231,7 +231,7 @@ def drain(simulation):
     Bins every 10 steps in blocks of 100: after 50 steps they are held back until drained.
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.runwriter import MemoryWriter
+    >>> from openmm_granular.engine.runfile.writer import MemoryWriter
     >>> packing = g.hexagonal(10, 4)
     >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
     >>> writer = MemoryWriter()

@@ -9,7 +9,7 @@ attribute, every dataset's shape and each stream's row count, one part at a time
 the child reporting each part as it finishes.  A child that fails or overruns the limit
 names the part it was in; the parent has not touched the file.
 
-Files this process wrote (a finished :class:`~.runwriter.RunWriter`) or already checked
+Files this process wrote (a finished :class:`~.writer.RunWriter`) or already checked
 are trusted while their size and modification time are unchanged, so a study that reads
 back its own runs pays nothing; a file from elsewhere costs one child process (≈ 0.2 s).
 
@@ -50,7 +50,7 @@ class RunFileDamaged(ValueError):
 
     Examples
     --------
-    >>> from openmm_granular.engine.integrity import RunFileDamaged
+    >>> from openmm_granular.engine.runfile.integrity import RunFileDamaged
     >>> issubclass(RunFileDamaged, ValueError)
     True
     >>> RunFileDamaged("run.h5 is damaged", {"packing": "ok", "thermo": "OSError"}).parts
@@ -75,7 +75,7 @@ def trust(path):
     A trusted file is not even opened by :func:`check` until its size or modification
     time changes (a text file here, to show it: it is no run file):
 
-    >>> from openmm_granular.engine.integrity import RunFileDamaged, check, trust
+    >>> from openmm_granular.engine.runfile.integrity import RunFileDamaged, check, trust
     >>> path = getfixture("tmp_path") / "notes.txt"
     >>> _ = path.write_text("not a run file")
     >>> trust(path)
@@ -208,7 +208,7 @@ def check(path, *, timeout=None):
     HDF5 is refused from its first bytes:
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.integrity import RunFileDamaged, check
+    >>> from openmm_granular.engine.runfile.integrity import RunFileDamaged, check
     >>> path = getfixture("tmp_path") / "run.h5"
     >>> _ = g.run_impulse(g.hexagonal(10, 4), steps=20, platform="Reference", output=path)
     >>> check(path) is None
@@ -251,7 +251,7 @@ def check(path, *, timeout=None):
         raise RunFileDamaged(
             f"{path} is damaged: " + "; ".join(f"{k}: {v}" for k, v in bad.items())
             + (f".  Still readable: {', '.join(readable)}" if readable else "")
-            + (" (openmm_granular.engine.integrity.salvage copies them into a new run "
+            + (" (openmm_granular.engine.runfile.integrity.salvage copies them into a new run "
                "file)" if rebuild else ""), parts)
     _TRUSTED[key] = _stamp(path)
 
@@ -313,7 +313,7 @@ def salvage(path, target, *, timeout=None):
     cannot give one:
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.integrity import RunFileDamaged, salvage
+    >>> from openmm_granular.engine.runfile.integrity import RunFileDamaged, salvage
     >>> tmp = getfixture("tmp_path")
     >>> _ = g.run_impulse(g.hexagonal(10, 4), steps=20, platform="Reference",
     ...                   output=tmp / "run.h5")

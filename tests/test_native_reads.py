@@ -1,4 +1,4 @@
-"""Reports read from the plugin's arrays (``engine.hostreport``) against an OpenMM State.
+"""Reports read from the plugin's arrays (``engine.native_reads``) against an OpenMM State.
 
 Every stream of the reporters on this path is compared with the numpy path in
 ``test_fastpath.py``; here one read at a time, both integrators, open and periodic, one
@@ -10,10 +10,11 @@ import openmm
 import pytest
 
 import openmm_granular as g
-from openmm_granular.engine import hostreport, plugin
-from openmm_granular.engine.runwriter import MemoryWriter
-from openmm_granular.engine.simulation import read_state, reads_host
-from openmm_granular.engine.system import build_system
+from openmm_granular.engine.reports import native_reads
+from openmm_granular.engine.law import plugin
+from openmm_granular.engine.runfile.writer import MemoryWriter
+from openmm_granular.engine.reports.state import read_state, reads_host
+from openmm_granular.engine.law.system import build_system
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -103,11 +104,11 @@ def test_the_contact_sums_of_another_law_equal_those_of_a_state(K, alpha):
 
 def _through_a_state(simulation):
     """The current instant read from a full State, on the compiled path."""
-    hostreport.ENABLED = False
+    native_reads.ENABLED = False
     try:
         return read_state(simulation)
     finally:
-        hostreport.ENABLED = True
+        native_reads.ENABLED = True
 
 
 @pytest.mark.parametrize("integrator", ["verlet", "velocity-verlet"])
@@ -136,8 +137,8 @@ def test_the_current_instant_is_read_from_the_context_where_it_can(integrator):
 def test_currents_from_the_context_equal_those_of_a_state(integrator, periodic):
     """The plugin's j(k) (quarter-turn-and-series phases, recurrence over n in lanes) equals the
     numba path's on the State's snapshot; wavenumbers that are not n k_1 go that path."""
-    from openmm_granular.engine.observables import current_densities, wavenumbers
-    from openmm_granular.engine.simulation import read_currents
+    from openmm_granular.engine.reports.observables import current_densities, wavenumbers
+    from openmm_granular.engine.reports.state import read_currents
 
     packing = _squeezed(periodic)
     simulation = _moving(packing, integrator)
@@ -189,10 +190,10 @@ def test_where_the_host_read_does_not_apply_reports_go_through_a_state(monkeypat
     two = openmm.app.Simulation(topology, system, plugin.verlet_integrator(0.01),
                                 openmm.Platform.getPlatformByName("Reference"))
     for simulation in (custom, cpu, two):
-        assert hostreport.host_reader(simulation) is None and not reads_host(simulation)
+        assert native_reads.host_reader(simulation) is None and not reads_host(simulation)
     plain = g.make_simulation(packing, dt=0.01, platform="Reference")
     assert reads_host(plain)
-    monkeypatch.setattr(hostreport, "ENABLED", False)
+    monkeypatch.setattr(native_reads, "ENABLED", False)
     assert not reads_host(plain)
     reporter = g.CurrentDensityReporter(MemoryWriter(), 5, packing.box[0], 2)
     assert "positions" in reporter.describeNextReport(plain)["include"]
@@ -219,7 +220,7 @@ def _streamed_run(packing, integrator, chunks, block=None, streams=("currents",)
     taken in the steps in ``block`` s, stepped in ``chunks``, then drained: the streams, the
     final positions and velocities, the steps of the first reporter's calls, and which
     reporters sampled."""
-    from openmm_granular.engine.reporters import drain
+    from openmm_granular.engine.reports.reporters import drain
 
     simulation = _moving(packing, integrator)
     writer = MemoryWriter()
@@ -283,13 +284,13 @@ def test_a_second_sampler_the_host_read_off_and_a_full_one(monkeypatch):
     rows = [w.arrays()["currents"] for w in writers]
     assert rows[0]["step"].tolist() == rows[1]["step"].tolist() == [5, 10, 15, 20, 25, 30, 35, 40]
     np.testing.assert_array_equal(rows[0]["j"], rows[1]["j"])
-    monkeypatch.setattr(hostreport, "ENABLED", False)
+    monkeypatch.setattr(native_reads, "ENABLED", False)
     assert first.describeNextReport(simulation)["steps"] == 5  # through a State now
     simulation.step(10)
-    monkeypatch.setattr(hostreport, "ENABLED", True)
+    monkeypatch.setattr(native_reads, "ENABLED", True)
     assert writers[0].arrays()["currents"]["step"].tolist()[-2:] == [45, 50]
     alone = g.make_simulation(packing, dt=0.005, platform="Reference")
-    reader = hostreport.host_reader(alone)
+    reader = native_reads.host_reader(alone)
     sampler = reader.sample_currents(0.5, 3, 5, 2)
     alone.step(16)  # rows at 5 and 10 kept, 15 has no room
     with pytest.raises(RuntimeError, match="left rows out"):
@@ -328,7 +329,7 @@ def test_bins_and_thermo_sampled_inside_the_steps_equal_those_reported_at_each_i
 def test_a_blocked_thermo_stops_at_the_row_whose_grain_left_the_domain():
     """Blocked, the DomainError comes at the block's report, after the same rows as each
     row at its step: none after the first row with a grain outside."""
-    from openmm_granular.engine.reporters import DomainError
+    from openmm_granular.engine.reports.reporters import DomainError
 
     packing = g.hexagonal(10, 4)
     rows = []

@@ -2,7 +2,7 @@
 
 The standard model of jamming (O'Hern et al. 2003): a 50:50 bidisperse mixture of disks
 with diameter ratio 1.4 (mean diameter 1), the one-sided Hertz law of
-:mod:`openmm_granular.engine.forces`, a periodic box.  From random positions, the energy is
+:mod:`openmm_granular.engine.law.forces`, a periodic box.  From random positions, the energy is
 minimised with FIRE 2.0 (Guénolé et al. 2020) in double precision; the packing fraction φ
 is then adjusted (secant on P^{1/(α-1)}, which is linear in φ - φ_J near jamming, with a
 bisection safeguard), each time rescaling the box affinely and minimising again, until the
@@ -46,9 +46,9 @@ from __future__ import annotations
 import numpy as np
 from tqdm.auto import tqdm
 
+from ..law.forces import HERTZ_ALPHA
 from .contacts import find_contacts
 from .fire import State as _State
-from .forces import HERTZ_ALPHA
 from .packing import Packing, PackingError
 
 __all__ = ["jammed", "rattlers", "open_x", "JammingError", "bidisperse_radii", "smallest_jammed",
@@ -107,7 +107,7 @@ def bidisperse_radii(n, ratio=1.4, *, rng):
     Examples
     --------
     >>> import numpy as np
-    >>> from openmm_granular.engine.jamming import bidisperse_radii
+    >>> from openmm_granular.engine.model.jamming import bidisperse_radii
     >>> radii = bidisperse_radii(4, rng=np.random.default_rng(0))
     >>> sorted(round(float(d), 6) for d in 2 * radii), round(float(2 * radii.mean()), 6)
     ([0.833333, 0.833333, 1.166667, 1.166667], 1.0)
@@ -139,7 +139,7 @@ def rattlers(contacts, n, *, minimum=3):
     The rattlers of a jammed packing are those its preparation recorded:
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.jamming import rattlers
+    >>> from openmm_granular.engine.model.jamming import rattlers
     >>> p = g.jammed(32, 1e-2, seed=0)
     >>> found = rattlers(g.find_contacts(p.positions, p.radii, p.box, p.periodic), p.n)
     >>> found.nonzero()[0].tolist() == p.params["rattlers"]

@@ -7,8 +7,8 @@ again.  Where the plugin's integrator runs on the Reference platform with the pl
 Hertz force as the System's only force, ``granularReadReport`` (``cpp/VerletIntegrator.cpp``)
 does all of it in one pass over the platform's arrays: planar positions, synchronous
 velocities v(t) = v(t - dt/2) + (dt/2) f(t)/m, the kinetic sums, momentum and bounds of
-:class:`~openmm_granular.engine.fastpath.GrainSums`, and, when asked, the contact sums of
-:class:`~openmm_granular.engine.fastpath.PairSums` (``cpp/ContactPass.cpp``, in SIMD lanes)
+:class:`~openmm_granular.engine.reports.compiled_sums.GrainSums`, and, when asked, the contact sums of
+:class:`~openmm_granular.engine.reports.compiled_sums.PairSums` (``cpp/ContactPass.cpp``, in SIMD lanes)
 over the list of the force evaluation that gives f(t) (the leapfrog's, which the next step
 then reuses; velocity Verlet's forces of the instant are at hand after a step, and are not
 evaluated again); ``granularReadCurrents``
@@ -19,7 +19,7 @@ steps, where f(t) is at hand, and hand them over a block at a time (the reporter
 ``block``): the currents, or the values of a read with the contact sums and a velocity
 profile's bins (one contact pass a step for every sampler due at it).
 
-:func:`openmm_granular.engine.simulation.read_state` takes this path for a State that
+:func:`openmm_granular.engine.reports.state.read_state` takes this path for a State that
 carries no positions (what the package's reporters ask OpenMM for where it applies) and
 the State's path otherwise; both give the same numbers to round-off (the tests compare
 every stream of the reporters).  ``$GRANULAR_HOST_REPORTS=0`` (or :data:`ENABLED` set to
@@ -37,7 +37,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .fastpath import GrainSums, PairSums
+from .compiled_sums import GrainSums, PairSums
 from .observables import is_harmonic
 
 __all__ = ["ENABLED", "HostRead", "HostReader", "Sampler", "bins_of", "currents_of",
@@ -211,7 +211,7 @@ class HostReader:
     def sample_reports(self, interval, capacity, bins=None):
         """Have the integrator take report rows inside its steps, as :meth:`sample_currents`
         takes currents: the values of :meth:`read` with the contact sums (:func:`values_of`
-        unpacks them), and with ``bins`` the profile of :func:`.fastpath.bin_profile` after
+        unpacks them), and with ``bins`` the profile of :func:`.compiled_sums.bin_profile` after
         them (:func:`bins_of`; x folded into the box where the System is periodic, as
         :class:`~.reporters.BinnedVelocityReporter` folds it).  Every sampler due at a step
         shares one contact pass.  Reduced units: the bins in σ.
@@ -372,7 +372,7 @@ def host_reader(simulation):
     """The host read of a simulation's reports, or None where it does not apply.
 
     It applies where :data:`ENABLED`, the plugin is loaded, the integrator is the plugin's
-    Verlet (:func:`~openmm_granular.engine.plugin.verlet_integrator`) on the Reference
+    Verlet (:func:`~openmm_granular.engine.law.plugin.verlet_integrator`) on the Reference
     platform and the System's only force is the plugin's Hertz force.
 
     Parameters
@@ -386,7 +386,7 @@ def host_reader(simulation):
     Examples
     --------
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine import plugin
+    >>> from openmm_granular.engine.law import plugin
     >>> simulation = g.make_simulation(g.hexagonal(10, 4), dt=0.01, platform="Reference")
     >>> reader = host_reader(simulation)
     >>> reader is None or reader.read().positions.shape == (40, 2)
@@ -395,7 +395,7 @@ def host_reader(simulation):
     ...                               contact_force="custom")) is None
     True
     """
-    from . import plugin
+    from ..law import plugin
 
     if not ENABLED or not plugin.is_native_verlet(simulation.integrator):
         return None

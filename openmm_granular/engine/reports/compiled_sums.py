@@ -56,9 +56,9 @@ class PairSums(NamedTuple):
     Two unit disks overlapping by 0.1 σ share V = 0.1^{5/2} K:
 
     >>> import numpy as np
-    >>> from openmm_granular.engine.contacts import NeighborList
-    >>> from openmm_granular.engine.fastpath import pair_sums
-    >>> from openmm_granular.engine.forces import ContactLaw
+    >>> from openmm_granular.engine.model.contacts import NeighborList
+    >>> from openmm_granular.engine.reports.compiled_sums import pair_sums
+    >>> from openmm_granular.engine.law.forces import ContactLaw
     >>> x = np.array([[0.0, 0.0], [0.9, 0.0]])
     >>> law = ContactLaw(np.full(2, 0.5), 1.0, 2.5, False)
     >>> sums = pair_sums(x, np.array([10.0, 10.0]), law, NeighborList(law.radii, (0, 0)))
@@ -87,8 +87,8 @@ class GrainSums(NamedTuple):
 
     Examples
     --------
-    >>> from openmm_granular.engine.fastpath import GrainSums
-    >>> GrainSums._fields  # made by grain_sums, and by the host read (.hostreport)
+    >>> from openmm_granular.engine.reports.compiled_sums import GrainSums
+    >>> GrainSums._fields  # made by grain_sums, and by the host read (.native_reads)
     ('stress_sum', 'momentum', 'low', 'high')
     """
 
@@ -127,7 +127,7 @@ def synchronise(positions, velocities, forces, lag, inverse_mass, masses):
     Examples
     --------
     >>> import numpy as np
-    >>> from openmm_granular.engine.fastpath import synchronise
+    >>> from openmm_granular.engine.reports.compiled_sums import synchronise
     >>> x = np.zeros((2, 3)); v = np.array([[1.0, 0, 0], [0, 2.0, 0]]); f = np.ones((2, 3))
     >>> x2, v2, f2, kinetic, z = synchronise(x, v, f, 0.5, np.ones((2, 1)), np.ones(2))
     >>> v2.tolist(), kinetic, z
@@ -189,9 +189,9 @@ def pair_sums(positions, box, law, neighbors):
 
     >>> import numpy as np
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.contacts import NeighborList
-    >>> from openmm_granular.engine.fastpath import pair_sums
-    >>> from openmm_granular.engine.forces import ContactLaw
+    >>> from openmm_granular.engine.model.contacts import NeighborList
+    >>> from openmm_granular.engine.reports.compiled_sums import pair_sums
+    >>> from openmm_granular.engine.law.forces import ContactLaw
     >>> p = g.hexagonal(6, 4, periodic_x=True)
     >>> law = ContactLaw(p.radii / 0.99, 1.0, 2.5, True)
     >>> sums = pair_sums(p.positions, np.asarray(p.box), law, NeighborList(law.radii, (1, 1)))
@@ -261,7 +261,7 @@ def sheared_contact_stress(positions, box, gamma, law, neighbors):
     where the box is rectangular; its radii must be the law's times 1 + |γ| at least
     (a real separation r is at most r (1 + |γ|) there).  Each candidate's separation is the
     sheared minimum image (the y image first, carrying γ L_y along x), as
-    :func:`~openmm_granular.engine.sheared.sheared_contacts` finds it.  All quantities in
+    :func:`~openmm_granular.engine.run.sheared.sheared_contacts` finds it.  All quantities in
     reduced units (σ = m = K = 1).
 
     Parameters
@@ -287,8 +287,8 @@ def sheared_contact_stress(positions, box, gamma, law, neighbors):
 
     >>> import numpy as np
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.contacts import NeighborList
-    >>> from openmm_granular.engine.fastpath import sheared_contact_stress
+    >>> from openmm_granular.engine.model.contacts import NeighborList
+    >>> from openmm_granular.engine.reports.compiled_sums import sheared_contact_stress
     >>> p = g.jammed(32, 1e-2, seed=0)
     >>> law = g.ContactLaw(p.radii, 1.0, 2.5, True)
     >>> c = g.find_contacts(p.positions, p.radii, p.box, p.periodic)
@@ -378,8 +378,8 @@ def bin_profile(bins, positions, velocities, masses, potential, *, period=None):
     Examples
     --------
     >>> import numpy as np
-    >>> from openmm_granular.engine.fastpath import bin_profile
-    >>> from openmm_granular.engine.impulse import Bins
+    >>> from openmm_granular.engine.reports.compiled_sums import bin_profile
+    >>> from openmm_granular.engine.model.impulse import Bins
     >>> x = np.array([[0.5, 0], [0.6, 0], [2.5, 0]]); v = np.array([[1.0, 0], [3, 0], [1, 1]])
     >>> count, mean, kinetic, potential = bin_profile(Bins(0.0, 1.0, 3), x, v, np.ones(3),
     ...                                               np.zeros(3))
@@ -458,7 +458,7 @@ def grain_sums(positions, velocities, masses) -> GrainSums:
     Examples
     --------
     >>> import numpy as np
-    >>> from openmm_granular.engine.fastpath import grain_sums
+    >>> from openmm_granular.engine.reports.compiled_sums import grain_sums
     >>> x = np.array([[1.0, 5.0], [np.nan, -2.0], [3.0, 0.0]])
     >>> sums = grain_sums(x, np.array([[1.0, 2.0], [0, 0], [0, 0]]), np.array([2.0, 1, 1]))
     >>> sums.stress_sum.tolist(), sums.momentum.tolist()

@@ -1,10 +1,10 @@
-"""Writers of the run file: streams appended while the run goes (layout in :mod:`.runfile`).
+"""Writers of the run file: streams appended while the run goes (layout in :mod:`.reader`).
 
 Crash safety: the file is written in HDF5's single-writer/multiple-reader (SWMR) mode,
 whose on-disk structure is consistent at every moment, and flushed at least every
 ``flush_seconds``; ``rows`` is updated only after the data it counts have been flushed.
 A run killed at any point (even SIGKILL) leaves a file that
-:class:`~.runfile.RunFile` opens with every flushed row, monotonic in time, and no
+:class:`~.reader.RunFile` opens with every flushed row, monotonic in time, and no
 half-written row.  The writer closes a run that reached its end with
 :meth:`RunWriter.finish`: ``/final`` (the last state), then the ``complete`` mark.
 
@@ -23,10 +23,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .. import __version__
+from ... import __version__
+from ..model.packing import save_packing
 from .integrity import trust
-from .packing import save_packing
-from .runfile import FLUSH_SECONDS, RUN_FORMAT, RUN_FORMAT_VERSION, ROWS as _ROWS
+from .reader import FLUSH_SECONDS, RUN_FORMAT, RUN_FORMAT_VERSION, ROWS as _ROWS
 
 __all__ = ["RunWriter", "MemoryWriter", "WriteFailed"]
 
@@ -38,7 +38,7 @@ class WriteFailed(OSError):
     Examples
     --------
     >>> import errno
-    >>> from openmm_granular.engine.runwriter import WriteFailed
+    >>> from openmm_granular.engine.runfile.writer import WriteFailed
     >>> error = WriteFailed("run.h5", OSError(errno.ENOSPC, "No space left on device"))
     >>> isinstance(error, OSError), error.errno == errno.ENOSPC
     (True, True)
@@ -63,7 +63,7 @@ class MemoryWriter:
     Examples
     --------
     >>> import numpy as np
-    >>> from openmm_granular.engine.runwriter import MemoryWriter
+    >>> from openmm_granular.engine.runfile.writer import MemoryWriter
     >>> writer = MemoryWriter()
     >>> writer.declare("energy", step=((), np.int64, "steps"), total=((), np.float64, "K"))
     >>> for step in (0, 10, 20):
@@ -155,7 +155,7 @@ class RunWriter:
 
     >>> import numpy as np
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.runwriter import RunWriter
+    >>> from openmm_granular.engine.runfile.writer import RunWriter
     >>> path = getfixture("tmp_path") / "run.h5"
     >>> with RunWriter(path, g.hexagonal(10, 4), flush_seconds=0) as writer:
     ...     writer.write_parameters(dict(dt=0.01), dict(dt="tau"))

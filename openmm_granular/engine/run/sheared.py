@@ -11,7 +11,7 @@ configuration; :func:`stress_meter` measures it report after report, keeping the
 candidate pairs between calls and summing them in a compiled loop.
 
 σ is the package's pressure tensor (positive in compression, :func:`~openmm_granular.
-engine.observables.stress_tensor`: the Cauchy shear stress is -σ_xy).  The strain
+engine.reports.observables.stress_tensor`: the Cauchy shear stress is -σ_xy).  The strain
 experiments that use it are in :mod:`.strain`.
 
 Reduced units: σ, m, K, τ; stresses in K/σ².
@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .contacts import Contacts
-from .observables import stress_tensor
+from ..model.contacts import Contacts
+from ..reports.observables import stress_tensor
 
 __all__ = ["check_shear", "sheared_contacts", "shear_stress", "stress_meter"]
 
@@ -32,7 +32,7 @@ def check_shear(box, gamma):
 
     Examples
     --------
-    >>> from openmm_granular.engine.sheared import check_shear
+    >>> from openmm_granular.engine.run.sheared import check_shear
     >>> check_shear([10.0, 4.0], 1.25)
     1.25
     >>> try:
@@ -76,7 +76,7 @@ def sheared_contacts(positions, radii, box, gamma):
     Unsheared, the contacts are those of the rectangular box:
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.sheared import sheared_contacts
+    >>> from openmm_granular.engine.run.sheared import sheared_contacts
     >>> p = g.jammed(32, 1e-2, seed=0)
     >>> touching = g.find_contacts(p.positions, p.radii, p.box, p.periodic).overlap > 0
     >>> len(sheared_contacts(p.positions, p.radii, p.box, 0.0).i) == int(touching.sum())
@@ -122,11 +122,11 @@ def shear_stress(positions, velocities, masses, radii, box, gamma, law, *, neigh
     gamma : float
         The shear strain (dimensionless).
     law : ContactLaw
-        The pair law (:func:`openmm_granular.engine.forces.contact_law`).
+        The pair law (:func:`openmm_granular.engine.law.forces.contact_law`).
     neighbors : NeighborList, optional
         Candidate pairs kept between calls, in sheared coordinates, over the radii times
         1 + |γ_max| (:func:`stress_meter`): the compiled loop
-        (:func:`~openmm_granular.engine.fastpath.sheared_contact_stress`) instead of a new
+        (:func:`~openmm_granular.engine.reports.compiled_sums.sheared_contact_stress`) instead of a new
         search every call.  Equal to round-off.
 
     Examples
@@ -136,7 +136,7 @@ def shear_stress(positions, velocities, masses, radii, box, gamma, law, *, neigh
 
     >>> import numpy as np
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.sheared import shear_stress
+    >>> from openmm_granular.engine.run.sheared import shear_stress
     >>> p = g.jammed(32, 1e-2, seed=0)
     >>> law = g.ContactLaw(p.radii, 1.0, 2.5, True)
     >>> v = np.zeros((p.n, 2))
@@ -146,15 +146,15 @@ def shear_stress(positions, velocities, masses, radii, box, gamma, law, *, neigh
     >>> after < before
     True
     """
-    from . import fastpath
+    from ..reports import compiled_sums
 
     area = float(box[0]) * float(box[1])
-    if neighbors is not None and fastpath.COMPILED:
+    if neighbors is not None and compiled_sums.COMPILED:
         gamma = check_shear(box, gamma)
         v = np.asarray(velocities, float)
         m = np.asarray(masses, float)
         kinetic_xy = float(np.sum(m * v[:, 0] * v[:, 1])) / area
-        contact = fastpath.sheared_contact_stress(positions, box, gamma, law, neighbors)
+        contact = compiled_sums.sheared_contact_stress(positions, box, gamma, law, neighbors)
         return float(kinetic_xy + 0.5 * (contact[0, 1] + contact[1, 0]) / area)
     contacts = sheared_contacts(positions, radii, box, gamma)
     _, force = law.pair_terms(contacts)
@@ -168,7 +168,7 @@ def stress_meter(packing, law, gamma_max, *, skin=0.3):
     All quantities in reduced units (σ = m = K = 1).
 
     The candidate pairs are kept between calls (a
-    :class:`~openmm_granular.engine.contacts.NeighborList` in sheared coordinates over the
+    :class:`~openmm_granular.engine.model.contacts.NeighborList` in sheared coordinates over the
     radii times 1 + |``gamma_max``|, searched again when a grain moved half the skin
     there, e.g. at each switch of the strain), so a report costs a compiled loop over
     them rather than a tree search (:func:`shear_stress` with ``neighbors``).
@@ -187,7 +187,7 @@ def stress_meter(packing, law, gamma_max, *, skin=0.3):
     --------
     >>> import numpy as np
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.sheared import shear_stress, stress_meter
+    >>> from openmm_granular.engine.run.sheared import shear_stress, stress_meter
     >>> p = g.jammed(32, 1e-2, seed=0)
     >>> law = g.ContactLaw(p.radii, 1.0, 2.5, True)
     >>> v = np.zeros((p.n, 2))
@@ -197,7 +197,7 @@ def stress_meter(packing, law, gamma_max, *, skin=0.3):
     >>> bool(np.isclose(measure(sheared, v, 0.01), exact, rtol=1e-12, atol=1e-15))
     True
     """
-    from .contacts import NeighborList
+    from ..model.contacts import NeighborList
 
     neighbors = NeighborList(np.asarray(packing.radii, float) * (1.0 + abs(gamma_max)),
                              (True, True), skin=skin)

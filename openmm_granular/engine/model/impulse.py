@@ -104,7 +104,7 @@ class Bins:
     def for_packing(cls, packing):
         """The default bins of a packing: one grain spacing wide, centred on the layers.
 
-        The width is :func:`~openmm_granular.engine.lattices.grain_spacing` (√3/2 σ for a
+        The width is :func:`~openmm_granular.engine.model.lattices.grain_spacing` (√3/2 σ for a
         ``"layers"`` lattice, 1 σ otherwise) and bin 0 is centred on the leftmost grain,
         so that every bin holds one layer (no aliasing of one or two layers) and the
         impulse hits the first layer alone.  Every run and study uses these unless given
@@ -237,7 +237,7 @@ def remove_drift(velocities, masses):
     the total momentum is zero.
 
     >>> import numpy as np
-    >>> from openmm_granular.engine.impulse import remove_drift
+    >>> from openmm_granular.engine.model.impulse import remove_drift
     >>> v = remove_drift([[1.0, 0.0], [0.0, 0.0]], [1.0, 1.0])
     >>> v.tolist()
     [[0.5, 0.0], [-0.5, 0.0]]
@@ -289,7 +289,7 @@ def nesterenko_speed(max_velocity, *, K=1.0, mass=1.0):
     V_s ≈ 1.3195 at v_m = 1, and grows as v_m^{1/5}: a 32 times stronger wave is twice
     as fast.
 
-    >>> from openmm_granular.engine.impulse import nesterenko_speed
+    >>> from openmm_granular.engine.model.impulse import nesterenko_speed
     >>> round(float(nesterenko_speed(1.0)), 4)
     1.3195
     >>> round(float(nesterenko_speed(32.0) / nesterenko_speed(1.0)), 6)
@@ -311,7 +311,7 @@ def crossing_time(packing, impact_speed):
     slower, t ∝ U_p^{-1/5}.
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.impulse import crossing_time
+    >>> from openmm_granular.engine.model.impulse import crossing_time
     >>> round(crossing_time(g.chain(10), 0.01), 2)
     19.04
     >>> round(crossing_time(g.chain(10), 0.01 / 32) / crossing_time(g.chain(10), 0.01), 6)
@@ -340,7 +340,7 @@ def injected_energy(packing, impact_speed, bins):
     E = ½ M_0 U_p² (1 - M_0/M) = 0.375 K.
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.impulse import injected_energy
+    >>> from openmm_granular.engine.model.impulse import injected_energy
     >>> p = g.chain(4)
     >>> round(injected_energy(p, 1.0, g.Bins.covering(p)), 6)
     0.375
@@ -357,7 +357,7 @@ def impact_speed_for(packing, energy, bins):
     The inverse of :func:`injected_energy`:
 
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.impulse import impact_speed_for, injected_energy
+    >>> from openmm_granular.engine.model.impulse import impact_speed_for, injected_energy
     >>> p = g.chain(4)
     >>> bins = g.Bins.covering(p)
     >>> round(impact_speed_for(p, 0.375, bins), 6)

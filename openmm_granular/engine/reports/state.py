@@ -1,11 +1,13 @@
-"""An ``openmm.app.Simulation`` of a packing, and synchronous reads of its state.
+"""The synchronous state of a simulation: what it reads, and the velocities it is given.
 
 Everything the package reports or analyses goes through :func:`read_state`, the one
 place where leapfrog velocities v(t - dt/2) become synchronous ones,
 v(t) = v(t - dt/2) + (dt/2) f(t)/m, so that kinetic and potential energy, positions and
-velocities all refer to the same instant.  It reads an OpenMM State, or, where the
-plugin's integrator runs on Reference, the context's arrays directly
-(:mod:`.hostreport`: the package's reporters ask OpenMM for an empty State there).
+velocities all refer to the same instant; :func:`set_velocities` is its inverse.  It
+reads an OpenMM State, or, where the plugin's integrator runs on Reference, the
+context's arrays directly (:mod:`.native_reads`: the package's reporters ask OpenMM for an
+empty State there).  The simulation itself is made by
+:func:`openmm_granular.engine.run.impulse_run.simulation.make_simulation`.
 
 Reduced units throughout: σ, m, K, τ = σ (m/K)^{1/2}.
 """
@@ -20,20 +22,15 @@ import numpy as np
 import openmm
 from openmm import app, unit
 
-from . import hostreport, statenumbers
-from .contacts import NeighborList
-from .fastpath import GrainSums, PairSums, grain_sums, pair_sums, synchronise
-from .forces import HERTZ_ALPHA, ContactLaw, contact_law
+from ..law.forces import ContactLaw, contact_law
+from ..law.integrators import velocity_lag
+from ..model.contacts import NeighborList
+from . import native_reads, statenumbers
+from .compiled_sums import GrainSums, PairSums, grain_sums, pair_sums, synchronise
 from .observables import current_densities
-from .integrators import VelocityVerletIntegrator, velocity_lag
-from .plugin import HOST_PLATFORMS, resolve, verlet_integrator
-from .system import DEFAULT_PLATFORM, build_system, get_platform, platform_name
 
-__all__ = ["make_simulation", "read_state", "read_currents", "set_velocities", "Snapshot",
-           "INTEGRATORS", "needs_forces", "reads_host"]
-
-#: Names accepted by :func:`make_simulation` for its ``integrator``.
-INTEGRATORS = ("verlet", "velocity-verlet")
+__all__ = ["read_state", "read_currents", "set_velocities", "Snapshot", "needs_forces",
+           "reads_host"]
 
 
 @dataclass(frozen=True)
@@ -68,11 +65,11 @@ class Snapshot:
     neighbors : NeighborList
         The simulation's contact search, kept between snapshots.
     contact_sums : PairSums or None
-        The contact sums, where the read made them with the forces (:mod:`.hostreport`);
+        The contact sums, where the read made them with the forces (:mod:`.native_reads`);
         None: :attr:`sums` computes them when first asked.
     grain_sums : GrainSums or None
         The kinetic sums, momentum and bounds, where the read made them
-        (:mod:`.hostreport`); None: :attr:`grains` computes them when first asked.
+        (:mod:`.native_reads`); None: :attr:`grains` computes them when first asked.
 
     Examples
     --------
@@ -123,7 +120,7 @@ class Snapshot:
 
     @cached_property
     def sums(self) -> PairSums:
-        """What the reporters need of the contacts (:func:`.fastpath.pair_sums`): energy
+        """What the reporters need of the contacts (:func:`.compiled_sums.pair_sums`): energy
         per grain, stress sum, contact number, largest overlap.  Computed once per
         snapshot, over the same pairs as :attr:`pairs`, without making them
         (or made by the read: :attr:`contact_sums`)."""
@@ -133,7 +130,7 @@ class Snapshot:
 
     @cached_property
     def grains(self) -> GrainSums:
-        """What a thermo row needs of the grains (:func:`.fastpath.grain_sums`): kinetic
+        """What a thermo row needs of the grains (:func:`.compiled_sums.grain_sums`): kinetic
         sums, momentum, bounds.  Computed once per snapshot (or made by the read:
         :attr:`grain_sums`)."""
         if self.grain_sums is not None:
@@ -163,13 +160,13 @@ class _Reader:
         self.lag = velocity_lag(simulation.integrator)
         self.law = contact_law(system)
         self.neighbors = NeighborList(self.law.radii, (self.law.periodic, self.law.periodic))
-        self.host = hostreport.host_reader(simulation)
+        self.host = native_reads.host_reader(simulation)
         self.last = (None, None)  # (state, snapshot): reporters due together share one read
 
     @property
     def reads_host(self):
         """Whether reports are read from the context's arrays (not from a State)."""
-        return self.host is not None and hostreport.ENABLED
+        return self.host is not None and native_reads.ENABLED
 
 
 _READERS: "weakref.WeakKeyDictionary[app.Simulation, _Reader]" = weakref.WeakKeyDictionary()
@@ -191,7 +188,7 @@ def read_state(simulation, state=None, *, contacts=False) -> Snapshot:
     state : openmm.State, optional
         A state with positions, velocities, forces and energy; or the State a reporter was
         handed, which, where :func:`reads_host`, only names the instant: the context is read
-        there, from its arrays (:mod:`.hostreport`; the package's reporters ask OpenMM for
+        there, from its arrays (:mod:`.native_reads`; the package's reporters ask OpenMM for
         an empty State then), unless the State is of another step than the context's.
         Omitted: the current instant, from the context's arrays where :func:`reads_host`
         (a State with all four where the read has no forces at hand), else a State.
@@ -269,7 +266,7 @@ def read_currents(simulation, state, k):
     """Current densities j_α(k) = N^{-1/2} Σ_i v_iα exp(i k x_i) at a State's instant.
 
     Where :func:`reads_host` and k_n = n k_1, computed in the plugin from the context's
-    arrays (:meth:`.hostreport.HostReader.currents`); otherwise from :func:`read_state` by
+    arrays (:meth:`.native_reads.HostReader.currents`); otherwise from :func:`read_state` by
     :func:`.observables.current_densities`.  Both give the same numbers to round-off.
     All quantities in reduced units (σ = m = K = 1).
 
@@ -294,7 +291,7 @@ def read_currents(simulation, state, k):
     --------
     >>> import numpy as np
     >>> import openmm_granular as g
-    >>> from openmm_granular.engine.observables import current_densities, wavenumbers
+    >>> from openmm_granular.engine.reports.observables import current_densities, wavenumbers
     >>> packing = g.hexagonal(10, 4, periodic_x=True)
     >>> simulation = g.make_simulation(packing, dt=0.01, platform="Reference")
     >>> g.set_velocities(simulation, g.impulse_velocities(packing, 0.01))
@@ -333,7 +330,7 @@ def reads_host(simulation):
     """Whether this simulation's reports are read from the context's arrays, not a State.
 
     True where the plugin's integrator runs on Reference with the plugin's force alone
-    (:func:`.hostreport.host_reader`) and :data:`.hostreport.ENABLED`.
+    (:func:`.native_reads.host_reader`) and :data:`.native_reads.ENABLED`.
 
     Examples
     --------
@@ -405,75 +402,3 @@ def set_velocities(simulation, velocities):
 
 def _to_3d(xy):
     return np.column_stack([xy, np.zeros(len(xy))])
-
-
-def make_simulation(packing, *, dt, platform=DEFAULT_PLATFORM, precision=None, threads=None,
-                    integrator="verlet", K=1.0, alpha=HERTZ_ALPHA, max_overlap=0.1,
-                    contact_force=None):
-    """An ``openmm.app.Simulation`` of a packing, at rest, positions set.
-
-    All quantities in reduced units (σ = m = K = 1).
-
-    Parameters
-    ----------
-    packing : Packing
-    dt : float
-        Time step, in τ (see :func:`openmm_granular.engine.integrators.default_timestep`).
-    platform : str
-        OpenMM platform name (Reference, CPU, OpenCL, CUDA, HIP), or ``"auto"`` (default:
-        :func:`openmm_granular.engine.system.platform_name`).
-    precision : {"single", "mixed", "double"}, optional
-        See :func:`openmm_granular.engine.system.get_platform`.
-    threads : int, optional
-        CPU threads.
-    integrator : {"verlet", "velocity-verlet"}
-        Leapfrog Verlet (velocities synchronised when read) or velocity Verlet (v(t) in
-        the State, so that reporters need no forces); both give the same trajectory.  With
-        the plugin's force on Reference or CPU, either runs in the plugin
-        (:func:`openmm_granular.engine.plugin.verlet_integrator`, a few times cheaper per
-        step than OpenMM's; its velocity Verlet costs ~7 % more per step than its leapfrog
-        at N = 4000); otherwise they are ``openmm.VerletIntegrator`` and
-        :class:`VelocityVerletIntegrator` (a ``CustomIntegrator``).
-    K, alpha : float
-        The contact law: its energy scale, in K, and its exponent (dimensionless; see
-        :func:`openmm_granular.engine.forces.hertz_force`).
-    max_overlap : float
-        Largest accepted relative overlap δ_ij/σ_ij in the packing (dimensionless).
-    contact_force : {"auto", "custom", "plugin"}, optional
-        The Hertz force's implementation (:func:`openmm_granular.engine.plugin.resolve`; default
-        ``$GRANULAR_CONTACT_FORCE`` or ``"auto"``: the native plugin on Reference and CPU,
-        with the plugin's integrators).
-
-    Returns
-    -------
-    openmm.app.Simulation
-
-    Examples
-    --------
-    >>> from openmm import unit
-    >>> import openmm_granular as g
-    >>> simulation = g.make_simulation(g.hexagonal(10, 4), dt=0.01, platform="Reference")
-    >>> simulation.context.getPlatform().getName(), simulation.system.getNumParticles()
-    ('Reference', 40)
-    >>> simulation.integrator.getStepSize().value_in_unit(unit.picosecond)  # ps ≡ τ
-    0.01
-    """
-    if integrator not in INTEGRATORS:
-        raise ValueError(f"integrator={integrator!r} is unknown; use one of {INTEGRATORS}")
-    if not (np.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt={dt!r} must be a finite time step > 0 (in τ)")
-    platform = platform_name(platform)
-    plat, properties = get_platform(platform, precision=precision, threads=threads)
-    contact_force = resolve(contact_force, platform)
-    system, topology = build_system(packing, K=K, alpha=alpha, max_overlap=max_overlap,
-                                    contact_force=contact_force, threads=threads or 1)
-    if contact_force == "plugin" and platform in HOST_PLATFORMS:  # without OpenMM's overhead
-        integ = verlet_integrator(float(dt), synchronous=integrator == "velocity-verlet")
-    elif integrator == "velocity-verlet":
-        integ = VelocityVerletIntegrator(float(dt))
-    else:
-        integ = openmm.VerletIntegrator(float(dt))
-    simulation = app.Simulation(topology, system, integ, plat, properties)
-    simulation.context.setPositions(_to_3d(packing.positions))
-    simulation.context.setVelocities(np.zeros((packing.n, 3)))
-    return simulation

@@ -1,0 +1,18 @@
+"""The contact law: the one-sided Hertz law and the OpenMM objects that carry it.
+
+Rooms:
+
+``forces``
+    The law as a value (:class:`~.forces.ContactLaw`: radii, K, exponent α), its numpy
+    reference (energies and forces of the pairs) and the OpenMM ``CustomNonbondedForce``.
+``plugin``
+    The native Hertz force and Verlet integrator of the C++ plugin (``engine/cpp``): how it
+    is found, built and loaded, and the fallback to the custom force where it is not.
+``system``
+    From a packing to an OpenMM ``System``, ``Topology`` and platform.
+``integrators``
+    Energy-conserving velocity Verlet and the time step it needs.
+
+The law is the lowest room of the engine: it imports nothing else of it, so the model's
+builders (the jammed packings' minimiser) can use it.
+"""
