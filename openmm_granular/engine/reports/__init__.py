@@ -14,10 +14,9 @@ Rooms:
     :func:`~.state.read_state`: the one synchronous read of a simulation, on whichever
     backend serves it; :func:`~.state.set_velocities`.
 ``reporters``
-    The OpenMM reporters (bins, currents, thermodynamics, trajectory, checkpoints).
-``schedule``
-    The reporter protocol they share: a row every ``interval`` steps, or blocks of rows
-    taken inside the plugin's steps.
+    The OpenMM reporters (bins, currents, thermodynamics, trajectory, checkpoints) and the
+    protocol they share: a row every ``interval`` steps, or blocks of rows taken inside
+    the plugin's steps.
 ``observables``, ``compiled_sums``, ``native_reads``, ``statenumbers``
     The numpy reference, its compiled sums, the plugin's reads, and a State's numbers
     without the unit wrapper's copies.

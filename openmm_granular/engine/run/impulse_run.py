@@ -28,8 +28,7 @@ from ..model.impulse import (DEFAULT_IMPACT_SPEED, Bins, crossing_time, impulse_
                              remove_drift)
 from ..reports.reporters import (BinnedVelocityReporter, CheckpointReporter,
                                  CurrentDensityReporter, ThermoReporter, TrajectoryReporter,
-                                 drain)
-from ..reports.schedule import chunk_steps
+                                 chunk_steps, drain)
 from ..reports.state import read_state, set_velocities
 from ..runfile.reader import FLUSH_SECONDS, Run, RunFile, checkpoint_path
 from ..runfile.writer import MemoryWriter, RunWriter
