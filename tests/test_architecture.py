@@ -101,7 +101,7 @@ def test_the_engines_rooms_import_only_their_own_and_the_ones_before():
     ["analysis.attenuation", "analysis.fits", "analysis.fluid", "analysis.fronts",
      "analysis.spectra", "analysis.modes", "analysis.theory", "analysis.shear", "analysis.ensemble",
      "analysis.render"],
-    ["engine.model.packing", "engine.model.lattices", "engine.model.contacts",
+    ["engine.law.forces", "engine.model.packing", "engine.model.lattices", "engine.model.contacts",
      "engine.model.impulse", "engine.reports.observables", "engine.runfile.reader",
      "engine.runfile.writer", "engine.runfile.integrity"],
     ["paper.report", "paper.claims", "paper.registry"],

@@ -80,3 +80,40 @@ def test_openmm_lattice_energy_matches_numpy_with_periodic_images():
     np.testing.assert_allclose(snap.potential_energy, g.hertz_energy(c.distance, c.sigma).sum(),
                                rtol=1e-10)
     np.testing.assert_allclose(snap.forces.sum(axis=0), 0.0, atol=1e-14)
+
+
+@pytest.mark.parametrize("alpha", [2.0, 2.5, 3.0])
+def test_the_compiled_pair_law_equals_the_numpy_reference(alpha):
+    """hertz_pair (numba: FIRE, the compiled report sums, the sheared stress) against
+    hertz_energy and hertz_force_magnitude, over five decades of overlap and two radii."""
+    from openmm_granular.engine.law.forces import hertz_pair
+
+    rng = np.random.default_rng(3)
+    sigma = rng.choice([1.0, 1.4], 200) * rng.uniform(0.9, 1.1, 200)
+    strain = 10.0 ** rng.uniform(-6, -1, 200)
+    r = sigma * (1.0 - strain)
+    for K in (1.0, 0.37):
+        pairs = np.array([hertz_pair(1.0 - ri / si, si, K, alpha) for ri, si in zip(r, sigma)])
+        np.testing.assert_allclose(pairs[:, 0], g.hertz_energy(r, sigma, K=K, alpha=alpha),
+                                   rtol=1e-13, atol=0)
+        np.testing.assert_allclose(pairs[:, 1],
+                                   g.hertz_force_magnitude(r, sigma, K=K, alpha=alpha),
+                                   rtol=1e-13, atol=0)
+
+
+def test_the_pair_law_is_written_once_in_python():
+    """No module but ``engine/law/forces.py`` raises a strain to the Hertz exponent: the
+    minimiser, the report sums and the theory call the law (the C++ has its own, tested
+    against the numpy one in test_plugin and test_compiled_sums)."""
+    import re
+    from pathlib import Path
+
+    import openmm_granular
+
+    law = re.compile(r"\*\* ?\(?(state\.)?alpha|sqrt\(strain")
+    root = Path(openmm_granular.__file__).parent
+    found = [f"{path.relative_to(root)}:{n}" for path in root.rglob("*.py")
+             if path.name != "forces.py"
+             for n, line in enumerate(path.read_text().splitlines(), 1) if law.search(line)]
+    assert found == []
+    assert law.search((root / "engine" / "law" / "forces.py").read_text())

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..engine.law.forces import hertz_force_magnitude, hertz_stiffness
 # Nesterenko's speed sets the engine's default run length, so it is defined beside the
 # impulse (one place for the rule) and presented here with the rest of the theory
 from ..engine.model.impulse import NESTERENKO_PREFACTOR, nesterenko_speed  # noqa: F401
@@ -322,8 +323,8 @@ def lattice_frequencies(k, *, compression, orientation="layers", K=1.0, alpha=2.
         raise ValueError(f"orientation={orientation!r} must be 'layers' or 'rows'")
     k = np.asarray(k, float)
     a = 1.0 - compression
-    kappa = alpha * (alpha - 1.0) * K * compression ** (alpha - 2.0)
-    tension = -alpha * K * compression ** (alpha - 1.0) / a
+    kappa = float(hertz_stiffness(a, 1.0, K=K, alpha=alpha))  # r = a = 1 - δ_0 on σ = 1
+    tension = -float(hertz_force_magnitude(a, 1.0, K=K, alpha=alpha)) / a
     start = np.pi / 6 if orientation == "layers" else 0.0
     dxx = np.zeros_like(k)
     dyy = np.zeros_like(k)

@@ -1,8 +1,13 @@
-"""The one-sided Hertz contact law, as a numpy reference and as an OpenMM force.
+"""The one-sided Hertz contact law, as a numpy reference, a compiled pair and an OpenMM force.
 
     V(r) = K (max(0, σ_ij - r) / σ_ij)^α,   σ_ij = R_i + R_j,
 
-with α = 5/2 for Hertzian disks (α = 2 is the harmonic soft-disk case).  The paper
+with α = 5/2 for Hertzian disks (α = 2 is the harmonic soft-disk case).  The law is written
+once per language: in numpy (:func:`hertz_energy`, :func:`hertz_force_magnitude`: the
+reference every other form is tested against; :func:`hertz_stiffness`, its second
+derivative, for time steps and normal modes), compiled with numba for one pair
+(:func:`hertz_pair`: the FIRE minimiser's forces and the reports' compiled sums), as
+OpenMM's expression (:func:`hertz_force`), and in the plugin's C++ (``engine/cpp``).  The paper
 writes V(δ) = K (δ/2R)^{5/2} with 2R the mean diameter; for equal disks the two agree,
 and for polydisperse packings we scale by σ_ij as in the standard jamming model
 (O'Hern et al. 2003) but without its 1/α prefactor.  Purely repulsive: exactly zero at
@@ -22,11 +27,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
-import openmm
 
-__all__ = ["hertz_energy", "hertz_force_magnitude", "hertz_force", "contact_law",
-           "ContactLaw", "HERTZ_ALPHA"]
+__all__ = ["hertz_energy", "hertz_force_magnitude", "hertz_stiffness", "hertz_pair",
+           "hertz_force", "contact_law", "ContactLaw", "HERTZ_ALPHA"]
 
 #: Hertz exponent for elastic disks/spheres.
 HERTZ_ALPHA = 2.5
@@ -112,6 +117,86 @@ def hertz_force_magnitude(r, sigma, *, K=1.0, alpha=HERTZ_ALPHA):
     return alpha * K / sigma * strain ** (alpha - 1.0)
 
 
+def hertz_stiffness(r, sigma, *, K=1.0, alpha=HERTZ_ALPHA):
+    """Normal stiffness of a contact d²V/dr² = α(α-1) K (max(0, σ - r)/σ)^(α-2) / σ².
+
+    All quantities in reduced units (σ = m = K = 1).
+
+    Parameters
+    ----------
+    r, sigma, K, alpha
+        As in :func:`hertz_energy`.
+
+    Returns
+    -------
+    ndarray
+        Stiffness, in K/σ² (0 apart; for α = 2 a constant 2K/σ² in contact).
+
+    Examples
+    --------
+    The derivative of :func:`hertz_force_magnitude` (by central differences):
+
+    >>> import numpy as np
+    >>> from openmm_granular.engine.law.forces import hertz_stiffness
+    >>> import openmm_granular as g
+    >>> r, h = np.array([0.8, 0.9, 0.95]), 1e-6
+    >>> df = (g.hertz_force_magnitude(r + h, 1.0) - g.hertz_force_magnitude(r - h, 1.0)) / (2 * h)
+    >>> bool(np.allclose(hertz_stiffness(r, 1.0), -df))
+    True
+    """
+    _check_law(K, alpha)
+    r, sigma = np.asarray(r, float), np.asarray(sigma, float)
+    touching = r < sigma
+    strain = np.where(touching, 1.0 - r / sigma, 1.0)  # 1 apart: no 0 to a negative power
+    return np.where(touching, alpha * (alpha - 1.0) * K / sigma**2 * strain ** (alpha - 2.0), 0.0)
+
+
+@numba.njit(cache=True)
+def hertz_pair(strain, sigma, K, alpha):
+    """Energy and force magnitude of one pair in contact, compiled (numba).
+
+    The compiled form of :func:`hertz_energy` and :func:`hertz_force_magnitude`, for the
+    loops over pairs (the FIRE minimiser, the reports' compiled sums, the sheared box's
+    stress).  For α = 5/2 it takes one square root instead of two powers (within an ulp of
+    them; the plugin's C++ rounds alike, so that its report sums agree to the bit).  All
+    quantities in reduced units (σ = m = K = 1).
+
+    Parameters
+    ----------
+    strain : float
+        1 - r/σ_ij, dimensionless, > 0 (the caller has found the pair in contact).
+    sigma : float
+        Contact distance σ_ij = R_i + R_j, in σ.
+    K : float
+        Energy scale, in K.
+    alpha : float
+        Exponent, dimensionless.
+
+    Returns
+    -------
+    energy : float
+        K strain^α, in K.
+    magnitude : float
+        α K strain^(α-1) / σ_ij, the repulsive force, in K/σ.
+
+    Examples
+    --------
+    >>> import openmm_granular as g
+    >>> from openmm_granular.engine.law.forces import hertz_pair
+    >>> energy, magnitude = hertz_pair(0.1, 1.0, 1.0, 2.5)
+    >>> bool(abs(energy - g.hertz_energy(0.9, 1.0)) < 1e-15)
+    True
+    >>> bool(abs(magnitude - g.hertz_force_magnitude(0.9, 1.0)) < 1e-15)
+    True
+    """
+    if alpha == 2.5:
+        root = np.sqrt(strain)
+        power, derivative = strain * strain * root, strain * root
+    else:
+        power, derivative = strain ** alpha, strain ** (alpha - 1.0)
+    return K * power, alpha * K / sigma * derivative
+
+
 def hertz_force(radii, *, K=1.0, alpha=HERTZ_ALPHA, periodic=False, cutoff=None):
     """The Hertz law as an OpenMM ``CustomNonbondedForce``.
 
@@ -155,6 +240,8 @@ def hertz_force(radii, *, K=1.0, alpha=HERTZ_ALPHA, periodic=False, cutoff=None)
     >>> round(energy, 6), round(float(g.hertz_energy(0.9, 1.0)), 6)
     (0.003162, 0.003162)
     """
+    import openmm  # the law itself needs none: the analysis builds on it without OpenMM
+
     _check_law(K, alpha)
     radii = np.asarray(radii, float)
     force = openmm.CustomNonbondedForce(ENERGY_EXPRESSION)
@@ -275,6 +362,8 @@ def contact_law(system):
     law = getattr(system, "granular_contact_law", None)
     if law is not None:
         return law
+    import openmm
+
     from .plugin import read_plugin_force
 
     for force in system.getForces():

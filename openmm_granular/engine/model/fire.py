@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from ..law.forces import hertz_force_magnitude, hertz_pair, hertz_stiffness
 from .contacts import _candidate_pairs
 
 __all__ = ["FIRE", "STABLE_STEP", "State"]
@@ -62,17 +63,8 @@ def _forces(x, radii, box, pi, pj, alpha, f):
         r2 = dx * dx + dy * dy
         if r2 < s * s:
             r = np.sqrt(r2)
-            d = 1.0 - r / s
-            if alpha == 2.5:  # d > 0 here: no derivative at contact to worry about
-                root = np.sqrt(d)
-                energy += d * d * root
-                mag = 2.5 / s * d * root
-            elif alpha == 2.0:
-                energy += d * d
-                mag = 2.0 / s * d
-            else:
-                energy += d**alpha
-                mag = alpha / s * d ** (alpha - 1.0)
+            pair, mag = hertz_pair(1.0 - r / s, s, 1.0, alpha)
+            energy += pair
             fx = mag * dx / r
             fy = mag * dy / r
             f[j, 0] += fx
@@ -97,9 +89,8 @@ def _max_frequency(x, radii, box, pi, pj, alpha):
     r = np.sqrt((d**2).sum(1))
     s = radii[pi] + radii[pj]
     touching = r < s
-    r, s, strain = r[touching], s[touching], 1.0 - r[touching] / s[touching]
-    pair = (alpha * (alpha - 1.0) / s**2 * strain ** (alpha - 2.0)
-            + alpha / s * strain ** (alpha - 1.0) / r)
+    r, s = r[touching], s[touching]
+    pair = hertz_stiffness(r, s, alpha=alpha) + hertz_force_magnitude(r, s, alpha=alpha) / r
     n = len(radii)
     stiffness = (np.bincount(pi[touching], pair, minlength=n)
                  + np.bincount(pj[touching], pair, minlength=n))
@@ -255,5 +246,4 @@ def _vibration_time(state):
     """1/ω of a contact at the packing's typical overlap (or 1e-4 σ if none)."""
     pressure = max(state.measure()["pressure"], 0.0)
     strain = max((pressure / state.alpha) ** (1.0 / (state.alpha - 1.0)), 1e-4)
-    stiffness = state.alpha * (state.alpha - 1.0) * strain ** (state.alpha - 2.0)
-    return 1.0 / np.sqrt(stiffness)
+    return 1.0 / np.sqrt(float(hertz_stiffness(1.0 - strain, 1.0, alpha=state.alpha)))

@@ -25,6 +25,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from ..law.forces import hertz_pair
 from .observables import particle_energies
 
 __all__ = ["COMPILED", "PairSums", "GrainSums", "synchronise", "pair_sums",
@@ -233,16 +234,10 @@ def _pair_sums(x, radii, box, periodic, pi, pj, K, alpha, energy):
             continue
         r = np.sqrt(r2)
         if r < s:  # the contact criterion of the numpy path, on the same r
-            strain = max(0.0, 1.0 - r / s)
-            if alpha == 2.5:  # Hertz: one square root instead of two powers (1 ulp apart)
-                root = np.sqrt(strain)
-                pair, derivative = strain * strain * root, strain * root
-            else:
-                pair, derivative = strain ** alpha, strain ** (alpha - 1.0)
-            half = 0.5 * (K * pair)
+            pair, magnitude = hertz_pair(max(0.0, 1.0 - r / s), s, K, alpha)
+            half = 0.5 * pair
             energy[i] += half
             energy[j] += half
-            magnitude = alpha * K / s * derivative
             fx = dx / r * magnitude
             fy = dy / r * magnitude
             stress[0, 0] += dx * fx
@@ -336,10 +331,7 @@ def _sheared_stress(x, radii, lx, ly, gamma, pi, pj, K, alpha):
         if r2 >= s * s:
             continue
         r = np.sqrt(r2)
-        strain = 1.0 - r / s
-        # Hertz: one square root rather than a power (as _pair_sums)
-        derivative = strain * np.sqrt(strain) if alpha == 2.5 else strain ** (alpha - 1.0)
-        scale = alpha * K / s * derivative / r
+        scale = hertz_pair(1.0 - r / s, s, K, alpha)[1] / r
         stress[0, 0] += dx * dx * scale
         stress[0, 1] += dx * dy * scale
         stress[1, 0] += dy * dx * scale
