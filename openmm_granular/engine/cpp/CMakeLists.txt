@@ -1,5 +1,6 @@
 # The native Hertz force of openmm-granular, built against an installed OpenMM (the
-# wheel's OpenMM.libs holds include/ and lib/).  openmm_granular.plugin.build() runs this.
+# wheel's OpenMM.libs holds include/ and lib/).  The wheel's build hook (hatch_build.py)
+# runs this at install time; openmm_granular.engine.plugin.build() at first use otherwise.
 cmake_minimum_required(VERSION 3.16)
 project(GranularHertz CXX)
 
@@ -24,8 +25,11 @@ target_include_directories(GranularHertz PRIVATE "${OPENMM_DIR}/include")
 target_link_libraries(GranularHertz PRIVATE "${OPENMM_LIBRARY}")
 # -fopenmp-simd: the `omp simd` reductions of the currents (no OpenMP runtime).
 target_compile_options(GranularHertz PRIVATE -O3 -fopenmp-simd -Wall -Wno-unused-function)
-# Tuned for this machine's CPU (the Python side keys its cache by the CPU's flags).
-option(GRANULAR_NATIVE "compile for the host CPU (-march=native)" ON)
+# Portable by default (the compiler's baseline, x86-64 on amd64): a wheel runs on any CPU
+# of its platform.  -DGRANULAR_NATIVE=ON tunes it for this machine's CPU (env
+# GRANULAR_NATIVE=1 at install or first use; the Python side then keys its cache by the
+# CPU's flags).
+option(GRANULAR_NATIVE "compile for the host CPU (-march=native)" OFF)
 if(GRANULAR_NATIVE)
     include(CheckCXXCompilerFlag)
     check_cxx_compiler_flag(-march=native HAVE_MARCH_NATIVE)
@@ -36,12 +40,17 @@ endif()
 # Threads of the pair loop (HertzForce threads > 1).
 find_package(Threads REQUIRED)
 target_link_libraries(GranularHertz PRIVATE Threads::Threads)
-set_target_properties(GranularHertz PROPERTIES BUILD_RPATH "${OPENMM_DIR}/lib"
-                      INSTALL_RPATH "${OPENMM_DIR}/lib")
+# No absolute RPATH: OPENMM_DIR may be a build environment that is gone when the library
+# is loaded.  `import openmm` has loaded libOpenMM (and its platform plugins) before
+# openmm.Platform.loadPluginLibrary loads this, so their sonames resolve; $ORIGIN finds
+# libGranularHertz beside the device libraries.  BUILD_WITH_INSTALL_RPATH: the build
+# tree's libraries (those that are used) carry only this, not the link directories.
+set(GRANULAR_RPATH "\$ORIGIN")
+set_target_properties(GranularHertz PROPERTIES BUILD_WITH_INSTALL_RPATH ON
+                      INSTALL_RPATH "${GRANULAR_RPATH}")
 
 # Device kernels (HertzKernels.h): one library per GPU platform of this OpenMM whose
 # platform library and headers are here; each is optional and skipped with a message.
-set(GRANULAR_DEVICE_RPATH "\$ORIGIN;${OPENMM_DIR}/lib;${OPENMM_DIR}/lib/plugins")
 function(granular_device_library platform define openmm_lib)
     find_library(OPENMM_${platform}_LIBRARY NAMES ${openmm_lib} PATHS "${OPENMM_DIR}/lib/plugins"
                  NO_DEFAULT_PATH)
@@ -56,8 +65,8 @@ function(granular_device_library platform define openmm_lib)
                           "${OPENMM_LIBRARY}")
     target_compile_options(GranularHertz${platform} PRIVATE -O2 -Wall -Wno-unused-function
                            -Wno-ignored-attributes -Wno-deprecated-declarations -Wno-sign-compare)
-    set_target_properties(GranularHertz${platform} PROPERTIES BUILD_RPATH "${GRANULAR_DEVICE_RPATH}"
-                          INSTALL_RPATH "${GRANULAR_DEVICE_RPATH}")
+    set_target_properties(GranularHertz${platform} PROPERTIES BUILD_WITH_INSTALL_RPATH ON
+                          INSTALL_RPATH "${GRANULAR_RPATH}")
     message(STATUS "granular: ${platform} kernel with ${OPENMM_${platform}_LIBRARY}")
 endfunction()
 
