@@ -50,9 +50,11 @@ class PluginBuildFailed(RuntimeError):
 def sources_digest(source):
     """sha256 of the plugin's sources (as ``openmm_granular.engine.plugin`` computes it)."""
     digest = hashlib.sha256()
-    for path in sorted(Path(source).iterdir()):
-        if path.is_file() and path.suffix in (".cpp", ".h", ".txt"):
-            digest.update(path.name.encode() + b"\0")
+    source = Path(source)
+    for path in sorted(source.rglob("*")):
+        relative = path.relative_to(source)
+        if path.is_file() and relative.parts[0] != "lib" and path.suffix in (".cpp", ".h", ".txt", ".i"):
+            digest.update(relative.as_posix().encode() + b"\0")
             digest.update(path.read_bytes())
     return digest.hexdigest()
 

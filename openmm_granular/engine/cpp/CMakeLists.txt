@@ -1,6 +1,15 @@
 # The native Hertz force of openmm-granular, built against an installed OpenMM (the
 # wheel's OpenMM.libs holds include/ and lib/).  The wheel's build hook (hatch_build.py)
 # runs this at install time; openmm_granular.engine.plugin.build() at first use otherwise.
+#
+# The layout is OpenMM's example plugin's:
+#   openmmapi/include, openmmapi/src   the API: HertzForce, GranularVerletIntegrator and
+#                                      its reads and samplers of the reports (ReportRows)
+#   platforms/host                     HertzForce on Reference and CPU (a CustomCPPForceImpl)
+#   platforms/common                   its device kernel (OpenCL, CUDA, HIP; one library each)
+#   serialization                      the XML serialization proxies
+#   tests                              CTest (-DGRANULAR_TESTS=ON)
+#   python                             the Python wrapper (add_subdirectory below, where present)
 cmake_minimum_required(VERSION 3.16)
 project(GranularHertz CXX)
 
@@ -15,14 +24,28 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_library(OPENMM_LIBRARY NAMES OpenMM PATHS "${OPENMM_DIR}/lib" NO_DEFAULT_PATH REQUIRED)
-add_library(GranularHertz SHARED HertzForce.cpp VerletIntegrator.cpp ContactPass.cpp ReportRows.cpp)
+add_library(GranularHertz SHARED
+    openmmapi/src/HertzForce.cpp
+    openmmapi/src/GranularVerletIntegrator.cpp
+    openmmapi/src/ReportRows.cpp
+    openmmapi/src/ReportEntryPoints.cpp
+    platforms/host/src/HertzForceImpl.cpp
+    platforms/host/src/ContactPass.cpp
+    serialization/src/HertzForceProxy.cpp
+    serialization/src/GranularVerletIntegratorProxy.cpp
+    serialization/src/SerializationProxyRegistration.cpp)
 # the contact sums round every product on its own, as the Python path does; their square
 # roots go to SIMD lanes only without errno (ContactPass.cpp); the reports' per-grain
 # arithmetic rounds alike wherever it is called from (ReportRows.cpp)
-set_source_files_properties(ContactPass.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno")
-set_source_files_properties(ReportRows.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
-target_include_directories(GranularHertz PRIVATE "${OPENMM_DIR}/include")
-target_link_libraries(GranularHertz PRIVATE "${OPENMM_LIBRARY}")
+set_source_files_properties(platforms/host/src/ContactPass.cpp PROPERTIES
+                            COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno")
+set_source_files_properties(openmmapi/src/ReportRows.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+# PUBLIC: what links the plugin (the tests, the Python wrapper) sees its API and OpenMM's
+target_include_directories(GranularHertz
+    PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/openmmapi/include" "${OPENMM_DIR}/include"
+    PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/platforms/host/include"
+            "${CMAKE_CURRENT_SOURCE_DIR}/serialization/include")
+target_link_libraries(GranularHertz PUBLIC "${OPENMM_LIBRARY}")
 # -fopenmp-simd: the `omp simd` reductions of the currents (no OpenMP runtime).
 target_compile_options(GranularHertz PRIVATE -O3 -fopenmp-simd -Wall -Wno-unused-function)
 # Portable by default (the compiler's baseline, x86-64 on amd64): a wheel runs on any CPU
@@ -49,7 +72,7 @@ set(GRANULAR_RPATH "\$ORIGIN")
 set_target_properties(GranularHertz PROPERTIES BUILD_WITH_INSTALL_RPATH ON
                       INSTALL_RPATH "${GRANULAR_RPATH}")
 
-# Device kernels (HertzKernels.h): one library per GPU platform of this OpenMM whose
+# Device kernels (openmmapi/include/HertzKernels.h, platforms/common): one library per GPU platform of this OpenMM whose
 # platform library and headers are here; each is optional and skipped with a message.
 function(granular_device_library platform define openmm_lib)
     find_library(OPENMM_${platform}_LIBRARY NAMES ${openmm_lib} PATHS "${OPENMM_DIR}/lib/plugins"
@@ -58,9 +81,11 @@ function(granular_device_library platform define openmm_lib)
         message(STATUS "granular: no ${openmm_lib} in ${OPENMM_DIR}/lib/plugins: no ${platform} kernel")
         return()
     endif()
-    add_library(GranularHertz${platform} SHARED CommonHertzKernel.cpp HertzDeviceFactory.cpp)
+    add_library(GranularHertz${platform} SHARED platforms/common/src/CommonHertzKernel.cpp
+                platforms/common/src/HertzDeviceFactory.cpp)
     target_compile_definitions(GranularHertz${platform} PRIVATE ${define})
-    target_include_directories(GranularHertz${platform} PRIVATE "${OPENMM_DIR}/include" ${ARGN})
+    target_include_directories(GranularHertz${platform} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/platforms/common/src"
+                               ${ARGN})
     target_link_libraries(GranularHertz${platform} PRIVATE GranularHertz "${OPENMM_${platform}_LIBRARY}"
                           "${OPENMM_LIBRARY}")
     target_compile_options(GranularHertz${platform} PRIVATE -O2 -Wall -Wno-unused-function
@@ -90,4 +115,18 @@ if(GRANULAR_DEVICE)
     else()
         message(STATUS "granular: no hip/hip_runtime.h (ROCm): no HIP kernel")
     endif()
+endif()
+
+# C++ tests (tests/CMakeLists.txt): cmake -DGRANULAR_TESTS=ON, then ctest
+option(GRANULAR_TESTS "build the C++ tests (CTest)" OFF)
+if(GRANULAR_TESTS)
+    enable_testing()
+    add_subdirectory(tests)
+endif()
+
+# The Python wrapper, where its folder is there (it links GranularHertz and sees
+# openmmapi/include through the target's PUBLIC include directories)
+option(GRANULAR_PYTHON "build the Python wrapper (python/)" OFF)
+if(GRANULAR_PYTHON AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/python/CMakeLists.txt")
+    add_subdirectory(python)
 endif()

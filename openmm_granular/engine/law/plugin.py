@@ -8,7 +8,7 @@ The one-sided Hertz law of :mod:`openmm_granular.engine.law.forces` has two impl
 ``"plugin"``
     ``HertzForce`` (``engine/cpp``): the same law in C++ over a Verlet neighbour list, in
     double precision, an OpenMM ``CustomCPPForceImpl`` (so every platform runs it); on
-    OpenCL, CUDA and HIP in a device kernel (``cpp/CommonHertzKernel.cpp``) where that
+    OpenCL, CUDA and HIP in a device kernel (``cpp/platforms/common``) where that
     platform's device library was built (:func:`device_platforms`).  ``"auto"`` takes the
     device kernel where there is one, the custom force on a GPU without (:func:`resolve`).
 
@@ -45,7 +45,7 @@ __all__ = ["CONTACT_FORCES", "SOURCE", "build", "load", "status", "resolve", "pl
 
 #: Accepted values of ``contact_force`` (``"auto"`` resolves to one of the other two).
 CONTACT_FORCES = ("auto", "custom", "plugin")
-#: The C++ sources of the plugin.
+#: The C++ sources of the plugin (openmmapi/, platforms/, serialization/, tests/).
 SOURCE = Path(__file__).resolve().parent.parent / "cpp"
 #: Neighbour-list skin of the plugin force, in σ.
 DEFAULT_SKIN = 0.3
@@ -91,9 +91,9 @@ def _cpu_flags():
 
 def _key():
     digest = hashlib.sha1()
-    for path in sorted(SOURCE.iterdir()):
-        if path.suffix in (".cpp", ".h", ".txt"):
-            digest.update(path.name.encode())
+    for path in sorted(SOURCE.rglob("*")):  # the whole tree, but lib/ (built libraries)
+        if path.suffix in (".cpp", ".h", ".txt", ".i") and SOURCE / "lib" not in path.parents:
+            digest.update(path.relative_to(SOURCE).as_posix().encode())
             digest.update(path.read_bytes())
     digest.update(openmm.version.full_version.encode())
     digest.update(str(_openmm_prefix()).encode())

@@ -4,11 +4,11 @@ A reporter's State costs more than the reduction it feeds: OpenMM copies positio
 velocities and forces out of the context, wraps them, and the package then makes the
 velocities synchronous and, for the bins and the thermo stream, searches the contacts
 again.  Where the plugin's integrator runs on the Reference platform with the plugin's
-Hertz force as the System's only force, ``granularReadReport`` (``cpp/VerletIntegrator.cpp``)
+Hertz force as the System's only force, ``granularReadReport`` (``cpp/openmmapi/src/``)
 does all of it in one pass over the platform's arrays: planar positions, synchronous
 velocities v(t) = v(t - dt/2) + (dt/2) f(t)/m, the kinetic sums, momentum and bounds of
 :class:`~openmm_granular.engine.reports.compiled_sums.GrainSums`, and, when asked, the contact sums of
-:class:`~openmm_granular.engine.reports.compiled_sums.PairSums` (``cpp/ContactPass.cpp``, in SIMD lanes)
+:class:`~openmm_granular.engine.reports.compiled_sums.PairSums` (``cpp/platforms/host``, in SIMD lanes)
 over the list of the force evaluation that gives f(t) (the leapfrog's, which the next step
 then reuses; velocity Verlet's forces of the instant are at hand after a step, and are not
 evaluated again); ``granularReadCurrents``
@@ -47,7 +47,7 @@ __all__ = ["ENABLED", "HostRead", "HostReader", "Sampler", "bins_of", "currents_
 #: (``$GRANULAR_HOST_REPORTS=0``: always through an OpenMM State).
 ENABLED = os.environ.get("GRANULAR_HOST_REPORTS", "1") != "0"
 
-#: The numbers of a read (``REPORT_VALUES`` in ``cpp/VerletIntegrator.h``): time, step,
+#: The numbers of a read (``REPORT_VALUES`` in ``GranularVerletIntegrator.h``): time, step,
 #: box x, y, kinetic, potential, max |z|, contacts, overlap, contact stress (4), kinetic
 #: sums (4), momentum (2), smallest x, y, largest x, y.
 _VALUES = 23
@@ -310,7 +310,7 @@ def values_of(rows):
     Parameters
     ----------
     rows : ndarray, shape (rows, width)
-        The 23 values of ``REPORT_VALUES`` (``cpp/VerletIntegrator.h``) first in each row.
+        The 23 values of ``REPORT_VALUES`` (``GranularVerletIntegrator.h``) first in each row.
 
     Returns
     -------
@@ -407,7 +407,7 @@ def host_reader(simulation):
 
 
 class _Bindings(NamedTuple):
-    """The plugin's report entry points (``cpp/VerletIntegrator.cpp``), typed."""
+    """The plugin's report entry points (``cpp/openmmapi/src/ReportEntryPoints.cpp``), typed."""
 
     available: object
     read: object

@@ -128,7 +128,7 @@ def _phases(x, turns, c, s):
     is turned by q quarter turns: within 2e-16 of cos and sin of 2π u (libm's of the
     rounded 2π u is 1e-15 off for |u| ~ 3), several times faster than libm, and without a
     table or a branch, so that it vectorises.  The plugin's readCurrents
-    (``cpp/VerletIntegrator.cpp``) computes its phases the same way.
+    (``cpp/openmmapi/src/GranularVerletIntegrator.cpp``) computes its phases the same way.
     """
     for i in range(x.size):
         u = x[i] * turns

@@ -1,14 +1,10 @@
-/* HertzForce: the force, its implementation (neighbour list + pair loop) and its XML
- * serialization proxy.  See HertzForce.h. */
-#include "HertzForce.h"
-#include "ContactPass.h"
+/* HertzForceImpl: the Verlet list, the pair loop and its helper threads.  See
+ * HertzForceImpl.h. */
+#include "HertzForceImpl.h"
 #include "HertzKernels.h"
 
 #include "openmm/OpenMMException.h"
 #include "openmm/internal/ContextImpl.h"
-#include "openmm/internal/CustomCPPForceImpl.h"
-#include "openmm/serialization/SerializationNode.h"
-#include "openmm/serialization/SerializationProxy.h"
 
 #include <algorithm>
 #include <atomic>
@@ -19,39 +15,11 @@
 #include <memory>
 #include <mutex>
 #include <thread>
-#include <typeinfo>
 
 using namespace OpenMM;
 using std::vector;
 
 namespace GranularPlugin {
-
-HertzForce::HertzForce(double K, double alpha, double skin, int threads)
-    : K(K), alpha(alpha), skin(skin), threads(threads), periodic(false), device(true) {
-    if (!(K > 0) || !std::isfinite(K))
-        throw OpenMMException("HertzForce: K must be a finite stiffness > 0");
-    if (!(alpha >= 2) || !std::isfinite(alpha))
-        throw OpenMMException("HertzForce: alpha must be >= 2");
-    if (!(skin > 0) || !std::isfinite(skin))
-        throw OpenMMException("HertzForce: skin must be > 0");
-    if (threads < 1)
-        throw OpenMMException("HertzForce: threads must be >= 1");
-}
-
-int HertzForce::addParticle(double radius) {
-    if (!(radius > 0) || !std::isfinite(radius))
-        throw OpenMMException("HertzForce: a radius must be finite and > 0");
-    radii.push_back(radius);
-    return (int) radii.size() - 1;
-}
-
-double HertzForce::getParticleRadius(int index) const {
-    if (index < 0 || index >= (int) radii.size())
-        throw OpenMMException("HertzForce: particle index out of range");
-    return radii[index];
-}
-
-namespace {
 
 /* A few helper threads for the pair loop, one call per time step.  Waking a sleeping
  * thread costs ~100 us on a virtual machine (a third of the loop at N = 16000), so a helper
@@ -115,130 +83,51 @@ private:
     std::atomic<bool> stop{false};
 };
 
-/* Pair loop over a Verlet list rebuilt when a grain has moved more than skin/2 or the
- * box has changed.  The list holds pairs with r < R_i + R_j + skin and, for each, the
- * periodic image found when it was built (it cannot change before the next rebuild: a
- * pair's minimum image moves only when its separation changes by half a box).
- * Candidates come from a grid of cells in the plane (fractional coordinates of the
- * reduced box when periodic, the positions' bounding box when not), each at least
- * 2 max(R) + skin wide.  With threads > 1 the pair loop runs on Workers (below), each
- * thread on an equal share of the list into its own force buffer, summed in a fixed order
- * (deterministic for a given count). */
-class HertzForceImpl : public CustomCPPForceImpl, public ForceMemo, public ContactSummer {
-public:
-    explicit HertzForceImpl(const HertzForce& owner) : CustomCPPForceImpl(owner), owner(owner) {
-        int n = owner.getNumParticles();
-        radii.resize(n);
-        for (int i = 0; i < n; i++)
-            radii[i] = owner.getParticleRadius(i);
-        maxRadius = n > 0 ? *std::max_element(radii.begin(), radii.end()) : 0.0;
-        K = owner.getK();
-        alpha = owner.getAlpha();
-        skin = owner.getSkin();
-        threads = owner.getThreads();
-        periodic = owner.usesPeriodicBoundaryConditions();
+HertzForceImpl::HertzForceImpl(const HertzForce& owner) : CustomCPPForceImpl(owner), owner(owner) {
+    int n = owner.getNumParticles();
+    radii.resize(n);
+    for (int i = 0; i < n; i++)
+        radii[i] = owner.getParticleRadius(i);
+    maxRadius = n > 0 ? *std::max_element(radii.begin(), radii.end()) : 0.0;
+    K = owner.getK();
+    alpha = owner.getAlpha();
+    skin = owner.getSkin();
+    threads = owner.getThreads();
+    periodic = owner.usesPeriodicBoundaryConditions();
+}
+
+HertzForceImpl::~HertzForceImpl() = default;
+
+void HertzForceImpl::initialize(ContextImpl& context) {
+    if (owner.getNumParticles() != context.getSystem().getNumParticles())
+        throw OpenMMException("HertzForce: the number of particles differs from the System's");
+    const Platform& platform = context.getPlatform();
+    const std::string name = CalcGranularHertzForceKernel::Name();
+    if (owner.usesDeviceKernel() && platform.getName() != "Reference" && platform.getName() != "CPU"
+            && platform.supportsKernels({name})) {
+        device = platform.createKernel(name, context);
+        device.getAs<CalcGranularHertzForceKernel>().initialize(context.getSystem(), owner);
+        onDevice = true;
+        deviceKernels++;
+        return;
     }
-    const HertzForce& getOwner() const { return owner; }
-    void initialize(ContextImpl& context) {
-        if (owner.getNumParticles() != context.getSystem().getNumParticles())
-            throw OpenMMException("HertzForce: the number of particles differs from the System's");
-        const Platform& platform = context.getPlatform();
-        const std::string name = CalcGranularHertzForceKernel::Name();
-        if (owner.usesDeviceKernel() && platform.getName() != "Reference" && platform.getName() != "CPU"
-                && platform.supportsKernels({name})) {
-            device = platform.createKernel(name, context);
-            device.getAs<CalcGranularHertzForceKernel>().initialize(context.getSystem(), owner);
-            onDevice = true;
-            deviceKernels++;
-            return;
-        }
-        CustomCPPForceImpl::initialize(context);
+    CustomCPPForceImpl::initialize(context);
+}
+
+double HertzForceImpl::calcForcesAndEnergy(ContextImpl& context, bool includeForces, bool includeEnergy, int groups) {
+    if (!onDevice) {
+        memoValid = false;  // whatever happens now, the earlier forces are gone
+        const bool ours = (groups & (1 << owner.getForceGroup())) != 0;
+        remembering = memoEnabled && !stepping && includeForces && ours;
+        const double energy = CustomCPPForceImpl::calcForcesAndEnergy(context, includeForces, includeEnergy, groups);
+        memoValid = remembering;
+        remembering = false;
+        return energy;
     }
-    double calcForcesAndEnergy(ContextImpl& context, bool includeForces, bool includeEnergy, int groups) override {
-        if (!onDevice) {
-            memoValid = false;  // whatever happens now, the earlier forces are gone
-            const bool ours = (groups & (1 << owner.getForceGroup())) != 0;
-            remembering = memoEnabled && !stepping && includeForces && ours;
-            const double energy = CustomCPPForceImpl::calcForcesAndEnergy(context, includeForces, includeEnergy, groups);
-            memoValid = remembering;
-            remembering = false;
-            return energy;
-        }
-        if ((groups & (1 << owner.getForceGroup())) == 0)
-            return 0.0;
-        return device.getAs<CalcGranularHertzForceKernel>().execute(context, includeForces, includeEnergy);
-    }
-    /** Contexts whose HertzForce runs in a device kernel (made in this process). */
-    static std::atomic<int> deviceKernels;
-    double computeForce(ContextImpl& context, const vector<Vec3>& positions, vector<Vec3>& forces);
-    void enableMemo() override { memoEnabled = !onDevice; }
-    void sumContacts(ContactSums* sums) override { collect = onDevice ? nullptr : sums; }
-    bool sumHeld(ContextImpl& context, const vector<Vec3>& positions, int groups,
-                 ContactSums& sums) override {
-        if (onDevice || !holds(context, positions, groups))
-            return false;
-        sumPairs(positions, sums);  // the list of the evaluation that holds() speaks of
-        return true;
-    }
-    bool sumListed(const vector<Vec3>& positions, ContactSums& sums) override {
-        if (onDevice || !built)
-            return false;
-        sumPairs(positions, sums);
-        return true;
-    }
-    void setStepping(bool on) override { stepping = on; }
-    void remember(ContextImpl& context, const vector<Vec3>& positions) override {
-        if (!memoEnabled)
-            return;
-        memoPositions = positions;
-        context.getPeriodicBoxVectors(memoA, memoB, memoC);
-        memoValid = true;
-    }
-    double lastEnergy() const override { return energyOfLast; }
-    bool holds(ContextImpl& context, const vector<Vec3>& positions, int groups) const override {
-        if (!memoValid || (groups & (1 << owner.getForceGroup())) == 0)
-            return false;
-        Vec3 a, b, c;
-        context.getPeriodicBoxVectors(a, b, c);
-        // bit for bit (one memcmp: Vec3 is three doubles), not Vec3's == element by element
-        static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 holds three doubles");
-        return a == memoA && b == memoB && c == memoC && positions.size() == memoPositions.size()
-               && std::memcmp(positions.data(), memoPositions.data(), positions.size() * sizeof(Vec3)) == 0;
-    }
-private:
-    bool memoEnabled = false, stepping = false, remembering = false, memoValid = false;
-    double energyOfLast = NAN;  // K: the potential energy of the last evaluation on the host
-    ContactSums* collect = nullptr;  // where the next evaluations sum their contacts
-    vector<Vec3> memoPositions;
-    Vec3 memoA, memoB, memoC;
-    void readBox(ContextImpl& context);
-    bool needsRebuild(const vector<Vec3>& positions) const;
-    void build(const vector<Vec3>& positions);
-    double pairs(const vector<Vec3>& positions, int first, int last, Vec3* forces) const;
-    void sumPairs(const vector<Vec3>& positions, ContactSums& sums);
-    const HertzForce& owner;
-    vector<double> radii;
-    double maxRadius, K, alpha, skin;
-    int threads;
-    bool periodic;
-    Vec3 boxA, boxB, boxC;
-    double invA = 0, invB = 0, invC = 0;
-    bool built = false;
-    Vec3 builtA, builtB, builtC;
-    vector<Vec3> shifts;           // the distinct images of the listed pairs
-    vector<int> shiftKeys;         // (n_a, n_b, n_c) of each, flattened
-    int image(int na, int nb, int nc);
-    vector<Vec3> builtPositions;
-    vector<int> start;      // CSR: entries[start[i]..start[i+1]) belong to particle i
-    vector<ListEntry> entries;
-    vector<int> entryOwner; // the particle i of each entry
-    vector<int> candidateI, candidateJ, candidateImage;
-    vector<Vec3> buffers;    // per-thread force buffers beyond the first
-    ContactPass contactPass;  // the contact sums' scratch
-    std::unique_ptr<Workers> pool;
-    Kernel device;          // the device kernel, on a GPU platform that has one
-    bool onDevice = false;
-};
+    if ((groups & (1 << owner.getForceGroup())) == 0)
+        return 0.0;
+    return device.getAs<CalcGranularHertzForceKernel>().execute(context, includeForces, includeEnergy);
+}
 
 std::atomic<int> HertzForceImpl::deviceKernels{0};
 
@@ -495,64 +384,10 @@ double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& po
     return energyOfLast;
 }
 
-class HertzForceProxy : public SerializationProxy {
-public:
-    HertzForceProxy() : SerializationProxy("HertzForce") {}
-    void serialize(const void* object, SerializationNode& node) const {
-        const HertzForce& force = *reinterpret_cast<const HertzForce*>(object);
-        node.setIntProperty("version", 1);
-        node.setStringProperty("name", force.getName());
-        node.setIntProperty("forceGroup", force.getForceGroup());
-        node.setDoubleProperty("K", force.getK());
-        node.setDoubleProperty("alpha", force.getAlpha());
-        node.setDoubleProperty("skin", force.getSkin());
-        node.setIntProperty("threads", force.getThreads());
-        node.setBoolProperty("periodic", force.usesPeriodicBoundaryConditions());
-        node.setBoolProperty("device", force.usesDeviceKernel());
-        SerializationNode& particles = node.createChildNode("Particles");
-        for (int i = 0; i < force.getNumParticles(); i++)
-            particles.createChildNode("Particle").setDoubleProperty("r", force.getParticleRadius(i));
-    }
-    void* deserialize(const SerializationNode& node) const {
-        if (node.getIntProperty("version") != 1)
-            throw OpenMMException("HertzForce: unsupported serialization version");
-        HertzForce* force = new HertzForce(node.getDoubleProperty("K"), node.getDoubleProperty("alpha"),
-                                           node.getDoubleProperty("skin"), node.getIntProperty("threads", 1));
-        try {
-            force->setName(node.getStringProperty("name", "HertzForce"));
-            force->setForceGroup(node.getIntProperty("forceGroup", 0));
-            force->setUsesPeriodicBoundaryConditions(node.getBoolProperty("periodic"));
-            force->setUsesDeviceKernel(node.getBoolProperty("device", true));
-            for (const SerializationNode& particle : node.getChildNode("Particles").getChildren())
-                force->addParticle(particle.getDoubleProperty("r"));
-        }
-        catch (...) {
-            delete force;
-            throw;
-        }
-        return force;
-    }
-};
-
-} // namespace
-
-ForceImpl* HertzForce::createImpl() const {
-    return new HertzForceImpl(*this);
-}
-
 } // namespace GranularPlugin
-
-extern "C" __attribute__((visibility("default"))) void registerGranularHertzSerializationProxies() {
-    SerializationProxy::registerProxy(typeid(GranularPlugin::HertzForce), new GranularPlugin::HertzForceProxy());
-}
 
 /* How many Contexts have run a HertzForce in a device kernel (Python reads it with ctypes
  * to tell which path a GPU platform took). */
 extern "C" __attribute__((visibility("default"))) int granularHertzDeviceKernels() {
     return GranularPlugin::HertzForceImpl::deviceKernels.load();
-}
-
-/* Registered when the library is loaded (Platform.loadPluginLibrary or dlopen). */
-extern "C" void __attribute__((constructor)) granularHertzOnLoad() {
-    registerGranularHertzSerializationProxies();
 }

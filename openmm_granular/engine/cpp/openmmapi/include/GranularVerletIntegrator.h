@@ -12,8 +12,8 @@
  * without the per-particle overhead of OpenMM's reference implementation (which supports
  * constraints; this one refuses them).  It works
  * directly on the ReferencePlatform's arrays, which both the Reference and the CPU
- * platform keep, and refuses any other platform.  Python creates it through its XML
- * serialization proxy (type "GranularVerletIntegrator").
+ * platform keep, and refuses any other platform.  Its XML serialization proxy (type
+ * "GranularVerletIntegrator") is in serialization/.
  *
  * Between steps, readReport() gives the reporters what they read of a State, without one:
  * planar positions, synchronous velocities, the kinetic sums and the positions' bounds
@@ -29,8 +29,8 @@
 #ifndef GRANULAR_VERLET_INTEGRATOR_H_
 #define GRANULAR_VERLET_INTEGRATOR_H_
 
-#include "HertzForce.h"
 #include "ReportRows.h"
+#include "internal/ContactSums.h"
 #include "openmm/Integrator.h"
 #include <string>
 #include <vector>

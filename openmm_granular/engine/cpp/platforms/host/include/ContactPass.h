@@ -2,10 +2,10 @@
 #define GRANULAR_CONTACT_PASS_H_
 
 /* The contact sums of a report over HertzForce's Verlet list (ContactPass.cpp), apart from
- * the force pass: HertzForce.cpp owns the list, this file reads it.  Reduced units: lengths
+ * the force pass: HertzForceImpl.cpp owns the list, this file reads it.  Reduced units: lengths
  * sigma, energies K. */
 
-#include "HertzForce.h"
+#include "internal/ContactSums.h"
 
 #include "openmm/Vec3.h"
 

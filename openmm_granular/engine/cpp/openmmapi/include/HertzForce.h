@@ -1,0 +1,52 @@
+/* One-sided Hertz contacts between disks, as a native OpenMM force.
+ *
+ *     V(r) = K (max(0, s_ij - r) / s_ij)^alpha,   s_ij = R_i + R_j,
+ *
+ * the same law as openmm_granular.forces.hertz_force (a CustomNonbondedForce), computed
+ * in C++ with a Verlet neighbour list built from a cell grid in the xy plane.  Reduced
+ * units: lengths in sigma (mean diameter), energies in K.
+ *
+ * The force is a CustomCPPForceImpl, so OpenMM runs it on every platform: Reference and
+ * CPU on the host, directly; on OpenCL, CUDA and HIP it runs on the device when the
+ * platform's device library (HertzKernels.h) is loaded and usesDeviceKernel() is true,
+ * else positions go to the host and forces back every step.  Its host implementation is
+ * platforms/host (HertzForceImpl), the device kernel platforms/common, its XML
+ * serialization proxy (type "HertzForce") serialization/.
+ */
+#ifndef GRANULAR_HERTZ_FORCE_H_
+#define GRANULAR_HERTZ_FORCE_H_
+
+#include "openmm/Force.h"
+#include <vector>
+
+namespace GranularPlugin {
+
+class HertzForce : public OpenMM::Force {
+public:
+    /** K: energy scale (K); alpha: exponent (>= 2); skin: neighbour-list skin (sigma);
+     *  threads: threads of the pair loop (1: serial). */
+    explicit HertzForce(double K = 1.0, double alpha = 2.5, double skin = 0.3, int threads = 1);
+    int addParticle(double radius);
+    int getNumParticles() const { return (int) radii.size(); }
+    double getParticleRadius(int index) const;
+    double getK() const { return K; }
+    double getAlpha() const { return alpha; }
+    double getSkin() const { return skin; }
+    int getThreads() const { return threads; }
+    void setUsesPeriodicBoundaryConditions(bool periodic) { this->periodic = periodic; }
+    bool usesPeriodicBoundaryConditions() const override { return periodic; }
+    /** Whether a GPU platform may run the force in its device kernel (default true). */
+    void setUsesDeviceKernel(bool use) { device = use; }
+    bool usesDeviceKernel() const { return device; }
+protected:
+    OpenMM::ForceImpl* createImpl() const override;
+private:
+    double K, alpha, skin;
+    int threads;
+    bool periodic, device;
+    std::vector<double> radii;
+};
+
+} // namespace GranularPlugin
+
+#endif

@@ -1,0 +1,42 @@
+/* HertzForce, the API class: its parameters, checked.  See HertzForce.h. */
+#include "HertzForce.h"
+#include "HertzForceImpl.h"
+
+#include "openmm/OpenMMException.h"
+
+#include <cmath>
+
+using namespace OpenMM;
+
+namespace GranularPlugin {
+
+HertzForce::HertzForce(double K, double alpha, double skin, int threads)
+    : K(K), alpha(alpha), skin(skin), threads(threads), periodic(false), device(true) {
+    if (!(K > 0) || !std::isfinite(K))
+        throw OpenMMException("HertzForce: K must be a finite stiffness > 0");
+    if (!(alpha >= 2) || !std::isfinite(alpha))
+        throw OpenMMException("HertzForce: alpha must be >= 2");
+    if (!(skin > 0) || !std::isfinite(skin))
+        throw OpenMMException("HertzForce: skin must be > 0");
+    if (threads < 1)
+        throw OpenMMException("HertzForce: threads must be >= 1");
+}
+
+int HertzForce::addParticle(double radius) {
+    if (!(radius > 0) || !std::isfinite(radius))
+        throw OpenMMException("HertzForce: a radius must be finite and > 0");
+    radii.push_back(radius);
+    return (int) radii.size() - 1;
+}
+
+double HertzForce::getParticleRadius(int index) const {
+    if (index < 0 || index >= (int) radii.size())
+        throw OpenMMException("HertzForce: particle index out of range");
+    return radii[index];
+}
+
+ForceImpl* HertzForce::createImpl() const {
+    return new HertzForceImpl(*this);
+}
+
+} // namespace GranularPlugin

@@ -1,0 +1,121 @@
+/* HertzForce's host implementation (Reference and CPU; on a GPU platform without the
+ * device kernel too): a CustomCPPForceImpl over a Verlet neighbour list, which also hands
+ * GranularVerletIntegrator its ForceMemo and ContactSummer (internal/ContactSums.h).  On a
+ * GPU platform with the device kernel (HertzKernels.h, platforms/common) it hands the force
+ * to that kernel instead.  Reduced units: lengths sigma, energies K. */
+#ifndef GRANULAR_HERTZ_FORCE_IMPL_H_
+#define GRANULAR_HERTZ_FORCE_IMPL_H_
+
+#include "ContactPass.h"
+#include "HertzForce.h"
+#include "internal/ContactSums.h"
+
+#include "openmm/Kernel.h"
+#include "openmm/Vec3.h"
+#include "openmm/internal/ContextImpl.h"
+#include "openmm/internal/CustomCPPForceImpl.h"
+
+#include <atomic>
+#include <cmath>
+#include <cstring>
+#include <memory>
+#include <vector>
+
+namespace GranularPlugin {
+
+class Workers;  // the pair loop's helper threads (HertzForceImpl.cpp)
+
+/* Pair loop over a Verlet list rebuilt when a grain has moved more than skin/2 or the
+ * box has changed.  The list holds pairs with r < R_i + R_j + skin and, for each, the
+ * periodic image found when it was built (it cannot change before the next rebuild: a
+ * pair's minimum image moves only when its separation changes by half a box).
+ * Candidates come from a grid of cells in the plane (fractional coordinates of the
+ * reduced box when periodic, the positions' bounding box when not), each at least
+ * 2 max(R) + skin wide.  With threads > 1 the pair loop runs on Workers (HertzForceImpl.cpp),
+ * each thread on an equal share of the list into its own force buffer, summed in a fixed
+ * order (deterministic for a given count). */
+class HertzForceImpl : public OpenMM::CustomCPPForceImpl, public ForceMemo, public ContactSummer {
+public:
+    explicit HertzForceImpl(const HertzForce& owner);
+    ~HertzForceImpl();
+    const HertzForce& getOwner() const { return owner; }
+    /** The device kernel on a GPU platform that has one (usesDeviceKernel()), else the host path. */
+    void initialize(OpenMM::ContextImpl& context) override;
+    double calcForcesAndEnergy(OpenMM::ContextImpl& context, bool includeForces, bool includeEnergy,
+                               int groups) override;
+    /** Contexts whose HertzForce runs in a device kernel (made in this process). */
+    static std::atomic<int> deviceKernels;
+    double computeForce(OpenMM::ContextImpl& context, const std::vector<OpenMM::Vec3>& positions,
+                        std::vector<OpenMM::Vec3>& forces) override;
+    void enableMemo() override { memoEnabled = !onDevice; }
+    void sumContacts(ContactSums* sums) override { collect = onDevice ? nullptr : sums; }
+    bool sumHeld(OpenMM::ContextImpl& context, const std::vector<OpenMM::Vec3>& positions, int groups,
+                 ContactSums& sums) override {
+        if (onDevice || !holds(context, positions, groups))
+            return false;
+        sumPairs(positions, sums);  // the list of the evaluation that holds() speaks of
+        return true;
+    }
+    bool sumListed(const std::vector<OpenMM::Vec3>& positions, ContactSums& sums) override {
+        if (onDevice || !built)
+            return false;
+        sumPairs(positions, sums);
+        return true;
+    }
+    void setStepping(bool on) override { stepping = on; }
+    void remember(OpenMM::ContextImpl& context, const std::vector<OpenMM::Vec3>& positions) override {
+        if (!memoEnabled)
+            return;
+        memoPositions = positions;
+        context.getPeriodicBoxVectors(memoA, memoB, memoC);
+        memoValid = true;
+    }
+    double lastEnergy() const override { return energyOfLast; }
+    bool holds(OpenMM::ContextImpl& context, const std::vector<OpenMM::Vec3>& positions, int groups) const override {
+        if (!memoValid || (groups & (1 << owner.getForceGroup())) == 0)
+            return false;
+        OpenMM::Vec3 a, b, c;
+        context.getPeriodicBoxVectors(a, b, c);
+        // bit for bit (one memcmp: Vec3 is three doubles), not Vec3's == element by element
+        static_assert(sizeof(OpenMM::Vec3) == 3 * sizeof(double), "Vec3 holds three doubles");
+        return a == memoA && b == memoB && c == memoC && positions.size() == memoPositions.size()
+               && std::memcmp(positions.data(), memoPositions.data(), positions.size() * sizeof(OpenMM::Vec3)) == 0;
+    }
+private:
+    bool memoEnabled = false, stepping = false, remembering = false, memoValid = false;
+    double energyOfLast = NAN;  // K: the potential energy of the last evaluation on the host
+    ContactSums* collect = nullptr;  // where the next evaluations sum their contacts
+    std::vector<OpenMM::Vec3> memoPositions;
+    OpenMM::Vec3 memoA, memoB, memoC;
+    void readBox(OpenMM::ContextImpl& context);
+    bool needsRebuild(const std::vector<OpenMM::Vec3>& positions) const;
+    void build(const std::vector<OpenMM::Vec3>& positions);
+    double pairs(const std::vector<OpenMM::Vec3>& positions, int first, int last, OpenMM::Vec3* forces) const;
+    void sumPairs(const std::vector<OpenMM::Vec3>& positions, ContactSums& sums);
+    const HertzForce& owner;
+    std::vector<double> radii;
+    double maxRadius, K, alpha, skin;
+    int threads;
+    bool periodic;
+    OpenMM::Vec3 boxA, boxB, boxC;
+    double invA = 0, invB = 0, invC = 0;
+    bool built = false;
+    OpenMM::Vec3 builtA, builtB, builtC;
+    std::vector<OpenMM::Vec3> shifts;           // the distinct images of the listed pairs
+    std::vector<int> shiftKeys;         // (n_a, n_b, n_c) of each, flattened
+    int image(int na, int nb, int nc);
+    std::vector<OpenMM::Vec3> builtPositions;
+    std::vector<int> start;      // CSR: entries[start[i]..start[i+1]) belong to particle i
+    std::vector<ListEntry> entries;
+    std::vector<int> entryOwner; // the particle i of each entry
+    std::vector<int> candidateI, candidateJ, candidateImage;
+    std::vector<OpenMM::Vec3> buffers;    // per-thread force buffers beyond the first
+    ContactPass contactPass;  // the contact sums' scratch
+    std::unique_ptr<Workers> pool;
+    OpenMM::Kernel device;          // the device kernel, on a GPU platform that has one
+    bool onDevice = false;
+};
+
+} // namespace GranularPlugin
+
+#endif
