@@ -281,7 +281,9 @@ def test_auto_falls_back_with_a_message_where_the_plugin_cannot_be_built(tmp_pat
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             assert plugin.resolve(None, "CPU") == "custom"
-        assert any("CustomNonbondedForce" in str(w.message) and "cmake" in str(w.message)
+        missing = ("cmake", "C++ compiler")  # PyPI's cmake may be in the venv's bin
+        assert any("CustomNonbondedForce" in str(w.message)
+                   and any(m in str(w.message) for m in missing)
                    for w in caught), [str(w.message) for w in caught]
         assert plugin.resolve(None, "OpenCL") == "custom"
         from openmm_granular.engine.law.system import platform_name
@@ -289,7 +291,7 @@ def test_auto_falls_back_with_a_message_where_the_plugin_cannot_be_built(tmp_pat
         try:
             plugin.resolve("plugin")
         except plugin.PluginUnavailable as error:
-            assert "cmake" in str(error)
+            assert any(m in str(error) for m in missing)
         else:
             raise AssertionError("plugin resolved without cmake")
         sim = g.make_simulation(g.hexagonal(6, 4), dt=0.01, platform="Reference")

@@ -17,9 +17,11 @@ def add(commands):
     """Register ``build-plugin``, ``platforms``, ``sweep`` and ``render``."""
     p = commands.add_parser(
         "build-plugin", help="compile the native Hertz force (done on first use otherwise)",
-        description="Compile the C++ Hertz force (openmm_granular/cpp) with CMake against "
-        "the OpenMM that Python imports, into the plugin cache ($GRANULAR_PLUGIN_CACHE, "
-        "default ~/.cache/openmm-granular), and load it.")
+        description="Compile the C++ Hertz force (openmm_granular/engine/cpp) with CMake "
+        "against the OpenMM that Python imports, into the plugin cache "
+        "($GRANULAR_PLUGIN_CACHE, else $XDG_CACHE_HOME/openmm-granular, default "
+        "~/.cache/openmm-granular), and load it (the one pip install built, where it fits "
+        "this OpenMM).")
     p.add_argument("--rebuild", action="store_true", help="compile even if it is cached")
     p.add_argument("--verbose", action="store_true", help="show CMake's output")
     p.set_defaults(handler=_build_plugin)
@@ -66,12 +68,12 @@ def _build_plugin(args):
     from ..engine.law import plugin
 
     try:
-        path = plugin.build(rebuild=args.rebuild, verbose=args.verbose)
-        plugin.load(allow_build=False)
+        built = plugin.build(rebuild=args.rebuild, verbose=args.verbose)
+        path = plugin.load(allow_build=False)  # the installed one, where it fits
     except plugin.PluginUnavailable as error:
         print(f"{PROG} build-plugin: {error}", file=sys.stderr)
         return 1
-    print(f"Hertz plugin: {path}")
+    print(f"Hertz plugin: {path}" + ("" if path == built else f" (built: {built})"))
     print(f"device kernels: {', '.join(plugin.device_platforms()) or 'none'}")
     return 0
 

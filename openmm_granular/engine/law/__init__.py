@@ -8,6 +8,9 @@ Rooms:
 ``plugin``
     The native Hertz force and Verlet integrator of the C++ plugin (``engine/cpp``): how it
     is found, built and loaded, and the fallback to the custom force where it is not.
+``nativebuild``
+    Where the plugin's libraries come from: compiled at install (``hatch_build.py`` runs
+    this module on its own) or into the cache, and the check of a build before it loads.
 ``system``
     From a packing to an OpenMM ``System``, ``Topology`` and platform.
 ``integrators``

@@ -14,30 +14,33 @@ The one-sided Hertz law of :mod:`openmm_granular.engine.law.forces` has two impl
 
 Each GPU platform's optional device library is built beside the plugin where its OpenMM
 library and SDK headers are found (``CL/opencl.h``, ``cuda.h``, ``hip/hip_runtime.h``).
-The plugin is compiled with CMake against the headers and ``libOpenMM`` of the OpenMM
-that Python imports (a wheel ships them in ``OpenMM.libs``), into a cache folder keyed by
-the sources and the OpenMM version (``$GRANULAR_PLUGIN_CACHE``, default
-``~/.cache/openmm-granular``), the first time it is asked for; ``openmm-granular
-build-plugin`` does it ahead of time; where it cannot be (no compiler, CMake or headers)
-the package says so once and uses the custom force.  ``$GRANULAR_CONTACT_FORCE`` (``auto``,
-``custom``, ``plugin``: then it fails loudly) sets :func:`resolve`'s default.  Python makes
-the force and the integrators through OpenMM's XML serialisation (no SWIG wrapper).
+``pip install .`` (or a wheel) compiles the plugin for a portable baseline into
+``engine/cpp/lib`` (:mod:`~openmm_granular.engine.law.nativebuild`); :func:`load` takes that
+library where its ``build-info.json`` names the running OpenMM and its sha256 is the
+file's.  Otherwise (an editable install, another OpenMM, ``$GRANULAR_NATIVE=1`` for this
+CPU) it says why and compiles the plugin with CMake against the OpenMM that Python imports
+into a cache folder keyed by the sources and the OpenMM version
+(:func:`~.nativebuild.cache_root`: ``$GRANULAR_PLUGIN_CACHE``, else
+``$XDG_CACHE_HOME/openmm-granular``, else ``~/.cache/openmm-granular``), the first time it
+is asked for; ``openmm-granular build-plugin`` does it ahead of time.  A library is checked
+against its recorded sha256 before it is loaded; a damaged cached build is set aside and
+made again.  Where the plugin cannot be had (no compiler, CMake or headers, an unwritable
+cache) the package says so once and uses the custom force.  ``$GRANULAR_CONTACT_FORCE``
+(``auto``, ``custom``, ``plugin``: then it fails loudly) sets :func:`resolve`'s default.
+Python makes the force and the integrators through OpenMM's XML serialisation (no SWIG
+wrapper).
 """
 
 from __future__ import annotations
 
-import hashlib
 import os
-import shutil
-import subprocess
-import sys
-import tempfile
 import warnings
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import numpy as np
 import openmm
+
+from . import nativebuild
 
 __all__ = ["CONTACT_FORCES", "SOURCE", "build", "load", "status", "resolve", "plugin_force",
            "read_plugin_force", "verlet_integrator", "is_native_verlet", "device_platforms",
@@ -45,16 +48,16 @@ __all__ = ["CONTACT_FORCES", "SOURCE", "build", "load", "status", "resolve", "pl
 
 #: Accepted values of ``contact_force`` (``"auto"`` resolves to one of the other two).
 CONTACT_FORCES = ("auto", "custom", "plugin")
-#: The C++ sources of the plugin (openmmapi/, platforms/, serialization/, tests/).
-SOURCE = Path(__file__).resolve().parent.parent / "cpp"
+#: The C++ sources of the plugin (OpenMM's example-plugin layout: openmmapi/, platforms/,
+#: serialization/, tests/).
+SOURCE = nativebuild.SOURCE
 #: Neighbour-list skin of the plugin force, in σ.
 DEFAULT_SKIN = 0.3
 #: Platforms on which the plugin runs on the host (the others need a device kernel).
 HOST_PLATFORMS = ("Reference", "CPU")
-_SUFFIX = ".so" if sys.platform != "darwin" else ".dylib"
-LIBRARY = "libGranularHertz" + _SUFFIX
+LIBRARY = nativebuild.LIBRARY
 #: The GPU platforms a device library can be built for (``libGranularHertz<name>``).
-DEVICE_PLATFORMS = ("OpenCL", "CUDA", "HIP")
+DEVICE_PLATFORMS = nativebuild.DEVICE_PLATFORMS
 #: The kernel a device library registers with its platform.
 DEVICE_KERNEL = "CalcGranularHertzForce"
 _TYPE = "HertzForce"
@@ -71,52 +74,27 @@ class PluginUnavailable(RuntimeError):
     """
 
 
-_state = {"loaded": None, "error": None, "said": False, "said_host": False, "devices": {}}
+_state = {"loaded": None, "error": None, "said": False, "said_host": False,
+          "said_installed": False, "said_damaged": False, "devices": {}}
 
 
-def _openmm_prefix():
-    return Path(openmm.version.openmm_library_path).parent
-
-
-def _cpu_flags():
-    import platform
-
-    try:
-        with open("/proc/cpuinfo") as info:
-            flags = next((line for line in info if line.startswith(("flags", "Features"))), "")
-    except OSError:
-        flags = ""
-    return platform.machine() + " " + flags
-
-
-def _key():
-    digest = hashlib.sha1()
-    for path in sorted(SOURCE.rglob("*")):  # the whole tree, but lib/ (built libraries)
-        if path.suffix in (".cpp", ".h", ".txt", ".i") and SOURCE / "lib" not in path.parents:
-            digest.update(path.relative_to(SOURCE).as_posix().encode())
-            digest.update(path.read_bytes())
-    digest.update(openmm.version.full_version.encode())
-    digest.update(str(_openmm_prefix()).encode())
-    # which GPU platform libraries there are to build device kernels against
-    plugins = _openmm_prefix() / "lib" / "plugins"
-    digest.update(" ".join(sorted(p.name for p in plugins.glob("libOpenMM*"))).encode())
-    digest.update(_cpu_flags().encode())  # it is compiled with -march=native
-    return digest.hexdigest()[:16]
-
-
-def _cache():
-    root = os.environ.get("GRANULAR_PLUGIN_CACHE")
-    root = Path(root) if root else Path.home() / ".cache" / "openmm-granular"
-    return root / f"plugin-{_key()}"
+def _say_once(key, message):
+    if not _state["said_" + key]:
+        _state["said_" + key] = True
+        warnings.warn(f"openmm-granular: {message}", stacklevel=3)
 
 
 def build(*, rebuild=False, verbose=False):
-    """Compile the plugin (if it is not in the cache already) and return its path.
+    """Compile the plugin into the cache (unless a sound build is there) and return its path.
+
+    A cached build is used when :func:`~.nativebuild.check` accepts it (this OpenMM, these
+    sources, every library's sha256 the one recorded); one it refuses is set aside and made
+    again, with one warning (:func:`~.nativebuild.cached_build`).
 
     Parameters
     ----------
     rebuild : bool
-        Compile even if the cache holds a library for these sources and this OpenMM.
+        Compile even if the cache holds a sound build for these sources and this OpenMM.
     verbose : bool
         Show CMake's and the compiler's output.
 
@@ -129,53 +107,57 @@ def build(*, rebuild=False, verbose=False):
     Raises
     ------
     PluginUnavailable
-        No CMake or compiler, no OpenMM headers, or the build failed (its log attached).
+        No CMake or compiler, no OpenMM headers, an unwritable cache folder, or the build
+        failed (its first error line).
 
     Examples
     --------
-    Compiling needs CMake and takes seconds, so the example is not run here:
+    Compiling needs CMake and takes about a minute, so the example is not run here:
 
     >>> build().name  # doctest: +SKIP
     'libGranularHertz.so'
     """
-    target = _cache() / LIBRARY
-    if target.exists() and not rebuild:
-        return target
-    prefix = _openmm_prefix()
-    if not (prefix / "include" / "openmm" / "internal" / "CustomCPPForceImpl.h").exists():
-        raise PluginUnavailable(f"OpenMM's C++ headers are not under {prefix / 'include'}")
-    cmake = shutil.which("cmake")
-    if cmake is None:
-        raise PluginUnavailable("cmake is not on PATH (pip install cmake, or apt install cmake)")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=target.parent, prefix="build-") as work:
-        commands = [
-            [cmake, "-S", str(SOURCE), "-B", work, f"-DOPENMM_DIR={prefix}",
-             "-DCMAKE_BUILD_TYPE=Release"],
-            [cmake, "--build", work, "--parallel", "2"],
-        ]
-        for command in commands:
-            done = subprocess.run(command, capture_output=not verbose, text=True)
-            if done.returncode != 0:
-                log = "" if verbose else (done.stdout or "")[-3000:] + (done.stderr or "")[-3000:]
-                raise PluginUnavailable(f"building the Hertz plugin failed ({' '.join(command)}):\n"
-                                        f"{log}")
-        for name in DEVICE_PLATFORMS:  # optional; published before the main library
-            device = Path(work) / f"libGranularHertz{name}{_SUFFIX}"
-            if device.exists():
-                os.replace(device, target.parent / device.name)
-        built = Path(work) / LIBRARY
-        os.replace(built, target)  # atomic: concurrent builders each publish a whole file
-    return target
+    try:
+        path, aside = nativebuild.cached_build(rebuild=rebuild, verbose=verbose)
+    except nativebuild.BuildFailed as error:
+        raise PluginUnavailable(f"the Hertz plugin could not be built: {error}") from error
+    if aside:
+        _say_once("damaged", aside)
+    return path
+
+
+def _library(allow_build):
+    """The library to load: the installed one where it fits, else the cache's."""
+    installed = nativebuild.INSTALLED
+    if not nativebuild.native_requested():
+        why = nativebuild.check(installed)
+        if why is None:
+            return installed / LIBRARY
+        if installed.exists():
+            instead = "building it into the cache" if allow_build else "the cache's build"
+            _say_once("installed", f"the installed Hertz plugin ({installed}) is not used: "
+                                   f"{why}; {instead} instead")
+    if allow_build:
+        return build()
+    folder = nativebuild.cache_folder()
+    why = nativebuild.check(folder)
+    if why is not None:
+        raise PluginUnavailable(f"the plugin is not built in {folder} ({why}); run "
+                                "`openmm-granular build-plugin`")
+    return folder / LIBRARY
 
 
 def load(*, allow_build=True):
     """Load the plugin into OpenMM (once per process), building it first if needed.
 
+    The installed library (``pip install .``) is loaded where it was built for the running
+    OpenMM and is whole; else the cache's, built first if ``allow_build``.  No library is
+    loaded before its sha256 is checked.
+
     Parameters
     ----------
     allow_build : bool
-        Compile the plugin when the cache does not hold it.
+        Compile the plugin when neither the install nor the cache holds a sound build.
 
     Returns
     -------
@@ -195,10 +177,7 @@ def load(*, allow_build=True):
     if _state["loaded"] is not None:
         return _state["loaded"]
     try:
-        path = build() if allow_build else _cache() / LIBRARY
-        if not path.exists():
-            raise PluginUnavailable(f"the plugin is not built ({path}); run "
-                                    "`openmm-granular build-plugin`")
+        path = _library(allow_build)
         try:
             openmm.Platform.loadPluginLibrary(str(path))
         except Exception as error:  # OpenMMException
@@ -216,7 +195,7 @@ def _load_devices(folder):
     present = {openmm.Platform.getPlatform(i).getName()
                for i in range(openmm.Platform.getNumPlatforms())}
     for name in DEVICE_PLATFORMS:
-        library = folder / f"libGranularHertz{name}{_SUFFIX}"
+        library = folder / nativebuild.LIBRARIES[1 + DEVICE_PLATFORMS.index(name)]
         if name not in present:
             _state["devices"][name] = f"OpenMM has no {name} platform here"
         elif not library.exists():
