@@ -333,6 +333,86 @@ def test_two_processes_building_the_plugin_at_once_both_get_a_working_one(tmp_pa
     assert again.returncode == 0 and again.stdout.strip().splitlines()[-1] in energies
 
 
+def _fake_compile(built):
+    """A stand-in for nativebuild.compile_plugin: a whole build of a dummy library, recorded."""
+    import json
+
+    import openmm.version
+
+    from openmm_granular.engine.law import nativebuild
+
+    def compile_plugin(out, **kwargs):
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / nativebuild.LIBRARY).write_bytes(b"not a library " * 300)
+        info = {"openmm": openmm.version.full_version, "sources": nativebuild.sources_digest(),
+                "libraries": {nativebuild.LIBRARY: nativebuild.file_sha256(
+                    out / nativebuild.LIBRARY)}}
+        (out / nativebuild.BUILD_INFO).write_text(json.dumps(info))
+        built.append(out)
+
+    return compile_plugin
+
+
+def test_a_damaged_cached_plugin_is_never_loaded_but_set_aside_and_built_again(tmp_path,
+                                                                               monkeypatch):
+    """A cached library truncated to 1 KB (an interrupted copy, a full disk) no longer has
+    the sha256 its build recorded: the check refuses it before anything loads it, the
+    build is set aside (kept, renamed) and made again, with a line saying so; a build for
+    another OpenMM is refused by name."""
+    import json
+
+    from openmm_granular.engine.law import nativebuild
+
+    monkeypatch.setenv("GRANULAR_PLUGIN_CACHE", str(tmp_path))
+    monkeypatch.delenv("GRANULAR_NATIVE", raising=False)
+    built = []
+    monkeypatch.setattr(nativebuild, "compile_plugin", _fake_compile(built))
+    folder = nativebuild.cache_folder()
+    path, aside = nativebuild.cached_build()
+    assert aside is None and built == [folder] and nativebuild.check(folder) is None
+    assert nativebuild.cached_build() == (path, None) and len(built) == 1  # kept, not rebuilt
+    path.write_bytes(path.read_bytes()[:1024])
+    assert "is damaged" in nativebuild.check(folder)
+    again, aside = nativebuild.cached_build()
+    assert again == path and len(built) == 2 and nativebuild.check(folder) is None
+    damaged, = tmp_path.glob(f"{folder.name}.damaged-*")
+    assert "is damaged" in aside and damaged.name in aside
+    assert (damaged / nativebuild.LIBRARY).stat().st_size == 1024
+    info = json.loads((folder / nativebuild.BUILD_INFO).read_text())
+    (folder / nativebuild.BUILD_INFO).write_text(json.dumps(dict(info, openmm="7.0")))
+    assert "built against OpenMM 7.0" in nativebuild.check(folder)
+    (folder / nativebuild.BUILD_INFO).write_text("{")
+    assert "build-info.json is damaged" in nativebuild.check(folder)
+
+
+def test_an_unwritable_plugin_cache_falls_back_to_the_custom_force_naming_the_folder(
+        tmp_path):
+    """The cache folder cannot be made (here: under a file): "auto" uses the
+    CustomNonbondedForce with one warning naming the folder; a run still works."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    code = ("import warnings\n"
+            "import openmm_granular as g\n"
+            "from openmm_granular.engine.law import plugin\n"
+            "with warnings.catch_warnings(record=True) as caught:\n"
+            "    warnings.simplefilter('always')\n"
+            "    assert plugin.resolve(None, 'CPU') == 'custom'\n"
+            "    g.run_impulse(g.hexagonal(8, 4), 0.01, steps=20, platform='Reference')\n"
+            "said = [str(w.message) for w in caught if 'Hertz' in str(w.message)]\n"
+            "print(len(said)); print(said[0])\n")
+    env = dict(os.environ, GRANULAR_PLUGIN_CACHE=str(blocker / "cache"),
+               GRANULAR_CONTACT_FORCE="auto")
+    env.pop("GRANULAR_NATIVE", None)
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    count, message = done.stdout.strip().splitlines()[-2:]
+    assert count == "1", done.stdout
+    assert "CustomNonbondedForce" in message and "not writable" in message
+    assert str(blocker) in message
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--up", "50"], "impact_speed=50 .* pass through one another; use impact_speed <= 3"),
     (["--nx", "1"], "nx=1 must be an integer >= 2"),
