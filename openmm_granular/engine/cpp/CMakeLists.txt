@@ -82,3 +82,5 @@ if(GRANULAR_DEVICE)
         message(STATUS "granular: no hip/hip_runtime.h (ROCm): no HIP kernel")
     endif()
 endif()
+
+add_subdirectory(python)  # the Python wrapper: optional (GRANULAR_PYTHON), needs SWIG

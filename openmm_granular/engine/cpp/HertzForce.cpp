@@ -499,7 +499,7 @@ class HertzForceProxy : public SerializationProxy {
 public:
     HertzForceProxy() : SerializationProxy("HertzForce") {}
     void serialize(const void* object, SerializationNode& node) const {
-        const HertzForce& force = *reinterpret_cast<const HertzForce*>(object);
+        const HertzForce& force = *static_cast<const HertzForce*>(object);
         node.setIntProperty("version", 1);
         node.setStringProperty("name", force.getName());
         node.setIntProperty("forceGroup", force.getForceGroup());
@@ -536,6 +536,10 @@ public:
 
 } // namespace
 
+int deviceKernelCount() {
+    return HertzForceImpl::deviceKernels.load();
+}
+
 ForceImpl* HertzForce::createImpl() const {
     return new HertzForceImpl(*this);
 }
@@ -549,7 +553,7 @@ extern "C" __attribute__((visibility("default"))) void registerGranularHertzSeri
 /* How many Contexts have run a HertzForce in a device kernel (Python reads it with ctypes
  * to tell which path a GPU platform took). */
 extern "C" __attribute__((visibility("default"))) int granularHertzDeviceKernels() {
-    return GranularPlugin::HertzForceImpl::deviceKernels.load();
+    return GranularPlugin::deviceKernelCount();
 }
 
 /* Registered when the library is loaded (Platform.loadPluginLibrary or dlopen). */

@@ -78,6 +78,10 @@ public:
     virtual bool sumListed(const std::vector<OpenMM::Vec3>& positions, ContactSums& sums) = 0;
 };
 
+/** How many Contexts of this process have run a HertzForce in a device kernel (one is
+ *  counted when its force goes to the device rather than the host path). */
+int deviceKernelCount();
+
 class HertzForce : public OpenMM::Force {
 public:
     /** K: energy scale (K); alpha: exponent (>= 2); skin: neighbour-list skin (sigma);

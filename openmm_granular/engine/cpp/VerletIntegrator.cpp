@@ -20,6 +20,16 @@ using std::vector;
 
 namespace GranularPlugin {
 
+namespace {
+
+/* The arrays of the context the integrator is bound to (Reference and CPU keep them in a
+ * ReferencePlatform::PlatformData, which the header keeps as void*): the one cast. */
+inline ReferencePlatform::PlatformData& arraysOf(void* data) {
+    return *static_cast<ReferencePlatform::PlatformData*>(data);
+}
+
+} // namespace
+
 GranularVerletIntegrator::GranularVerletIntegrator(double stepSize, bool synchronous)
     : synchronous(synchronous) {
     if (!(stepSize > 0) || !std::isfinite(stepSize))
@@ -71,7 +81,7 @@ void GranularVerletIntegrator::cleanup() {
 void GranularVerletIntegrator::step(int steps) {
     if (context == nullptr)
         throw OpenMMException("This Integrator is not bound to a context!");
-    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    ReferencePlatform::PlatformData& d = arraysOf(data);
     const double dt = getStepSize();
     const int n = (int) inverseMass.size();
     const int groups = getIntegrationForceGroups();
@@ -107,7 +117,7 @@ void GranularVerletIntegrator::step(int steps) {
 void GranularVerletIntegrator::updateForces(bool reuse, int groups) {
     // The forces at the current positions: those the context still holds (where reuse is
     // allowed and the force says so), else evaluated.
-    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    ReferencePlatform::PlatformData& d = arraysOf(data);
     if (reuse && memo != nullptr && memo->holds(*context, *d.positions, groups))
         return;
     if (memo != nullptr)
@@ -129,7 +139,7 @@ std::string GranularVerletIntegrator::reportUnavailable() const {
 }
 
 GrainArrays GranularVerletIntegrator::grains() const {
-    const ReferencePlatform::PlatformData& d = *reinterpret_cast<const ReferencePlatform::PlatformData*>(data);
+    const ReferencePlatform::PlatformData& d = arraysOf(data);
     return GrainArrays{*d.positions, *d.velocities, *d.forces, mass, inverseMass,
                        synchronous ? 0.0 : 0.5 * getStepSize()};
 }
@@ -139,7 +149,7 @@ double GranularVerletIntegrator::sumContacts(bool inStep, ContactSums& contacts)
     // the list of the forces just evaluated; outside, over those the context holds at these
     // positions (velocity Verlet's after a step), else over an evaluation of f(t) with the
     // sums, which the force remembers and the next step reuses.
-    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    ReferencePlatform::PlatformData& d = arraysOf(data);
     const int groups = getIntegrationForceGroups();
     if (inStep ? summer->sumListed(*d.positions, contacts)
                : summer->sumHeld(*context, *d.positions, groups, contacts))
@@ -160,7 +170,7 @@ double GranularVerletIntegrator::sumContacts(bool inStep, ContactSums& contacts)
 void GranularVerletIntegrator::reportValues(const GrainSums& g, bool contactSums,
                                             const ContactSums& contacts, double potential,
                                             double* out) const {
-    const ReferencePlatform::PlatformData& d = *reinterpret_cast<const ReferencePlatform::PlatformData*>(data);
+    const ReferencePlatform::PlatformData& d = arraysOf(data);
     Vec3 a, b, c;
     context->getPeriodicBoxVectors(a, b, c);
     const double values[] = {d.time, (double) d.stepCount, a[0], b[1], 0.5 * (g.xx + g.yy),
@@ -196,7 +206,7 @@ void GranularVerletIntegrator::readReport(bool sums, double* positionsOut, doubl
 bool GranularVerletIntegrator::forcesAtPositions(bool evaluate) {
     // f(t) at the current positions: those the context holds, or (if evaluate) evaluated
     // outside a step, so that the force remembers them and the next step reuses them.
-    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    ReferencePlatform::PlatformData& d = arraysOf(data);
     const int groups = getIntegrationForceGroups();
     if (memo->holds(*context, *d.positions, groups))
         return true;
@@ -268,7 +278,7 @@ void GranularVerletIntegrator::readCurrents(double k1, int nk, double* out) {
 /* readCurrents' sums, from the arrays as they are (the leapfrog's forces must be those at
  * the current positions). */
 void GranularVerletIntegrator::currentsRow(double k1, int nk, double* out) {
-    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    ReferencePlatform::PlatformData& d = arraysOf(data);
     const vector<Vec3>& x = *d.positions;
     const double turns = k1 / (2.0 * M_PI);  // per sigma
     const int n = (int) inverseMass.size();
@@ -363,7 +373,7 @@ GranularVerletIntegrator::Sampler& GranularVerletIntegrator::addSampler(int inte
     if (interval < 1 || capacity < 1)
         throw OpenMMException("GranularVerletIntegrator: sampling needs interval >= 1 and "
                               "capacity >= 1");
-    const ReferencePlatform::PlatformData& d = *reinterpret_cast<const ReferencePlatform::PlatformData*>(data);
+    const ReferencePlatform::PlatformData& d = arraysOf(data);
     samplers.emplace_back();
     Sampler& sampler = samplers.back();
     sampler.interval = interval;
@@ -381,8 +391,14 @@ GranularVerletIntegrator::Sampler& GranularVerletIntegrator::samplerOf(int handl
     return samplers[handle];
 }
 
+int GranularVerletIntegrator::getSampleWidth(int handle) const {
+    if (handle < 0 || handle >= (int) samplers.size())
+        throw OpenMMException("GranularVerletIntegrator: no sampler " + std::to_string(handle));
+    return samplers[handle].width;
+}
+
 bool GranularVerletIntegrator::sampleDue(const Sampler& sampler) const {
-    const ReferencePlatform::PlatformData& d = *reinterpret_cast<const ReferencePlatform::PlatformData*>(data);
+    const ReferencePlatform::PlatformData& d = arraysOf(data);
     return d.stepCount % sampler.interval == 0 && d.stepCount > sampler.through;
 }
 
@@ -413,7 +429,7 @@ void GranularVerletIntegrator::sampleRow(Sampler& sampler, bool inStep, bool& su
 }
 
 void GranularVerletIntegrator::sampleIfDue() {
-    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    ReferencePlatform::PlatformData& d = arraysOf(data);
     bool summed = false;
     ContactSums contacts;
     double potential = NAN;
@@ -439,7 +455,7 @@ int GranularVerletIntegrator::take(int handle, bool current, double* out, int ca
     if (sampler.overflow)
         throw OpenMMException("GranularVerletIntegrator: a sampler was full and left rows out "
                               "(nobody took them for too long)");
-    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    ReferencePlatform::PlatformData& d = arraysOf(data);
     const int count = (int) (sampler.rows.size() / sampler.width);
     const bool due = current && sampleDue(sampler);
     if (count + (due ? 1 : 0) > capacity)
@@ -458,7 +474,7 @@ int GranularVerletIntegrator::take(int handle, bool current, double* out, int ca
 
 double GranularVerletIntegrator::computeKineticEnergy() {
     if (synchronous) {
-        ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+        ReferencePlatform::PlatformData& d = arraysOf(data);
         double energy = 0;
         for (size_t i = 0; i < inverseMass.size(); i++)
             if (inverseMass[i] != 0)
@@ -466,7 +482,7 @@ double GranularVerletIntegrator::computeKineticEnergy() {
         return 0.5 * energy;
     }
     // v(t) = v(t - dt/2) + (dt/2) f(t)/m with the forces at the current positions
-    ReferencePlatform::PlatformData& d = *reinterpret_cast<ReferencePlatform::PlatformData*>(data);
+    ReferencePlatform::PlatformData& d = arraysOf(data);
     const vector<Vec3>& v = *d.velocities;
     const vector<Vec3>& f = *d.forces;
     const double half = 0.5 * getStepSize();
@@ -486,7 +502,7 @@ class GranularVerletIntegratorProxy : public SerializationProxy {
 public:
     GranularVerletIntegratorProxy() : SerializationProxy("GranularVerletIntegrator") {}
     void serialize(const void* object, SerializationNode& node) const {
-        const GranularVerletIntegrator& integrator = *reinterpret_cast<const GranularVerletIntegrator*>(object);
+        const GranularVerletIntegrator& integrator = *static_cast<const GranularVerletIntegrator*>(object);
         node.setIntProperty("version", 1);
         node.setDoubleProperty("stepSize", integrator.getStepSize());
         node.setIntProperty("synchronous", integrator.isSynchronous() ? 1 : 0);

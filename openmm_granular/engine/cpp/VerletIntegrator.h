@@ -77,6 +77,11 @@ public:
      *  (read as readCurrents and readReport do); at most capacity rows; returns how many.
      *  Throws if the sampler had to leave rows out (capacity reached), or there is none. */
     int take(int handle, bool current, double* out, int capacity);
+    /** The doubles of one of a sampler's rows (4 nk + 2, or REPORT_VALUES + 5 bins.count).
+     *  Throws if there is no such sampler. */
+    int getSampleWidth(int handle) const;
+    /** The particles of the context it is bound to (0 before it is). */
+    int getNumParticles() const { return (int) inverseMass.size(); }
 protected:
     void initialize(OpenMM::ContextImpl& context) override;
     void cleanup() override;
