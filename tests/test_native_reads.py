@@ -201,18 +201,14 @@ def test_where_the_host_read_does_not_apply_reports_go_through_a_state(monkeypat
 
 def test_the_plugin_refuses_a_read_it_cannot_make():
     """An integrator that is not the plugin's is refused with a reason, not read."""
-    import ctypes
-
-    library = ctypes.CDLL(str(plugin.load()))
-    available = library.granularReportUnavailable
-    available.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int]
-    error = ctypes.create_string_buffer(256)
     unbound = plugin.verlet_integrator(0.01)
-    assert available(int(unbound.this), error, 256) == 1
-    assert b"not bound to a context" in error.value
-    verlet = openmm.VerletIntegrator(0.01)
-    assert available(int(verlet.this), error, 256) == 1
-    assert b"not the plugin's" in error.value
+    verlet = plugin.native_verlet(unbound)
+    if verlet is None:
+        pytest.skip(f"the plugin's Python wrapper is not built here ({plugin.status()})")
+    assert "not bound to a context" in verlet.reportUnavailable()
+    with pytest.raises(openmm.OpenMMException, match="not bound to a context"):
+        verlet.readReport(False, *(np.empty((0, 2)),) * 3, None, np.empty(23))
+    assert plugin.native_verlet(openmm.VerletIntegrator(0.01)) is None
 
 
 def _streamed_run(packing, integrator, chunks, block=None, streams=("currents",)):

@@ -550,12 +550,6 @@ extern "C" __attribute__((visibility("default"))) void registerGranularHertzSeri
     SerializationProxy::registerProxy(typeid(GranularPlugin::HertzForce), new GranularPlugin::HertzForceProxy());
 }
 
-/* How many Contexts have run a HertzForce in a device kernel (Python reads it with ctypes
- * to tell which path a GPU platform took). */
-extern "C" __attribute__((visibility("default"))) int granularHertzDeviceKernels() {
-    return GranularPlugin::deviceKernelCount();
-}
-
 /* Registered when the library is loaded (Platform.loadPluginLibrary or dlopen). */
 extern "C" void __attribute__((constructor)) granularHertzOnLoad() {
     registerGranularHertzSerializationProxies();

@@ -10,7 +10,8 @@
  * CPU on the host, directly; on OpenCL, CUDA and HIP it runs on the device when the
  * platform's device library (HertzKernels.h) is loaded and usesDeviceKernel() is true,
  * else positions go to the host and forces back every step.  Python creates it through
- * its XML serialization proxy (type "HertzForce").
+ * the SWIG wrapper (python/granularplugin.i); its XML serialization proxy (type
+ * "HertzForce") keeps it in OpenMM's XmlSerializer.
  */
 #ifndef GRANULAR_HERTZ_FORCE_H_
 #define GRANULAR_HERTZ_FORCE_H_

@@ -12,8 +12,9 @@
  * without the per-particle overhead of OpenMM's reference implementation (which supports
  * constraints; this one refuses them).  It works
  * directly on the ReferencePlatform's arrays, which both the Reference and the CPU
- * platform keep, and refuses any other platform.  Python creates it through its XML
- * serialization proxy (type "GranularVerletIntegrator").
+ * platform keep, and refuses any other platform.  Python creates it through the SWIG
+ * wrapper (python/); its XML serialization proxy (type "GranularVerletIntegrator") keeps it
+ * in OpenMM's XmlSerializer.
  *
  * Between steps, readReport() gives the reporters what they read of a State, without one:
  * planar positions, synchronous velocities, the kinetic sums and the positions' bounds
@@ -23,8 +24,8 @@
  * step() instead, where the forces of the instant are at hand: sampleCurrents() the
  * currents, sampleReports() the values of readReport and a velocity profile's bins (one
  * contact pass a step for all of them); take() hands a sampler's rows over in blocks.
- * Python calls them through granularReadReport, granularReadCurrents,
- * granularSampleCurrents, granularSampleReports and granularTake (ctypes).
+ * Python calls them through the plugin's SWIG wrapper (python/granularplugin.i), which
+ * takes numpy arrays and checks their sizes (getNumParticles, getSampleWidth).
  */
 #ifndef GRANULAR_VERLET_INTEGRATOR_H_
 #define GRANULAR_VERLET_INTEGRATOR_H_

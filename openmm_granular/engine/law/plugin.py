@@ -21,7 +21,8 @@ the sources and the OpenMM version (``$GRANULAR_PLUGIN_CACHE``, default
 build-plugin`` does it ahead of time; where it cannot be (no compiler, CMake or headers)
 the package says so once and uses the custom force.  ``$GRANULAR_CONTACT_FORCE`` (``auto``,
 ``custom``, ``plugin``: then it fails loudly) sets :func:`resolve`'s default.  Python makes
-the force and the integrators through OpenMM's XML serialisation (no SWIG wrapper).
+the force and the integrators through the plugin's SWIG wrapper, built beside it where SWIG
+is found (:mod:`.plugin_api`; without it, through OpenMM's public XML serializer).
 """
 
 from __future__ import annotations
@@ -33,15 +34,16 @@ import subprocess
 import sys
 import tempfile
 import warnings
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import openmm
 
+from . import plugin_api
+
 __all__ = ["CONTACT_FORCES", "SOURCE", "build", "load", "status", "resolve", "plugin_force",
            "read_plugin_force", "verlet_integrator", "is_native_verlet", "device_platforms",
-           "device_kernel_count", "PluginUnavailable"]
+           "device_kernel_count", "native_verlet", "PluginUnavailable"]
 
 #: Accepted values of ``contact_force`` (``"auto"`` resolves to one of the other two).
 CONTACT_FORCES = ("auto", "custom", "plugin")
@@ -57,8 +59,6 @@ LIBRARY = "libGranularHertz" + _SUFFIX
 DEVICE_PLATFORMS = ("OpenCL", "CUDA", "HIP")
 #: The kernel a device library registers with its platform.
 DEVICE_KERNEL = "CalcGranularHertzForce"
-_TYPE = "HertzForce"
-_VERLET = "GranularVerletIntegrator"
 
 
 class PluginUnavailable(RuntimeError):
@@ -71,7 +71,8 @@ class PluginUnavailable(RuntimeError):
     """
 
 
-_state = {"loaded": None, "error": None, "said": False, "said_host": False, "devices": {}}
+_state = {"loaded": None, "error": None, "said": False, "said_host": False, "devices": {},
+          "face": None}
 
 
 def _openmm_prefix():
@@ -91,10 +92,11 @@ def _cpu_flags():
 
 def _key():
     digest = hashlib.sha1()
-    for path in sorted(SOURCE.iterdir()):
-        if path.suffix in (".cpp", ".h", ".txt"):
-            digest.update(path.name.encode())
+    for path in sorted(SOURCE.rglob("*")):
+        if path.suffix in (".cpp", ".h", ".txt", ".i"):
+            digest.update(str(path.relative_to(SOURCE)).encode())
             digest.update(path.read_bytes())
+    digest.update(" ".join(plugin_api.cmake_options()).encode())  # the wrapper's
     digest.update(openmm.version.full_version.encode())
     digest.update(str(_openmm_prefix()).encode())
     # which GPU platform libraries there are to build device kernels against
@@ -151,7 +153,7 @@ def build(*, rebuild=False, verbose=False):
     with tempfile.TemporaryDirectory(dir=target.parent, prefix="build-") as work:
         commands = [
             [cmake, "-S", str(SOURCE), "-B", work, f"-DOPENMM_DIR={prefix}",
-             "-DCMAKE_BUILD_TYPE=Release"],
+             "-DCMAKE_BUILD_TYPE=Release", *plugin_api.cmake_options()],
             [cmake, "--build", work, "--parallel", "2"],
         ]
         for command in commands:
@@ -160,10 +162,10 @@ def build(*, rebuild=False, verbose=False):
                 log = "" if verbose else (done.stdout or "")[-3000:] + (done.stderr or "")[-3000:]
                 raise PluginUnavailable(f"building the Hertz plugin failed ({' '.join(command)}):\n"
                                         f"{log}")
-        for name in DEVICE_PLATFORMS:  # optional; published before the main library
-            device = Path(work) / f"libGranularHertz{name}{_SUFFIX}"
-            if device.exists():
-                os.replace(device, target.parent / device.name)
+        for name in [f"libGranularHertz{name}{_SUFFIX}" for name in DEVICE_PLATFORMS] + list(
+                plugin_api.FILES):  # optional; published before the main library
+            if (Path(work) / name).exists():
+                os.replace(Path(work) / name, target.parent / name)
         built = Path(work) / LIBRARY
         os.replace(built, target)  # atomic: concurrent builders each publish a whole file
     return target
@@ -208,6 +210,7 @@ def load(*, allow_build=True):
         raise
     _state["loaded"], _state["error"] = path, None
     _load_devices(path.parent)
+    _state["face"] = plugin_api.face(path.parent)
     return path
 
 
@@ -269,10 +272,11 @@ def device_kernel_count():
     >>> resolve("auto", "CPU") != "plugin" or device_kernel_count() >= 0  # needs the plugin
     True
     """
-    import ctypes
-
-    library = ctypes.CDLL(str(load()))
-    return int(library.granularHertzDeviceKernels())
+    load()
+    try:
+        return _state["face"].device_kernels()
+    except RuntimeError as error:  # no wrapper
+        raise PluginUnavailable(str(error)) from error
 
 
 def status():
@@ -290,7 +294,8 @@ def status():
     kernels = device_platforms()
     devices = "; ".join(f"{name}: {'device kernel' if name in kernels else why}"
                         for name, why in _state["devices"].items())
-    return f"native HertzForce plugin ({path}); {devices}"
+    face = "SWIG wrapper" if _state["face"].name == "swig" else _state["face"].why
+    return f"native HertzForce plugin ({path}; {face}); {devices}"
 
 
 def resolve(contact_force=None, platform="CPU"):
@@ -401,14 +406,7 @@ def plugin_force(radii, *, K=1.0, alpha=2.5, periodic=False, skin=DEFAULT_SKIN, 
     if int(threads) != threads or threads < 1:
         raise ValueError(f"threads={threads!r} must be an integer >= 1")
     load()
-    root = ET.Element("Force", type=_TYPE, version="1", name="HertzContact", forceGroup="0",
-                      K=repr(float(K)), alpha=repr(float(alpha)), skin=repr(float(skin)),
-                      threads=str(int(threads)), periodic="1" if periodic else "0",
-                      device="1" if device else "0")
-    particles = ET.SubElement(root, "Particles")
-    for radius in radii:
-        ET.SubElement(particles, "Particle", r=repr(float(radius)))
-    return openmm.XmlSerializer._deserializeForce(ET.tostring(root, encoding="unicode"))
+    return _state["face"].force(radii, K, alpha, periodic, skin, threads, device)
 
 
 def read_plugin_force(force):
@@ -429,16 +427,9 @@ def read_plugin_force(force):
     >>> read_plugin_force(openmm.NonbondedForce()) is None  # not a HertzForce
     True
     """
-    if type(force) is not openmm.Force or _state["loaded"] is None:
-        return None  # the plugin's force comes back from SWIG as a bare Force
-    root = ET.fromstring(openmm.XmlSerializer.serialize(force))
-    if root.get("type") != _TYPE:
-        return None
-    radii = np.array([float(p.get("r")) for p in root.find("Particles")])
-    return dict(radii=radii, K=float(root.get("K")), alpha=float(root.get("alpha")),
-                periodic=root.get("periodic") in ("1", "true"), skin=float(root.get("skin")),
-                threads=int(root.get("threads", "1")),
-                device=root.get("device", "1") in ("1", "true"))
+    if _state["face"] is None:
+        return None  # no plugin loaded: no HertzForce either
+    return _state["face"].read_force(force)
 
 
 def verlet_integrator(dt, *, synchronous=False):
@@ -474,9 +465,7 @@ def verlet_integrator(dt, *, synchronous=False):
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt={dt!r} must be a finite time step > 0 (in τ)")
     load()
-    root = ET.Element("Integrator", type=_VERLET, version="1", stepSize=repr(float(dt)),
-                      synchronous="1" if synchronous else "0")
-    return openmm.XmlSerializer._deserializeIntegrator(ET.tostring(root, encoding="unicode"))
+    return _state["face"].verlet(dt, synchronous)
 
 
 def is_native_verlet(integrator, *, synchronous=None):
@@ -493,8 +482,17 @@ def is_native_verlet(integrator, *, synchronous=None):
     >>> is_native_verlet(openmm.VerletIntegrator(0.01))
     False
     """
-    if type(integrator) is not openmm.Integrator or _state["loaded"] is None:
-        return False
-    root = ET.fromstring(openmm.XmlSerializer.serialize(integrator))
-    form = synchronous is None or (root.get("synchronous", "0") == "1") == synchronous
-    return root.get("type") == _VERLET and form
+    form = None if _state["face"] is None else _state["face"].verlet_form(integrator)
+    return form is not None and (synchronous is None or form == synchronous)
+
+
+def native_verlet(integrator):
+    """The plugin's Verlet behind ``integrator`` with its report entry points typed
+    (``cpp/python/granularplugin.i``), or None: another integrator, or no wrapper here.
+
+    Examples
+    --------
+    >>> native_verlet(openmm.VerletIntegrator(0.01)) is None
+    True
+    """
+    return None if _state["face"] is None else _state["face"].typed(integrator)

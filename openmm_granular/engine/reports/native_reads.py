@@ -4,20 +4,22 @@ A reporter's State costs more than the reduction it feeds: OpenMM copies positio
 velocities and forces out of the context, wraps them, and the package then makes the
 velocities synchronous and, for the bins and the thermo stream, searches the contacts
 again.  Where the plugin's integrator runs on the Reference platform with the plugin's
-Hertz force as the System's only force, ``granularReadReport`` (``cpp/VerletIntegrator.cpp``)
+Hertz force as the System's only force, ``readReport`` (``cpp/VerletIntegrator.cpp``)
 does all of it in one pass over the platform's arrays: planar positions, synchronous
 velocities v(t) = v(t - dt/2) + (dt/2) f(t)/m, the kinetic sums, momentum and bounds of
 :class:`~openmm_granular.engine.reports.compiled_sums.GrainSums`, and, when asked, the contact sums of
 :class:`~openmm_granular.engine.reports.compiled_sums.PairSums` (``cpp/ContactPass.cpp``, in SIMD lanes)
 over the list of the force evaluation that gives f(t) (the leapfrog's, which the next step
 then reuses; velocity Verlet's forces of the instant are at hand after a step, and are not
-evaluated again); ``granularReadCurrents``
+evaluated again); ``readCurrents``
 the Fourier current densities of :class:`~.reporters.CurrentDensityReporter` from the same
-arrays, without copying them out.  A :class:`Sampler` (``granularSampleCurrents``,
-``granularSampleReports``, ``granularTake``) has the integrator take such rows inside its
+arrays, without copying them out.  A :class:`Sampler` (``sampleCurrents``,
+``sampleReports``, ``take``) has the integrator take such rows inside its
 steps, where f(t) is at hand, and hand them over a block at a time (the reporters'
 ``block``): the currents, or the values of a read with the contact sums and a velocity
-profile's bins (one contact pass a step for every sampler due at it).
+profile's bins (one contact pass a step for every sampler due at it).  Python reaches
+these entry points through the plugin's SWIG wrapper (``cpp/python/granularplugin.i``:
+typed, on numpy arrays); where it was not built, reports go through a State.
 
 :func:`openmm_granular.engine.reports.state.read_state` takes this path for a State that
 carries no positions (what the package's reporters ask OpenMM for where it applies) and
@@ -30,12 +32,10 @@ Reduced units throughout: σ, m, K, τ.
 
 from __future__ import annotations
 
-import ctypes
-import functools
 import os
-from typing import NamedTuple
 
 import numpy as np
+import openmm
 
 from .compiled_sums import GrainSums, PairSums
 from .observables import is_harmonic
@@ -51,7 +51,6 @@ ENABLED = os.environ.get("GRANULAR_HOST_REPORTS", "1") != "0"
 #: box x, y, kinetic, potential, max |z|, contacts, overlap, contact stress (4), kinetic
 #: sums (4), momentum (2), smallest x, y, largest x, y.
 _VALUES = 23
-_ERROR = 512
 
 
 class HostRead:
@@ -112,10 +111,11 @@ class HostReader:
 
     Parameters
     ----------
-    bindings : _Bindings
-        The loaded plugin's entry points.
+    verlet : granularplugin.GranularVerletIntegrator
+        The plugin's Verlet integrator, bound to its context, with its report entry points
+        (:func:`~openmm_granular.engine.plugin.native_verlet`).
     integrator : openmm.Integrator
-        The plugin's Verlet integrator, bound to its context.
+        The simulation's integrator (``verlet`` or the object it was cast from).
     n : int
         Number of particles.
 
@@ -131,16 +131,18 @@ class HostReader:
     True
     """
 
-    def __init__(self, bindings, integrator, n):
-        self._bindings = bindings
-        self._integrator = integrator  # keeps the C++ object alive as long as we point at it
-        self._address = int(integrator.this)
+    def __init__(self, verlet, integrator, n):
+        self._verlet = verlet
+        self._integrator = integrator  # keeps the C++ object alive as long as verlet views it
         self.n = n
-        self._error = ctypes.create_string_buffer(_ERROR)
         self._harmonic = {}  # k.tobytes(): is_harmonic(k)
 
-    def _failed(self, what):
-        raise RuntimeError(f"the plugin's {what} failed: {self._error.value.decode()}")
+    def _call(self, what, entry, *arguments):
+        """One of the wrapper's entry points; its refusal as a RuntimeError."""
+        try:
+            return entry(*arguments)
+        except openmm.OpenMMException as error:
+            raise RuntimeError(f"the plugin's {what} failed: {error}") from error
 
     def read(self, contacts=False) -> HostRead:
         """Read the current instant; with ``contacts``, also the contact sums (over the
@@ -156,12 +158,8 @@ class HostReader:
         positions, velocities, forces = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
         energy = np.empty(n) if contacts else None
         values = np.empty(_VALUES)
-        code = self._bindings.read(self._address, int(bool(contacts)), positions.ctypes.data,
-                              velocities.ctypes.data, forces.ctypes.data,
-                              energy.ctypes.data if contacts else None, values.ctypes.data,
-                              self._error, _ERROR)
-        if code:
-            self._failed("report read")
+        self._call("report read", self._verlet.readReport, bool(contacts), positions, velocities,
+                   forces, energy, values)
         return HostRead(positions, velocities, forces, energy, values, contacts)
 
     def harmonic(self, k):
@@ -182,9 +180,7 @@ class HostReader:
         ``(step, time, j)`` as :func:`.simulation.read_currents` does.
         """
         out = np.empty(4 * n_k + 2)
-        if self._bindings.currents(self._address, float(k1), int(n_k), out.ctypes.data,
-                                   self._error, _ERROR):
-            self._failed("currents")
+        self._call("currents", self._verlet.readCurrents, float(k1), int(n_k), out)
         steps, times, j = currents_of(out[np.newaxis], n_k)
         return int(steps[0]), float(times[0]), j[0]
 
@@ -202,11 +198,13 @@ class HostReader:
             None where the integrator refused (the message is lost: the caller reads each
             row at its step instead).
         """
-        handle = self._bindings.sample_currents(self._address, float(k1), int(n_k),
-                                                int(interval), int(capacity), self._error,
-                                                _ERROR)
+        try:
+            handle = self._verlet.sampleCurrents(float(k1), int(n_k), int(interval),
+                                                 int(capacity))
+        except openmm.OpenMMException:
+            return None
         width = 4 * int(n_k) + 2
-        return None if handle < 0 else Sampler(self, handle, width, int(capacity), width - 1)
+        return Sampler(self, handle, width, int(capacity), width - 1)
 
     def sample_reports(self, interval, capacity, bins=None):
         """Have the integrator take report rows inside its steps, as :meth:`sample_currents`
@@ -222,11 +220,13 @@ class HostReader:
             None where the integrator refused.
         """
         count = 0 if bins is None else int(bins.count)
-        handle = self._bindings.sample_reports(
-            self._address, int(interval), int(capacity), count,
-            0.0 if bins is None else float(bins.origin), 1.0 if bins is None else float(bins.width),
-            self._error, _ERROR)
-        return None if handle < 0 else Sampler(self, handle, _VALUES + 5 * count, int(capacity), 1)
+        try:
+            handle = self._verlet.sampleReports(
+                int(interval), int(capacity), count, 0.0 if bins is None else float(bins.origin),
+                1.0 if bins is None else float(bins.width))
+        except openmm.OpenMMException:
+            return None
+        return Sampler(self, handle, _VALUES + 5 * count, int(capacity), 1)
 
 
 class Sampler:
@@ -265,10 +265,7 @@ class Sampler:
         """
         reader = self._reader
         out = np.empty((self.capacity + 1, self.width))
-        rows = reader._bindings.take(reader._address, self._handle, int(bool(current)),
-                                     out.ctypes.data, self.capacity + 1, reader._error, _ERROR)
-        if rows < 0:
-            reader._failed("sampler")
+        rows = reader._call("sampler", reader._verlet.take, self._handle, bool(current), out)
         return out[:rows]
 
 
@@ -371,9 +368,10 @@ def bins_of(rows, count):
 def host_reader(simulation):
     """The host read of a simulation's reports, or None where it does not apply.
 
-    It applies where :data:`ENABLED`, the plugin is loaded, the integrator is the plugin's
-    Verlet (:func:`~openmm_granular.engine.law.plugin.verlet_integrator`) on the Reference
-    platform and the System's only force is the plugin's Hertz force.
+    It applies where :data:`ENABLED`, the plugin is loaded with its Python wrapper, the
+    integrator is the plugin's Verlet
+    (:func:`~openmm_granular.engine.law.plugin.verlet_integrator`) on the Reference platform
+    and the System's only force is the plugin's Hertz force.
 
     Parameters
     ----------
@@ -397,41 +395,7 @@ def host_reader(simulation):
     """
     from ..law import plugin
 
-    if not ENABLED or not plugin.is_native_verlet(simulation.integrator):
+    verlet = plugin.native_verlet(simulation.integrator) if ENABLED else None
+    if verlet is None or verlet.reportUnavailable():
         return None
-    bindings = _bindings(str(plugin.load()))
-    error = ctypes.create_string_buffer(_ERROR)
-    if bindings.available(int(simulation.integrator.this), error, _ERROR):
-        return None
-    return HostReader(bindings, simulation.integrator, simulation.system.getNumParticles())
-
-
-class _Bindings(NamedTuple):
-    """The plugin's report entry points (``cpp/VerletIntegrator.cpp``), typed."""
-
-    available: object
-    read: object
-    currents: object
-    sample_currents: object
-    sample_reports: object
-    take: object
-
-
-@functools.cache
-def _bindings(library_path):
-    """The plugin's report entry points, typed (once per library)."""
-    library = ctypes.CDLL(library_path)
-    text = [ctypes.c_char_p, ctypes.c_int]
-    address, integer, real = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
-    bindings = _Bindings(library.granularReportUnavailable, library.granularReadReport,
-                         library.granularReadCurrents, library.granularSampleCurrents,
-                         library.granularSampleReports, library.granularTake)
-    bindings.available.argtypes = [address] + text
-    bindings.read.argtypes = [address, integer] + [address] * 5 + text
-    bindings.currents.argtypes = [address, real, integer, address] + text
-    bindings.sample_currents.argtypes = [address, real] + [integer] * 3 + text
-    bindings.sample_reports.argtypes = [address] + [integer] * 3 + [real] * 2 + text
-    bindings.take.argtypes = [address, integer, integer, address, integer] + text
-    for entry in bindings:
-        entry.restype = ctypes.c_int
-    return bindings
+    return HostReader(verlet, simulation.integrator, simulation.system.getNumParticles())

@@ -2,17 +2,33 @@
 # module that %imports OpenMM's SWIG headers (the wheel's include/swig), so that its
 # HertzForce is an openmm.Force and its integrator an openmm.Integrator.  Built into the
 # folder of libGranularHertz (the module's .py and its _granularplugin extension), where
-# openmm_granular.engine.plugin loads it; skipped, with a message, without SWIG >= 4.2 (its
-# runtime must be the one of openmm's _openmm, version 5) or Python's headers, and then the
-# package makes its objects through the public XmlSerializer.deserialize.
+# openmm_granular.engine.plugin_api loads it.  Skipped, with a message, without SWIG, without
+# Python's headers, or where SWIG's runtime is not of the generation of the SWIG that wrote
+# openmm's _openmm (GRANULAR_OPENMM_SWIG, from openmm.py; 4.4 began runtime version 5, and
+# the two modules must share one type table); the package then makes its objects through
+# the public openmm.XmlSerializer.
 option(GRANULAR_PYTHON "build the SWIG Python wrapper" ON)
+set(GRANULAR_OPENMM_SWIG "" CACHE STRING "the SWIG version of openmm's own wrapper")
 if(NOT GRANULAR_PYTHON)
     return()
 endif()
-find_package(SWIG 4.2 COMPONENTS python)
+find_package(SWIG 4.0 COMPONENTS python)
 find_package(Python3 COMPONENTS Interpreter Development.Module)
 if(NOT SWIG_FOUND)
-    message(STATUS "granular: no SWIG >= 4.2 (pip install swig): no Python wrapper")
+    message(STATUS "granular: no SWIG (pip install swig): no Python wrapper")
+    return()
+endif()
+set(GRANULAR_RUNTIME_5 OFF)  # SWIG >= 4.4: runtime version 5
+set(GRANULAR_OPENMM_RUNTIME_5 OFF)
+if(SWIG_VERSION VERSION_GREATER_EQUAL 4.4)
+    set(GRANULAR_RUNTIME_5 ON)
+endif()
+if(GRANULAR_OPENMM_SWIG VERSION_GREATER_EQUAL 4.4)
+    set(GRANULAR_OPENMM_RUNTIME_5 ON)
+endif()
+if(GRANULAR_OPENMM_SWIG AND NOT GRANULAR_RUNTIME_5 STREQUAL GRANULAR_OPENMM_RUNTIME_5)
+    message(STATUS "granular: SWIG ${SWIG_VERSION}'s runtime is not that of openmm's wrapper "
+                   "(SWIG ${GRANULAR_OPENMM_SWIG}): no Python wrapper")
     return()
 endif()
 if(NOT Python3_Development.Module_FOUND)

@@ -1,0 +1,287 @@
+"""The plugin's Python face: its SWIG wrapper, or OpenMM's public XML serializer without it.
+
+The plugin's CMake build (``cpp/python``) makes a SWIG module, ``granularplugin``, beside
+``libGranularHertz``, as OpenMM's own plugins ship one: it imports OpenMM's SWIG type
+information, so its ``HertzForce`` is an ``openmm.Force`` and its
+``GranularVerletIntegrator`` an ``openmm.Integrator``, with typed constructors, getters and
+report entry points that take numpy arrays.  :class:`SwigFace` makes and reads the plugin's
+objects through it.  Where the wrapper could not be built (no SWIG, no Python headers),
+:class:`XmlFace` does the same through the public ``openmm.XmlSerializer``
+(``serialize``/``deserialize``: the plugin registers serialization proxies for both types),
+and the reports go through an OpenMM State (:meth:`XmlFace.typed` gives None).  No private
+OpenMM function, no raw pointer: both faces hand back genuine OpenMM objects.
+
+Reduced units throughout: σ, m, K, τ.
+"""
+
+from __future__ import annotations
+
+import importlib.machinery
+import importlib.util
+import re
+import shutil
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import openmm
+
+__all__ = ["FILES", "MODULE", "SwigFace", "XmlFace", "cmake_options", "face", "load_wrapper",
+           "swig"]
+
+#: The wrapper's module name (``granularplugin.py`` and its ``_granularplugin`` extension).
+MODULE = "granularplugin"
+#: The files the build leaves beside ``libGranularHertz`` (CMake names the extension .so).
+FILES = (f"{MODULE}.py", f"_{MODULE}.so")
+_TYPE = "HertzForce"
+_VERLET = "GranularVerletIntegrator"
+
+
+def swig():
+    """The SWIG that builds the wrapper, or None: the ``swig`` package's next to this
+    Python (``pip install swig``), else the one on PATH.
+
+    Examples
+    --------
+    >>> swig() is None or "swig" in swig()
+    True
+    """
+    beside = Path(sys.executable).parent / "swig"
+    return str(beside) if beside.exists() else shutil.which("swig")
+
+
+def openmm_swig():
+    """The SWIG version that wrote openmm's own wrapper (its ``openmm.py`` says), or "".
+
+    The wrapper shares SWIG's runtime type table with openmm's ``_openmm`` only where both
+    come from SWIG of one runtime generation (4.4 made it version 5).
+
+    Examples
+    --------
+    >>> openmm_swig() == "" or openmm_swig()[0].isdigit()
+    True
+    """
+    try:
+        with open(Path(openmm.__file__).with_name("openmm.py")) as source:
+            head = [next(source, "") for _ in range(3)]
+    except OSError:
+        return ""
+    found = re.search(r"^# Version (\d+(?:\.\d+)*)", "".join(head), re.MULTILINE)
+    return found.group(1) if found else ""
+
+
+def cmake_options():
+    """The CMake options of the wrapper's build: this Python, the SWIG of openmm's wrapper
+    (:func:`openmm_swig`), and :func:`swig` if found.
+
+    Examples
+    --------
+    >>> cmake_options()[0].startswith("-DPython3_EXECUTABLE=")
+    True
+    """
+    found = swig()
+    return ([f"-DPython3_EXECUTABLE={sys.executable}", f"-DGRANULAR_OPENMM_SWIG={openmm_swig()}"]
+            + ([f"-DSWIG_EXECUTABLE={found}"] if found else []))
+
+
+def face(folder):
+    """The face of the plugin built into ``folder``: :class:`SwigFace` where its wrapper
+    imports, else :class:`XmlFace` (saying why).
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> face(Path("/nonexistent")).name
+    'xml'
+    """
+    try:
+        return SwigFace(load_wrapper(folder))
+    except ImportError as error:
+        return XmlFace(str(error))
+
+
+def load_wrapper(folder):
+    """Import the wrapper built into ``folder`` (once per process).
+
+    Parameters
+    ----------
+    folder : Path
+        Where the plugin was built (``libGranularHertz`` and the wrapper beside it).
+
+    Returns
+    -------
+    module
+        ``granularplugin``.
+
+    Raises
+    ------
+    ImportError
+        It is not there (built without SWIG) or cannot be imported; the message says why.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> try:
+    ...     load_wrapper(Path("/nonexistent"))
+    ... except ImportError as error:
+    ...     print(str(error).split(":")[0])
+    no Python wrapper in /nonexistent (built without SWIG)
+    """
+    if MODULE in sys.modules:
+        return sys.modules[MODULE]
+    extension = [path for suffix in importlib.machinery.EXTENSION_SUFFIXES
+                 if (path := folder / f"_{MODULE}{suffix}").exists()]
+    source = folder / f"{MODULE}.py"
+    if not extension or not source.exists():
+        raise ImportError(f"no Python wrapper in {folder} (built without SWIG): "
+                          f"the plugin's objects are made through openmm.XmlSerializer")
+    # the proxy module imports its extension as a top-level module, as SWIG writes it
+    for name, path in ((f"_{MODULE}", extension[0]), (MODULE, source)):
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        try:
+            spec.loader.exec_module(module)
+        except Exception as error:
+            del sys.modules[name]
+            why = f"the Python wrapper {path} could not be imported: {error}"
+            raise ImportError(why) from error
+    module = sys.modules[MODULE]
+    try:  # one type table with openmm's _openmm: an openmm.Force converts to a Force&
+        module.HertzForce.isinstance(openmm.CMMotionRemover())
+    except TypeError as error:
+        for name in (MODULE, f"_{MODULE}"):
+            del sys.modules[name]
+        raise ImportError(f"the Python wrapper in {folder} does not share SWIG's runtime with "
+                          f"openmm (its SWIG {openmm_swig() or '?'}): {error}") from error
+    return module
+
+
+class SwigFace:
+    """The plugin's objects through its SWIG wrapper (``granularplugin``).
+
+    Parameters
+    ----------
+    module : module
+        The wrapper (:func:`load_wrapper`).
+    """
+
+    name = "swig"
+
+    def __init__(self, module):
+        self.module = module
+
+    def force(self, radii, K, alpha, periodic, skin, threads, device):
+        """A ``HertzForce`` named ``HertzContact`` (an ``openmm.Force``); reduced units."""
+        force = self.module.HertzForce(float(K), float(alpha), float(skin), int(threads))
+        force.setName("HertzContact")
+        force.setUsesPeriodicBoundaryConditions(bool(periodic))
+        force.setUsesDeviceKernel(bool(device))
+        for radius in np.asarray(radii, float):
+            force.addParticle(float(radius))
+        return force
+
+    def read_force(self, force):
+        """The parameters of a ``HertzForce`` (see :func:`.plugin.read_plugin_force`), or
+        None for any other force."""
+        if not isinstance(force, openmm.Force) or not self.module.HertzForce.isinstance(force):
+            return None
+        hertz = self.module.HertzForce.cast(force)
+        radii = np.array([hertz.getParticleRadius(i) for i in range(hertz.getNumParticles())])
+        return dict(radii=radii, K=hertz.getK(), alpha=hertz.getAlpha(),
+                    periodic=hertz.usesPeriodicBoundaryConditions(), skin=hertz.getSkin(),
+                    threads=hertz.getThreads(), device=hertz.usesDeviceKernel())
+
+    def verlet(self, dt, synchronous):
+        """A ``GranularVerletIntegrator`` (an ``openmm.Integrator``); dt in τ."""
+        return self.module.GranularVerletIntegrator(float(dt), bool(synchronous))
+
+    def typed(self, integrator):
+        """The plugin's integrator behind ``integrator`` with its report entry points, or
+        None where it is another integrator."""
+        verlet = self.module.GranularVerletIntegrator
+        if isinstance(integrator, verlet):
+            return integrator
+        if isinstance(integrator, openmm.Integrator) and verlet.isinstance(integrator):
+            return verlet.cast(integrator)  # one that came back as a bare Integrator
+        return None
+
+    def verlet_form(self, integrator):
+        """None for another integrator, else whether it is velocity Verlet."""
+        verlet = self.typed(integrator)
+        return None if verlet is None else bool(verlet.isSynchronous())
+
+    def device_kernels(self):
+        """How many Contexts have run a ``HertzForce`` in a device kernel."""
+        return int(self.module.deviceKernelCount())
+
+
+class XmlFace:
+    """The plugin's objects through the public ``openmm.XmlSerializer`` (no wrapper).
+
+    Parameters
+    ----------
+    why : str
+        Why there is no wrapper (said by :meth:`device_kernels`).
+
+    Examples
+    --------
+    >>> XmlFace("no SWIG").typed(openmm.VerletIntegrator(0.01)) is None
+    True
+    """
+
+    name = "xml"
+
+    def __init__(self, why):
+        self.why = why
+
+    def force(self, radii, K, alpha, periodic, skin, threads, device):
+        """A ``HertzForce`` named ``HertzContact`` (an ``openmm.Force``); reduced units."""
+        root = ET.Element("Force", type=_TYPE, version="1", name="HertzContact", forceGroup="0",
+                          K=repr(float(K)), alpha=repr(float(alpha)), skin=repr(float(skin)),
+                          threads=str(int(threads)), periodic="1" if periodic else "0",
+                          device="1" if device else "0")
+        particles = ET.SubElement(root, "Particles")
+        for radius in np.asarray(radii, float):
+            ET.SubElement(particles, "Particle", r=repr(float(radius)))
+        return openmm.XmlSerializer.deserialize(ET.tostring(root, encoding="unicode"))
+
+    @staticmethod
+    def _root(thing, kind):
+        if type(thing) is not kind:  # the plugin's objects come back from SWIG bare
+            return None
+        return ET.fromstring(openmm.XmlSerializer.serialize(thing))
+
+    def read_force(self, force):
+        """The parameters of a ``HertzForce`` (from its XML), or None for any other force."""
+        root = self._root(force, openmm.Force)
+        if root is None or root.get("type") != _TYPE:
+            return None
+        radii = np.array([float(p.get("r")) for p in root.find("Particles")])
+        return dict(radii=radii, K=float(root.get("K")), alpha=float(root.get("alpha")),
+                    periodic=root.get("periodic") in ("1", "true"), skin=float(root.get("skin")),
+                    threads=int(root.get("threads", "1")),
+                    device=root.get("device", "1") in ("1", "true"))
+
+    def verlet(self, dt, synchronous):
+        """A ``GranularVerletIntegrator`` (an ``openmm.Integrator``); dt in τ."""
+        root = ET.Element("Integrator", type=_VERLET, version="1", stepSize=repr(float(dt)),
+                          synchronous="1" if synchronous else "0")
+        return openmm.XmlSerializer.deserialize(ET.tostring(root, encoding="unicode"))
+
+    def typed(self, integrator):
+        """None: without the wrapper there are no report entry points."""
+        return None
+
+    def verlet_form(self, integrator):
+        """None for another integrator, else whether it is velocity Verlet."""
+        root = self._root(integrator, openmm.Integrator)
+        if root is None or root.get("type") != _VERLET:
+            return None
+        return root.get("synchronous", "0") == "1"
+
+    def device_kernels(self):
+        """Not known without the wrapper: raises RuntimeError saying why."""
+        raise RuntimeError(f"the plugin's device kernel count needs its Python wrapper "
+                           f"({self.why})")
