@@ -128,14 +128,18 @@ def load_wrapper(folder):
     ...     print(str(error).split(":")[0])
     no Python wrapper in /nonexistent (built without SWIG)
     """
-    if MODULE in sys.modules:
-        return sys.modules[MODULE]
     extension = [path for suffix in importlib.machinery.EXTENSION_SUFFIXES
                  if (path := folder / f"_{MODULE}{suffix}").exists()]
     source = folder / f"{MODULE}.py"
     if not extension or not source.exists():
         raise ImportError(f"no Python wrapper in {folder} (built without SWIG): "
                           f"the plugin's objects are made through openmm.XmlSerializer")
+    loaded = sys.modules.get(MODULE)
+    if loaded is not None:  # one wrapper a process, as one plugin library
+        if Path(loaded.__file__).parent != folder:
+            raise ImportError(f"a Python wrapper is loaded from {Path(loaded.__file__).parent} "
+                              f"already, not from {folder}")
+        return loaded
     # the proxy module imports its extension as a top-level module, as SWIG writes it
     for name, path in ((f"_{MODULE}", extension[0]), (MODULE, source)):
         spec = importlib.util.spec_from_file_location(name, path)
@@ -165,6 +169,16 @@ class SwigFace:
     ----------
     module : module
         The wrapper (:func:`load_wrapper`).
+
+    Examples
+    --------
+    A force made and read back through the wrapper, where the plugin is built with it:
+
+    >>> from openmm_granular.engine import plugin
+    >>> made = face(plugin.load().parent) if plugin.resolve("auto", "CPU") == "plugin" else None
+    >>> made is None or made.name == "xml" or made.read_force(
+    ...     made.force([0.5, 0.6], 1.0, 2.5, False, 0.3, 1, True))["radii"].tolist() == [0.5, 0.6]
+    True
     """
 
     name = "swig"
