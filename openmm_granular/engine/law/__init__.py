@@ -8,6 +8,10 @@ Rooms:
 ``plugin``
     The native Hertz force and Verlet integrator of the C++ plugin (``engine/cpp``): how it
     is found, built and loaded, and the fallback to the custom force where it is not.
+``plugin_api``
+    The plugin's Python face: its SWIG wrapper (``engine/cpp/python``: the plugin's force an
+    ``openmm.Force``, its integrator an ``openmm.Integrator``, the report entry points
+    typed), or OpenMM's public ``XmlSerializer`` where the wrapper was not built.
 ``system``
     From a packing to an OpenMM ``System``, ``Topology`` and platform.
 ``integrators``
