@@ -2,6 +2,9 @@
 objects, typed report entry points) and, without it, OpenMM's public XmlSerializer."""
 
 import os
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import openmm
@@ -145,3 +148,27 @@ def test_without_the_wrapper_the_public_serializer_makes_the_same_objects(wrappe
     assert hostreport.host_reader(fallback) is None  # reports through a State
     np.testing.assert_array_equal(a.positions, b.positions)
     np.testing.assert_array_equal(a.velocities, b.velocities)
+
+
+def test_a_plugin_built_without_swig_runs_through_the_public_serializer(wrapper, tmp_path):
+    """The plugin built with no SWIG to be found (an empty cache, this Python's folder off
+    PATH): no wrapper beside it, the package says why, and a run still takes the plugin."""
+    script = textwrap.dedent("""
+        from openmm_granular.engine import hostreport, plugin, plugin_api
+        plugin_api.swig = lambda: None  # as where the swig package is not installed
+        import openmm_granular as g
+        folder = plugin.load().parent
+        assert not (folder / "granularplugin.py").exists(), sorted(folder.iterdir())
+        assert "built without SWIG" in plugin.status(), plugin.status()
+        sim = g.make_simulation(g.hexagonal(6, 4), dt=0.01, platform="Reference")
+        assert plugin.is_native_verlet(sim.integrator) and hostreport.host_reader(sim) is None
+        assert plugin.read_plugin_force(sim.system.getForce(0))["radii"].shape == (24,)
+        run = g.run_impulse(g.hexagonal(12, 4), 0.01, steps=20, interval=10)
+        print("ok", run.parameters["contact_force"])
+    """)
+    env = dict(os.environ, GRANULAR_PLUGIN_CACHE=str(tmp_path),
+               PATH="/usr/local/bin:/usr/bin:/bin", GRANULAR_CONTACT_FORCE="auto")
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "ok plugin" in done.stdout
