@@ -46,15 +46,20 @@ if(NOT GRANULAR_OUTPUT)
     get_target_property(GRANULAR_OUTPUT GranularHertz BINARY_DIR)
 endif()
 
+# SWIG reads OpenMM's .i files only; the plugin's headers are #included by the C++ it
+# writes (wherever the plugin keeps its public headers: cpp/ or cpp/openmmapi/include)
 set_property(SOURCE granularplugin.i PROPERTY CPLUSPLUS ON)
-set_property(SOURCE granularplugin.i PROPERTY INCLUDE_DIRECTORIES "${OPENMM_DIR}/include"
-             "${CMAKE_CURRENT_SOURCE_DIR}/..")
+set_property(SOURCE granularplugin.i PROPERTY INCLUDE_DIRECTORIES "${OPENMM_DIR}/include")
+set(GRANULAR_HEADERS "${CMAKE_CURRENT_SOURCE_DIR}/..")
+if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/../openmmapi/include")
+    list(APPEND GRANULAR_HEADERS "${CMAKE_CURRENT_SOURCE_DIR}/../openmmapi/include")
+endif()
 # OpenMM's headers apply typemaps of its own module (OUTPUT) and name a few nested classes
 # SWIG skips: warnings about the imported declarations, not about this module's
 set_property(SOURCE granularplugin.i PROPERTY COMPILE_OPTIONS -w325,314,453)
 swig_add_library(granularplugin TYPE MODULE LANGUAGE python SOURCES granularplugin.i
                  OUTPUT_DIR "${GRANULAR_OUTPUT}" OUTFILE_DIR "${CMAKE_CURRENT_BINARY_DIR}")
-target_include_directories(granularplugin PRIVATE "${OPENMM_DIR}/include" "${CMAKE_CURRENT_SOURCE_DIR}/..")
+target_include_directories(granularplugin PRIVATE "${OPENMM_DIR}/include" ${GRANULAR_HEADERS})
 target_link_libraries(granularplugin PRIVATE GranularHertz "${OPENMM_LIBRARY}" Python3::Module)
 target_compile_options(granularplugin PRIVATE -O2 -Wno-unused-function -Wno-deprecated-declarations)
 set_target_properties(granularplugin PROPERTIES
