@@ -410,7 +410,7 @@ def plugin_force(radii, *, K=1.0, alpha=2.5, periodic=False, skin=DEFAULT_SKIN, 
 
 
 def read_plugin_force(force):
-    """The parameters of a ``HertzForce`` (from its XML), or None for any other force.
+    """The parameters of a ``HertzForce`` (its getters, or its XML), or None for any other force.
 
     Parameters
     ----------
