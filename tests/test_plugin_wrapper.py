@@ -12,8 +12,9 @@ import openmm.app
 import pytest
 
 import openmm_granular as g
-from openmm_granular.engine import hostreport, plugin, plugin_api
-from openmm_granular.engine.system import build_system
+from openmm_granular.engine.law import plugin, plugin_api
+from openmm_granular.engine.law.system import build_system
+from openmm_granular.engine.reports import native_reads
 
 
 @pytest.fixture(scope="module")
@@ -140,12 +141,12 @@ def test_without_the_wrapper_the_public_serializer_makes_the_same_objects(wrappe
         return simulation, g.read_state(simulation)
 
     native, a = run()
-    assert hostreport.host_reader(native) is not None
+    assert native_reads.host_reader(native) is not None
     monkeypatch.setitem(plugin._state, "face", xml)
     fallback, b = run()
     assert type(fallback.integrator) is openmm.Integrator
     assert type(fallback.system.getForce(0)) is openmm.Force
-    assert hostreport.host_reader(fallback) is None  # reports through a State
+    assert native_reads.host_reader(fallback) is None  # reports through a State
     np.testing.assert_array_equal(a.positions, b.positions)
     np.testing.assert_array_equal(a.velocities, b.velocities)
 
@@ -154,14 +155,15 @@ def test_a_plugin_built_without_swig_runs_through_the_public_serializer(wrapper,
     """The plugin built with no SWIG to be found (an empty cache, this Python's folder off
     PATH): no wrapper beside it, the package says why, and a run still takes the plugin."""
     script = textwrap.dedent("""
-        from openmm_granular.engine import hostreport, plugin, plugin_api
+        from openmm_granular.engine.law import plugin, plugin_api
+        from openmm_granular.engine.reports import native_reads
         plugin_api.swig = lambda: None  # as where the swig package is not installed
         import openmm_granular as g
         folder = plugin.load().parent
         assert not (folder / "granularplugin.py").exists(), sorted(folder.iterdir())
         assert "built without SWIG" in plugin.status(), plugin.status()
         sim = g.make_simulation(g.hexagonal(6, 4), dt=0.01, platform="Reference")
-        assert plugin.is_native_verlet(sim.integrator) and hostreport.host_reader(sim) is None
+        assert plugin.is_native_verlet(sim.integrator) and native_reads.host_reader(sim) is None
         assert plugin.read_plugin_force(sim.system.getForce(0))["radii"].shape == (24,)
         run = g.run_impulse(g.hexagonal(12, 4), 0.01, steps=20, interval=10)
         print("ok", run.parameters["contact_force"])

@@ -174,7 +174,7 @@ class SwigFace:
     --------
     A force made and read back through the wrapper, where the plugin is built with it:
 
-    >>> from openmm_granular.engine import plugin
+    >>> from openmm_granular.engine.law import plugin
     >>> made = face(plugin.load().parent) if plugin.resolve("auto", "CPU") == "plugin" else None
     >>> made is None or made.name == "xml" or made.read_force(
     ...     made.force([0.5, 0.6], 1.0, 2.5, False, 0.3, 1, True))["radii"].tolist() == [0.5, 0.6]

@@ -113,7 +113,7 @@ class HostReader:
     ----------
     verlet : granularplugin.GranularVerletIntegrator
         The plugin's Verlet integrator, bound to its context, with its report entry points
-        (:func:`~openmm_granular.engine.plugin.native_verlet`).
+        (:func:`~openmm_granular.engine.law.plugin.native_verlet`).
     integrator : openmm.Integrator
         The simulation's integrator (``verlet`` or the object it was cast from).
     n : int
