@@ -72,16 +72,17 @@ def openmm_swig():
 
 
 def cmake_options():
-    """The CMake options of the wrapper's build: this Python, the SWIG of openmm's wrapper
-    (:func:`openmm_swig`), and :func:`swig` if found.
+    """The CMake options of the wrapper's build: on, for this Python, the SWIG of openmm's
+    wrapper (:func:`openmm_swig`), and :func:`swig` if found.
 
     Examples
     --------
-    >>> cmake_options()[0].startswith("-DPython3_EXECUTABLE=")
+    >>> cmake_options()[:2] == ["-DGRANULAR_PYTHON=ON", f"-DPython3_EXECUTABLE={sys.executable}"]
     True
     """
     found = swig()
-    return ([f"-DPython3_EXECUTABLE={sys.executable}", f"-DGRANULAR_OPENMM_SWIG={openmm_swig()}"]
+    return (["-DGRANULAR_PYTHON=ON", f"-DPython3_EXECUTABLE={sys.executable}",
+             f"-DGRANULAR_OPENMM_SWIG={openmm_swig()}"]
             + ([f"-DSWIG_EXECUTABLE={found}"] if found else []))
 
 

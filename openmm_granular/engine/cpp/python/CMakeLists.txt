@@ -62,7 +62,9 @@ swig_add_library(granularplugin TYPE MODULE LANGUAGE python SOURCES granularplug
 target_include_directories(granularplugin PRIVATE "${OPENMM_DIR}/include" ${GRANULAR_HEADERS})
 target_link_libraries(granularplugin PRIVATE GranularHertz "${OPENMM_LIBRARY}" Python3::Module)
 target_compile_options(granularplugin PRIVATE -O2 -Wno-unused-function -Wno-deprecated-declarations)
+# RPATH $ORIGIN only: libGranularHertz lies beside it, and `import openmm` (which the
+# module's .py does first) has loaded libOpenMM, so its soname resolves
 set_target_properties(granularplugin PROPERTIES
     LIBRARY_OUTPUT_DIRECTORY "${GRANULAR_OUTPUT}"
-    BUILD_RPATH "\$ORIGIN;${OPENMM_DIR}/lib" INSTALL_RPATH "\$ORIGIN;${OPENMM_DIR}/lib")
+    BUILD_WITH_INSTALL_RPATH ON INSTALL_RPATH "\$ORIGIN")
 message(STATUS "granular: Python wrapper with SWIG ${SWIG_VERSION} for ${Python3_EXECUTABLE}")
