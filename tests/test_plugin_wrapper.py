@@ -1,7 +1,9 @@
 """The plugin's Python faces: its SWIG wrapper (genuine openmm.Force and openmm.Integrator
 objects, typed report entry points) and, without it, OpenMM's public XmlSerializer."""
 
+import copy
 import os
+import pickle
 import subprocess
 import sys
 import textwrap
@@ -49,8 +51,8 @@ def test_the_wrapped_force_is_an_openmm_force(wrapper):
     assert type(held) is openmm.Force and wrapper.HertzForce.isinstance(held)
     assert wrapper.HertzForce.cast(held).getParticleRadius(2) == 0.7
     xml = openmm.XmlSerializer.serialize(system)
-    copy = openmm.XmlSerializer.deserialize(xml)
-    read = plugin.read_plugin_force(copy.getForce(0))
+    restored = openmm.XmlSerializer.deserialize(xml)
+    read = plugin.read_plugin_force(restored.getForce(0))
     assert read["radii"].tolist() == [0.5, 0.6, 0.7]
     assert (read["K"], read["alpha"], read["periodic"], read["skin"], read["threads"],
             read["device"]) == (2.0, 2.0, True, 0.25, 2, False)
@@ -78,10 +80,17 @@ def test_the_wrapped_integrator_runs_an_openmm_simulation(wrapper):
     assert plugin.is_native_verlet(simulation.integrator, synchronous=True)
     assert not plugin.is_native_verlet(simulation.integrator, synchronous=False)
     # one that came back bare from the serializer is still the plugin's, cast
-    copy = openmm.XmlSerializer.deserialize(openmm.XmlSerializer.serialize(integrator))
-    assert type(copy) is openmm.Integrator and plugin.is_native_verlet(copy, synchronous=True)
-    assert plugin.native_verlet(copy).getStepSize()._value == pytest.approx(0.01)
+    bare = openmm.XmlSerializer.deserialize(openmm.XmlSerializer.serialize(integrator))
+    assert type(bare) is openmm.Integrator and plugin.is_native_verlet(bare, synchronous=True)
+    assert plugin.native_verlet(bare).getStepSize()._value == pytest.approx(0.01)
     assert plugin.native_verlet(simulation.context.getIntegrator()).getNumParticles() == packing.n
+    # copies keep the class of the original over a bare Integrator's pointer (OpenMM's
+    # __copy__ and __setstate__): still the plugin's, read through a cast
+    for made in (copy.deepcopy(integrator), pickle.loads(pickle.dumps(integrator))):
+        assert plugin.is_native_verlet(made, synchronous=True)
+        assert plugin.native_verlet(made).getStepSize()._value == pytest.approx(0.01)
+    for made in (copy.deepcopy(system), pickle.loads(pickle.dumps(system))):
+        assert plugin.read_plugin_force(made.getForce(0))["radii"].tolist() == list(packing.radii)
 
 
 def test_the_report_entry_points_check_their_arrays(wrapper):

@@ -216,11 +216,12 @@ class SwigFace:
         """The plugin's integrator behind ``integrator`` with its report entry points, or
         None where it is another integrator."""
         verlet = self.module.GranularVerletIntegrator
-        if isinstance(integrator, verlet):
-            return integrator
-        if isinstance(integrator, openmm.Integrator) and verlet.isinstance(integrator):
-            return verlet.cast(integrator)  # one that came back as a bare Integrator
-        return None
+        if not isinstance(integrator, openmm.Integrator) or not verlet.isinstance(integrator):
+            return None
+        # cast, even where its class says it is one: a copy (copy.copy, pickle) has the
+        # class of the original over a bare Integrator's pointer, and one that came back
+        # from XmlSerializer is a bare Integrator; the view lives as long as the integrator
+        return verlet.cast(integrator)
 
     def verlet_form(self, integrator):
         """None for another integrator, else whether it is velocity Verlet."""
