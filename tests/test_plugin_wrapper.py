@@ -84,13 +84,17 @@ def test_the_wrapped_integrator_runs_an_openmm_simulation(wrapper):
     assert type(bare) is openmm.Integrator and plugin.is_native_verlet(bare, synchronous=True)
     assert plugin.native_verlet(bare).getStepSize()._value == pytest.approx(0.01)
     assert plugin.native_verlet(simulation.context.getIntegrator()).getNumParticles() == packing.n
-    # copies keep the class of the original over a bare Integrator's pointer (OpenMM's
-    # __copy__ and __setstate__): still the plugin's, read through a cast
-    for made in (copy.deepcopy(integrator), pickle.loads(pickle.dumps(integrator))):
-        assert plugin.is_native_verlet(made, synchronous=True)
-        assert plugin.native_verlet(made).getStepSize()._value == pytest.approx(0.01)
+    # copies are whole objects of the plugin (the wrapper's __copy__ and __setstate__)
+    for made in (copy.copy(integrator), copy.deepcopy(integrator),
+                 pickle.loads(pickle.dumps(integrator))):
+        assert isinstance(made, wrapper.GranularVerletIntegrator) and made.isSynchronous()
+        assert plugin.is_native_verlet(made, synchronous=True) and made.thisown
     for made in (copy.deepcopy(system), pickle.loads(pickle.dumps(system))):
         assert plugin.read_plugin_force(made.getForce(0))["radii"].tolist() == list(packing.radii)
+    force = plugin.plugin_force([0.5, 0.6], K=2.0)
+    for made in (copy.copy(force), copy.deepcopy(force), pickle.loads(pickle.dumps(force))):
+        assert (made.getK(), made.getParticleRadius(1), made.getName()) == (2.0, 0.6,
+                                                                            "HertzContact")
 
 
 def test_the_report_entry_points_check_their_arrays(wrapper):

@@ -97,6 +97,38 @@ private:
     }
 }
 
+/* Copies (copy.copy, copy.deepcopy, pickle) of the plugin's objects: OpenMM's own
+ * __copy__ and __setstate__ put the class of the original over the pointer of a bare
+ * Force or Integrator, which this module's methods do not take; these adopt the clone's
+ * C++ object through cast() instead, so that a copy is a whole HertzForce or integrator. */
+%define GRANULAR_COPIES(Class)
+%extend GranularPlugin::Class {
+%pythoncode %{
+    @staticmethod
+    def _adopt(bare):
+        view = Class.cast(bare)  # the same C++ object, typed; it owns it from now on
+        bare.thisown = False
+        view.thisown = True
+        return view
+
+    def __copy__(self):
+        import copy
+        duplicate = Class._adopt(openmm.XmlSerializer.clone(self))
+        attributes = {key: value for key, value in self.__dict__.items() if key != "this"}
+        duplicate.__dict__.update(copy.deepcopy(attributes))
+        return duplicate
+
+    def __deepcopy__(self, memo):
+        return self.__copy__()
+
+    def __setstate__(self, serializationString):
+        self.this = Class._adopt(openmm.XmlSerializer.deserialize(serializationString)).this
+%}
+}
+%enddef
+GRANULAR_COPIES(HertzForce)
+GRANULAR_COPIES(GranularVerletIntegrator)
+
 namespace GranularPlugin {
 
 /* How many Contexts of this process have run a HertzForce in a device kernel. */
