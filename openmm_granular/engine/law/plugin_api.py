@@ -218,9 +218,8 @@ class SwigFace:
         verlet = self.module.GranularVerletIntegrator
         if not isinstance(integrator, openmm.Integrator) or not verlet.isinstance(integrator):
             return None
-        # cast, even where its class says it is one: a copy (copy.copy, pickle) has the
-        # class of the original over a bare Integrator's pointer, and one that came back
-        # from XmlSerializer is a bare Integrator; the view lives as long as the integrator
+        # one that came back from XmlSerializer (or System, Context) is a bare Integrator;
+        # the typed view of cast() lives as long as the integrator
         return verlet.cast(integrator)
 
     def verlet_form(self, integrator):
