@@ -28,7 +28,6 @@ add_library(GranularHertz SHARED
     openmmapi/src/HertzForce.cpp
     openmmapi/src/GranularVerletIntegrator.cpp
     openmmapi/src/ReportRows.cpp
-    openmmapi/src/ReportEntryPoints.cpp
     platforms/host/src/HertzForceImpl.cpp
     platforms/host/src/ContactPass.cpp
     serialization/src/HertzForceProxy.cpp
@@ -124,9 +123,6 @@ if(GRANULAR_TESTS)
     add_subdirectory(tests)
 endif()
 
-# The Python wrapper, where its folder is there (it links GranularHertz and sees
-# openmmapi/include through the target's PUBLIC include directories)
-option(GRANULAR_PYTHON "build the Python wrapper (python/)" OFF)
-if(GRANULAR_PYTHON AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/python/CMakeLists.txt")
-    add_subdirectory(python)
-endif()
+# The Python wrapper (python/CMakeLists.txt): optional (GRANULAR_PYTHON), needs SWIG; it
+# links GranularHertz and sees openmmapi/include through the target's PUBLIC include dirs
+add_subdirectory(python)

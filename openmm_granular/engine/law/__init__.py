@@ -11,6 +11,10 @@ Rooms:
 ``nativebuild``
     Where the plugin's libraries come from: compiled at install (``hatch_build.py`` runs
     this module on its own) or into the cache, and the check of a build before it loads.
+``plugin_api``
+    The plugin's Python face: its SWIG wrapper (``engine/cpp/python``: the plugin's force an
+    ``openmm.Force``, its integrator an ``openmm.Integrator``, the report entry points
+    typed), or OpenMM's public ``XmlSerializer`` where the wrapper was not built.
 ``system``
     From a packing to an OpenMM ``System``, ``Topology`` and platform.
 ``integrators``

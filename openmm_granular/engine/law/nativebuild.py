@@ -6,7 +6,8 @@ imported inside the functions that need it) and by :mod:`openmm_granular.engine.
 run time.
 
 A build (:func:`compile_plugin`) runs CMake on ``cpp/`` against the headers and
-``libOpenMM`` of the OpenMM that Python imports, for the compiler's portable baseline
+``libOpenMM`` of the OpenMM that Python imports (and its SWIG wrapper for this Python,
+:func:`wrapper_options`), for the compiler's portable baseline
 (x86-64 on amd64) unless ``$GRANULAR_NATIVE`` asks for this machine's CPU
 (``-march=native``), and writes ``build-info.json`` beside the libraries: the OpenMM
 version, the flags, the sources' digest and each library's sha256.  :func:`check` compares
@@ -24,6 +25,7 @@ import fcntl
 import hashlib
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -43,6 +45,9 @@ LIBRARY = "libGranularHertz" + _SUFFIX
 DEVICE_PLATFORMS = ("OpenCL", "CUDA", "HIP")
 #: Every library a build may make, the plugin's first.
 LIBRARIES = (LIBRARY,) + tuple(f"libGranularHertz{name}{_SUFFIX}" for name in DEVICE_PLATFORMS)
+#: The plugin's SWIG wrapper (``cpp/python``), built beside the libraries where SWIG is
+#: found: its module and its extension (CMake names it ``.so``).
+WRAPPER = ("granularplugin.py", "_granularplugin.so")
 #: What the sources' digest covers (C++, CMake, SWIG interface files), in every folder of
 #: ``cpp/`` but ``lib/``.
 SOURCE_SUFFIXES = (".cpp", ".h", ".hpp", ".txt", ".cmake", ".in", ".i")
@@ -139,6 +144,56 @@ def openmm_prefix():
     return Path(openmm.version.openmm_library_path).parent
 
 
+def find_swig():
+    """The SWIG that builds the wrapper, or None: the ``swig`` package's next to this
+    Python (``pip install swig``), else the one on PATH.
+
+    Examples
+    --------
+    >>> find_swig() is None or "swig" in find_swig()
+    True
+    """
+    beside = Path(sys.executable).parent / "swig"
+    return str(beside) if beside.exists() else shutil.which("swig")
+
+
+def openmm_swig():
+    """The SWIG version that wrote openmm's own wrapper (its ``openmm.py`` says), or "".
+
+    The wrapper shares SWIG's runtime type table with openmm's ``_openmm`` only where both
+    come from SWIG of one runtime generation (4.4 made it version 5).
+
+    Examples
+    --------
+    >>> openmm_swig() == "" or openmm_swig()[0].isdigit()
+    True
+    """
+    import openmm
+
+    try:
+        with open(Path(openmm.__file__).with_name("openmm.py")) as source:
+            head = [next(source, "") for _ in range(3)]
+    except OSError:
+        return ""
+    found = re.search(r"^# Version (\d+(?:\.\d+)*)", "".join(head), re.MULTILINE)
+    return found.group(1) if found else ""
+
+
+def wrapper_options():
+    """The CMake options of the wrapper's build: on, for this Python, the SWIG of openmm's
+    wrapper (:func:`openmm_swig`), and :func:`find_swig` if found.
+
+    Examples
+    --------
+    >>> wrapper_options()[:2] == ["-DGRANULAR_PYTHON=ON", f"-DPython3_EXECUTABLE={sys.executable}"]
+    True
+    """
+    found = find_swig()
+    return (["-DGRANULAR_PYTHON=ON", f"-DPython3_EXECUTABLE={sys.executable}",
+             f"-DGRANULAR_OPENMM_SWIG={openmm_swig()}"]
+            + ([f"-DSWIG_EXECUTABLE={found}"] if found else []))
+
+
 def cache_root():
     """The folder of the plugin's cached builds.
 
@@ -200,6 +255,8 @@ def cache_folder(*, native=None):
     plugins = prefix / "lib" / "plugins"
     digest.update(" ".join(sorted(p.name for p in plugins.glob("libOpenMM*"))).encode())
     digest.update((b"native " + _cpu_flags().encode()) if native else b"portable")
+    # the wrapper: an extension for this Python, made by this SWIG (or none without one)
+    digest.update(f"{sys.implementation.cache_tag} {find_swig()}".encode())
     return cache_root() / f"plugin-{digest.hexdigest()[:16]}"
 
 
@@ -375,17 +432,17 @@ def compile_plugin(out, *, source=SOURCE, native=False, verbose=False, jobs=None
     with tempfile.TemporaryDirectory(dir=out.parent, prefix="build-") as work:
         _run([cmake, "-S", str(source), "-B", work, f"-DOPENMM_DIR={prefix}",
               "-DCMAKE_BUILD_TYPE=Release", f"-DGRANULAR_NATIVE={'ON' if native else 'OFF'}",
-              f"-DCMAKE_CXX_COMPILER={compiler}"], verbose)
+              f"-DCMAKE_CXX_COMPILER={compiler}", *wrapper_options()], verbose)
         _run([cmake, "--build", work, "--parallel", str(jobs or os.cpu_count() or 2)], verbose)
-        built = [name for name in LIBRARIES if (Path(work) / name).is_file()]
+        built = [name for name in LIBRARIES + WRAPPER if (Path(work) / name).is_file()]
         if LIBRARY not in built:
             raise BuildFailed(f"CMake built no {LIBRARY}")
         out.mkdir(parents=True, exist_ok=True)
         (out / BUILD_INFO).unlink(missing_ok=True)  # the folder is not a build until the end
-        for name in set(LIBRARIES) - set(built):  # an earlier build's, not this one's
+        for name in set(LIBRARIES + WRAPPER) - set(built):  # an earlier build's, not this one's
             (out / name).unlink(missing_ok=True)
         libraries = {}
-        for name in built[1:] + built[:1]:  # the device libraries, then the plugin's
+        for name in built[1:] + built[:1]:  # the device libraries and wrapper, then the plugin
             libraries[name] = file_sha256(Path(work) / name)
             os.replace(Path(work) / name, out / name)
     info = {"openmm": openmm.version.full_version, "openmm_dist": dist,

@@ -17,8 +17,6 @@ using OpenMM::Context;
 using OpenMM::Platform;
 using OpenMM::State;
 
-extern "C" int granularHertzDeviceKernels();
-
 namespace {
 
 State stateOn(const Packing& p, bool periodic, const std::string& platform) {
@@ -34,9 +32,9 @@ State stateOn(const Packing& p, bool periodic, const std::string& platform) {
 
 void deviceAgreesWithReference(bool periodic) {
     const Packing p = randomPacking(500, 0.95, 31);
-    const int before = granularHertzDeviceKernels();
+    const int before = GranularPlugin::deviceKernelCount();
     const State device = stateOn(p, periodic, "OpenCL");
-    GRANULAR_CHECK(granularHertzDeviceKernels() == before + 1, "the force did not run in the device kernel");
+    GRANULAR_CHECK(GranularPlugin::deviceKernelCount() == before + 1, "the force did not run in the device kernel");
     const State host = stateOn(p, periodic, "Reference");
     checkClose(device.getPotentialEnergy(), host.getPotentialEnergy(), 1e-9, "energy on OpenCL");
     double largest = 0;

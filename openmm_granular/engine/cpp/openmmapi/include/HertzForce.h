@@ -2,7 +2,7 @@
  *
  *     V(r) = K (max(0, s_ij - r) / s_ij)^alpha,   s_ij = R_i + R_j,
  *
- * the same law as openmm_granular.forces.hertz_force (a CustomNonbondedForce), computed
+ * the same law as openmm_granular.engine.law.forces.hertz_force (a CustomNonbondedForce), computed
  * in C++ with a Verlet neighbour list built from a cell grid in the xy plane.  Reduced
  * units: lengths in sigma (mean diameter), energies in K.
  *
@@ -11,7 +11,9 @@
  * platform's device library (HertzKernels.h) is loaded and usesDeviceKernel() is true,
  * else positions go to the host and forces back every step.  Its host implementation is
  * platforms/host (HertzForceImpl), the device kernel platforms/common, its XML
- * serialization proxy (type "HertzForce") serialization/.
+ * serialization proxy (type "HertzForce") serialization/.  Python creates it through the
+ * SWIG wrapper (python/granularplugin.i), or through OpenMM's public XmlSerializer where
+ * the wrapper was not built.
  */
 #ifndef GRANULAR_HERTZ_FORCE_H_
 #define GRANULAR_HERTZ_FORCE_H_
@@ -20,6 +22,10 @@
 #include <vector>
 
 namespace GranularPlugin {
+
+/** How many Contexts of this process have run a HertzForce in a device kernel (one is
+ *  counted when its force goes to the device rather than the host path). */
+int deviceKernelCount();
 
 class HertzForce : public OpenMM::Force {
 public:

@@ -13,7 +13,7 @@ GranularVerletIntegratorProxy::GranularVerletIntegratorProxy()
     : SerializationProxy("GranularVerletIntegrator") {}
 
 void GranularVerletIntegratorProxy::serialize(const void* object, SerializationNode& node) const {
-    const GranularVerletIntegrator& integrator = *reinterpret_cast<const GranularVerletIntegrator*>(object);
+    const GranularVerletIntegrator& integrator = *static_cast<const GranularVerletIntegrator*>(object);
     node.setIntProperty("version", 1);
     node.setDoubleProperty("stepSize", integrator.getStepSize());
     node.setIntProperty("synchronous", integrator.isSynchronous() ? 1 : 0);

@@ -12,7 +12,7 @@ namespace GranularPlugin {
 HertzForceProxy::HertzForceProxy() : SerializationProxy("HertzForce") {}
 
 void HertzForceProxy::serialize(const void* object, SerializationNode& node) const {
-    const HertzForce& force = *reinterpret_cast<const HertzForce*>(object);
+    const HertzForce& force = *static_cast<const HertzForce*>(object);
     node.setIntProperty("version", 1);
     node.setStringProperty("name", force.getName());
     node.setIntProperty("forceGroup", force.getForceGroup());

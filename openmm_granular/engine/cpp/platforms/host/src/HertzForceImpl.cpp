@@ -384,10 +384,8 @@ double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& po
     return energyOfLast;
 }
 
-} // namespace GranularPlugin
-
-/* How many Contexts have run a HertzForce in a device kernel (Python reads it with ctypes
- * to tell which path a GPU platform took). */
-extern "C" __attribute__((visibility("default"))) int granularHertzDeviceKernels() {
-    return GranularPlugin::HertzForceImpl::deviceKernels.load();
+int deviceKernelCount() {
+    return HertzForceImpl::deviceKernels.load();
 }
+
+} // namespace GranularPlugin
