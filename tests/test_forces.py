@@ -103,8 +103,9 @@ def test_the_compiled_pair_law_equals_the_numpy_reference(alpha):
 
 def test_the_pair_law_is_written_once_in_python():
     """No module but ``engine/law/forces.py`` raises a strain to the Hertz exponent: the
-    minimiser, the report sums and the theory call the law (the C++ has its own, tested
-    against the numpy one in test_plugin and test_compiled_sums)."""
+    minimiser, the report sums and the theory call the law (the C++ has one of its own,
+    ``internal/HertzPair.h``, tested against the numpy one in test_plugin and
+    test_compiled_sums)."""
     import re
     from pathlib import Path
 
@@ -117,3 +118,22 @@ def test_the_pair_law_is_written_once_in_python():
              for n, line in enumerate(path.read_text().splitlines(), 1) if law.search(line)]
     assert found == []
     assert law.search((root / "engine" / "law" / "forces.py").read_text())
+
+
+def test_the_pair_law_is_written_once_in_cpp():
+    """In the plugin's C++ only ``internal/HertzPair.h`` raises a strain to the exponent (as
+    C++ for the host passes, as source text for the device kernel); the force pass, the
+    report sums and the device kernel call it.  The C++ tests keep a law of their own, the
+    oracle they check the plugin against."""
+    import re
+    from pathlib import Path
+
+    import openmm_granular
+
+    law = re.compile(r"\b(std::)?pow\(|sqrt\(s\)|SQRT\(|POW\(")
+    cpp = Path(openmm_granular.__file__).parent / "engine" / "cpp"
+    sources = [path for path in cpp.rglob("*") if path.suffix in (".cpp", ".h")
+               and "tests" not in path.relative_to(cpp).parts and "lib" not in path.parts]
+    found = sorted({path.name for path in sources
+                    for line in path.read_text().splitlines() if law.search(line)})
+    assert found == ["HertzPair.h"]

@@ -6,7 +6,7 @@
  * row and the bins of a velocity profile.  A read between steps (readReport) and a row
  * taken inside a step (the samplers) call the same functions, compiled once without fused
  * multiply-adds, so that they round alike to the bit, and as the numba path of the same
- * numbers does (engine/fastpath.py).  Reduced units: lengths sigma, masses m, times tau. */
+ * numbers does (engine/reports/compiled_sums.py).  Reduced units: lengths sigma, masses m, times tau. */
 
 #include "openmm/Vec3.h"
 
@@ -48,7 +48,7 @@ struct BinGrid {
     double origin = 0, width = 1;
 };
 
-/* The profile of fastpath.bin_profile into out (5 count doubles): grains per bin, mean v_x
+/* The profile of compiled_sums.bin_profile into out (5 count doubles): grains per bin, mean v_x
  * and v_y (NaN in empty bins), kinetic and potential energy per bin (energy: n, per grain);
  * period > 0 folds x into [0, period) first (a periodic box's length along x). */
 void binRow(const GrainArrays& grains, const double* energy, const BinGrid& grid,

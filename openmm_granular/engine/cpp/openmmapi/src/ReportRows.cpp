@@ -1,6 +1,6 @@
 /* The per-grain arithmetic of the reports (ReportRows.h).  Compiled with
  * -ffp-contract=off (CMakeLists.txt): every product is rounded on its own, as numba
- * without fastmath rounds it (engine/fastpath.py), and as every caller of these functions
+ * without fastmath rounds it (engine/reports/compiled_sums.py), and as every caller of these functions
  * gets it, whichever way the compiler would have fused their code. */
 #include "ReportRows.h"
 
@@ -82,7 +82,7 @@ GrainSums sumGrains(const GrainArrays& grains, double* positions, double* veloci
 
 void binRow(const GrainArrays& g, const double* energy, const BinGrid& grid, double period,
             double* out) {
-    // fastpath._bin_profile's arithmetic, grain by grain in the same order: the same sums
+    // compiled_sums._bin_profile's arithmetic, grain by grain in the same order: the same sums
     const int bins = grid.count;
     double* const count = out;
     double* const vx = out + bins;

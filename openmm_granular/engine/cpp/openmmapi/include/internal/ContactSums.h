@@ -39,7 +39,7 @@ public:
 
 /** What the reporters need of the contacts, summed in one force evaluation (reduced units:
  * lengths sigma, energies K).  The pairs in contact are those with r < R_i + R_j, the
- * criterion (and arithmetic) of the Python path (openmm_granular.engine.fastpath), so that
+ * criterion (and arithmetic) of the Python path (openmm_granular.engine.reports.compiled_sums), so that
  * both count the same contacts. */
 struct ContactSums {
     double* particleEnergy = nullptr;  // n entries: each pair's V, half to each grain (K)

@@ -1,5 +1,6 @@
 /* CommonCalcGranularHertzForceKernel: see CommonHertzKernel.h. */
 #include "CommonHertzKernel.h"
+#include "internal/HertzPair.h"
 
 #include "openmm/OpenMMException.h"
 #include "openmm/common/ComputeForceInfo.h"
@@ -53,22 +54,14 @@ void CommonCalcGranularHertzForceKernel::initialize(const System& system, const 
     // Each pair (i, j) with r < R_i + R_j: V = K s^alpha, s = 1 - r/(R_i + R_j).  The
     // nonbonded kernel adds delta*dEdR to atom 1's force (delta = r_2 - r_1) and wants
     // dEdR = -V'(r)/r; on diagonal tiles it visits each pair twice and halves tempEnergy.
-    const double alpha = force.getAlpha();
-    std::stringstream power;
-    if (alpha == 2.5)
-        power << "granularS*SQRT(granularS)";
-    else
-        power << "POW(granularS, (real) " << cc.doubleToString(alpha - 1) << ")";
     std::stringstream source;
     source << "if (!isExcluded && r2 < CUTOFF_SQUARED) {\n"
               "    const real granularSigma = granularHertzRadius1 + granularHertzRadius2;\n"
               "    if (r < granularSigma) {\n"
               "        const real granularS = 1 - r/granularSigma;\n"
-              "        const real granularP = " << power.str() << ";\n"
-              "        tempEnergy += (real) " << cc.doubleToString(force.getK()) << "*granularP*granularS;\n"
-              "        dEdR += (real) " << cc.doubleToString(force.getK() * alpha)
-           << "*granularP*invR/granularSigma;\n"
-              "    }\n"
+           << pairSource(force.getK(), force.getAlpha(),
+                         [this](double x) { return cc.doubleToString(x); })
+           << "    }\n"
               "}\n";
     // Every particle excludes itself (as CustomNonbondedForce does), nothing else.
     vector<vector<int> > exclusions(n);

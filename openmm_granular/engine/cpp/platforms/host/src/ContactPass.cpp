@@ -1,11 +1,12 @@
 /* The contact sums of a report (ContactPass.h).  This file is compiled with
  * -ffp-contract=off (CMakeLists.txt): no fused multiply-add, every product rounded on its
- * own as in the Python path (engine/fastpath.py, numba without fastmath), so that the
+ * own as in the Python path (engine/reports/compiled_sums.py, numba without fastmath), so that the
  * contact criterion r < R_i + R_j, with r = sqrt(dx dx + dy dy + dz dz), is the Python
  * path's exactly and grains that just touch count as the same contacts on both paths.
  * The rest multiplies by 1/(R_i + R_j) and 1/r where Python divides (one division a pair
  * instead of four) and sums in another order: a few ulp apart. */
 #include "ContactPass.h"
+#include "internal/HertzPair.h"
 
 #include <algorithm>
 #include <cmath>
@@ -26,7 +27,7 @@ void ContactPass::sum(const ListView& list, const vector<Vec3>& positions, doubl
                       ContactSums& sums) {
     const int n = (int) positions.size();
     const int listed = (int) list.entries.size();
-    const bool hertz = (alpha == 2.5);
+    const bool hertz = isHertz(alpha);
     for (vector<double>* v : {&dx, &dy, &dz, &sigma, &invSigma, &r, &strain, &derivative, &half})
         v->resize(BLOCK);
     double* const ex = dx.data();
@@ -62,22 +63,22 @@ void ContactPass::sum(const ListView& list, const vector<Vec3>& positions, doubl
             er[t] = std::sqrt(r2);
             strains[t] = std::max(0.0, 1.0 - er[t] * eq[t]);
         }
-        // 3. strain^(alpha - 1)
+        // 3. strain^(alpha - 1): in lanes for Hertz's 5/2 (a root), pow otherwise
         if (hertz) {
 #pragma omp simd
             for (int t = 0; t < m; t++)
-                powers[t] = strains[t] * std::sqrt(strains[t]);
+                powers[t] = strainPower(strains[t], alpha, true);
         }
         else
             for (int t = 0; t < m; t++)
-                powers[t] = std::pow(strains[t], alpha - 1);
+                powers[t] = strainPower(strains[t], alpha, false);
         // 4. the contacts (0 < r < R_i + R_j; r = 0 is a grain on itself), selected
 #pragma omp simd reduction(+ : sxx, sxy, syx, syy, contacts) reduction(max : overlap)
         for (int t = 0; t < m; t++) {
             const bool touching = (er[t] > 0) & (er[t] < es[t]);
-            const double scale = alpha * K * eq[t] * powers[t] / er[t];  // |f| / r
+            const double scale = K * forceOverDistance(alpha, eq[t], powers[t], er[t]);  // |f| / r
             const double fx = ex[t] * scale, fy = ey[t] * scale;
-            halves[t] = touching ? 0.5 * K * powers[t] * strains[t] : 0.0;
+            halves[t] = touching ? 0.5 * K * pairEnergy(strains[t], powers[t]) : 0.0;
             sxx += touching ? ex[t] * fx : 0.0;  // selected, not multiplied by 0: a pair
             sxy += touching ? ex[t] * fy : 0.0;  // apart may be inf or NaN here
             syx += touching ? ey[t] * fx : 0.0;

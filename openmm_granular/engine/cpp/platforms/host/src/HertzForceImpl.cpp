@@ -2,6 +2,7 @@
  * HertzForceImpl.h. */
 #include "HertzForceImpl.h"
 #include "HertzKernels.h"
+#include "internal/HertzPair.h"
 
 #include "openmm/OpenMMException.h"
 #include "openmm/internal/ContextImpl.h"
@@ -303,7 +304,7 @@ void HertzForceImpl::build(const vector<Vec3>& positions) {
 }
 
 double HertzForceImpl::pairs(const vector<Vec3>& positions, int first, int last, Vec3* forces) const {
-    const bool hertz = (alpha == 2.5);
+    const bool hertz = isHertz(alpha);
     double energy = 0;
     for (int i = first; i < last; i++) {
         const Vec3 pi = positions[i];
@@ -318,9 +319,9 @@ double HertzForceImpl::pairs(const vector<Vec3>& positions, int first, int last,
                 continue;
             const double r = std::sqrt(r2);
             const double s = 1.0 - r * q;
-            const double power = hertz ? s * std::sqrt(s) : std::pow(s, alpha - 1);  // s^(alpha-1)
-            energy += power * s;
-            const Vec3 f = d * (alpha * q * power / r);  // on j, away from i (times K below)
+            const double power = strainPower(s, alpha, hertz);
+            energy += pairEnergy(s, power);
+            const Vec3 f = d * forceOverDistance(alpha, q, power, r);  // on j (times K below)
             forces[e.j] += f;
             fi -= f;
         }

@@ -1,0 +1,64 @@
+/* The one-sided Hertz law of one pair: the plugin's one definition of it, for the host
+ * (HertzForceImpl's force pass, ContactPass's report sums) and, as source text, for the
+ * device kernel (platforms/common).  The Python definitions are
+ * openmm_granular.engine.law.forces (numpy, the reference; hertz_pair, compiled); the
+ * tests compare each with the numpy one.
+ *
+ *     V(r) = K s^alpha,  s = 1 - r / sigma_ij > 0,  sigma_ij = R_i + R_j,
+ *     |F(r)| = -dV/dr = K alpha s^(alpha - 1) / sigma_ij,
+ *
+ * in reduced units (lengths sigma, energies K).  Each function works in units of K: the
+ * callers multiply by K once.  */
+#ifndef GRANULAR_HERTZ_PAIR_H_
+#define GRANULAR_HERTZ_PAIR_H_
+
+#include <cmath>
+#include <sstream>
+#include <string>
+
+namespace GranularPlugin {
+
+/** Whether alpha is Hertz's 5/2, for which s^(alpha - 1) = s sqrt(s) (one root, no pow). */
+inline bool isHertz(double alpha) {
+    return alpha == 2.5;
+}
+
+/** s^(alpha - 1) of a strain s >= 0; hertz = isHertz(alpha) (callers in SIMD lanes hoist
+ *  it out of the loop). */
+inline double strainPower(double s, double alpha, bool hertz) {
+    return hertz ? s * std::sqrt(s) : std::pow(s, alpha - 1);
+}
+
+/** The pair's energy over K, from its strain s and power = strainPower(s, ...). */
+inline double pairEnergy(double s, double power) {
+    return power * s;
+}
+
+/** |F| / r over K, the factor that takes the separation vector d (|d| = r) to the force:
+ *  F = d * forceOverDistance(...), on j away from i.  invSigma = 1 / sigma_ij. */
+inline double forceOverDistance(double alpha, double invSigma, double power, double r) {
+    return alpha * invSigma * power / r;
+}
+
+/** The law as source for the device compilers (OpenCL C, CUDA, HIP through OpenMM's
+ *  common compute): statements that, given the pair's strain granularS, contact distance
+ *  granularSigma and inverse distance invR, add its energy to tempEnergy and -V'(r)/r to
+ *  dEdR, as OpenMM's nonbonded kernel wants them.  number writes a double as the platform
+ *  wants it (ComputeContext::doubleToString).  The same products as strainPower,
+ *  pairEnergy and forceOverDistance, with K folded into the constants. */
+template<class Number>
+std::string pairSource(double K, double alpha, Number number) {
+    std::stringstream source;
+    source << "const real granularP = ";
+    if (isHertz(alpha))
+        source << "granularS*SQRT(granularS);\n";
+    else
+        source << "POW(granularS, (real) " << number(alpha - 1) << ");\n";
+    source << "tempEnergy += (real) " << number(K) << "*granularP*granularS;\n"
+           << "dEdR += (real) " << number(K * alpha) << "*granularP*invR/granularSigma;\n";
+    return source.str();
+}
+
+} // namespace GranularPlugin
+
+#endif
