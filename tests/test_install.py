@@ -100,7 +100,9 @@ IMPULSE = textwrap.dedent("""
         warnings.simplefilter("always")
         run = g.run_impulse(g.hexagonal(12, 4), 0.01, steps=200, platform="Reference",
                             contact_force=CONTACT)
+    face = plugin._state["face"]
     print(json.dumps({"loaded": str(plugin._state["loaded"]), "package": g.__file__,
+                      "face": None if face is None else face.name,
                       "built": built, "warnings": [str(w.message) for w in caught],
                       "energy": float(run.streams["thermo"]["total"][-1])}))
 """)
@@ -131,7 +133,8 @@ def test_the_wheel_carries_the_plugin_for_this_openmm_and_runs_it_without_buildi
         wheel, tmp_path):
     """The wheel pins the OpenMM it was built against; installed in a fresh venv and run
     on a PATH without cmake or a compiler, an impulse runs on its plugin: the library
-    loaded is the installed one, no build is attempted, the cache stays empty."""
+    loaded is the installed one, made through the wheel's SWIG wrapper, no build is
+    attempted, the cache stays empty."""
     path, native = wheel
     if not native:
         pytest.skip("no C++ compiler here: the wheel is pure Python (the next test)")
@@ -143,6 +146,7 @@ def test_the_wheel_carries_the_plugin_for_this_openmm_and_runs_it_without_buildi
 
     assert f"Requires-Dist: openmm=={version('openmm')}" in metadata.splitlines()
     assert info["openmm"] == openmm.version.full_version and info["flags"] == "portable"
+    assert {"granularplugin.py", "_granularplugin.so"} <= set(info["libraries"])  # the wrapper
     assert "-none-any" not in path.name  # a platform wheel
     uv = _uv()
     venv = tmp_path / "fresh"
@@ -156,6 +160,7 @@ def test_the_wheel_carries_the_plugin_for_this_openmm_and_runs_it_without_buildi
     library = package / "engine" / "cpp" / "lib" / "libGranularHertz.so"
     assert Path(result["loaded"]) == library
     assert result["built"] == [] and result["energy"] > 0
+    assert result["face"] == "swig"  # the wheel's wrapper: no private OpenMM call, no XML
     assert not [w for w in result["warnings"] if "plugin" in w or "Hertz" in w]
     assert not cache.exists() or not any(cache.rglob("*"))  # nothing written to a cache
 
