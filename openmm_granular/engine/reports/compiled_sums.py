@@ -15,8 +15,8 @@ Which backend serves which run: where the plugin's integrator runs on the Refere
 platform with its ``HertzForce`` as the only force, the reports are read from the
 platform's arrays in C++ (:mod:`.native_reads`) and nothing here runs; these loops serve
 every run the native path cannot: the CPU platform (the plugin reads reports on the
-Reference platform only), the GPU platforms (OpenCL, CUDA, HIP: the State is copied to the host), the
-``CustomNonbondedForce`` (no plugin built here) and the sheared box
+Reference platform only), the GPU platforms (OpenCL, CUDA, HIP: the State is copied to
+the host), the ``CustomNonbondedForce`` (no plugin built here) and the sheared box
 (:func:`sheared_contact_stress`).  The numpy functions remain the reference.
 
 ``$GRANULAR_COMPILED_REPORTS=0`` (or :data:`COMPILED` set to False) makes every function
