@@ -24,15 +24,19 @@ From a checkout (the refs are resolved there)::
 
     python benchmarks/bench_checkouts.py 26afb6c HEAD --sizes 4000 16000 64000 \\
         --json checkouts.json -- --platform Reference --threads 1 --steps 1000 \\
-        --large-steps 200 --repeats 5 --no-alone
+        --large-steps 1000 --repeats 5 --no-alone
 
-Arguments after ``--`` go to both ``bench_reporters.py`` runs unchanged.
+Arguments after ``--`` go to both ``bench_reporters.py`` runs unchanged.  One commit's
+portable plugin against its build for this CPU (the same ref twice)::
+
+    python benchmarks/bench_checkouts.py HEAD HEAD --after-env GRANULAR_NATIVE=1 -- ...
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -53,18 +57,19 @@ BOOT = ("import runpy, sys\n"
         "runpy.run_path(script, run_name='__main__')\n")
 
 
-def _worktree(ref, folder):
-    path = Path(folder) / ref.replace("/", "_")
+def _worktree(ref, folder, label):
+    path = Path(folder) / label
     subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), ref],
                    check=True, capture_output=True)
     return path
 
 
-def _bench(tree, protocol, sizes, extra, out):
-    """One ``bench_reporters.py`` of ``tree``; its rows (from ``--json``)."""
+def _bench(tree, protocol, sizes, extra, out, env=None):
+    """One ``bench_reporters.py`` of ``tree`` (``env``: variables added); its rows."""
     command = [sys.executable, "-c", BOOT, str(tree), str(tree / "benchmarks" / "bench_reporters.py"),
                "--protocol", protocol, "--sizes", *map(str, sizes), "--json", str(out), *extra]
-    subprocess.run(command, check=True, cwd=tree, stdout=subprocess.DEVNULL)
+    subprocess.run(command, check=True, cwd=tree, stdout=subprocess.DEVNULL,
+                   env={**os.environ, **(env or {})})
     with open(out, encoding="utf-8") as fh:
         return json.load(fh)["rows"]
 
@@ -79,20 +84,23 @@ def _which(tree, folder):
         raise RuntimeError(f"the worktree {tree} imports {out}, not its own package")
 
 
-def compare(before, after, *, sizes, rounds, extra, folder):
-    """Samples of both commits, alternated; returns the comparison rows."""
-    trees = {label: _worktree(ref, folder) for label, ref in (("before", before),
-                                                               ("after", after))}
-    for tree in trees.values():
+def compare(before, after, *, sizes, rounds, extra, folder, after_env=None):
+    """Samples of both commits, alternated; returns the comparison rows.  ``after_env``:
+    environment variables for the after commit's runs only (e.g. its plugin's flags)."""
+    trees = {label: _worktree(ref, folder, label) for label, ref in (("before", before),
+                                                                      ("after", after))}
+    envs = {"before": {}, "after": dict(after_env or {})}
+    for label, tree in trees.items():
         _which(tree, folder)
-        _bench(tree, "fig2", sizes[:1], extra, Path(folder) / "warmup.json")  # builds caches
+        _bench(tree, "fig2", sizes[:1], extra, Path(folder) / "warmup.json",
+               envs[label])  # builds the plugin and numba caches
     samples = {}
     for k in range(rounds):
         order = list(trees) if k % 2 == 0 else list(trees)[::-1]
         for protocol in PROTOCOLS:
             for label in order:
                 out = Path(folder) / f"{label}-{protocol}-{k}.json"
-                for row in _bench(trees[label], protocol, sizes, extra, out):
+                for row in _bench(trees[label], protocol, sizes, extra, out, envs[label]):
                     key = (protocol, row["n"], label)
                     entry = samples.setdefault(key, {"none": [], "all": []})
                     entry["none"] += row["none_samples_us_per_step"]
@@ -137,19 +145,27 @@ def main(argv=None):
     parser.add_argument("--sizes", type=int, nargs="+", default=[4000, 16000, 64000])
     parser.add_argument("--rounds", type=int, default=2, help="alternations (default 2)")
     parser.add_argument("--json", metavar="PATH", default=None, help="write the rows here")
+    parser.add_argument("--after-env", metavar="NAME=VALUE", action="append", default=[],
+                        help="an environment variable for the after commit's runs only "
+                             "(e.g. GRANULAR_NATIVE=1: its plugin compiled for this CPU)")
     args = parser.parse_args(argv)
     if args.rounds < 1:
         parser.error("--rounds must be >= 1")
+    if any("=" not in item for item in args.after_env):
+        parser.error("--after-env takes NAME=VALUE")
+    after_env = dict(item.split("=", 1) for item in args.after_env)
     with tempfile.TemporaryDirectory(prefix="bench_checkouts-") as folder:
         try:
             rows = compare(args.before, args.after, sizes=args.sizes, rounds=args.rounds,
-                           extra=extra, folder=folder)
+                           extra=extra, folder=folder, after_env=after_env)
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "prune"], check=False)
-    print(markdown(rows, args.before, args.after))
+    after_label = " ".join([args.after] + [f"{k}={v}" for k, v in after_env.items()])
+    print(markdown(rows, args.before, after_label))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump({"before": args.before, "after": args.after, "extra": extra,
+                       "after_env": after_env,
                        "rows": rows}, fh, indent=2)
 
 
