@@ -187,3 +187,24 @@ def test_the_last_state_is_kept_for_follow_up_experiments(tmp_path):
     assert "final" not in run.streams
     memory = g.run_impulse(p, 0.01, steps=300, interval=100, platform="Reference")
     np.testing.assert_allclose(memory.final["positions"], run.final["positions"])
+
+
+def test_a_run_file_written_before_the_engines_rooms_loads_and_matches_a_run_today():
+    """``tests/data/run-0.1.0-26afb6c.h5`` was written by the package at 26afb6c (before the
+    engine was split into rooms): hexagonal(16, 4, mass_disorder=0.05, seed=3), U_p = 0.01,
+    400 steps, every 50, Reference, the custom force.  It loads with today's reader, and
+    today's run of the same spec gives its streams (OpenMM's custom force on Reference is
+    the same code in both)."""
+    from pathlib import Path
+
+    old = g.load_run(Path(__file__).parent / "data" / "run-0.1.0-26afb6c.h5")
+    assert old.parameters["contact_force"] == "custom"
+    packing = g.hexagonal(16, 4, mass_disorder=0.05, seed=3)
+    np.testing.assert_array_equal(old.packing.masses, packing.masses)
+    new = g.run_impulse(packing, 0.01, steps=400, interval=50, platform="Reference",
+                        contact_force="custom")
+    for stream in ("bins", "thermo"):
+        assert sorted(old.streams[stream]) == sorted(new.streams[stream])
+        for name, values in old.streams[stream].items():
+            np.testing.assert_allclose(new.streams[stream][name], values, rtol=1e-12,
+                                       atol=1e-15, err_msg=f"{stream}/{name}")
