@@ -1,4 +1,4 @@
-"""The native Hertz force: a C++ OpenMM plugin, built on first use, with a portable fallback.
+"""The native Hertz force: a C++ OpenMM plugin, built at install or on first use, with a fallback.
 
 The one-sided Hertz law of :mod:`openmm_granular.engine.law.forces` has two implementations:
 
@@ -55,6 +55,7 @@ SOURCE = nativebuild.SOURCE
 DEFAULT_SKIN = 0.3
 #: Platforms on which the plugin runs on the host (the others need a device kernel).
 HOST_PLATFORMS = ("Reference", "CPU")
+#: The plugin's library (the force, the integrator, their serialization).
 LIBRARY = nativebuild.LIBRARY
 #: The GPU platforms a device library can be built for (``libGranularHertz<name>``).
 DEVICE_PLATFORMS = nativebuild.DEVICE_PLATFORMS
