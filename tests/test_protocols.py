@@ -52,11 +52,57 @@ def test_protocol_file_errors_name_the_key(tmp_path):
 
     bad = tmp_path / "bad.toml"
     bad.write_text("[interface]\nratios = [0.8]\nbeads = 'many'\n")
-    with pytest.raises(ValueError, match="key 'beads' must be int"):
+    with pytest.raises(ValueError, match=r"key 'beads' in \[interface\] must be int"):
         module.load_parameters(bad)
     bad.write_text("[interface]\nratio = [0.8]\n")
     with pytest.raises(ValueError, match="unknown key 'ratio'"):
         module.load_parameters(bad)
+
+
+def _packaged_with(tmp_path, name, old, new):
+    text = registry.config_path(name).read_text()
+    assert old in text
+    bad = tmp_path / f"{name}.toml"
+    bad.write_text(text.replace(old, new, 1))
+    return bad
+
+
+@pytest.mark.parametrize("old, new, message", [
+    # a misspelt table was ignored: the full sizes ran under the quick label
+    ("[quick_disorder]", "[quick_disorde]",
+     r"chain_1d.toml: unknown table \[quick_disorde\] \(did you mean 'quick_disorder'\?\)"),
+    # a syntax error did not name its file
+    ("beads = 200", "beads = = 200", r"chain_1d.toml: not valid TOML: .*line 6"),
+    # a typo inside [quick] was reported as in [interface]
+    ("ratios = [0.8, 1.25]", "ratio = [0.8, 1.25]",
+     r"unknown key 'ratio' in \[quick\] \(did you mean 'ratios'\?\)"),
+    # beads = 0 was reported as n=0, from inside the chain builder
+    ("beads = 200", "beads = 0", r"key 'beads' = 0 in \[interface\] must be an integer >= 2"),
+    # seeds = 0 failed after the interface runs with "no finite values to average"
+    ("seeds = 2", "seeds = 0", r"key 'seeds' = 0 in \[disorder\] must be an integer >= 1"),
+])
+def test_chain_1d_parameter_file_errors_name_file_table_and_key(tmp_path, old, new, message):
+    from openmm_granular.paper import chain_1d as module
+
+    bad = _packaged_with(tmp_path, "chain_1d", old, new)
+    with pytest.raises(ValueError, match=message):
+        for table in module.QUICK:
+            module.load_parameters(bad, quick=True, table=table)
+    # and the protocol refuses it before its first run (nothing written)
+    with pytest.raises(ValueError, match=message):
+        registry.run("chain_1d", ["--quick", "--config", str(bad), "--out",
+                                  str(tmp_path / "out")])
+    assert not (tmp_path / "out").exists()
+
+
+def test_every_packaged_parameter_file_loads_with_its_tables():
+    from openmm_granular.paper import chain_1d, snapshots
+
+    for quick in (False, True):
+        for table in chain_1d.QUICK:
+            chain_1d.load_parameters(registry.config_path("chain_1d"), quick=quick, table=table)
+        for table in snapshots.QUICK:
+            snapshots.load_parameters(registry.config_path("snapshots"), table, quick=quick)
 
 
 def test_chain_1d_quick_disordered_chains(chain_1d_quick):
@@ -170,7 +216,7 @@ def test_fig2a_inset_quick(tmp_path):
 
 
 @pytest.mark.parametrize("text, message", [
-    ("epsilons = 'weak'", "key 'epsilons' must be list"),
+    ("epsilons = 'weak'", r"key 'epsilons' in \[run\] must be list"),
     ("epsilon = [0.1]", "unknown key 'epsilon'"),
     ("orientations = ['diagonal']", "key 'orientations'"),
     ("exponential_range = [50, 10]", "key 'exponential_range'"),

@@ -51,10 +51,45 @@ KEYS = {
 QUICK = {"interface": "quick", "disorder": "quick_disorder"}
 
 
+def _check(p, path, table):
+    """Values (not just types) of a table; errors name the file, the table and the key."""
+    def bad(key, allowed):
+        raise ValueError(f"{path}: key {key!r} = {p[key]!r} in [{table}] must be {allowed}")
+
+    if p["beads"] < 2:
+        bad("beads", "an integer >= 2 (beads in the chain)")
+    if p["interval"] < 1:
+        bad("interval", "an integer >= 1 (steps between bin reports)")
+    if not 0 < p["impact_speed"] <= 0.1:
+        bad("impact_speed", "in (0, 0.1] σ/τ (the small-strain range)")
+    if table == "interface":
+        if not p["ratios"] or not all(isinstance(a, (int, float)) and a > 0
+                                      for a in p["ratios"]):
+            bad("ratios", "a non-empty list of mass ratios A > 0")
+        if not 0 < p["interface"] < p["beads"]:
+            bad("interface", f"a bead index in (0, beads = {p['beads']})")
+        if not p["duration"] > 0:
+            bad("duration", "> 0 τ")
+    else:
+        if p["seeds"] < 1:
+            bad("seeds", "an integer >= 1 (disorder realisations per ε)")
+        if not p["epsilons"] or not all(isinstance(e, (int, float)) and e > 0
+                                        for e in p["epsilons"]):
+            bad("epsilons", "a non-empty list of mass disorders ε > 0")
+        r = p["fit_range"]
+        if (len(r) != 2 or not all(isinstance(v, (int, float)) for v in r)
+                or not 0 <= r[0] < r[1] < p["beads"]):
+            bad("fit_range", f"[n_min, n_max] grains with 0 <= n_min < n_max < beads "
+                             f"= {p['beads']}")
+    return p
+
+
 def load_parameters(path, *, quick=False, table="interface"):
     """One table of the parameter file, updated by its quick table, checked key by key."""
-    return protocol.load_parameters(path, KEYS[table], table=table, quick=quick,
-                                    quick_table=QUICK[table])
+    tables = set(QUICK) | set(QUICK.values())
+    p = protocol.load_parameters(path, KEYS[table], table=table, quick=quick,
+                                 quick_table=QUICK[table], tables=tables)
+    return _check(p, path, table)
 
 
 def interface_run(ratio, p):

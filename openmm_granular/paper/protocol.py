@@ -19,11 +19,44 @@ import numpy as np
 
 from ..workflow.store import Key, code_digest, say
 
-__all__ = ["load_parameters", "parser", "write_summary", "output_name", "plain", "say",
+__all__ = ["load_parameters", "read_toml", "parser", "write_summary", "output_name", "plain", "say",
            "summary_key"]
 
 
-def load_parameters(path, keys, *, table, quick=False, quick_table="quick"):
+def read_toml(path):
+    """A TOML file as a dict; a syntax error names the file, the line and the column."""
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML: {exc}") from None
+
+
+def _closest(name, known):
+    """`` (did you mean 'x'?)`` for the closest of ``known`` to ``name``, or ``""``."""
+    import difflib
+
+    match = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.6)
+    return f" (did you mean {match[0]!r}?)" if match else ""
+
+
+def _checked(path, table, values, keys):
+    """``values`` of ``[table]`` checked against the schema ``keys``; floats made float."""
+    out = {}
+    for key, value in values.items():
+        if key not in keys:
+            raise ValueError(f"{path}: unknown key {key!r} in [{table}]"
+                             f"{_closest(key, keys)}; known: {sorted(keys)}")
+        if keys[key] is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, keys[key]) or (keys[key] is int and isinstance(value, bool)):
+            raise ValueError(f"{path}: key {key!r} in [{table}] must be "
+                             f"{keys[key].__name__}, got {value!r}")
+        out[key] = value
+    return out
+
+
+def load_parameters(path, keys, *, table, quick=False, quick_table="quick", tables=None):
     """One table of a parameter file, updated by its quick table, checked key by key.
 
     Parameters
@@ -38,27 +71,34 @@ def load_parameters(path, keys, *, table, quick=False, quick_table="quick"):
         Apply the ``quick_table`` overrides.
     quick_table : str
         Name of the overrides table.
+    tables : collection of str, optional
+        Every table the file may hold (default: ``table`` and ``quick_table``); any other
+        is refused, with the closest valid name, so that a misspelt table is never
+        silently ignored.
 
     Returns
     -------
     dict
         A ``platform`` key of ``"auto"`` is replaced by the platform it stands for
         (:func:`openmm_granular.engine.law.system.platform_name`).
+
+    Raises
+    ------
+    ValueError
+        Naming the file, the table and the key: invalid TOML, an unknown table or key, a
+        wrong type, a missing key.
     """
-    with open(path, "rb") as f:
-        config = tomllib.load(f)
+    config = read_toml(path)
+    tables = set(tables) if tables is not None else {table, quick_table}
+    for name, value in config.items():
+        if name not in tables or not isinstance(value, dict):
+            raise ValueError(f"{path}: unknown table [{name}]{_closest(name, tables)}; "
+                             f"known: {sorted(tables)}")
     if table not in config:
         raise ValueError(f"{path}: no table [{table}]")
-    p = dict(config[table])
+    p = _checked(path, table, config[table], keys)
     if quick:
-        p.update(config.get(quick_table, {}))
-    for key, value in p.items():
-        if key not in keys:
-            raise ValueError(f"{path}: unknown key {key!r} in [{table}]; known: {sorted(keys)}")
-        if keys[key] is float and isinstance(value, int) and not isinstance(value, bool):
-            p[key] = value = float(value)
-        if not isinstance(value, keys[key]) or (keys[key] is int and isinstance(value, bool)):
-            raise ValueError(f"{path}: key {key!r} must be {keys[key].__name__}, got {value!r}")
+        p.update(_checked(path, quick_table, config.get(quick_table, {}), keys))
     missing = set(keys) - set(p)
     if missing:
         raise ValueError(f"{path}: missing keys {sorted(missing)} in [{table}]")

@@ -43,7 +43,8 @@ QUICK = dict(hexagonal="quick", jammed="quick_jammed")
 def load_parameters(path, table, *, quick=False):
     """One table of the parameter file, updated by its quick table, checked key by key."""
     return protocol.load_parameters(path, KEYS[table], table=table, quick=quick,
-                                    quick_table=QUICK[table])
+                                    quick_table=QUICK[table],
+                                    tables=set(QUICK) | set(QUICK.values()))
 
 
 def _run(name, packing, p, store):
