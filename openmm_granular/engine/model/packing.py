@@ -203,7 +203,8 @@ def save_packing(packing: Packing, target, name="packing"):
     g.attrs["format_version"] = FORMAT_VERSION
     g.attrs["units"] = "reduced: length sigma (mean diameter), mass m (mean mass)"
     for key in ("positions", "radii", "masses"):
-        d = g.create_dataset(key, data=getattr(packing, key))
+        values = getattr(packing, key)  # checksummed (Fletcher-32): damage fails on read
+        d = g.create_dataset(key, data=values, fletcher32=values.ndim > 0 and values.size > 0)
         d.attrs["units"] = "m" if key == "masses" else "sigma"
     g.attrs["box"] = packing.box
     g.attrs["periodic"] = np.array(packing.periodic, dtype=bool)
@@ -239,8 +240,13 @@ def load_packing(source, name="packing") -> Packing:
     True
     """
     if isinstance(source, (str, Path)):
-        with h5py.File(source, "r") as f:
-            return load_packing(f, name)
+        try:
+            with h5py.File(source, "r") as f:
+                return load_packing(f, name)
+        except FileNotFoundError:
+            raise
+        except (OSError, KeyError) as exc:  # truncated, damaged, or no packing in it
+            raise PackingError(f"{source} is not a readable packing file: {exc}") from None
     g = source[name]
     if g.attrs.get("format") != FORMAT_NAME:
         raise PackingError(f"{g.name} is not an {FORMAT_NAME} group")

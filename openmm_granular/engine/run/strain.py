@@ -302,7 +302,7 @@ def save_strain(record, path, **attrs):
         for field in fields(record):
             value = getattr(record, field.name)
             if isinstance(value, np.ndarray):
-                f.create_dataset(field.name, data=value)
+                f.create_dataset(field.name, data=value, fletcher32=value.ndim > 0 and value.size > 0)
             else:
                 f.attrs[field.name] = value
         for key, value in attrs.items():

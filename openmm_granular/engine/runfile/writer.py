@@ -232,7 +232,8 @@ class RunWriter:
                     coordinate = data.attrs.get("kind") == "coordinate"
                     values = data[()] if coordinate else data[:n]
                     d = new.create_dataset(col, data=values, chunks=data.chunks,
-                                           maxshape=None if coordinate else data.maxshape)
+                                           maxshape=None if coordinate else data.maxshape,
+                                           fletcher32=data.chunks is not None)
                     d.attrs.update(dict(data.attrs))
         out.flush()
         os.replace(tmp, path)
@@ -265,13 +266,16 @@ class RunWriter:
         """
         group = self.file.require_group(stream)
         for name, (values, units) in (coords or {}).items():
-            data = group.create_dataset(name, data=np.asarray(values))
+            values = np.asarray(values)
+            data = group.create_dataset(name, data=values, fletcher32=values.ndim > 0 and values.size > 0)
             data.attrs.update(kind="coordinate", units=units)
         for name, spec in columns.items():
             shape, dtype = tuple(spec[0]), np.dtype(spec[1])
             rows_per_chunk = max(1, min(1024, (1 << 16) // max(1, int(np.prod(shape)) * dtype.itemsize)))
+            # every chunk checksummed (Fletcher-32): damaged bytes fail when read
             data = group.create_dataset(name, shape=(0,) + shape, maxshape=(None,) + shape,
-                                        dtype=dtype, chunks=(rows_per_chunk,) + shape)
+                                        dtype=dtype, chunks=(rows_per_chunk,) + shape,
+                                        fletcher32=True)
             if len(spec) > 2:
                 data.attrs["units"] = spec[2]
         group.create_dataset(_ROWS, data=np.int64(0))
@@ -399,7 +403,8 @@ class RunWriter:
             for name in ("positions", "velocities"):
                 if name in group:
                     del group[name]
-                group.create_dataset(name, data=final[name])
+                group.create_dataset(name, data=final[name],
+                                     fletcher32=np.ndim(final[name]) > 0 and np.size(final[name]) > 0)
                 group[name].attrs["units"] = "sigma" if name == "positions" else "sigma/tau"
             group.attrs["time"], group.attrs["step"] = final["time"], final["step"]
             f.attrs["complete"] = True
