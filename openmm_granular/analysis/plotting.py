@@ -5,6 +5,8 @@ Reduced units throughout: σ, m, K, τ (axis labels say which).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 __all__ = ["pyplot", "save"]
 
 
@@ -40,7 +42,15 @@ def save(fig, path):
     >>> path.stat().st_size > 0, plt.fignum_exists(fig.number)  # written, and closed
     (True, False)
     """
+    import os
+
     if fig.get_layout_engine() is None:
         fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    pyplot().close(fig)
+    path = Path(path)  # written whole, then renamed: two processes never mix their bytes
+    partial = path.with_name(f"{path.stem}.{os.getpid()}.partial{path.suffix}")
+    try:
+        fig.savefig(partial, dpi=120, format=path.suffix.lstrip(".") or None)
+        os.replace(partial, path)
+    finally:
+        partial.unlink(missing_ok=True)
+        pyplot().close(fig)

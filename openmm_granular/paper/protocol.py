@@ -203,7 +203,8 @@ def write_summary(path, summary, *, config, module=None):
     key = summary_key(summary["protocol"], config, quick=summary.get("quick", False),
                       module=module)
     summary = dict(summary, key=key.digest, made_from=key.record, config=str(config))
-    partial = path.with_name(path.name + ".partial")
+    # one scratch name per process: two processes writing one summary never share it
+    partial = path.with_name(f"{path.name}.{os.getpid()}.partial")
     partial.write_text(json.dumps(plain(summary), indent=2, allow_nan=False) + "\n")
     os.replace(partial, path)
     return path

@@ -26,7 +26,7 @@ import numpy as np
 
 from .store import Key, code_digest
 
-__all__ = ["packing_digest", "jammed_packing", "run_file", "strain_record"]
+__all__ = ["packing_digest", "jammed_packing", "run_file", "run_damage", "strain_record"]
 
 
 def packing_digest(packing):
@@ -79,6 +79,92 @@ def run_key(packing, spec, label):
                code=code_digest("openmm_granular.engine.run.impulse_run"))
 
 
+#: The parameter giving each stream's steps between rows (others: their first two rows).
+_INTERVALS = dict(bins="interval", thermo="thermo_interval", current="current_interval",
+                  currents="current_interval")
+
+
+def run_damage(path):
+    """What keeps a run file from being a complete run (None if nothing does).
+
+    It must be marked complete, have ``/final``, and every stream must hold every row its
+    spec asks for: steps ``0, d, 2d, ...`` up to the last step, with ``d`` the stream's
+    interval (a gap, a missing tail or a repeated row is refused).  Every row is read,
+    so that a chunk whose Fletcher-32 checksum fails is found here.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    str or None
+    """
+    from ..engine.runfile.reader import RunFile
+
+    try:
+        with RunFile(path) as f:
+            if not f.complete or f.final is None:
+                return "not marked complete"
+            p = f.parameters
+            steps = int(p["steps"])
+            for name in f.streams:
+                try:  # every chunk read: one that fails its Fletcher-32 checksum raises
+                    data = f.stream(name)
+                except OSError as exc:
+                    return f"stream {name!r} cannot be read whole (a damaged chunk: {exc})"
+                if "step" not in data:
+                    continue
+                got = np.asarray(data["step"], np.int64)
+                d = int(p.get(_INTERVALS.get(name), 0) or 0)
+                if d <= 0:
+                    d = int(got[1] - got[0]) if len(got) > 1 else max(steps, 1)
+                why = _missing_rows(name, got, np.arange(0, steps + 1, d))
+                if why is not None:
+                    return why
+    except (OSError, ValueError, KeyError) as exc:
+        return f"{type(exc).__name__}: {exc}"
+    return None
+
+
+def _missing_rows(name, got, want):
+    """How a stream's steps ``got`` depart from the steps ``want`` (None if equal)."""
+    n = min(len(got), len(want))
+    wrong = np.flatnonzero(got[:n] != want[:n])
+    if wrong.size:
+        i = int(wrong[0])
+        return (f"stream {name!r} has step {got[i]} at row {i}, where step {want[i]} was "
+                f"due (a gap or a repeat)")
+    if len(got) != len(want):
+        return (f"stream {name!r} has {len(got)} of its {len(want)} rows (steps 0 to "
+                f"{want[-1]} every {want[1] - want[0] if len(want) > 1 else 0})")
+    return None
+
+
+def _continue_partial(store, partial, label, progress):
+    """How a run's partial file left by an earlier process goes on: its status."""
+    from openmm import OpenMMException
+
+    from ..engine.run.impulse_run import resume_run
+    from ..engine.runfile.reader import RunFile, checkpoint_path
+
+    try:
+        with RunFile(partial) as f:
+            complete = f.complete
+        if complete:
+            why = run_damage(partial)
+            if why is None:
+                return "finished"
+            store.log(f"run {label}: its partial file is marked complete but {why}; rerun")
+        elif checkpoint_path(partial).exists():
+            store.log(f"run {label}: resuming {partial.name} from its checkpoint")
+            resume_run(partial, progress=progress)
+            return "resumed"
+    except (ValueError, OSError, KeyError, OpenMMException) as exc:
+        store.log(f"run {label}: its partial file cannot be continued ({exc}); rerun")
+    return "ran"
+
+
 def run_file(store, packing, spec, *, label, progress=False):
     """The complete run of ``spec`` on ``packing``: reused, resumed or run; and how.
 
@@ -99,48 +185,52 @@ def run_file(store, packing, spec, *, label, progress=False):
         ``"reused"``, ``"ran"``, ``"resumed"`` or ``"finished"`` (complete, killed
         before it was published).
 
+    Raises
+    ------
+    RuntimeError
+        A run that ended without every row its spec asks for (:func:`run_damage`): it
+        is not published.
+
     Notes
     -----
     A spec with a ``trajectory`` gets it beside the run file (``<stem>-trajectory.h5``,
     whatever path it named): a trajectory is not continued by a resume, so such a run,
-    once interrupted, runs again.  One writer per key at a time (two processes asking
-    for the same run at once would share its partial file).
+    once interrupted, runs again.  One writer per key at a time: the run holds the
+    store's lock of its key (:meth:`~.store.Store.lock`) from its first step to its
+    publication, and a second process asking for it waits, then reuses it.  A stored
+    run that is damaged (its digest, or :func:`run_damage` for one stored without a
+    digest) is set aside and run again.
     """
-    from openmm import OpenMMException
-
-    from ..engine.run.impulse_run import resume_run, run_impulse
-    from ..engine.runfile.reader import RunFile, checkpoint_path, load_run
+    from ..engine.run.impulse_run import run_impulse
+    from ..engine.runfile.reader import checkpoint_path, load_run
 
     key = run_key(packing, spec, label)
     final = store.path(key, ".h5")
     if spec.trajectory is not None:  # beside the run file, named by the same key
         spec = dataclasses.replace(spec, trajectory=str(final.with_name(
             f"{final.stem}-trajectory.h5")))
-    if final.is_file():
-        store.log(f"run {label}: reused ({final})")
-        return load_run(final), "reused"
-    final.parent.mkdir(parents=True, exist_ok=True)
-    partial = store.partial(key, ".h5")
-    status = "ran"
-    if partial.is_file():
-        try:
-            with RunFile(partial) as f:
-                complete = f.complete
-            if complete:
-                status = "finished"
-            elif checkpoint_path(partial).exists():
-                store.log(f"run {label}: resuming {partial.name} from its checkpoint")
-                resume_run(partial, progress=progress)
-                status = "resumed"
-        except (ValueError, OSError, KeyError, OpenMMException) as exc:
-            store.log(f"run {label}: its partial file cannot be continued ({exc}); rerun")
-            status = "ran"
-    if status == "ran":
-        store.log(f"run {label}: {spec.steps} steps of dt = {spec.dt:.4g} τ "
-                  f"({final.name})")
-        run_impulse(packing, spec=spec, output=partial, overwrite=True, progress=progress)
-    checkpoint_path(partial).unlink(missing_ok=True)
-    store.publish(key, ".h5", partial)
+    run = store.reuse(key, ".h5", load_run, verify=run_damage)
+    if run is not None:
+        return run, "reused"
+    with store.lock(key, ".h5"):
+        run = store.reuse(key, ".h5", load_run, verify=run_damage)  # made while we waited
+        if run is not None:
+            return run, "reused"
+        partial = store.partial(key, ".h5")
+        status = "ran"
+        if partial.is_file():
+            status = _continue_partial(store, partial, label, progress)
+        if status == "ran":
+            store.log(f"run {label}: {spec.steps} steps of dt = {spec.dt:.4g} τ "
+                      f"({final.name})")
+            run_impulse(packing, spec=spec, output=partial, overwrite=True,
+                        progress=progress)
+        why = run_damage(partial)
+        if why is not None:
+            raise RuntimeError(f"run {label}: {partial} ended incomplete ({why}); it is "
+                               f"not published")
+        checkpoint_path(partial).unlink(missing_ok=True)
+        store.publish(key, ".h5", partial)
     return load_run(final), status
 
 

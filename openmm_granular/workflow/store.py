@@ -13,8 +13,14 @@ A product lives at ``<root>/<kind>/<label>-<digest>.<ext>`` beside a ``.json`` r
 its key's ingredients; it is written to a temporary name in the same folder and renamed
 once complete (``os.replace`` is atomic on POSIX), so a product that exists is complete.
 :meth:`Store.fetch` reuses a product only when its key matches and makes it otherwise,
-and the log says which.  Two workers asking for one product at once both make it and the
-second rename wins: the same bytes, no half file.
+and the log says which.
+
+One writer per product: its making holds an exclusive lock (``flock`` on
+``<label>-<digest><ext>.lock`` beside it) from the first byte to its publication, so a
+second process (or worker) asking for it waits, says so, and then reuses it.  The record
+of a product holds its size and SHA-256, checked whenever it is reused: a product whose
+bytes changed, or that cannot be loaded, is set aside under ``<root>/damaged/`` (kept for
+inspection) and made again, and the log says which and why.
 
 Reduced units throughout (σ, m, K, τ) in every parameter.
 """
@@ -22,6 +28,7 @@ Reduced units throughout (σ, m, K, τ) in every parameter.
 from __future__ import annotations
 
 import ast
+import contextlib
 import functools
 import hashlib
 import json
@@ -34,7 +41,12 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Key", "Store", "code_digest", "canonical", "say"]
+try:  # POSIX; elsewhere one writer per product is the user's to ensure
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX
+    fcntl = None
+
+__all__ = ["Key", "Store", "code_digest", "canonical", "say", "file_digest"]
 
 #: Length of the digest in file names (hex characters; 64 bits).
 DIGEST_LENGTH = 16
@@ -45,6 +57,15 @@ _ROOT = Path(__file__).resolve().parents[1]
 def say(message):
     """A progress line on stderr with the wall-clock time (runs last for hours)."""
     print(f"[{time.strftime('%H:%M:%S')}] {message}", file=sys.stderr, flush=True)
+
+
+def file_digest(path):
+    """The SHA-256 of a file's bytes (hex), read in 1 MiB blocks."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def canonical(value):
@@ -247,19 +268,113 @@ class Store:
         """Whether the product of ``key`` is published (complete) in the store."""
         return self.path(key, suffix).is_file()
 
+    def record_path(self, key, suffix):
+        """The JSON record of a product's key beside it (with its size and SHA-256)."""
+        final = self.path(key, suffix)
+        return final.with_name(f"{final.stem}{suffix}.json")
+
+    @contextlib.contextmanager
+    def lock(self, key, suffix):
+        """Hold the product's exclusive lock: one process makes it at a time.
+
+        A second process waits for the first to publish (saying so in the log), then
+        finds the product published.  The lock is ``flock`` on a file beside the product,
+        released by the kernel when its holder dies, so a killed maker never blocks
+        another.
+        """
+        final = self.path(key, suffix)
+        final.parent.mkdir(parents=True, exist_ok=True)
+        if fcntl is None:  # pragma: no cover - not POSIX
+            yield
+            return
+        with open(final.with_name(f"{final.stem}{suffix}.lock"), "a") as handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                self.log(f"{key.kind} {key.label}: another process is making it; waiting")
+                fcntl.flock(handle, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
     def publish(self, key, suffix, partial=None):
-        """Rename a complete ``partial`` file to the product's path; write its key record."""
+        """Rename a complete ``partial`` file to the product's path; write its key record.
+
+        The record holds the key's ingredients, the product's size in bytes and its
+        SHA-256, which :meth:`damage` checks on reuse.
+        """
         final = self.path(key, suffix)
         partial = Path(partial) if partial is not None else self.partial(key, suffix)
-        record = final.with_name(f"{final.stem}{suffix}.json")
-        text = json.dumps(dict(key.record, label=key.label, digest=key.digest), indent=1)
+        record = self.record_path(key, suffix)
+        text = json.dumps(dict(key.record, label=key.label, digest=key.digest,
+                               size=partial.stat().st_size, sha256=file_digest(partial)),
+                          indent=1)
         scratch = record.with_name(f"{record.name}.{os.getpid()}.partial")
         scratch.write_text(text + "\n")
         os.replace(scratch, record)
         os.replace(partial, final)
         return final
 
-    def fetch(self, key, make, *, suffix, load, save=None):
+    def damage(self, key, suffix, verify=None):
+        """What is wrong with a published product (None if nothing is).
+
+        Its size and SHA-256 against those its record holds; a product published before
+        records held them is checked by ``verify(path)`` instead, if given (it returns
+        a description of the damage, or None).
+        """
+        final = self.path(key, suffix)
+        try:
+            record = json.loads(self.record_path(key, suffix).read_text())
+        except (OSError, ValueError):
+            record = {}
+        if not isinstance(record, dict) or "sha256" not in record:
+            return verify(final) if verify is not None else None
+        size = final.stat().st_size
+        if size != record.get("size"):
+            return f"its size is {size} bytes, {record.get('size')} when it was published"
+        if file_digest(final) != record["sha256"]:
+            return "its bytes changed since it was published (SHA-256 differs)"
+        return None
+
+    def set_aside(self, key, suffix, why):
+        """Move a damaged product and its record to ``<root>/damaged/`` and log why."""
+        final = self.path(key, suffix)
+        folder = self.root / "damaged"
+        folder.mkdir(parents=True, exist_ok=True)
+        stamp = time.strftime("%Y%m%dT%H%M%S")
+        moved = folder / f"{final.name}.{stamp}-{os.getpid()}"
+        os.replace(final, moved)
+        record = self.record_path(key, suffix)
+        if record.is_file():
+            os.replace(record, folder / f"{record.name}.{stamp}-{os.getpid()}")
+        self.log(f"{key.kind} {key.label}: {final.name} is damaged ({why}); set aside as "
+                 f"{moved}, making it again")
+        return moved
+
+    def reuse(self, key, suffix, load, verify=None):
+        """The published product of ``key``, loaded; None if there is none.
+
+        A product that fails :meth:`damage` or whose ``load`` raises ``OSError``,
+        ``ValueError`` or ``KeyError`` is set aside (:meth:`set_aside`) and None returned,
+        so that the caller makes it again.
+        """
+        final = self.path(key, suffix)
+        if not final.is_file():
+            return None
+        why = self.damage(key, suffix, verify)
+        if why is None:
+            try:
+                product = load(final)
+            except (OSError, ValueError, KeyError) as exc:
+                why = f"{type(exc).__name__}: {exc}"
+            else:
+                self.log(f"{key.kind} {key.label}: reused ({final})")
+                return product
+        self.set_aside(key, suffix, why)
+        return None
+
+    def fetch(self, key, make, *, suffix, load, save=None, verify=None):
         """The product of ``key``: loaded when published, else made, published and loaded.
 
         Parameters
@@ -275,26 +390,33 @@ class Store:
             ``load(path)``: the product from its file.
         save : callable, optional
             See ``make``.
+        verify : callable, optional
+            ``verify(path)``: a description of what is wrong with a product published
+            without a recorded digest, or None (see :meth:`damage`).
 
         Returns
         -------
         (object, Path, bool)
-            The product, its path, and whether it was reused.
+            The product, its path, and whether it was reused.  A damaged product is set
+            aside and made again; the making holds the product's :meth:`lock`.
         """
         final = self.path(key, suffix)
-        if final.is_file():
-            self.log(f"{key.kind} {key.label}: reused ({final})")
-            return load(final), final, True
-        final.parent.mkdir(parents=True, exist_ok=True)
-        self.log(f"{key.kind} {key.label}: making ({final.name})")
-        partial = final.with_name(f"{final.stem}.{os.getpid()}.partial{suffix}")
-        partial.unlink(missing_ok=True)
-        try:
-            if save is None:
-                make(partial)
-            else:
-                save(make(), partial)
-            self.publish(key, suffix, partial)
-        finally:
+        product = self.reuse(key, suffix, load, verify)
+        if product is not None:
+            return product, final, True
+        with self.lock(key, suffix):
+            product = self.reuse(key, suffix, load, verify)  # made while we waited
+            if product is not None:
+                return product, final, True
+            self.log(f"{key.kind} {key.label}: making ({final.name})")
+            partial = final.with_name(f"{final.stem}.{os.getpid()}.partial{suffix}")
             partial.unlink(missing_ok=True)
+            try:
+                if save is None:
+                    make(partial)
+                else:
+                    save(make(), partial)
+                self.publish(key, suffix, partial)
+            finally:
+                partial.unlink(missing_ok=True)
         return load(final), final, False

@@ -298,7 +298,7 @@ def tasks(spec):
 
 def _write_csv(path, rows):
     keys = list(dict.fromkeys(k for r in rows for k in r))
-    partial = path.with_name(path.name + ".partial")
+    partial = path.with_name(f"{path.name}.{os.getpid()}.partial")
     with open(partial, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=keys)
         writer.writeheader()

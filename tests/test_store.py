@@ -1,0 +1,194 @@
+"""The store's faults: two makers of one product, damaged products, runs missing rows."""
+
+import json
+import shutil
+import subprocess
+import sys
+import textwrap
+
+import h5py
+import numpy as np
+import pytest
+
+import openmm_granular as g
+from openmm_granular.engine.run.impulse_run import RunSpec
+from openmm_granular.workflow.products import run_damage, run_file, run_key
+from openmm_granular.workflow.store import Key, Store
+
+#: One small run: 160 grains, 3000 steps on Reference (about 2 s), 301 bins rows.
+STEPS, INTERVAL = 3000, 10
+
+_MAKER = textwrap.dedent(f"""
+    import sys
+    import openmm_granular as g
+    from openmm_granular.engine.run.impulse_run import RunSpec
+    from openmm_granular.workflow.products import run_file
+    from openmm_granular.workflow.store import Store
+
+    packing = g.hexagonal(40, 4)
+    spec = RunSpec.build(packing, 0.01, steps={STEPS}, interval={INTERVAL},
+                         platform="Reference")
+    run, status = run_file(Store(sys.argv[1]), packing, spec, label="race")
+    print(status, len(run["bins"]["step"]), int(run["bins"]["step"][-1]))
+""")
+
+
+def _spec():
+    packing = g.hexagonal(40, 4)
+    return packing, RunSpec.build(packing, 0.01, steps=STEPS, interval=INTERVAL,
+                                  platform="Reference")
+
+
+def _quiet_store(root, lines=None):
+    return Store(root, log=(lines.append if lines is not None else lambda line: None))
+
+
+@pytest.mark.parametrize("attempt", range(3))
+def test_two_processes_making_one_run_at_once_store_it_once_and_whole(tmp_path, attempt):
+    """Two processes started together on one store: before the store's lock, one died
+    (``already open for write/SWMR``, ``BlockingIOError``, a failed write) 5 times out of
+    5, and a survivor could publish a run with rows missing.  Now one makes it, the other
+    waits for it, says so, and reuses it."""
+    makers = [subprocess.Popen([sys.executable, "-c", _MAKER, str(tmp_path)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+              for _ in range(2)]
+    done = [m.communicate(timeout=300) for m in makers]
+    assert [m.returncode for m in makers] == [0, 0], [err for _, err in done]
+    statuses = sorted(out.split()[0] for out, _ in done)
+    assert statuses == ["ran", "reused"]
+    assert {tuple(out.split()[1:]) for out, _ in done} == {(str(STEPS // INTERVAL + 1),
+                                                           str(STEPS))}
+    assert sum("another process is making it; waiting" in err for _, err in done) == 1
+    published = sorted(p.name for p in (tmp_path / "run").iterdir() if p.suffix == ".h5")
+    assert len(published) == 1 and not list((tmp_path / "run").glob("*.partial*"))
+    assert run_damage(tmp_path / "run" / published[0]) is None
+
+
+def _stored_run(root):
+    packing, spec = _spec()
+    store = _quiet_store(root)
+    run, status = run_file(store, packing, spec, label="r")
+    assert status == "ran"
+    return store, packing, spec, store.path(run_key(packing, spec, "r"), ".h5"), run
+
+
+@pytest.fixture(scope="module")
+def stored(tmp_path_factory):
+    """A store holding one complete run (copied by each test that damages it)."""
+    root = tmp_path_factory.mktemp("store")
+    _, _, _, path, run = _stored_run(root)
+    return root, path.relative_to(root), run
+
+
+def _copy(stored, tmp_path):
+    root, relative, run = stored
+    shutil.copytree(root, tmp_path / "s")
+    packing, spec = _spec()
+    return tmp_path / "s", tmp_path / "s" / relative, packing, spec, run
+
+
+def test_a_run_missing_rows_is_never_published_but_run_again(stored, tmp_path):
+    """A partial file marked complete whose bins lack their tail, or have a gap, was
+    published as is (its summary then changed r and a verdict)."""
+    root, path, packing, spec, run = _copy(stored, tmp_path)
+    key = run_key(packing, spec, "r")
+    store = _quiet_store(root)
+    partial = store.partial(key, ".h5")
+    shutil.copy(path, partial)
+    with h5py.File(partial, "r+") as f:
+        f["bins/rows"][()] = 250  # the tail missing
+    tail = "stream 'bins' has 250 of its 301 rows (steps 0 to 3000 every 10)"
+    assert run_damage(partial) == tail
+    gap = tmp_path / "gap.h5"
+    shutil.copy(path, gap)
+    with h5py.File(gap, "r+") as f:
+        f["bins/step"][100:] += 410  # a gap of 410 steps
+    assert run_damage(gap) == ("stream 'bins' has step 1410 at row 100, where step 1000 "
+                               "was due (a gap or a repeat)")
+    path.unlink()
+    lines = []
+    again, status = run_file(_quiet_store(root, lines), packing, spec, label="r")
+    assert status == "ran"
+    assert any(f"marked complete but {tail}; rerun" in line for line in lines)
+    np.testing.assert_array_equal(again["bins"]["step"], np.arange(0, STEPS + 1, INTERVAL))
+    np.testing.assert_array_equal(again["bins"]["vx"], run["bins"]["vx"])
+
+
+def _overwrite_inside_a_chunk(path, dataset, size=3072):
+    with h5py.File(path, "r") as f:
+        offset = f[dataset].id.get_chunk_info(0).byte_offset
+    with open(path, "r+b") as f:
+        f.seek(offset + 64)
+        f.write(b"\x5a" * size)
+
+
+def test_a_stored_run_with_changed_bytes_is_set_aside_and_run_again(stored, tmp_path):
+    """3 KB overwritten inside a bins/vx chunk were read silently (r from 0.527 to 0.138)."""
+    root, path, packing, spec, run = _copy(stored, tmp_path)
+    _overwrite_inside_a_chunk(path, "bins/vx")
+    lines = []
+    again, status = run_file(_quiet_store(root, lines), packing, spec, label="r")
+    assert status == "ran"
+    assert any("is damaged (its bytes changed since it was published (SHA-256 differs)); "
+               "set aside as" in line for line in lines)
+    kept, = [p for p in (root / "damaged").glob(f"{path.name}.*")  # kept for inspection
+             if not p.name.startswith(f"{path.name}.json")]
+    np.testing.assert_array_equal(again["bins"]["vx"], run["bins"]["vx"])
+    assert run_damage(path) is None and kept.stat().st_size == path.stat().st_size
+
+
+def test_a_run_stored_without_a_digest_is_checked_by_its_hdf5_checksums(stored, tmp_path):
+    """A store written before records held digests: the chunks' Fletcher-32 finds it."""
+    root, path, packing, spec, run = _copy(stored, tmp_path)
+    record = path.with_name(path.name + ".json")
+    old = json.loads(record.read_text())
+    record.write_text(json.dumps({k: v for k, v in old.items() if k not in ("sha256", "size")}))
+    _overwrite_inside_a_chunk(path, "bins/vx")
+    assert run_damage(path).startswith("stream 'bins' cannot be read whole (a damaged chunk")
+    lines = []
+    again, status = run_file(_quiet_store(root, lines), packing, spec, label="r")
+    assert status == "ran" and any("set aside as" in line for line in lines)
+    np.testing.assert_array_equal(again["bins"]["vx"], run["bins"]["vx"])
+
+
+def test_a_truncated_stored_run_is_set_aside_and_run_again(stored, tmp_path):
+    """It failed every rerun with "is damaged", until deleted by hand."""
+    root, path, packing, spec, run = _copy(stored, tmp_path)
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    lines = []
+    again, status = run_file(_quiet_store(root, lines), packing, spec, label="r")
+    assert status == "ran" and any("its size is" in line and "set aside" in line
+                                   for line in lines)
+    np.testing.assert_array_equal(again["bins"]["vx"], run["bins"]["vx"])
+
+
+def test_a_truncated_stored_packing_is_named_set_aside_and_made_again(tmp_path):
+    from openmm_granular.engine.model.packing import PackingError
+
+    store, lines = _quiet_store(tmp_path), []
+    store.log = lines.append
+    key = Key("packing", "hex", dict(nx=6, ny=4))
+    made = []
+
+    def make():
+        made.append(1)
+        return g.hexagonal(6, 4)
+
+    fetch = dict(suffix=".h5", load=g.load_packing, save=g.save_packing)
+    first, path, reused = store.fetch(key, make, **fetch)
+    assert not reused and made == [1]
+    path.write_bytes(path.read_bytes()[:600])
+    # outside the store, the error names the file (it was a traceback from h5py)
+    with pytest.raises(PackingError, match=f"{path} is not a readable packing file"):
+        g.load_packing(path)
+    # a record without a digest: the load's failure sets it aside too
+    record = store.record_path(key, ".h5")
+    record.write_text(json.dumps({k: v for k, v in json.loads(record.read_text()).items()
+                                  if k != "sha256"}))
+    again, _, reused = store.fetch(key, make, **fetch)
+    assert not reused and made == [1, 1]
+    assert any("is not a readable packing file" in line and "set aside" in line
+               for line in lines)
+    np.testing.assert_array_equal(again.positions, first.positions)
+    _, _, reused = store.fetch(key, make, **fetch)
+    assert reused and made == [1, 1]
