@@ -469,3 +469,69 @@ def test_a_packing_that_cannot_be_made_is_a_failed_row_not_a_failed_sweep(tmp_pa
     (entry,) = sw._ensemble([row, good, better], ["n"], sw.QUANTITIES["impulse"])
     assert entry["seeds"] == 3 and entry["amplitude_rate_seeds"] == 2
     assert entry["amplitude_rate"] == pytest.approx(0.03)
+
+
+def _big_spec(out):
+    spec = _spec(out, seeds=(0,))
+    for key in ("impact_speed", "duration"):
+        spec["base"].pop(key)
+    spec["vary"] = dict(mass_disorder=dict(start=0.0, stop=0.2, num=100),
+                        impact_speed=dict(start=0.001, stop=0.01, num=100),
+                        duration=dict(start=50.0, stop=150.0, num=100))
+    return spec
+
+
+def test_a_sweep_of_a_million_runs_is_counted_and_refused_before_anything_starts(
+        tmp_path, capsys, monkeypatch):
+    """Three ranges of 100 values were accepted silently: the client grew to 1.7 GB and
+    ran 188 of what would be a week's runs."""
+    from openmm_granular import cli
+    from openmm_granular.workflow import cluster
+    from openmm_granular.workflow.sweep import MAX_RUNS, size
+
+    spec = _big_spec(tmp_path / "big")
+    # 160 grains × (the 100 durations sum to 10⁴ τ) × 10⁴ other combinations
+    assert size(load_spec(spec)) == (10 ** 6, pytest.approx(1.6e10, rel=1e-12))
+    monkeypatch.setattr(cluster, "client", lambda *a, **k: pytest.fail("a cluster started"))
+    with pytest.raises(ValueError, match=r"the sweep has 1,000,000 runs, more than "
+                                         r"max_runs = 10,000: .* max_runs = 1000000"):
+        sweep(spec, progress=False)
+    assert ("sweep: 1,000,000 runs (1,000,000 combinations × 1 seeds), 1.6e+10 grain·τ"
+            in capsys.readouterr().err)
+    assert not (tmp_path / "big").exists()
+    assert load_spec(spec)["max_runs"] == MAX_RUNS
+    with pytest.raises(ValueError, match="sweep.max_runs = 0 must be an integer >= 1"):
+        load_spec(dict(spec, sweep=dict(spec["sweep"], max_runs=0)))
+    allowed = load_spec(dict(spec, sweep=dict(spec["sweep"], max_runs=10 ** 6)))
+    assert allowed["max_runs"] == 10 ** 6
+    # the command line: one line, exit 2, before any cluster; --max-runs sets the limit
+    path = tmp_path / "small.toml"
+    path.write_text(f"""[sweep]\nout = "{tmp_path / 'small'}"\nseeds = [0]\n[base]
+packing = "hexagonal"\nnx = 40\nny = 4\nimpact_speed = 0.01\nduration = 60.0
+[vary]\nmass_disorder = {{start = 0.0, stop = 0.2, num = 101}}\n""")
+    assert cli.main(["sweep", str(path), "--max-runs", "100"]) == 2
+    err = capsys.readouterr().err
+    assert "sweep: 101 runs (101 combinations × 1 seeds), 9.7e+05 grain·τ" in err
+    assert "error: the sweep has 101 runs, more than max_runs = 100" in err
+
+
+def test_the_client_holds_one_wave_of_tasks_not_the_whole_sweep(tmp_path, monkeypatch):
+    """Tasks are submitted as others complete (all 8 were submitted at once)."""
+    from distributed import Client
+
+    from openmm_granular.workflow import sweep as sw
+
+    monkeypatch.setattr(sw, "WAVE_PER_WORKER", 2)
+    held = []
+    real_submit = Client.submit
+
+    def submit(self, *args, **kwargs):
+        future = real_submit(self, *args, **kwargs)
+        held.append(len(self.futures))
+        return future
+
+    monkeypatch.setattr(Client, "submit", submit)
+    rows = sweep(_spec(tmp_path / "w", seeds=(0, 1, 2, 3), duration=10.0, nx=20), workers=1,
+                 progress=False)
+    assert len(rows) == len(held) == 8 and all(r["status"] == "ran" for r in rows)
+    assert max(held) <= 3  # a wave (1 worker × 2), and the one being released

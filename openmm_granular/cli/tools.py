@@ -8,7 +8,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .common import EXIT_FAILURE, EXIT_USAGE, PROG, checked, dask_options, fail
+from .common import COUNT, EXIT_FAILURE, EXIT_USAGE, PROG, checked, dask_options, fail
 
 __all__ = ["add"]
 
@@ -45,6 +45,9 @@ def add(commands):
     dask_options(p, 2, "local Dask worker processes (default 2)")
     p.add_argument("--platform", default=None, metavar="NAME",
                    help="OpenMM platform of every run (default: the spec's, else auto)")
+    p.add_argument("--max-runs", type=COUNT, default=None, metavar="N",
+                   help="allow up to N runs (default: the spec's [sweep] max_runs, else "
+                   "10000); the count and the work are printed before anything starts")
     p.set_defaults(handler=_sweep)
 
 
@@ -105,7 +108,7 @@ def _sweep(args):
     try:
         folder = load_spec(args.spec)["out"]
         rows = sweep(args.spec, workers=args.workers, scheduler=args.scheduler,
-                     platform=args.platform)
+                     platform=args.platform, max_runs=args.max_runs)
     except (ValueError, FileNotFoundError) as exc:
         return fail(exc, EXIT_USAGE)
     except KeyboardInterrupt:

@@ -52,11 +52,18 @@ exponent a of q ∝ x^a fitted to each seed's runs, its mean over seeds and erro
 each seed's value: the Fig. 2 inset's rate ∝ ε^a, the Fig. 3b inset's c_L ∝ E_SW^a) with
 ``scaling.png`` (:func:`~.scaling.plot_scaling`).
 
+Before anything starts, the sweep says how many runs it has and their work (grains ×
+duration summed over runs, in grain·τ); one of more than ``max_runs`` runs
+(:data:`MAX_RUNS` = 10 000 unless ``[sweep] max_runs`` or ``--max-runs`` says more) is
+refused.  Tasks are submitted in waves (:data:`WAVE_PER_WORKER` per worker), so that the
+client holds a few futures, not one per run.
+
 Spec (TOML or dict)::
 
     [sweep]
     out = "sweep"                 # output folder (relative: to the spec file)
     seeds = [0, 1, 2]
+    max_runs = 10000              # the default: more runs are refused
     [base]                        # every run
     task = "impulse"              # the default; or "fluid"
     packing = "hexagonal"         # or "jammed" (periodic box cut open in x)
@@ -119,12 +126,18 @@ from .scaling import SCALED, SCALING_COLUMNS, plot_scaling, scalings
 from .tasks import (DEFAULTS, FLUID_KEYS, PACKING_KEYS, QUANTITIES, RUN_KEYS, TASKS,
                     check_wavenumbers, run_task)
 
-__all__ = ["load_spec", "tasks", "sweep", "SweepInterrupted", "TASKS", "PACKING_KEYS", "RUN_KEYS", "FLUID_KEYS",
+__all__ = ["load_spec", "tasks", "iter_tasks", "size", "MAX_RUNS", "sweep", "SweepInterrupted", "TASKS", "PACKING_KEYS", "RUN_KEYS", "FLUID_KEYS",
            "DEFAULTS", "QUANTITIES", "SCALED", "SCALING_COLUMNS", "run_task"]
 
 _REQUIRED = dict(impulse=("packing", "impact_speed", "duration"),
                  fluid=("n", "pressure", "duration"))
 _REQUIRED_PACKING = dict(hexagonal=("nx", "ny"), jammed=("n", "pressure"))
+
+
+#: Runs a sweep may have unless its spec (``[sweep] max_runs``) or the caller says more.
+MAX_RUNS = 10_000
+#: Tasks submitted to Dask at once, per worker: the client holds only this many.
+WAVE_PER_WORKER = 8
 
 
 def _positive(v):
@@ -214,9 +227,13 @@ def load_spec(spec):
         raise ValueError(f"unknown table(s) {sorted(unknown)}; a spec has [sweep], [base], "
                          f"[vary]")
     head, base, vary = spec.get("sweep", {}), dict(spec.get("base", {})), spec.get("vary", {})
-    extra = set(head) - {"out", "seeds"}
+    extra = set(head) - {"out", "seeds", "max_runs"}
     if extra:
-        raise ValueError(f"unknown key(s) {sorted(extra)} in [sweep]; known: out, seeds")
+        raise ValueError(f"unknown key(s) {sorted(extra)} in [sweep]; known: out, seeds, "
+                         f"max_runs")
+    max_runs = head.get("max_runs", MAX_RUNS)
+    if not isinstance(max_runs, int) or isinstance(max_runs, bool) or max_runs < 1:
+        raise ValueError(f"sweep.max_runs = {max_runs!r} must be an integer >= 1")
     seeds = head.get("seeds", [0])
     if not isinstance(seeds, list) or not seeds or not all(
             isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds):
@@ -280,20 +297,46 @@ def load_spec(spec):
             check_wavenumbers(n, aspect, n_max)
     out = Path(head.get("out", "sweep"))
     return dict(out=out if out.is_absolute() else root / out, seeds=seeds, base=base,
-                vary=vary)
+                vary=vary, max_runs=max_runs)
 
 
-def tasks(spec):
-    """Every (parameters, seed, label) of a checked spec, in a fixed order."""
+def iter_tasks(spec):
+    """Every (parameters, seed, label) of a checked spec, in a fixed order, one at a time
+    (a sweep of a million runs is never held in memory as a list)."""
     keys = list(spec["vary"])
-    out = []
     for combo in itertools.product(*(spec["vary"][k] for k in keys)):
         params = dict(spec["base"], **dict(zip(keys, combo)))
         label = "-".join(f"{k}{v:g}" if isinstance(v, float) else f"{k}{v}"
                          for k, v in zip(keys, combo)) or "base"
         for seed in spec["seeds"]:
-            out.append((params, seed, f"{label}-seed{seed}"))
-    return out
+            yield params, seed, f"{label}-seed{seed}"
+
+
+def tasks(spec):
+    """Every (parameters, seed, label) of a checked spec, in a fixed order (a list)."""
+    return list(iter_tasks(spec))
+
+
+def size(spec):
+    """How many runs a checked spec makes, and their simulated work, before any starts.
+
+    Returns
+    -------
+    (int, float)
+        The number of runs (combinations × seeds) and the sum over runs of grains ×
+        duration, in grain·τ (a measure of the work, proportional to the CPU time of runs
+        of one time step; the grains of a hexagonal packing are nx × ny, of a jammed one n).
+    """
+    vary, base = spec["vary"], spec["base"]
+    runs = math.prod(len(v) for v in vary.values()) * len(spec["seeds"])
+    shape = [k for k in ("nx", "ny", "n", "duration") if k in vary]
+    others = runs // max(1, math.prod(len(vary[k]) for k in shape))
+    work = 0.0
+    for combo in itertools.product(*(vary[k] for k in shape)):
+        p = dict(base, **dict(zip(shape, combo)))
+        grains = p["nx"] * p["ny"] if "nx" in p and "ny" in p else p.get("n", 0)
+        work += grains * p["duration"]
+    return runs, work * others
 
 
 def _write_csv(path, rows):
@@ -331,7 +374,62 @@ def _ensemble(rows, varied, quantities):
     return out
 
 
-def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress=True):
+def _announce(spec, max_runs):
+    """Say how many runs the sweep has and their work; refuse one beyond ``max_runs``."""
+    from .store import say
+
+    runs, work = size(spec)
+    combinations = runs // len(spec["seeds"])
+    say(f"sweep: {runs:,} runs ({combinations:,} combinations × {len(spec['seeds'])} "
+        f"seeds), {work:.3g} grain·τ of simulated time in all")
+    limit = spec["max_runs"] if max_runs is None else max_runs
+    if runs > limit:
+        raise ValueError(f"the sweep has {runs:,} runs, more than max_runs = {limit:,}: "
+                         f"narrow [vary], or allow it with [sweep] max_runs = {runs} (or "
+                         f"--max-runs {runs})")
+    return runs
+
+
+def _results(client, spec, store, retries, progress, runs):
+    """Submit the sweep's tasks in waves; each row by label as it completes."""
+    from distributed import as_completed
+    from tqdm.auto import tqdm
+
+    def submit(task):
+        params, seed, label = task
+        return client.submit(run_task, params, seed, label, str(store), retries=retries,
+                             key=f"granular-run-{label}-{abs(hash(str(store)))}",
+                             pure=False)
+
+    todo = iter_tasks(spec)
+    # the client holds one wave of futures, not one per run of the sweep
+    wave = max(1, WAVE_PER_WORKER * max(1, len(client.scheduler_info()["workers"])))
+    running = as_completed([submit(t) for t in itertools.islice(todo, wave)])
+    rows = {}
+    with tqdm(total=runs, unit="run", disable=None if progress else True,
+              desc="sweep") as bar:
+        try:
+            for future in running:
+                row = future.result()
+                future.release()
+                rows[row["label"]] = row
+                if row["status"] == "failed":
+                    tqdm.write(f"sweep: seed {row['seed']} of {row['label']} failed "
+                               f"({row['note']}); the others go on")
+                bar.update(1)
+                for task in itertools.islice(todo, 1):
+                    running.add(submit(task))
+        except CancelledError as exc:  # the scheduler went away: no worker can finish
+            reason = (str(exc).splitlines() or [type(exc).__name__])[0]
+            raise SweepInterrupted(
+                f"the sweep lost its Dask scheduler ({reason}); every run completed "
+                f"before is kept in {store}: run the sweep again to finish the rest "
+                f"(complete runs are reused)") from None
+    return rows
+
+
+def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress=True,
+          max_runs=None):
     """Run a sweep on Dask; its results index (a list of rows, also ``<out>/index.csv``).
 
     Parameters
@@ -348,48 +446,34 @@ def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress
         Times a task is retried after its worker dies.
     progress : bool
         The dashboard link and a progress bar over tasks (on a terminal).
+    max_runs : int, optional
+        The most runs allowed (default the spec's ``[sweep] max_runs``, else
+        :data:`MAX_RUNS`).
 
     Returns
     -------
     list of dict
-    """
-    from distributed import as_completed
-    from tqdm.auto import tqdm
 
+    Raises
+    ------
+    ValueError
+        A bad spec, or one of more runs than ``max_runs`` (before anything starts: the
+        count and the work, in grain·τ, are logged first).
+    """
     from .cluster import client as dask_client
 
     spec = load_spec(spec)
     if platform is not None:
         spec["base"]["platform"] = platform
         spec["vary"].pop("platform", None)
-    todo = tasks(spec)
+    runs = _announce(spec, max_runs)
     store = Path(spec["out"]) / "store"
-    rows = {}
     with dask_client(workers, scheduler, dashboard=progress) as client:
         Path(spec["out"]).mkdir(parents=True, exist_ok=True)
         if progress and client.dashboard_link:
             print(f"Dask dashboard: {client.dashboard_link}")
-        futures = [client.submit(run_task, params, seed, label, str(store), retries=retries,
-                                 key=f"granular-run-{label}-{abs(hash(str(store)))}",
-                                 pure=False)
-                   for params, seed, label in todo]
-        with tqdm(total=len(futures), unit="run", disable=None if progress else True,
-                  desc="sweep") as bar:
-            try:
-                for future in as_completed(futures):
-                    row = future.result()
-                    rows[row["label"]] = row
-                    if row["status"] == "failed":
-                        tqdm.write(f"sweep: seed {row['seed']} of {row['label']} failed "
-                                   f"({row['note']}); the others go on")
-                    bar.update(1)
-            except CancelledError as exc:  # the scheduler went away: no worker can finish
-                reason = (str(exc).splitlines() or [type(exc).__name__])[0]
-                raise SweepInterrupted(
-                    f"the sweep lost its Dask scheduler ({reason}); every run completed "
-                    f"before is kept in {store}: run the sweep again to finish the rest "
-                    f"(complete runs are reused)") from None
-    ordered = [rows[label] for _, _, label in todo]
+        rows = _results(client, spec, store, retries, progress, runs)
+    ordered = [rows[label] for _, _, label in iter_tasks(spec)]
     _write_csv(Path(spec["out"]) / "index.csv", ordered)
     _write_csv(Path(spec["out"]) / "ensemble.csv", _ensemble(
         ordered, list(spec["vary"]), QUANTITIES[spec["base"]["task"]]))
