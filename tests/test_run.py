@@ -131,6 +131,31 @@ def test_cli_impulse_writes_a_run_file_and_summary(tmp_path, capsys):
     assert "exists" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("args, speed", [
+    # the last bead flies off at 0.99 U_p: with 10 σ of room it left the box at 1154 τ
+    (["--packing", "chain", "--n", "40", "--time", "3000"], 0.01),
+    # the first layers are kicked back, the last thrown out (with mass disorder)
+    (["--nx", "40", "--ny", "8", "--epsilon", "0.2", "--seed", "3", "--time", "6000"], 0.01),
+])
+def test_cli_impulse_has_room_for_what_its_run_throws_out(tmp_path, args, speed):
+    """The room behind the impact and past the far end is 2 U_p × the duration: the
+    default run of --nx 2400 --ny 4 stopped at 2136 τ, the first layer out of its 1 σ."""
+    out = tmp_path / "r.h5"
+    assert main(["impulse", *args, "--platform", "Reference", "--no-progress",
+                 "--out", str(out)]) == 0
+    run = g.load_run(out)
+    assert run.complete
+    duration = run.parameters["steps"] * run.parameters["dt"]
+    assert run.packing.params["room"] == pytest.approx([2 * speed * duration] * 2, rel=1e-4)
+    start, end = run.packing.positions[:, 0], run.final["positions"][:, 0]
+    # what it used: the room is at least twice the farthest excursion
+    assert max(start.min() - end.min(), end.max() - start.max()) < speed * duration
+    # a run short enough for the default room keeps it
+    assert main(["impulse", "--nx", "20", "--ny", "4", "--time", "50", "--platform",
+                 "Reference", "--no-progress", "--out", str(tmp_path / "short.h5")]) == 0
+    assert g.load_run(tmp_path / "short.h5").packing.params["room"] == [1.0, 10.0]
+
+
 @pytest.mark.parametrize("args, message", [
     (["--platform", "Metal"], "platform 'Metal' is not available"),
     (["--epsilon", "-1"], "--epsilon"),

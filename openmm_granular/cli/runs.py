@@ -15,6 +15,10 @@ __all__ = ["add"]
 
 #: Default lattice sizes of ``openmm-granular impulse`` (a run of a few seconds).
 DEFAULT_NX, DEFAULT_NY, DEFAULT_N = 60, 8, 100
+#: Least room left of the packing and right of it, in σ (the lattice builders' default).
+DEFAULT_ROOM = (1.0, 10.0)
+#: Room on either side, in units of U_p × duration (see :func:`_roomy_packing`).
+ROOM_SPEEDS = 2.0
 
 
 def add(commands):
@@ -126,17 +130,18 @@ def _output_options(g):
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _packing(args):
+def _packing(args, *, room=DEFAULT_ROOM, seed=None):
     """The packing the options describe; refuses options of the other kind of packing."""
     from ..engine.model.lattices import ORIENTATIONS, chain, hexagonal
 
+    seed = args.seed if seed is None else seed
     if args.packing == "chain":
         extra = [f"--{k}" for k in ("nx", "ny", "orientation") if getattr(args, k) is not None]
         if extra:
             raise ValueError(f"{', '.join(extra)} {'apply' if len(extra) > 1 else 'applies'} "
                              f"to --packing hexagonal only; a chain takes --n")
         return chain(DEFAULT_N if args.n is None else args.n, mass_disorder=args.epsilon,
-                     mass_distribution=args.mass_distribution, seed=args.seed)
+                     mass_distribution=args.mass_distribution, seed=seed, room=room)
     if args.n is not None:
         raise ValueError("--n applies to --packing chain only; a hexagonal lattice takes "
                          "--nx and --ny")
@@ -144,7 +149,39 @@ def _packing(args):
                      DEFAULT_NY if args.ny is None else args.ny,
                      orientation=args.orientation or ORIENTATIONS[0],
                      mass_disorder=args.epsilon, mass_distribution=args.mass_distribution,
-                     seed=args.seed)
+                     seed=seed, room=room)
+
+
+def _duration(args, packing):
+    """The run's simulated time in τ, as ``run_impulse`` will resolve it from the options."""
+    from ..engine.law.integrators import default_timestep
+    from ..engine.model.impulse import crossing_time
+    from ..engine.run.impulse_run import DEFAULT_CROSSINGS
+
+    if args.time is not None:
+        return args.time
+    if args.steps is not None:
+        dt = args.dt if args.dt is not None else default_timestep(args.up, packing.masses)
+        return args.steps * dt
+    return DEFAULT_CROSSINGS * crossing_time(packing, args.up)
+
+
+def _roomy_packing(args):
+    """The packing, with room on either side for everything the run can throw out.
+
+    NOTE: the room behind the impact and past the far end is ``ROOM_SPEEDS`` × U_p ×
+    the duration (at least :data:`DEFAULT_ROOM`).  A whole layer cannot move faster than
+    U_p for long (it would hold more than the injected energy, ½ M_layer U_p²), and the
+    factor 2 covers light layers (ε) and single grains; empty room costs a few empty bins
+    past the far end, nothing else.  With the fixed room (1 σ, 10 σ), the default run
+    of ``--nx 2400 --ny 4`` stopped at 2136 τ when the first layer, kicked back, left the
+    box, and ``--nx 400 --ny 20 --time 20000`` at 1800 τ.
+    """
+    packing = _packing(args)
+    room = ROOM_SPEEDS * args.up * _duration(args, packing)
+    if room <= min(DEFAULT_ROOM):
+        return packing
+    return _packing(args, room=tuple(max(r, room) for r in DEFAULT_ROOM), seed=packing.seed)
 
 
 def _check_output(out):
@@ -170,7 +207,7 @@ def _impulse(args):
     out = Path(args.out)
     try:
         _check_output(out)
-        packing = _packing(args)
+        packing = _roomy_packing(args)
         with warnings.catch_warnings():
             warnings.showwarning = _show_warning
             run = run_impulse(

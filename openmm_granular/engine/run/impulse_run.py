@@ -37,6 +37,8 @@ from .simulation import INTEGRATORS, make_simulation
 __all__ = ["RunSpec", "run_impulse", "resume_run", "DEFAULT_REPORTS"]
 
 DEFAULT_REPORTS = 200  #: default number of reports over a run
+#: Default duration, in crossing times (:func:`~..model.impulse.crossing_time`).
+DEFAULT_CROSSINGS = 0.8
 PROGRESS_STEPS = 1000  #: fewest steps between two updates of a run's progress bar
 
 #: Units of the recorded parameters.
@@ -185,7 +187,8 @@ class RunSpec:
         impact_speed : float
             U_p, in σ/τ (default 0.01: small strain, see :mod:`.impulse`).
         duration : float, optional
-            Simulated time, in τ.  Default: 0.8 × :func:`crossing_time`.  Ignored if
+            Simulated time, in τ.  Default: :data:`DEFAULT_CROSSINGS` (0.8) ×
+            :func:`crossing_time`.  Ignored if
             ``steps`` is given.
         steps : int, optional
         dt : float, optional
@@ -237,7 +240,7 @@ class RunSpec:
         check_timestep(dt, impact_speed, packing.masses, K=K, alpha=alpha)
         if steps is None:
             if duration is None:
-                duration = 0.8 * crossing_time(packing, impact_speed)
+                duration = DEFAULT_CROSSINGS * crossing_time(packing, impact_speed)
             duration = _finite("duration", duration, lambda v: v > 0, "a finite time > 0 (τ)")
             steps = int(np.ceil(duration / dt))
         steps = _steps("steps", steps)
