@@ -420,6 +420,8 @@ def test_an_unwritable_plugin_cache_falls_back_to_the_custom_force_naming_the_fo
     (["--n-max", "500"], "n_max=500 .* beyond the Nyquist limit"),
     (["--dt", "1"], "dt=1 τ is beyond the stability limit"),
     (["--threads", "0"], "threads=0 must be an integer >= 1"),
+    # it silently ran one step
+    (["--time", "0.001"], r"duration=0.001 τ is shorter than one time step \(dt = 0.01415 τ\)"),
 ])
 def test_impulses_that_cannot_work_are_refused_before_any_file(tmp_path, capsys, argv, message):
     import re
@@ -428,3 +430,96 @@ def test_impulses_that_cannot_work_are_refused_before_any_file(tmp_path, capsys,
     assert cli.main(["impulse", *argv, "--no-progress", "--out", str(out)]) == 2
     assert re.search(message, capsys.readouterr().err)
     assert not out.exists()
+
+
+@pytest.fixture
+def read_only(tmp_path):
+    """A read-only file system (a tmpfs mounted ro: permissions do not stop root)."""
+    where = tmp_path / "ro"
+    where.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=1m", "tmpfs", str(where)],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        if os.environ.get("CI"):
+            pytest.fail(f"cannot mount a tmpfs in CI: {done.stderr.strip()}")
+        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
+    yield where
+    subprocess.run(["umount", "-l", str(where)], capture_output=True)
+
+
+def _one_line_error(capsys, message):
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err, err
+    return err
+
+
+def test_output_folders_that_cannot_be_written_are_refused_before_any_run(
+        tmp_path, capsys, read_only, monkeypatch):
+    """A read-only or file-as-folder --out gave a traceback; `run chain_1d` computed
+    everything first, then lost it at mkdir."""
+    from openmm_granular.paper import chain_1d
+
+    monkeypatch.setattr(chain_1d, "interface_run", lambda *a: pytest.fail("it ran"))
+    a_file = tmp_path / "a-file"
+    a_file.write_text("not a folder\n")
+    cases = [
+        (["run", "chain_1d", "--quick", "--out", str(read_only / "out")],
+         f"--out {read_only / 'out'}: cannot write in {read_only} (a read-only file system)"),
+        (["run", "chain_1d", "--quick", "--out", str(a_file)],
+         f"--out {a_file} is a file, not a folder"),
+        (["run", "chain_1d", "--quick", "--out", str(a_file / "sub")],
+         f"--out {a_file / 'sub'}: {a_file} is a file, not a folder"),
+        (["reproduce", "--quick", "--only", "chain_1d", "--out", str(read_only / "r")],
+         "(a read-only file system)"),
+        (["impulse", "--no-progress", "--out", str(read_only / "run.h5")],
+         f"the folder of --out {read_only}: cannot write in {read_only}"),
+        (["impulse", "--no-progress", "--out", str(a_file / "run.h5")],
+         f"the folder of --out {a_file} is a file, not a folder"),
+    ]
+    for argv, message in cases:
+        assert cli.main(argv) == 2, argv
+        _one_line_error(capsys, message)
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(f'[sweep]\nout = "{read_only / "s"}"\n[base]\npacking = "hexagonal"\n'
+                    f'nx = 20\nny = 4\nimpact_speed = 0.01\nduration = 10.0\n')
+    assert cli.main(["sweep", str(spec)]) == 2
+    _one_line_error(capsys, "sweep.out")
+
+
+def test_an_os_error_of_any_command_is_one_line_with_exit_1(tmp_path, capsys, monkeypatch):
+    """A full disk's clear message came with a traceback."""
+    import errno
+
+    from openmm_granular.paper import chain_1d
+
+    def full(*args):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(tmp_path / "x.h5"))
+
+    monkeypatch.setattr(chain_1d, "interface_run", full)
+    assert cli.main(["run", "chain_1d", "--quick", "--out", str(tmp_path / "c")]) == 1
+    err = _one_line_error(capsys, f"{tmp_path / 'x.h5'}: No space left on device; free some "
+                                  f"space and run it again")
+    assert len(err.strip().splitlines()) == 1
+    # any command: the catch-all of main()
+    monkeypatch.setattr(cli.runs, "_impulse", full)
+    assert cli.main(["impulse"]) == 1
+    assert len(_one_line_error(capsys, "No space left on device").strip().splitlines()) == 1
+    from openmm_granular.cli import common
+
+    assert common.os_message(OSError(errno.EROFS, os.strerror(errno.EROFS), "/x")) == (
+        "/x: Read-only file system; choose a writable --out")
+
+
+def test_resume_names_the_platform_it_must_continue_on(run_file, tmp_path, capsys):
+    """`resume --platform CPU` was "unrecognized arguments"."""
+    from openmm_granular.engine.runfile.reader import checkpoint_path
+
+    killed = tmp_path / "killed.h5"
+    shutil.copy(run_file, killed)
+    with h5py.File(killed, "r+") as f:
+        f.attrs["complete"] = False
+    checkpoint_path(killed).write_bytes(b"a checkpoint")
+    assert cli.main(["resume", str(killed), "--platform", "CPU"]) == 2
+    _one_line_error(capsys, f"platform='CPU': {killed} ran on Reference, and a resume "
+                            f"continues on it (an OpenMM checkpoint loads only on the "
+                            f"platform that wrote it)")

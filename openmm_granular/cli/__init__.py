@@ -15,8 +15,10 @@ User errors (a bad value, an unavailable platform, a time step beyond the stabil
 limit, an existing output file) end with one line ``openmm-granular: error: ...`` on
 stderr and exit status 2; the package's own ``ValueError`` messages (``PackingError``,
 ``PlatformError``, ...) are printed unchanged.  A run that fails once started (a grain
-leaves the domain, OpenMM fails) exits with status 1; the run file keeps the reports
-written up to then.
+leaves the domain, OpenMM fails, the disk is full) exits with status 1; the run file keeps
+the reports written up to then.  Output folders are checked for writing before anything
+runs; an OS error (a full disk, a read-only folder, a file where a folder is needed) is
+one line, never a traceback.
 
 Reduced units throughout: lengths in σ (mean diameter), masses in m (mean mass),
 energies in K, time in τ = σ (m/K)^{1/2}, velocities in σ/τ.
@@ -28,7 +30,7 @@ import sys
 
 from .. import __version__
 from . import paper, runs, tools
-from .common import EXIT_USAGE, PROG, Parser
+from .common import EXIT_FAILURE, EXIT_USAGE, PROG, Parser, fail, os_message
 
 __all__ = ["main"]
 
@@ -67,7 +69,10 @@ def main(argv=None):
     except SystemExit as exc:  # --help, --version and usage errors
         code = exc.code
         return 0 if code is None else code if isinstance(code, int) else EXIT_USAGE
-    return args.handler(args)
+    try:
+        return args.handler(args)
+    except OSError as exc:  # a full disk, a read-only or lost folder: one line, no traceback
+        return fail(os_message(exc), EXIT_FAILURE)
 
 
 if __name__ == "__main__":

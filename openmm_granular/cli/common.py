@@ -10,6 +10,7 @@ import math
 import sys
 
 __all__ = ["PROG", "EXIT_USAGE", "EXIT_FAILURE", "Parser", "checked", "dask_options", "fail",
+           "os_message",
            "NONNEGATIVE", "POSITIVE", "COUNT", "SEED"]
 
 PROG = "openmm-granular"
@@ -67,3 +68,17 @@ def fail(message, status):
     """Print ``openmm-granular: error: <message>`` on stderr; return ``status``."""
     print(f"{PROG}: error: {message}", file=sys.stderr)
     return status
+
+
+def os_message(exc):
+    """An OS error as one line: what failed, on which file, and why."""
+    import errno
+
+    if exc.strerror is None:  # raised with a message of its own (WriteFailed, ...)
+        return str(exc)
+    where = " -> ".join(str(f) for f in (exc.filename, exc.filename2) if f is not None)
+    hint = {errno.ENOSPC: "; free some space and run it again (complete products are "
+                          "kept and reused)",
+            errno.EROFS: "; choose a writable --out",
+            errno.EACCES: "; choose a writable --out"}.get(exc.errno, "")
+    return f"{where + ': ' if where else ''}{exc.strerror}{hint}"

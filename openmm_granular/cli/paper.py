@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import EXIT_FAILURE, EXIT_USAGE, dask_options, fail
+from .common import EXIT_FAILURE, EXIT_USAGE, dask_options, fail, os_message
 
 __all__ = ["add"]
 
@@ -71,6 +71,9 @@ def _run_protocol(args):
         return 0 if code is None else code if isinstance(code, int) else EXIT_USAGE
     except (ValueError, FileNotFoundError) as exc:
         return fail(exc, EXIT_USAGE)
+    except OSError as exc:  # a full disk, a lost folder: what was published is kept
+        return fail(f"{os_message(exc)} (complete products are kept in the store and "
+                    f"reused by a rerun)", EXIT_FAILURE)
 
 
 def _reproduce(args):

@@ -39,6 +39,9 @@ def add(commands):
         "file, restore its last checkpoint (<RUN>.chk), drop the rows written after it and "
         "continue the same file to the planned end.")
     p.add_argument("run", metavar="RUN", help="run file written by 'openmm-granular impulse'")
+    p.add_argument("--platform", default=None, metavar="NAME",
+                   help="the run's own platform only (recorded in RUN): a checkpoint loads "
+                   "only on the platform that wrote it")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(handler=_resume)
 
@@ -185,8 +188,11 @@ def _roomy_packing(args):
 
 
 def _check_output(out):
+    from ..workflow.store import check_writable
+
     if out.is_dir():
         raise ValueError(f"--out {out} is a folder; give a file name")
+    check_writable(out.parent, "the folder of --out")  # a file where a folder should be
     if not out.parent.is_dir():
         raise ValueError(f"--out {out}: folder {out.parent} does not exist")
 
@@ -241,7 +247,7 @@ def _resume(args):
     from ..engine.run.impulse_run import resume_run
 
     try:
-        run = resume_run(args.run, progress=not args.no_progress)
+        run = resume_run(args.run, progress=not args.no_progress, platform=args.platform)
     except (ValueError, FileNotFoundError) as exc:
         return fail(exc, EXIT_USAGE)
     except (DomainError, openmm.OpenMMException, OSError) as exc:

@@ -109,6 +109,21 @@ def load_parameters(path, keys, *, table, quick=False, quick_table="quick", tabl
     return p
 
 
+class _Parser(argparse.ArgumentParser):
+    """A protocol's parser: ``--out`` is checked for writing once parsed, before any run
+    (a read-only folder was found only at the end, once everything was computed)."""
+
+    def parse_args(self, args=None, namespace=None):
+        from ..workflow.store import check_writable
+
+        parsed = super().parse_args(args, namespace)
+        try:
+            check_writable(parsed.out)
+        except ValueError as exc:
+            self.error(str(exc))
+        return parsed
+
+
 def parser(name, *, quick_help="smaller sizes and fewer seeds, same code path"):
     """The command line every protocol takes: ``--quick``, ``--config FILE``, ``--out DIR``.
 
@@ -118,7 +133,7 @@ def parser(name, *, quick_help="smaller sizes and fewer seeds, same code path"):
     from .registry import config_path, get
 
     entry = get(name)
-    p = argparse.ArgumentParser(prog=f"openmm-granular run {name}",
+    p = _Parser(prog=f"openmm-granular run {name}",
                                 description=f"{entry.figure or name}: {entry.title}. "
                                             f"Reduced units (σ, m, K, τ).")
     p.add_argument("--quick", action="store_true", help=quick_help)

@@ -27,6 +27,7 @@ import re
 import time
 from pathlib import Path
 
+from ..workflow.store import check_writable
 from . import protocol, registry
 from .report import write_report
 
@@ -110,6 +111,7 @@ def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler
             raise ValueError(f"platform={platform!r} is not available here; available: "
                              f"{', '.join(available_platforms())}")
     out = Path(out)
+    check_writable(out)  # before any protocol runs, not at its first file
     todo, skipped, jobs = [], [], []
     for p in chosen:
         config = _config(registry.config_path(p), out / p.folder / Path(p.config).name,

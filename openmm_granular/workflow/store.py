@@ -46,7 +46,8 @@ try:  # POSIX; elsewhere one writer per product is the user's to ensure
 except ImportError:  # pragma: no cover - not POSIX
     fcntl = None
 
-__all__ = ["Key", "Store", "code_digest", "canonical", "say", "file_digest"]
+__all__ = ["Key", "Store", "code_digest", "canonical", "say", "file_digest",
+           "check_writable"]
 
 #: Length of the digest in file names (hex characters; 64 bits).
 DIGEST_LENGTH = 16
@@ -57,6 +58,45 @@ _ROOT = Path(__file__).resolve().parents[1]
 def say(message):
     """A progress line on stderr with the wall-clock time (runs last for hours)."""
     print(f"[{time.strftime('%H:%M:%S')}] {message}", file=sys.stderr, flush=True)
+
+
+def check_writable(folder, what="--out"):
+    """Refuse an output folder that cannot be written, before anything is computed.
+
+    The folder need not exist: the nearest folder above it that does must be a folder
+    in which a file can be created (tried, then removed: permissions alone do not tell a
+    read-only file system, nor anything for root).  Nothing is left behind.
+
+    Parameters
+    ----------
+    folder : str or Path
+    what : str
+        How the caller names the folder in the message (an option, a spec key).
+
+    Raises
+    ------
+    ValueError
+        Naming ``what``, the folder and the reason: a file where a folder is needed, a
+        read-only file system, no permission.
+    """
+    import errno
+    import tempfile
+
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{what} {folder} is a file, not a folder")
+    base = folder
+    while not base.exists():
+        base = base.parent
+    if not base.is_dir():
+        raise ValueError(f"{what} {folder}: {base} is a file, not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=base, prefix=".granular-probe-"):
+            pass
+    except OSError as exc:
+        reason = ("a read-only file system" if exc.errno == errno.EROFS else
+                  exc.strerror or type(exc).__name__)
+        raise ValueError(f"{what} {folder}: cannot write in {base} ({reason})") from None
 
 
 def file_digest(path):

@@ -122,6 +122,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .store import check_writable
 from .scaling import SCALED, SCALING_COLUMNS, plot_scaling, scalings
 from .tasks import (DEFAULTS, FLUID_KEYS, PACKING_KEYS, QUANTITIES, RUN_KEYS, TASKS,
                     check_wavenumbers, run_task)
@@ -191,6 +192,18 @@ def _check_type(where, key, value, kind):
     return value
 
 
+def _max_runs(head):
+    """The ``[sweep]`` table's keys checked; its ``max_runs`` (default :data:`MAX_RUNS`)."""
+    extra = set(head) - {"out", "seeds", "max_runs"}
+    if extra:
+        raise ValueError(f"unknown key(s) {sorted(extra)} in [sweep]; known: out, seeds, "
+                         f"max_runs")
+    max_runs = head.get("max_runs", MAX_RUNS)
+    if not isinstance(max_runs, int) or isinstance(max_runs, bool) or max_runs < 1:
+        raise ValueError(f"sweep.max_runs = {max_runs!r} must be an integer >= 1")
+    return max_runs
+
+
 def _task_keys(task, kind):
     """The known keys (with types) of a task on a packing kind."""
     return dict(PACKING_KEYS[kind], **(FLUID_KEYS if task == "fluid" else RUN_KEYS))
@@ -227,13 +240,7 @@ def load_spec(spec):
         raise ValueError(f"unknown table(s) {sorted(unknown)}; a spec has [sweep], [base], "
                          f"[vary]")
     head, base, vary = spec.get("sweep", {}), dict(spec.get("base", {})), spec.get("vary", {})
-    extra = set(head) - {"out", "seeds", "max_runs"}
-    if extra:
-        raise ValueError(f"unknown key(s) {sorted(extra)} in [sweep]; known: out, seeds, "
-                         f"max_runs")
-    max_runs = head.get("max_runs", MAX_RUNS)
-    if not isinstance(max_runs, int) or isinstance(max_runs, bool) or max_runs < 1:
-        raise ValueError(f"sweep.max_runs = {max_runs!r} must be an integer >= 1")
+    max_runs = _max_runs(head)
     seeds = head.get("seeds", [0])
     if not isinstance(seeds, list) or not seeds or not all(
             isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds):
@@ -467,6 +474,7 @@ def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress
         spec["base"]["platform"] = platform
         spec["vary"].pop("platform", None)
     runs = _announce(spec, max_runs)
+    check_writable(spec["out"], "sweep.out")  # before any cluster or run starts
     store = Path(spec["out"]) / "store"
     with dask_client(workers, scheduler, dashboard=progress) as client:
         Path(spec["out"]).mkdir(parents=True, exist_ok=True)

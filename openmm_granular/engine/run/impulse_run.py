@@ -242,6 +242,9 @@ class RunSpec:
             if duration is None:
                 duration = DEFAULT_CROSSINGS * crossing_time(packing, impact_speed)
             duration = _finite("duration", duration, lambda v: v > 0, "a finite time > 0 (τ)")
+            if duration < dt:  # it ran one step, silently
+                raise ValueError(f"duration={duration:g} τ is shorter than one time step "
+                                 f"(dt = {dt:.4g} τ); give duration >= dt, or steps")
             steps = int(np.ceil(duration / dt))
         steps = _steps("steps", steps)
         interval = max(1, steps // DEFAULT_REPORTS) if interval is None else interval
@@ -442,7 +445,7 @@ def _execute(simulation, writer, reporters, progress, *, first_report, restore=N
     return dataclasses.replace(run, wall_seconds=wall)
 
 
-def resume_run(path, *, progress=False):
+def resume_run(path, *, progress=False, platform=None):
     """Continue an interrupted run file from its last checkpoint, to its planned end.
 
     The run is rebuilt from the spec and packing stored in the file, on the same
@@ -456,6 +459,9 @@ def resume_run(path, *, progress=False):
         A run file written by :func:`run_impulse`.
     progress : bool
         Show a tqdm progress bar.
+    platform : str, optional
+        Must be the run's own platform if given: an OpenMM checkpoint loads only on the
+        platform that wrote it, and a run's rows are of one platform and precision.
 
     Returns
     -------
@@ -484,6 +490,11 @@ def resume_run(path, *, progress=False):
         if not chk.exists():
             raise FileNotFoundError(f"{path} has no checkpoint {chk}; it cannot be resumed")
         spec = RunSpec.from_parameters(f.parameters)
+        if platform not in (None, "auto", spec.platform):
+            raise ValueError(f"platform={platform!r}: {path} ran on {spec.platform}, and a "
+                             f"resume continues on it (an OpenMM checkpoint loads only on "
+                             f"the platform that wrote it); leave platform out, or start "
+                             f"the run again on {platform}")
         packing = f.packing
         thermo = f.stream("thermo")
         steps_of = {name: f.stream(name, columns=("step",))["step"]
