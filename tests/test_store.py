@@ -4,7 +4,9 @@ import json
 import shutil
 import subprocess
 import sys
+import tempfile
 import textwrap
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -19,7 +21,11 @@ from openmm_granular.workflow.store import Key, Store
 STEPS, INTERVAL = 3000, 10
 
 _MAKER = textwrap.dedent(f"""
+    import os
     import sys
+    import time
+    from pathlib import Path
+
     import openmm_granular as g
     from openmm_granular.engine.run.impulse_run import RunSpec
     from openmm_granular.workflow.products import run_file
@@ -28,7 +34,12 @@ _MAKER = textwrap.dedent(f"""
     packing = g.hexagonal(40, 4)
     spec = RunSpec.build(packing, 0.01, steps={STEPS}, interval={INTERVAL},
                          platform="Reference")
-    run, status = run_file(Store(sys.argv[1]), packing, spec, label="race")
+    # a barrier: both processes ready (imports done, plugin loaded) before either asks
+    gate = Path(sys.argv[3])
+    (gate / str(os.getpid())).touch()
+    while len(list(gate.iterdir())) < 2:
+        time.sleep(0.01)
+    run, status = run_file(Store(sys.argv[1]), packing, spec, label=sys.argv[2])
     print(status, len(run["bins"]["step"]), int(run["bins"]["step"][-1]))
 """)
 
@@ -43,25 +54,34 @@ def _quiet_store(root, lines=None):
     return Store(root, log=(lines.append if lines is not None else lambda line: None))
 
 
+def _two_makers(root, label):
+    """Two processes asking ``root``'s store for one run at the same moment; their output."""
+    gate = Path(tempfile.mkdtemp(prefix="gate-", dir=root.parent))
+    makers = [subprocess.Popen([sys.executable, "-c", _MAKER, str(root), label, str(gate)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+              for _ in range(2)]
+    done = [m.communicate(timeout=300) for m in makers]
+    assert [m.returncode for m in makers] == [0, 0], [err for _, err in done]
+    return done
+
+
 @pytest.mark.parametrize("attempt", range(3))
 def test_two_processes_making_one_run_at_once_store_it_once_and_whole(tmp_path, attempt):
     """Two processes started together on one store: before the store's lock, one died
     (``already open for write/SWMR``, ``BlockingIOError``, a failed write) 5 times out of
     5, and a survivor could publish a run with rows missing.  Now one makes it, the other
     waits for it, says so, and reuses it."""
-    makers = [subprocess.Popen([sys.executable, "-c", _MAKER, str(tmp_path)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-              for _ in range(2)]
-    done = [m.communicate(timeout=300) for m in makers]
-    assert [m.returncode for m in makers] == [0, 0], [err for _, err in done]
+    root = tmp_path / "store"
+    root.mkdir()
+    done = _two_makers(root, "race")
     statuses = sorted(out.split()[0] for out, _ in done)
     assert statuses == ["ran", "reused"]
     assert {tuple(out.split()[1:]) for out, _ in done} == {(str(STEPS // INTERVAL + 1),
                                                            str(STEPS))}
     assert sum("another process is making it; waiting" in err for _, err in done) == 1
-    published = sorted(p.name for p in (tmp_path / "run").iterdir() if p.suffix == ".h5")
-    assert len(published) == 1 and not list((tmp_path / "run").glob("*.partial*"))
-    assert run_damage(tmp_path / "run" / published[0]) is None
+    published = sorted(p.name for p in (root / "run").iterdir() if p.suffix == ".h5")
+    assert len(published) == 1 and not list((root / "run").glob("*.partial*"))
+    assert run_damage(root / "run" / published[0]) is None
 
 
 def _stored_run(root):
@@ -192,3 +212,16 @@ def test_a_truncated_stored_packing_is_named_set_aside_and_made_again(tmp_path):
     np.testing.assert_array_equal(again.positions, first.positions)
     _, _, reused = store.fetch(key, make, **fetch)
     assert reused and made == [1, 1]
+
+
+def test_two_processes_finding_one_damaged_run_set_it_aside_once(stored, tmp_path):
+    """The set-aside happens under the product's lock: one process moves it and runs it
+    again, the other waits and reuses the new one."""
+    root, path, packing, spec, run = _copy(stored, tmp_path)
+    _overwrite_inside_a_chunk(path, "bins/vx")
+    done = _two_makers(root, "r")
+    assert sorted(out.split()[0] for out, _ in done) == ["ran", "reused"]
+    assert sum("set aside as" in err for _, err in done) == 1
+    assert len([p for p in (root / "damaged").iterdir() if p.suffix != ".json"
+                and ".json." not in p.name]) == 1
+    assert run_damage(path) is None

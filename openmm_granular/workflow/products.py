@@ -213,7 +213,8 @@ def run_file(store, packing, spec, *, label, progress=False):
     if run is not None:
         return run, "reused"
     with store.lock(key, ".h5"):
-        run = store.reuse(key, ".h5", load_run, verify=run_damage)  # made while we waited
+        # made while we waited, or damaged: set aside (under the lock, by one process)
+        run = store.reuse(key, ".h5", load_run, verify=run_damage, repair=True)
         if run is not None:
             return run, "reused"
         partial = store.partial(key, ".h5")

@@ -370,7 +370,10 @@ class Store:
             record = {}
         if not isinstance(record, dict) or "sha256" not in record:
             return verify(final) if verify is not None else None
-        size = final.stat().st_size
+        try:
+            size = final.stat().st_size
+        except FileNotFoundError:
+            return "it is gone (set aside by another process)"
         if size != record.get("size"):
             return f"its size is {size} bytes, {record.get('size')} when it was published"
         if file_digest(final) != record["sha256"]:
@@ -392,12 +395,13 @@ class Store:
                  f"{moved}, making it again")
         return moved
 
-    def reuse(self, key, suffix, load, verify=None):
+    def reuse(self, key, suffix, load, verify=None, *, repair=False):
         """The published product of ``key``, loaded; None if there is none.
 
         A product that fails :meth:`damage` or whose ``load`` raises ``OSError``,
-        ``ValueError`` or ``KeyError`` is set aside (:meth:`set_aside`) and None returned,
-        so that the caller makes it again.
+        ``ValueError`` or ``KeyError`` gives None, so that the caller makes it again; with
+        ``repair`` (only under the product's :meth:`lock`, so that no two processes move
+        it at once) it is first set aside (:meth:`set_aside`).
         """
         final = self.path(key, suffix)
         if not final.is_file():
@@ -411,7 +415,8 @@ class Store:
             else:
                 self.log(f"{key.kind} {key.label}: reused ({final})")
                 return product
-        self.set_aside(key, suffix, why)
+        if repair and final.is_file():
+            self.set_aside(key, suffix, why)
         return None
 
     def fetch(self, key, make, *, suffix, load, save=None, verify=None):
@@ -444,8 +449,8 @@ class Store:
         product = self.reuse(key, suffix, load, verify)
         if product is not None:
             return product, final, True
-        with self.lock(key, suffix):
-            product = self.reuse(key, suffix, load, verify)  # made while we waited
+        with self.lock(key, suffix):  # made while we waited, or damaged: set aside
+            product = self.reuse(key, suffix, load, verify, repair=True)
             if product is not None:
                 return product, final, True
             self.log(f"{key.kind} {key.label}: making ({final.name})")
