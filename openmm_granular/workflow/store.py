@@ -86,10 +86,11 @@ def check_writable(folder, what="--out"):
     if folder.exists() and not folder.is_dir():
         raise ValueError(f"{what} {folder} is a file, not a folder")
     base = folder
-    while not base.exists():
+    while not base.exists() and base != base.parent:  # "." of a deleted cwd ends it
         base = base.parent
     if not base.is_dir():
-        raise ValueError(f"{what} {folder}: {base} is a file, not a folder")
+        raise ValueError(f"{what} {folder}: {base} is "
+                         f"{'a file, not a folder' if base.exists() else 'missing'}")
     try:
         with tempfile.TemporaryFile(dir=base, prefix=".granular-probe-"):
             pass
