@@ -37,6 +37,8 @@ from .simulation import INTEGRATORS, make_simulation
 __all__ = ["RunSpec", "run_impulse", "resume_run", "DEFAULT_REPORTS"]
 
 DEFAULT_REPORTS = 200  #: default number of reports over a run
+#: Default duration, in crossing times (:func:`~..model.impulse.crossing_time`).
+DEFAULT_CROSSINGS = 0.8
 PROGRESS_STEPS = 1000  #: fewest steps between two updates of a run's progress bar
 
 #: Units of the recorded parameters.
@@ -185,7 +187,8 @@ class RunSpec:
         impact_speed : float
             U_p, in σ/τ (default 0.01: small strain, see :mod:`.impulse`).
         duration : float, optional
-            Simulated time, in τ.  Default: 0.8 × :func:`crossing_time`.  Ignored if
+            Simulated time, in τ.  Default: :data:`DEFAULT_CROSSINGS` (0.8) ×
+            :func:`crossing_time`.  Ignored if
             ``steps`` is given.
         steps : int, optional
         dt : float, optional
@@ -237,8 +240,11 @@ class RunSpec:
         check_timestep(dt, impact_speed, packing.masses, K=K, alpha=alpha)
         if steps is None:
             if duration is None:
-                duration = 0.8 * crossing_time(packing, impact_speed)
+                duration = DEFAULT_CROSSINGS * crossing_time(packing, impact_speed)
             duration = _finite("duration", duration, lambda v: v > 0, "a finite time > 0 (τ)")
+            if duration < dt:  # it ran one step, silently
+                raise ValueError(f"duration={duration:g} τ is shorter than one time step "
+                                 f"(dt = {dt:.4g} τ); give duration >= dt, or steps")
             steps = int(np.ceil(duration / dt))
         steps = _steps("steps", steps)
         interval = max(1, steps // DEFAULT_REPORTS) if interval is None else interval
@@ -439,7 +445,7 @@ def _execute(simulation, writer, reporters, progress, *, first_report, restore=N
     return dataclasses.replace(run, wall_seconds=wall)
 
 
-def resume_run(path, *, progress=False):
+def resume_run(path, *, progress=False, platform=None):
     """Continue an interrupted run file from its last checkpoint, to its planned end.
 
     The run is rebuilt from the spec and packing stored in the file, on the same
@@ -453,6 +459,9 @@ def resume_run(path, *, progress=False):
         A run file written by :func:`run_impulse`.
     progress : bool
         Show a tqdm progress bar.
+    platform : str, optional
+        Must be the run's own platform if given: an OpenMM checkpoint loads only on the
+        platform that wrote it, and a run's rows are of one platform and precision.
 
     Returns
     -------
@@ -481,6 +490,11 @@ def resume_run(path, *, progress=False):
         if not chk.exists():
             raise FileNotFoundError(f"{path} has no checkpoint {chk}; it cannot be resumed")
         spec = RunSpec.from_parameters(f.parameters)
+        if platform not in (None, "auto", spec.platform):
+            raise ValueError(f"platform={platform!r}: {path} ran on {spec.platform}, and a "
+                             f"resume continues on it (an OpenMM checkpoint loads only on "
+                             f"the platform that wrote it); leave platform out, or start "
+                             f"the run again on {platform}")
         packing = f.packing
         thermo = f.stream("thermo")
         steps_of = {name: f.stream(name, columns=("step",))["step"]
