@@ -4,12 +4,16 @@
 
     openmm-granular impulse [options]   hit a packing with an impulse, write a run file
     openmm-granular resume RUN          continue an interrupted run from its checkpoint
+    openmm-granular build-plugin        compile the native Hertz force now
     openmm-granular platforms           list the OpenMM platforms that load here
+    openmm-granular run NAME [options]  one protocol of the paper ('run --help' lists them)
     openmm-granular reproduce [options] every protocol of the paper, then the report
     openmm-granular sweep SPEC          parameters × seeds on Dask, an index of results
     openmm-granular report DIR          rebuild the report from DIR without rerunning
     openmm-granular render RUN          pictures (and an animation) of a run's grains
     openmm-granular --version
+
+Every command's ``--help`` (``-h``) says what it takes and exits 0.
 
 User errors (a bad value, an unavailable platform, a time step beyond the stability
 limit, an existing output file) end with one line ``openmm-granular: error: ...`` on

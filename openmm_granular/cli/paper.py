@@ -6,6 +6,7 @@ Reduced units throughout: σ, m, K, τ.
 from __future__ import annotations
 
 import argparse
+import sys
 
 from .common import EXIT_FAILURE, EXIT_USAGE, dask_options, fail
 
@@ -19,15 +20,16 @@ def add(commands):
     p = commands.add_parser(
         "run", help="run one protocol of the paper (fig2a, fig3b, chain_1d, ...)",
         description="Run one protocol of the paper with its packaged parameter file (or "
-        "--config FILE) into --out DIR; --quick applies the file's [quick] table. "
-        f"Protocols: {', '.join(registry.names())}.",
-        add_help=False)
-    p.add_argument("protocol", metavar="NAME", choices=registry.names(),
-                   help="the protocol (see the registry)")
+        "--config FILE) into --out DIR; --quick applies the file's [quick] table.  'run "
+        "NAME --help' lists the options of protocol NAME.",
+        epilog=_protocol_table(registry.PROTOCOLS),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("protocol", metavar="NAME", nargs="?", choices=registry.names(),
+                   help="the protocol, one of those listed below")
     p.add_argument("options", nargs=argparse.REMAINDER,
                    help="the protocol's own options: [--quick] [--config FILE] [--out DIR] "
-                   "(NAME --help lists them)")
-    p.set_defaults(handler=_run_protocol)
+                   "('run NAME --help' lists them)")
+    p.set_defaults(handler=_run_protocol, help_text=p.format_help())
 
 
     p = commands.add_parser(
@@ -61,9 +63,20 @@ def add(commands):
     p.set_defaults(handler=_report)
 
 
+def _protocol_table(protocols):
+    """The protocols as a table for ``run --help``: name, figure of the paper, what it does."""
+    width = max(len(p.name) for p in protocols)
+    rows = [f"  {p.name:<{width}}  {p.figure + ': ' if p.figure else ''}{p.title}"
+            for p in protocols]
+    return "protocols:\n" + "\n".join(rows)
+
+
 def _run_protocol(args):
     from ..paper import registry
 
+    if args.protocol is None:  # 'run' alone: what it takes, and a usage error
+        sys.stderr.write(args.help_text)
+        return fail("name a protocol (see the list above)", EXIT_USAGE)
     try:
         return registry.run(args.protocol, args.options)
     except SystemExit as exc:  # the protocol's --help and usage errors
