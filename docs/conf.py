@@ -41,6 +41,7 @@ numpydoc_xref_param_type = False
 numpydoc_validation_checks = set()
 
 sphinx_gallery_conf = {
+    "image_scrapers": ("gallery_checks.scrape_checked",),  # refuses empty panels
     "examples_dirs": "tutorials",
     "gallery_dirs": "gallery",
     "filename_pattern": r"/t\d\d_",  # every tutorial is executed
@@ -61,6 +62,7 @@ html_static_path = []
 os.environ.setdefault("TQDM_DISABLE", "1")
 os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "warning")  # the sweep tutorial's cluster
 sys.path.insert(0, os.path.abspath(".."))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # gallery_checks
 
 
 # The docstrings write |v|, |E - E_0|, |ΔE/E| as physicists do; to reStructuredText a bar

@@ -1,6 +1,7 @@
 """Attenuation analysis: synthetic decaying pulses, and a real strong-disorder study."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -65,6 +66,18 @@ def test_profile_errors():
         profile(x, time, vx, skip=(-1.0, 10.0))
     with pytest.raises(ValueError, match="empty profile"):
         profile(np.arange(5.0), time[:2], vx[:2, :5])
+
+
+def test_a_front_too_short_for_the_skip_warns_and_names_it():
+    """The first tutorial of jammed packings drew empty axes: its front reached 25 grains
+    while the default skip leaves out 10 + 20."""
+    x, time, vx = _decaying_pulse(duration=15.0)  # the front reaches about 25 grains
+    with pytest.warns(UserWarning, match=r"no grain is usable: skip=\(10.0, 20.0\)"):
+        p = profile(x, time, vx, last_grain=250.0)
+    assert not p.usable.any()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert profile(x, time, vx, skip=(5.0, 5.0), last_grain=250.0).usable.sum() > 5
 
 
 def test_lanes_are_chains_of_touching_grains():

@@ -19,6 +19,7 @@ Reduced units: x in σ, n in grains (x / grain spacing), t in τ, v in σ/τ, en
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -143,6 +144,12 @@ def profile(x, time, vx, *, kinetic=None, potential=None, spacing=1.0, front_lev
     -------
     Profile
 
+    Warns
+    -----
+    UserWarning
+        When no grain is usable (:attr:`Profile.usable`): the front did not travel past
+        ``skip[0] + skip[1]`` grains, so every fit of this profile would be empty.
+
     Examples
     --------
     A Gaussian pulse moving at 1 σ/τ along 200 bins 1 σ wide, its amplitude decaying as
@@ -172,12 +179,20 @@ def profile(x, time, vx, *, kinetic=None, potential=None, spacing=1.0, front_lev
     front, jump = track_front(x, vx, level=front_level)
     pulse = track_pulse(x, time, vx, kinetic=kinetic, potential=potential, window=window)
     x0 = x[0]
-    return Profile(distance=(x - x0) / spacing, arrival=t_peak, amplitude=v_peak,
-                   pulse_distance=(pulse.position - x0) / spacing, pulse_energy=pulse.energy,
-                   front_distance=(front - x0) / spacing, front_jump=jump,
-                   time=np.asarray(time, float), spacing=float(spacing),
-                   skip=(float(skip[0]), float(skip[1])),
-                   span=float("nan") if last_grain is None else (last_grain - x0) / spacing)
+    result = Profile(distance=(x - x0) / spacing, arrival=t_peak, amplitude=v_peak,
+                     pulse_distance=(pulse.position - x0) / spacing,
+                     pulse_energy=pulse.energy, front_distance=(front - x0) / spacing,
+                     front_jump=jump, time=np.asarray(time, float), spacing=float(spacing),
+                     skip=(float(skip[0]), float(skip[1])),
+                     span=float("nan") if last_grain is None else (last_grain - x0) / spacing)
+    if not result.usable.any():
+        reached = result.front_distance[-1] if result.front_distance.size else float("nan")
+        warnings.warn(f"no grain is usable: skip={skip!r} leaves out {skip[0]:g} grains "
+                      f"after the impact and {skip[1]:g} before the leading edge, which "
+                      f"reached {reached:.1f} grains (the packing spans {result.span:.1f}); "
+                      f"run longer, on a longer packing, or pass a smaller skip",
+                      stacklevel=2)
+    return result
 
 
 def profile_of_run(run, *, spacing=1.0, **options):
