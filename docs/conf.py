@@ -9,6 +9,8 @@ import os
 import re
 import sys
 
+from sphinx.ext import autosummary
+
 import openmm_granular
 
 project = "openmm-granular"
@@ -30,10 +32,18 @@ root_doc = "index"
 exclude_patterns = ["_build", "results/**/*.md", "tutorials/*", "gallery/*.ipynb",
                     "gallery/*.py", "gallery/*.zip", "gallery/*.md5", "gallery/*.json"]
 
+# Smart quotes and ellipses, but no dashes: "--quick" outside a literal must stay an option,
+# not become "–quick" (the pages write their en dashes as "–").
+smartquotes_action = "qe"
+
 myst_enable_extensions = ["dollarmath", "colon_fence"]
 myst_heading_anchors = 3
 
 autosummary_generate = True
+# A summary is the docstring's first sentence, cut at ". "; the docstrings cite the paper's
+# figures and equations ("(Fig. 2a)"), so these are abbreviations, not ends of sentences.
+autosummary.WELL_KNOWN_ABBREVIATIONS = (*autosummary.WELL_KNOWN_ABBREVIATIONS,
+                                        "Fig.", "Figs.", "Eq.", "Eqs.", "Ref.", "Sec.")
 autodoc_default_options = {"members": True, "show-inheritance": False}
 autodoc_mock_imports = []
 numpydoc_show_class_members = False

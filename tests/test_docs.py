@@ -94,3 +94,24 @@ def test_every_measured_number_on_a_results_page_names_the_commit_that_made_it(p
     missing = [c for c in sorted(named) if subprocess.run(
         [git, "cat-file", "-e", f"{c}^{{commit}}"], cwd=root, capture_output=True).returncode]
     assert missing == []
+
+
+def _pages(site):
+    return sorted(site.rglob("*.html"))
+
+
+def test_no_api_summary_is_cut_at_an_abbreviation(site):
+    """autosummary cuts a summary at the first ". ": "(Fig. 2a)" left "... (Fig." (17 of
+    them); ``docs/conf.py`` names Fig., Eq., ... as abbreviations."""
+    cell = re.compile(r"<td><p>([^<]*)</p></td>")
+    cut = [(page.name, text) for page in _pages(site) for text in cell.findall(page.read_text())
+           if re.search(r"\b(Figs?|Eqs?|Ref|Sec)\.$", text)]
+    assert cut == []
+
+
+def test_an_option_outside_a_literal_keeps_its_two_hyphens(site):
+    """Smart quotes turned "--quick" into "–quick" (an en dash) on two pages."""
+    dashed = re.compile(r"(?:^|[\s(>])–(quick|full|help|out|only|workers|platform)\b")
+    found = [(page.name, m.group(0)) for page in _pages(site)
+             for m in dashed.finditer(page.read_text())]
+    assert found == []

@@ -47,7 +47,7 @@ KEYS = {
                      fit_range=list, platform=str),
 }
 
-#: The table of --quick overrides for each table.
+#: The table of ``--quick`` overrides for each table.
 QUICK = {"interface": "quick", "disorder": "quick_disorder"}
 
 

@@ -36,7 +36,7 @@ KEYS = dict(
                 impact_speed=float, duration_factor=float, frames=int, platform=str,
                 room=list),
 )
-#: The table of --quick overrides for each table.
+#: The table of ``--quick`` overrides for each table.
 QUICK = dict(hexagonal="quick", jammed="quick_jammed")
 
 
