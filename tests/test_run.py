@@ -187,3 +187,23 @@ def test_the_last_state_is_kept_for_follow_up_experiments(tmp_path):
     assert "final" not in run.streams
     memory = g.run_impulse(p, 0.01, steps=300, interval=100, platform="Reference")
     np.testing.assert_allclose(memory.final["positions"], run.final["positions"])
+
+
+def test_a_run_read_back_reports_its_recorded_wall_time_and_a_short_repr(tmp_path):
+    """``load_run(...).summary()`` said ``wall=0.0s`` and ``repr(run)`` printed every array
+    (85 000 characters for a small run)."""
+    path = tmp_path / "run.h5"
+    run = g.run_impulse(g.hexagonal(20, 4), 0.01, steps=200, interval=20, n_max=4,
+                        platform="Reference", output=path)
+    again = g.load_run(path)
+    assert run.wall_seconds > 0 and again.wall_seconds == run.wall_seconds
+    assert f"wall={run.wall_seconds:.1f}s" in again.summary()
+    for r in (run, again, g.run_impulse(g.hexagonal(20, 4), 0.01, steps=200, interval=20,
+                                       platform="Reference")):
+        text = repr(r)
+        assert len(text) < 250 and "array" not in text, text
+        assert text.startswith("Run(N=80, complete=True, steps=200, streams={'bins': 11")
+    with h5py.File(path, "r+") as f:  # a file that recorded no wall time says nothing
+        del f["final"].attrs["wall_seconds"]
+    bare = g.load_run(path)
+    assert bare.wall_seconds is None and "wall=" not in bare.summary() + repr(bare)

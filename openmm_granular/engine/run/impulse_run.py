@@ -423,7 +423,8 @@ def _execute(simulation, writer, reporters, progress, *, first_report, restore=N
         wall = _time.perf_counter() - start
         snap = read_state(simulation)
         final = dict(positions=snap.positions, velocities=snap.velocities,
-                     time=float(snap.time), step=int(simulation.currentStep))
+                     time=float(snap.time), step=int(simulation.currentStep),
+                     wall_seconds=wall)
         writer.finish(final)  # the last state, then the completion mark
     finally:
         writer.close()
@@ -432,11 +433,11 @@ def _execute(simulation, writer, reporters, progress, *, first_report, restore=N
                 reporter.close()
     output = reporters.output
     if output is None:
+        final.pop("wall_seconds")
         return Run(reporters.packing, spec.parameters(), writer.arrays(), final=final,
                    wall_seconds=wall, attrs=dict(complete=True))
     checkpoint_path(output).unlink(missing_ok=True)
-    run = RunFile.read_path(output)
-    return dataclasses.replace(run, wall_seconds=wall)
+    return RunFile.read_path(output)  # its wall_seconds: this session's, from /final
 
 
 def resume_run(path, *, progress=False):

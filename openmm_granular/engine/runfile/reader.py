@@ -55,7 +55,7 @@ def checkpoint_path(output):
     return output.with_name(output.name + ".chk")
 
 
-@dataclass
+@dataclass(repr=False)
 class Run:
     """One impulse run: its packing, parameters, streams and final state.
 
@@ -80,8 +80,10 @@ class Run:
         The run file, if there is one.
     attrs : dict
         The file's root attributes (``format``, ``version``, ``complete``, ...).
-    wall_seconds : float
-        Wall-clock time of the integration, in seconds (0 for a run read from a file).
+    wall_seconds : float or None
+        Wall-clock time of the integration, in seconds, as recorded in the run file when
+        the run reached its end (of the last session for a resumed run); None where
+        nothing was recorded (an interrupted run, a file written before 0.1.1).
 
     Examples
     --------
@@ -93,6 +95,8 @@ class Run:
     (True, True)
     >>> run["thermo"] is run.streams["thermo"], "currents" in run
     (True, False)
+    >>> repr(run)  # doctest: +ELLIPSIS
+    "Run(N=80, complete=True, steps=100, streams={'bins': 101, 'thermo': 101}, wall=...s)"
     """
 
     packing: object
@@ -101,7 +105,7 @@ class Run:
     final: dict | None = None
     path: str | None = None
     attrs: dict = field(default_factory=dict)
-    wall_seconds: float = 0.0
+    wall_seconds: float | None = None
 
     @property
     def complete(self) -> bool:
@@ -126,15 +130,26 @@ class Run:
         """Largest |E(t) - E(0)| / |E(0)| over the reports."""
         return float(np.max(np.abs(self.streams["thermo"]["drift"])))
 
+    def _wall(self):
+        return "" if self.wall_seconds is None else f" wall={self.wall_seconds:.1f}s"
+
     def summary(self) -> str:
-        """One line: size, time, energy drift, largest overlap, speed."""
+        """One line: size, time, energy drift, largest overlap, wall time (if recorded)."""
         p = self.parameters
         return (f"N={self.packing.n} U_p={p['impact_speed']:g} dt={p['dt']:.4g} "
                 f"steps={p['steps']} t={p['steps'] * p['dt']:.4g} platform={p['platform']}"
                 f"/{p['precision']} force={p.get('contact_force', 'custom')} "
-                f"|dE/E|max={self.energy_drift:.2e} "
-                f"max δ/σ={self.max_overlap:.3g} wall={self.wall_seconds:.1f}s"
-                + (f" -> {self.path}" if self.path else ""))
+                f"|dE/E|max={self.energy_drift:.2e} max δ/σ={self.max_overlap:.3g}"
+                + self._wall() + (f" -> {self.path}" if self.path else ""))
+
+    def __repr__(self):
+        """One line: the arrays stay out of it (a run's streams hold megabytes)."""
+        rows = {name: len(columns.get("step", columns.get("time", ())))
+                for name, columns in self.streams.items()}
+        return (f"Run(N={self.packing.n}, complete={self.complete}, "
+                f"steps={self.parameters.get('steps')}, streams={rows}"
+                + self._wall().replace(" wall=", ", wall=")
+                + (f", path={self.path!r}" if self.path else "") + ")")
 
     # the mapping of a run file read before 0.2
     def _meta(self):
@@ -291,8 +306,11 @@ class RunFile:
     def read(self, streams=None):
         """Everything (or only the named ``streams``) as a :class:`Run`."""
         names = [s for s in self.streams if streams is None or s in streams]
+        wall = (self.file["final"].attrs.get("wall_seconds") if "final" in self.file
+                else None)
         return Run(self.packing, self.parameters, {s: self.stream(s) for s in names},
-                   final=self.final, path=str(self.path), attrs=self.attrs)
+                   final=self.final, path=str(self.path), attrs=self.attrs,
+                   wall_seconds=None if wall is None else float(wall))
 
     @classmethod
     def read_path(cls, path, streams=None):

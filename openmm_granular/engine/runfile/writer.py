@@ -390,7 +390,9 @@ class RunWriter:
         ----------
         final : dict
             ``positions`` (σ) and ``velocities`` (σ/τ, synchronous) arrays, ``time`` (τ)
-            and ``step`` of the last step.
+            and ``step`` of the last step; optionally ``wall_seconds``, the wall-clock
+            time of the integration that reached the end (in s; of the last session for a
+            resumed run), kept as an attribute of ``/final``.
         """
         self.flush()
         self.file.close()  # SWMR allows no new objects: finish in a plain session
@@ -402,6 +404,8 @@ class RunWriter:
                 group.create_dataset(name, data=final[name])
                 group[name].attrs["units"] = "sigma" if name == "positions" else "sigma/tau"
             group.attrs["time"], group.attrs["step"] = final["time"], final["step"]
+            if final.get("wall_seconds") is not None:
+                group.attrs["wall_seconds"] = float(final["wall_seconds"])
             f.attrs["complete"] = True
         trust(self.path)  # written whole by this process: no check when read back
 
