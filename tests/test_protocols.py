@@ -214,6 +214,27 @@ def test_fig3_refuses_unresolvable_wavenumbers_before_jamming(tmp_path, monkeypa
     assert not (tmp_path / "store").exists()
 
 
+def test_the_four_fig3_protocols_print_each_claim_of_their_shared_study_once():
+    """reproduce's log printed the whole Fig. 3 ``measured`` dictionary four times (once
+    per protocol of the shared study); each claim now goes with the panel that shows it."""
+    from openmm_granular.paper.figure3 import CLAIMS, PRINTED, measured_lines
+
+    fit = dict(value=0.6, error=0.01, paper=None, verdict="reported")
+    measured = dict(pressure_exponent=fit, contact_pressure_exponent=fit,
+                    sound_exponent=dict(fit, paper=0.1, verdict="disagrees"),
+                    transverse=dict(propagating_peaks=0, of=8, verdict="agrees"),
+                    half_width=dict(fit, value=1.4, paper=1.5, verdict="inconclusive"),
+                    shear_modulus=dict(fluid=[0.0016, 0.0019], compressed_at_rest=[0.02, 0.001],
+                                       verdict="agrees"))
+    assert set(measured) == set(CLAIMS)
+    lines = [line for name in ("fluid_state", "fig3a", "fig3b", "fig3c")
+             for line in measured_lines(name, measured)]
+    for key in CLAIMS:
+        assert sum(line.startswith(f"{key}:") for line in lines) == 1, key
+    assert "{" not in "".join(lines)  # numbers, not a dictionary's repr
+    assert set(PRINTED) == {p.name for p in registry.PROTOCOLS if p.claims == "fig3"}
+
+
 @pytest.mark.slow
 def test_fluid_state_quick(tmp_path):
     import math

@@ -419,7 +419,49 @@ def main(name, argv=None):
 
     summary.update(protocol=name, quick=args.quick, version=__version__)
     protocol.write_summary(out / f"{stem}.json", summary, config=args.config)
-    for key, value in summary["measured"].items():
-        print(f"{key:>18}: {value}")
+    for line in measured_lines(name, summary["measured"]):
+        print(line)
     print(f"-> {out / stem}.json, {out / stem}.png")
     return 0
+
+
+#: The claims of :data:`CLAIMS` each Fig. 3 protocol prints (all four share one study and
+#: its ``measured`` numbers: each is printed once, by the protocol whose panel shows it).
+PRINTED = dict(fluid_state=("pressure_exponent", "contact_pressure_exponent",
+                            "shear_modulus"),
+               fig3a=(), fig3b=("sound_exponent", "transverse"), fig3c=("half_width",))
+
+
+def measured_lines(name, measured):
+    """The lines protocol ``name`` prints: its claims of the study's ``measured`` numbers.
+
+    Examples
+    --------
+    >>> measured = dict(sound_exponent=dict(value=0.125, error=0.004, paper=0.1,
+    ...                                     verdict="disagrees"),
+    ...                 transverse=dict(propagating_peaks=0, of=8, verdict="agrees"))
+    >>> for line in measured_lines("fig3b", measured):
+    ...     print(line)
+    sound_exponent: 0.125 ± 0.004 (paper 0.1): disagrees
+    transverse: 0 of 8 peaks propagate: agrees
+    >>> measured_lines("fig3a", measured)
+    ['(the P_l(k, ω) map; the numbers of the study: fig3b, fig3c and fluid_state)']
+    """
+    if not PRINTED[name]:
+        return ["(the P_l(k, ω) map; the numbers of the study: fig3b, fig3c and fluid_state)"]
+    lines = []
+    for key in PRINTED[name]:
+        m = measured.get(key)
+        if m is None:
+            lines.append(f"{key}: not measured")
+        elif "value" in m:
+            paper = "" if m.get("paper") is None else f" (paper {m['paper']:g})"
+            lines.append(f"{key}: {m['value']:.3g} ± {m['error']:.2g}{paper}: {m['verdict']}")
+        elif "propagating_peaks" in m:
+            lines.append(f"{key}: {m['propagating_peaks']} of {m['of']} peaks propagate: "
+                         f"{m['verdict']}")
+        else:
+            g, e = m["fluid"]
+            lines.append(f"{key}: G = {g:.2g} ± {e:.2g} K/σ² (at rest, compressed: "
+                         f"{m['compressed_at_rest'][0]:.2g}): {m['verdict']}")
+    return lines

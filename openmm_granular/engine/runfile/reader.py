@@ -62,7 +62,8 @@ class Run:
     What :func:`~openmm_granular.engine.run.impulse_run.run_impulse` returns and :func:`load_run`
     reads back.  ``run["bins"]``, ``run["packing"]``, ``run["parameters"]``,
     ``run["final"]``, ``run["attrs"]`` and ``"currents" in run`` also work (the dict a
-    run file was read into before 0.2).  All quantities in reduced units (σ = m = K = 1).
+    run file was read into in earlier versions).  All quantities in reduced units
+    (σ = m = K = 1).
 
     Attributes
     ----------
@@ -83,7 +84,7 @@ class Run:
     wall_seconds : float or None
         Wall-clock time of the integration, in seconds, as recorded in the run file when
         the run reached its end (of the last session for a resumed run); None where
-        nothing was recorded (an interrupted run, a file written before 0.1.1).
+        nothing was recorded (an interrupted run, a file of an earlier version).
 
     Examples
     --------
@@ -151,7 +152,7 @@ class Run:
                 + self._wall().replace(" wall=", ", wall=")
                 + (f", path={self.path!r}" if self.path else "") + ")")
 
-    # the mapping of a run file read before 0.2
+    # the mapping a run file was read into in earlier versions
     def _meta(self):
         meta = dict(packing=self.packing, parameters=self.parameters, attrs=self.attrs)
         if self.final is not None:
@@ -332,7 +333,7 @@ def load_run(path, *, streams=None):
     -------
     Run
         Each stream cut to its complete rows; ``final`` the last state of a complete
-        run.  ``run["bins"]``, ``run["packing"]``, ... read as the dict of before 0.2.
+        run.  ``run["bins"]``, ``run["packing"]``, ... read as the dict of earlier versions.
 
     Examples
     --------
