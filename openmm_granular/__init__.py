@@ -26,7 +26,8 @@ from .engine import EXPORTS as _ENGINE  # noqa: E402  (a table of names: imports
 __all__ = list(_ENGINE)
 
 __citation__ = """N. Upadhyaya, L. R. Gómez, V. Vitelli, "Soliton attenuation and emergent
-hydrodynamics in fragile matter"."""
+hydrodynamics in fragile matter", Phys. Rev. X 4, 011045 (2014), doi:10.1103/PhysRevX.4.011045,
+arXiv:1304.6692; and this package: see CITATION.cff."""
 
 _SUBPACKAGES = ("engine", "analysis", "workflow", "paper")
 
