@@ -37,8 +37,11 @@ def add(commands):
         description="Run the paper's protocols (Fig. 2a, its inset, 2b, 2c, the 1D appendix "
         "checks, Fig. 3a-c, the fluid state, and snapshots of the grains) into DIR, skipping "
         "those already complete there, then write DIR/report.md and DIR/report.html: each "
-        "claim of the paper beside our measurement. --quick (the default): about 3 min on "
-        "2 cores; --full: the paper's sizes, for a GPU or a cluster.")
+        "claim of the paper beside our measurement. --quick (the default): about "
+        f"{_minutes(registry.typical_minutes(quick=True))} min on 2 cores; --full: the paper's "
+        f"sizes, about {_minutes(registry.typical_minutes(quick=False))} min on 2 cores one "
+        "protocol at a "
+        "time, about half that with --workers 2.")
     size = p.add_mutually_exclusive_group()
     size.add_argument("--quick", dest="quick", action="store_true", default=True,
                       help="smaller systems, fewer seeds, same code (default)")
@@ -61,6 +64,11 @@ def add(commands):
         "and DIR/report.html.")
     p.add_argument("folder", metavar="DIR", help="a folder written by 'reproduce'")
     p.set_defaults(handler=_report)
+
+
+def _minutes(minutes):
+    """Minutes rounded half up, as the pages quote them (2.5 is "about 3")."""
+    return int(minutes + 0.5)
 
 
 def _protocol_table(protocols):

@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-__all__ = ["Protocol", "PROTOCOLS", "get", "select", "config_path", "run", "names"]
+__all__ = ["Protocol", "PROTOCOLS", "get", "select", "config_path", "run", "names",
+           "typical_minutes"]
 
 
 @dataclass(frozen=True)
@@ -123,6 +124,30 @@ DEFAULT = tuple(p.name for p in PROTOCOLS if p.name not in ("orientation", "soun
 def names():
     """Every protocol name, in registry order."""
     return tuple(_BY_NAME)
+
+
+def typical_minutes(*, quick, only=None):
+    """Typical wall time of ``reproduce`` (one protocol at a time on 2 cores), in minutes.
+
+    The sum of the protocols' measured ``quick_seconds`` or ``full_seconds``: the one
+    source of the run times that the command line and the documentation quote.
+
+    Parameters
+    ----------
+    quick : bool
+        ``--quick`` sizes, else the paper's.
+    only : str or list of str, optional
+        The protocols (:func:`select`; default: those ``reproduce`` runs).
+
+    Examples
+    --------
+    >>> from openmm_granular.paper.registry import typical_minutes
+    >>> typical_minutes(quick=True) < typical_minutes(quick=False)
+    True
+    >>> round(typical_minutes(quick=True, only="fig2a") * 60)  # seconds
+    10
+    """
+    return sum(p.quick_seconds if quick else p.full_seconds for p in select(only)) / 60.0
 
 
 def get(name):
