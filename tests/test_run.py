@@ -207,3 +207,56 @@ def test_a_run_read_back_reports_its_recorded_wall_time_and_a_short_repr(tmp_pat
         del f["final"].attrs["wall_seconds"]
     bare = g.load_run(path)
     assert bare.wall_seconds is None and "wall=" not in bare.summary() + repr(bare)
+
+
+def test_xarray_opens_the_raw_run_file_with_named_dimensions_coordinates_and_units(tmp_path):
+    """HDF5 dimension scales label every column's axes, so netCDF readers see the
+    streams as they are (the file opened with named dimensions only through to_xarray,
+    which dropped the units and gave ``bin`` no coordinate); a resumed file keeps them."""
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip("h5netcdf", reason="pip install -e '.[test]' (h5netcdf)")
+    path = tmp_path / "run.h5"
+    run = g.run_impulse(g.hexagonal(20, 4), 0.01, steps=200, interval=20, n_max=3,
+                        platform="Reference", output=path)
+    for reopened in (False, True):
+        if reopened:  # a resume copies the streams into a new file: the scales anew
+            from openmm_granular.engine.runfile.writer import RunWriter
+            with h5py.File(path, "r+") as f:  # as if killed before its end
+                del f["final"]
+                f.attrs["complete"] = False
+            RunWriter.reopen(path, {s: 11 for s in run.streams}).close()
+        with xr.open_dataset(path, engine="h5netcdf", group="bins") as bins:
+            assert bins["vx"].dims == ("time", "bin") and bins.sizes["bin"] == run.bins.count
+            np.testing.assert_allclose(bins["bin"], run.bins.centers)
+            np.testing.assert_array_equal(bins["time"], run.streams["bins"]["time"])
+            assert (bins["vx"].attrs["units"], bins["bin"].attrs["units"],
+                    bins["time"].attrs["units"]) == ("sigma/tau", "sigma", "tau")
+        with xr.open_dataset(path, engine="h5netcdf", group="thermo") as thermo:
+            assert thermo["stress_contact"].dims == ("time", "i", "j")
+            assert thermo["momentum"].dims == ("time", "axis")
+            assert thermo["total"].attrs["units"] == "K"
+        with xr.open_dataset(path, engine="h5netcdf", group="currents") as currents:
+            assert currents["j"].dims == ("time", "k", "axis")
+            np.testing.assert_array_equal(currents["j"], run.streams["currents"]["j"])
+            assert currents["k"].attrs["units"] == "1/sigma"
+    # the stream read back holds its columns only: the axes' labels are not columns
+    assert sorted(g.load_run(path).streams["bins"]) == sorted(run.streams["bins"])
+    for held in (run, g.load_run(path)):  # to_xarray: the same coordinates and units
+        bins = g.to_xarray(held, "bins")
+        np.testing.assert_allclose(bins["bin"], run.bins.centers)
+        assert bins["vx"].attrs["units"] == "sigma/tau" and bins["bin"].attrs["units"] == "sigma"
+
+
+def test_an_mdtraj_trajectory_has_the_systems_box(tmp_path):
+    """Its z length was 0: a zero-volume cell for mdtraj's periodic tools."""
+    mdtraj = pytest.importorskip("mdtraj")
+    packing = g.hexagonal(10, 4)
+    run = g.run_impulse(packing, 0.01, steps=100, interval=50, platform="Reference",
+                        trajectory=tmp_path / "trajectory.h5")
+    frames = mdtraj.load(str(tmp_path / "trajectory.h5"))
+    system = g.make_simulation(packing, dt=run.parameters["dt"],
+                               platform="Reference").system
+    lengths = [v[i].value_in_unit(v.unit)
+               for i, v in enumerate(system.getDefaultPeriodicBoxVectors())]
+    np.testing.assert_allclose(frames.unitcell_lengths, [lengths] * frames.n_frames, rtol=1e-6)
+    assert np.all(frames.unitcell_volumes > 0)

@@ -341,6 +341,11 @@ class BinnedVelocityReporter(Periodic):
                 "vx": (n, np.float64, "sigma/tau"), "vy": (n, np.float64, "sigma/tau"),
                 "kinetic_bin": (n, np.float64, "K"), "potential_bin": (n, np.float64, "K")}
 
+    def declare(self):
+        """Create the ``bins`` stream, its ``bin`` axis labelled with the bin centres (σ)."""
+        self.writer.declare(self.stream, axes={"bin": (self.bins.centers, "sigma")},
+                            **self.columns())
+
     def report_row(self, simulation, state):
         snap = read_state(simulation, state, contacts=True)
         count, mean, kinetic, potential = bin_profile(
@@ -597,6 +602,10 @@ class TrajectoryReporter:
     >>> frames = mdtraj.load(str(path))
     >>> frames.n_frames, frames.n_atoms, [round(float(t), 6) for t in frames.time]
     (2, 40, [0.25, 0.5])
+    >>> box = simulation.system.getDefaultPeriodicBoxVectors()
+    >>> [round(float(a), 4) for a in frames.unitcell_lengths[0]] == [
+    ...     round(v[i].value_in_unit(v.unit), 4) for i, v in enumerate(box)]  # z too
+    True
     """
 
     def __init__(self, path, interval):
@@ -618,12 +627,16 @@ class TrajectoryReporter:
         if not self._topology_written:
             self._file.topology = mdtraj.Topology.from_openmm(simulation.topology)
             self._topology_written = True
+            # the System's z length (the grains lie at z = 0): a cell of zero volume
+            # would break mdtraj's periodic tools (unit-cell volume, image wrapping)
+            z = simulation.system.getDefaultPeriodicBoxVectors()[2][2]
+            self._lz = float(z.value_in_unit(z.unit))  # nm ≡ σ
         n = len(snap.masses)
         xyz = np.zeros((1, n, 3), np.float32)
         xyz[0, :, :2] = snap.positions
         vel = np.zeros((1, n, 3), np.float32)
         vel[0, :, :2] = snap.velocities
-        box = np.array([[*snap.box, 0.0]], np.float32)
+        box = np.array([[*snap.box, self._lz]], np.float32)
         self._file.write(coordinates=xyz, time=np.array([snap.time]), velocities=vel,
                          cell_lengths=box if snap.law.periodic else None,
                          cell_angles=np.array([[90.0, 90.0, 90.0]], np.float32)

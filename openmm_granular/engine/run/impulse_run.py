@@ -435,7 +435,7 @@ def _execute(simulation, writer, reporters, progress, *, first_report, restore=N
     if output is None:
         final.pop("wall_seconds")
         return Run(reporters.packing, spec.parameters(), writer.arrays(), final=final,
-                   wall_seconds=wall, attrs=dict(complete=True))
+                   wall_seconds=wall, attrs=dict(complete=True), units=writer.units)
     checkpoint_path(output).unlink(missing_ok=True)
     return RunFile.read_path(output)  # its wall_seconds: this session's, from /final
 

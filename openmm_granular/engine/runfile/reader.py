@@ -40,6 +40,27 @@ ROWS = _ROWS = "rows"
 #: Groups of a run file that are not streams.
 _META = ("packing", "parameters", "final")
 
+#: The names of the axes after the first (time) of the columns that have more: the
+#: dimensions of the run file's HDF5 dimension scales (netCDF-4's dimensions, so
+#: ``xarray.open_dataset(path, engine="h5netcdf", group=stream)`` names them) and of
+#: :func:`to_xarray`.  Other columns' extra axes are ``<column>_dim<k>``.
+DIMS = {"count": ("bin",), "vx": ("bin",), "vy": ("bin",), "kinetic_bin": ("bin",),
+        "potential_bin": ("bin",), "j": ("k", "axis"), "stress_kinetic": ("i", "j"),
+        "stress_contact": ("i", "j"), "momentum": ("axis",)}
+
+
+def dims_of(column, ndim):
+    """The dimension names of a stream column with ``ndim`` axes, the first ``time``.
+
+    Examples
+    --------
+    >>> from openmm_granular.engine.runfile.reader import dims_of
+    >>> dims_of("vx", 2), dims_of("time", 1), dims_of("extra", 3)
+    (('time', 'bin'), ('time',), ('time', 'extra_dim0', 'extra_dim1'))
+    """
+    extra = DIMS.get(column, tuple(f"{column}_dim{k}" for k in range(ndim - 1)))
+    return ("time",) + tuple(extra[: ndim - 1])
+
 
 def checkpoint_path(output):
     """The OpenMM checkpoint beside a run file: ``<output>.chk``.
@@ -81,6 +102,9 @@ class Run:
         The run file, if there is one.
     attrs : dict
         The file's root attributes (``format``, ``version``, ``complete``, ...).
+    units : dict
+        ``{stream: {column: units}}`` as the reporters declared them (``"sigma/tau"``,
+        ``"K"``, ...; the ``units`` attributes of the run file's datasets).
     wall_seconds : float or None
         Wall-clock time of the integration, in seconds, as recorded in the run file when
         the run reached its end (of the last session for a resumed run); None where
@@ -107,6 +131,7 @@ class Run:
     path: str | None = None
     attrs: dict = field(default_factory=dict)
     wall_seconds: float | None = None
+    units: dict = field(default_factory=dict)
 
     @property
     def complete(self) -> bool:
@@ -288,7 +313,8 @@ class RunFile:
         start, stop, step = rows.indices(n)
         out = {}
         for col, data in group.items():
-            if col == _ROWS or (columns is not None and col not in columns):
+            if (col == _ROWS or data.attrs.get("kind") == "axis"  # labels an axis only
+                    or (columns is not None and col not in columns)):
                 continue
             out[col] = (data[()] if data.attrs.get("kind") == "coordinate"
                         else data[start:stop:step])
@@ -309,9 +335,11 @@ class RunFile:
         names = [s for s in self.streams if streams is None or s in streams]
         wall = (self.file["final"].attrs.get("wall_seconds") if "final" in self.file
                 else None)
+        units = {s: {c: str(d.attrs["units"]) for c, d in self.file[s].items()
+                     if "units" in d.attrs} for s in names}
         return Run(self.packing, self.parameters, {s: self.stream(s) for s in names},
                    final=self.final, path=str(self.path), attrs=self.attrs,
-                   wall_seconds=None if wall is None else float(wall))
+                   wall_seconds=None if wall is None else float(wall), units=units)
 
     @classmethod
     def read_path(cls, path, streams=None):
@@ -354,6 +382,10 @@ def load_run(path, *, streams=None):
 def to_xarray(run, stream):
     """One stream of a loaded run as an ``xarray.Dataset`` on a ``time`` axis.
 
+    The raw file opens the same way without this function:
+    ``xarray.open_dataset(path, engine="h5netcdf", group=stream)`` (every written row,
+    where this function has the complete ones).
+
     Parameters
     ----------
     run : Run
@@ -365,8 +397,9 @@ def to_xarray(run, stream):
     -------
     xarray.Dataset
         Columns with one value per row become variables on ``time``; per-row arrays get
-        dimensions named ``<column>_dim<k>`` except the known ones (``bin``, ``k``,
-        ``axis``).
+        the dimensions of :data:`DIMS` (``bin``, ``k``, ``axis``, ``i``, ``j``), else
+        ``<column>_dim<k>``.  Coordinates ``time`` (τ), ``bin`` (the bin centres, σ) and
+        ``k`` (1/σ); every variable keeps its ``units`` attribute.
 
     Examples
     --------
@@ -375,20 +408,21 @@ def to_xarray(run, stream):
     >>> bins = g.to_xarray(run, "bins")
     >>> dict(bins.sizes) == {"time": 11, "bin": run.bins.count}, bins["vx"].dims
     (True, ('time', 'bin'))
+    >>> bins["vx"].attrs["units"], bins["bin"].attrs["units"], bins["time"].attrs["units"]
+    ('sigma/tau', 'sigma', 'tau')
     """
     try:
         import xarray as xr
     except ImportError as exc:  # optional dependency
         raise ImportError("to_xarray needs xarray: pip install 'openmm-granular[xarray]'") from exc
     data = dict(run[stream])
-    coords = {"time": data.pop("time")}
+    units = run.units.get(stream, {})
+    coords = {"time": ("time", data.pop("time"), {"units": units.get("time", "tau")})}
     if "k" in data and data["k"].ndim == 1 and "j" in data:
-        coords["k"] = data.pop("k")
-    dims = {"count": ("bin",), "vx": ("bin",), "vy": ("bin",), "kinetic_bin": ("bin",),
-            "potential_bin": ("bin",), "j": ("k", "axis"), "stress_kinetic": ("i", "j"),
-            "stress_contact": ("i", "j"), "momentum": ("axis",)}
-    variables = {}
-    for name, values in data.items():
-        extra = dims.get(name, tuple(f"{name}_dim{k}" for k in range(values.ndim - 1)))
-        variables[name] = (("time",) + extra[: values.ndim - 1], values)
+        coords["k"] = ("k", data.pop("k"), {"units": units.get("k", "1/sigma")})
+    if "vx" in data and stream == "bins":
+        coords["bin"] = ("bin", run.bins.centers, {"units": "sigma"})
+    variables = {name: (dims_of(name, values.ndim), values,
+                        {"units": units[name]} if name in units else {})
+                 for name, values in data.items()}
     return xr.Dataset(variables, coords=coords)

@@ -26,7 +26,8 @@ import numpy as np
 from ... import __version__
 from ..model.packing import save_packing
 from .integrity import trust
-from .reader import FLUSH_SECONDS, RUN_FORMAT, RUN_FORMAT_VERSION, ROWS as _ROWS
+from .reader import FLUSH_SECONDS, RUN_FORMAT, RUN_FORMAT_VERSION, dims_of
+from .reader import ROWS as _ROWS
 
 __all__ = ["RunWriter", "MemoryWriter", "WriteFailed"]
 
@@ -76,14 +77,17 @@ class MemoryWriter:
     def __init__(self):
         self.streams: dict[str, dict[str, list]] = {}
         self.coords: dict[str, dict[str, np.ndarray]] = {}
+        self.units: dict[str, dict[str, str]] = {}
         self.parameters: dict = {}
 
     def write_parameters(self, parameters, units=None):
         self.parameters.update(parameters)
 
-    def declare(self, stream, coords=None, **columns):
+    def declare(self, stream, coords=None, axes=None, **columns):
         self.streams.setdefault(stream, {c: [] for c in columns})
         self.coords[stream] = {k: np.asarray(v) for k, (v, _) in (coords or {}).items()}
+        self.units[stream] = {**{c: spec[2] for c, spec in columns.items() if len(spec) > 2},
+                              **{k: u for k, (_, u) in {**(coords or {}), **(axes or {})}.items()}}
 
     def start(self):
         pass
@@ -123,6 +127,41 @@ def _row_count(stream, columns):
         raise ValueError(f"extend({stream!r}): the columns hold different numbers of rows "
                          f"{sorted(rows)}")
     return rows.pop()
+
+
+#: The attributes HDF5's dimension scales keep on datasets (object references).
+_SCALES = ("CLASS", "NAME", "DIMENSION_LIST", "REFERENCE_LIST", "_Netcdf4Dimid")
+
+#: The ``NAME`` netCDF-4 gives a dimension that has no coordinate variable.
+NOT_A_VARIABLE = "This is a netCDF dimension but not a netCDF variable."
+
+
+def label_axes(group):
+    """Attach HDF5 dimension scales to every column of one stream's group.
+
+    The ``time`` column labels the first axis of every column; the further axes get the
+    names of :func:`~.reader.dims_of`: a dataset of that name (a coordinate such as ``k``
+    or ``bin``) where the stream has one, else a new dimension without coordinate
+    (``kind="axis"``, skipped by the readers).  Before SWMR starts: it creates datasets.
+    """
+    time = group.get("time")
+    if time is None or time.ndim != 1:
+        return
+    if not time.is_scale:
+        time.make_scale("time")
+    for name, data in list(group.items()):
+        if name in (_ROWS, "time") or data.attrs.get("kind") in ("coordinate", "axis"):
+            continue
+        data.dims[0].attach_scale(time)
+        for axis, dim in enumerate(dims_of(name, data.ndim)[1:], start=1):
+            scale = group.get(dim)
+            if scale is None:
+                scale = group.create_dataset(dim, data=np.zeros(data.shape[axis], np.int8))
+                scale.attrs["kind"] = "axis"
+                scale.make_scale(NOT_A_VARIABLE)
+            elif not scale.is_scale:
+                scale.make_scale(dim)
+            data.dims[axis].attach_scale(scale)
 
 
 def _encode(value):
@@ -229,11 +268,12 @@ class RunWriter:
                 for col, data in group.items():
                     if col == _ROWS:
                         continue
-                    coordinate = data.attrs.get("kind") == "coordinate"
+                    coordinate = data.attrs.get("kind") in ("coordinate", "axis")  # whole
                     values = data[()] if coordinate else data[:n]
                     d = new.create_dataset(col, data=values, chunks=data.chunks,
                                            maxshape=None if coordinate else data.maxshape)
-                    d.attrs.update(dict(data.attrs))
+                    d.attrs.update({k: v for k, v in data.attrs.items() if k not in _SCALES})
+                label_axes(new)  # the scales refer to datasets of the old file: anew
         out.flush()
         os.replace(tmp, path)
         self = cls.__new__(cls)
@@ -252,21 +292,31 @@ class RunWriter:
         for key, unit in (units or {}).items():
             group.attrs[f"{key}_units"] = unit
 
-    def declare(self, stream, coords=None, **columns):
+    def declare(self, stream, coords=None, axes=None, **columns):
         """Create the datasets of a stream before :meth:`start`.
+
+        Every column's axes are labelled with HDF5 dimension scales, netCDF-4's
+        dimensions: the first is ``time`` (the ``time`` column), the others those of
+        :data:`~.reader.DIMS`, so ``xarray.open_dataset(path, engine="h5netcdf",
+        group=stream)`` reads the stream with named dimensions, coordinates and units.
 
         Parameters
         ----------
         stream : str
         coords : dict, optional
-            Constant coordinate arrays of the stream (e.g. ``k``), ``name=(values, units)``.
+            Constant coordinate arrays of the stream (e.g. ``k``), ``name=(values, units)``:
+            read back as columns of the stream.
+        axes : dict, optional
+            Coordinates of an axis that are not columns of the stream (the bin centres of
+            ``bin``, in σ), ``name=(values, units)``.
         **columns
             ``column=(shape, dtype[, units])``, the shape of one row.
         """
         group = self.file.require_group(stream)
-        for name, (values, units) in (coords or {}).items():
-            data = group.create_dataset(name, data=np.asarray(values))
-            data.attrs.update(kind="coordinate", units=units)
+        for kind, table in (("coordinate", coords), ("axis", axes)):
+            for name, (values, units) in (table or {}).items():
+                data = group.create_dataset(name, data=np.asarray(values))
+                data.attrs.update(kind=kind, units=units)
         for name, spec in columns.items():
             shape, dtype = tuple(spec[0]), np.dtype(spec[1])
             rows_per_chunk = max(1, min(1024, (1 << 16) // max(1, int(np.prod(shape)) * dtype.itemsize)))
@@ -275,6 +325,7 @@ class RunWriter:
             if len(spec) > 2:
                 data.attrs["units"] = spec[2]
         group.create_dataset(_ROWS, data=np.int64(0))
+        label_axes(group)
         self._rows[stream] = 0
 
     def start(self):
