@@ -1,4 +1,8 @@
-"""The matplotlib set-up every figure of the package shares: a headless backend, one save.
+"""The matplotlib set-up every figure of the package shares: figures off pyplot, one save.
+
+The package draws on :class:`matplotlib.figure.Figure` objects of its own, never through
+pyplot's global state: it does not call ``matplotlib.use`` (which would close a notebook
+user's open figures) and leaves nothing in ``pyplot``'s list of figures.
 
 Reduced units throughout: σ, m, K, τ (axis labels say which).
 """
@@ -10,42 +14,70 @@ import numpy as np
 __all__ = ["pyplot", "save", "data_points", "empty_axes"]
 
 
+class _Figures:
+    """The few pyplot calls the package's figures make, on figures pyplot never sees."""
+
+    @staticmethod
+    def subplots(nrows=1, ncols=1, *, sharex=False, sharey=False, squeeze=True,
+                 width_ratios=None, height_ratios=None, subplot_kw=None, gridspec_kw=None,
+                 **figure_kw):
+        """``pyplot.subplots``'s signature: a new Figure (with an Agg canvas) and its axes."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(**figure_kw)
+        FigureCanvasAgg(fig)  # draws and saves with no backend chosen, animations too
+        return fig, fig.subplots(nrows, ncols, sharex=sharex, sharey=sharey, squeeze=squeeze,
+                                 width_ratios=width_ratios, height_ratios=height_ratios,
+                                 subplot_kw=subplot_kw, gridspec_kw=gridspec_kw)
+
+    @staticmethod
+    def close(fig):
+        """Nothing to close: pyplot holds no reference to these figures."""
+
+    def __getattr__(self, name):  # NullFormatter, LogLocator, ...: matplotlib.ticker's
+        import matplotlib.ticker
+
+        return getattr(matplotlib.ticker, name)
+
+
 def pyplot():
-    """matplotlib.pyplot on the Agg backend (no display needed).
+    """A stand-in for ``matplotlib.pyplot`` whose figures stay out of pyplot's state.
+
+    ``subplots`` makes a :class:`matplotlib.figure.Figure` with an Agg canvas (no display,
+    no backend switch), ``close`` does nothing, and the tick formatters and locators are
+    matplotlib.ticker's.
 
     Examples
     --------
+    >>> import matplotlib.pyplot as plt
     >>> from openmm_granular.analysis.plotting import pyplot
-    >>> plt = pyplot()
-    >>> plt.get_backend().lower()
-    'agg'
+    >>> before = plt.get_fignums()
+    >>> fig, ax = pyplot().subplots(figsize=(2, 1))
+    >>> plt.get_fignums() == before  # not one of pyplot's figures
+    True
+    >>> type(fig.canvas).__name__
+    'FigureCanvasAgg'
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return _Figures()
 
 
 def save(fig, path):
-    """Save at 120 dpi and close (tight layout unless the figure has a layout engine).
+    """Save at 120 dpi (tight layout unless the figure has a layout engine).
 
     Examples
     --------
     >>> from openmm_granular.analysis.plotting import pyplot, save
-    >>> plt = pyplot()
-    >>> fig, ax = plt.subplots(figsize=(2, 1))
+    >>> fig, ax = pyplot().subplots(figsize=(2, 1))
     >>> _ = ax.plot([0, 1], [1, 0])
     >>> path = getfixture("tmp_path") / "line.png"
     >>> save(fig, path)
-    >>> path.stat().st_size > 0, plt.fignum_exists(fig.number)  # written, and closed
-    (True, False)
+    >>> path.stat().st_size > 0
+    True
     """
     if fig.get_layout_engine() is None:
         fig.tight_layout()
     fig.savefig(path, dpi=120)
-    pyplot().close(fig)
 
 
 def data_points(ax):
@@ -64,6 +96,7 @@ def data_points(ax):
     Returns
     -------
     int
+        The number of points drawn.
 
     Examples
     --------

@@ -12,8 +12,6 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .contacts import find_contacts
-
 __all__ = ["Packing", "save_packing", "load_packing", "PackingError"]
 
 FORMAT_NAME = "openmm-granular packing"
@@ -136,6 +134,8 @@ class Packing:
 
     def contacts(self, *, margin=0.0):
         """Pairs closer than contact (see :func:`openmm_granular.engine.model.contacts.find_contacts`)."""
+        from .contacts import find_contacts  # numba: not loaded to read a packing
+
         return find_contacts(self.positions, self.radii, self.box, self.periodic, margin=margin)
 
     def check_overlaps(self, max_overlap=0.1):
