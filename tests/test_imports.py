@@ -75,3 +75,16 @@ save(fig, {str(picture)!r})
 print(matplotlib.get_backend(), plt.get_fignums() == [mine.number])
 """, tmp_path)
     assert out == ["svg", "True"] and picture.stat().st_size > 1000
+
+
+def test_no_text_of_a_package_figure_is_set_below_8_points():
+    """The Fig. 2 panels and the ensemble's scaling.png had 6-7 pt text, unreadable at the
+    size the pages show them."""
+    small = []
+    for path in PACKAGE.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.keyword) and node.arg == "fontsize" and isinstance(
+                    node.value, ast.Constant) and isinstance(node.value.value, (int, float)):
+                if node.value.value < 8:
+                    small.append(f"{path.relative_to(ROOT)}:{node.value.lineno}")
+    assert small == []

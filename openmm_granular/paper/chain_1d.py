@@ -136,7 +136,7 @@ def plot_disorder(rows, path):
     ax.set_xlabel("grains travelled n")
     ax.set_ylabel(r"$\langle T_n\rangle / \langle T_{n_0}\rangle$")
     ax.set_title("Disordered chains: measured (—), collision model (--)", fontsize=10)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=9)
     save(fig, path)
 
 

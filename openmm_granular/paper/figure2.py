@@ -155,9 +155,9 @@ def _figures(name, cases, summaries, out):
     fig, axes = plt.subplots(len(cases), 2, figsize=(10, 3.2 * len(cases)), squeeze=False)
     for row, s in zip(axes, summaries):
         amplitude_decay(row[0], row[1], s)
-        row[0].set_title(legend_text(s), fontsize=7, loc="left")
+        row[0].set_title(legend_text(s), fontsize=9, loc="left")
         row[1].set_title("— mean ± s.e.  -- fits  red: paper n^{-1/2}\ngreen: collision model "
-                         "on the same masses (amplitude rate = energy rate / 2)", fontsize=7)
+                         "on the same masses (amplitude rate = energy rate / 2)", fontsize=9)
     save(fig, out / f"{name}_decay.png")
 
 
@@ -322,9 +322,9 @@ def _inset_figure(path, summaries, rows, orientations):
         mine = [s for s in summaries if s["parameters"]["orientation"] == orientation]
         for k, s in enumerate(mine):
             energy_decay(left, s, color=f"C{k}", label=f"ε = {s['parameters']['epsilon']:g}")
-        left.legend(fontsize=7)
+        left.legend(fontsize=9)
         left.set_title(f"{orientation}: measured (—, ± s.e.), collision model on the same "
-                       f"masses (--)", fontsize=8)
+                       f"masses (--)", fontsize=9)
         r = [q for q in rows if q["orientation"] == orientation and q["rate"] is not None]
         eps2 = np.array([q["epsilon"] ** 2 for q in r])
         right.errorbar(eps2, [q["rate"] for q in r], yerr=[q["rate_error"] or 0 for q in r],
@@ -336,7 +336,7 @@ def _inset_figure(path, summaries, rows, orientations):
         right.plot(grid, grid / 4, "r-", lw=1, label="paper: ε²/4")
         right.set_xlabel("ε² (ε: standard deviation of the relative mass)")
         right.set_ylabel("energy decay rate per grain")
-        right.legend(fontsize=7)
+        right.legend(fontsize=9)
     save(fig, path)
 
 

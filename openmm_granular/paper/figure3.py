@@ -266,8 +266,8 @@ def _fig3a(plt, summary, main, analyses):
     ax.set_xlabel(r"$k$ (1/σ)")
     ax.set_ylabel(r"$\omega$ (1/τ)")
     ax.set_title(f"fluctuating state, E_SW = E_PC = {summary['E_PC']:.3g} K, U_p = "
-                 f"{main['impact_speed']:.3g}; Δω = {spectrum.resolution:.2g}", fontsize=8)
-    ax.legend(fontsize=7)
+                 f"{main['impact_speed']:.3g}; Δω = {spectrum.resolution:.2g}", fontsize=9)
+    ax.legend(fontsize=9)
     return fig
 
 
@@ -285,7 +285,7 @@ def _fig3b(plt, summary, main, analyses):
     ax.set_xlabel(r"$k$ (1/σ)")
     ax.set_ylabel(r"peak $\omega$ (1/τ)")
     ax.set_title("dispersion (propagating peaks only)", fontsize=9)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=9)
     pts = [(r["injected_energy"], r["longitudinal"]["sound_speed"]) for r in states
            if r["longitudinal"]["sound_speed"] is not None]
     if pts:
@@ -300,10 +300,17 @@ def _fig3b(plt, summary, main, analyses):
                             fontsize=9)
         inset.set_xscale("log")
         inset.set_yscale("log")
+        _major_labels_only(plt, inset)
         inset.set_xlabel("injected energy E_SW (K)")
         inset.set_ylabel("sound speed c_L (σ/τ)")
-        inset.legend(fontsize=7)
+        inset.legend(fontsize=9)
     return fig
+
+
+def _major_labels_only(plt, ax):
+    """No labels on a log axis's minor ticks: over less than a decade they overlap."""
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_minor_formatter(plt.NullFormatter())
 
 
 def _fig3c(plt, summary, main, analyses):
@@ -319,15 +326,17 @@ def _fig3c(plt, summary, main, analyses):
         for (label, zz), style in zip(HALF_WIDTH_EXPONENTS.items(), ("r-", "b--")):
             ax.plot(k[prop], g0 * (k[prop] / k0) ** zz, style, label=label)
         halves = z["comparison"].get("halves", [np.nan, np.nan])
+        claim = summary["measured"].get("half_width") or {}
         ax.set_title(f"Γ ∝ k^{z['value']:.2f} ± {z['error']:.2f} (fit) ± "
                      f"{z['comparison'].get('systematic', np.nan):.2f} (halves: "
-                     f"{halves[0]:.2f}, {halves[1]:.2f}); favours "
-                     f"{z['comparison']['favoured']}", fontsize=8)
+                     f"{halves[0]:.2f}, {halves[1]:.2f})\nthe paper's 3/2: "
+                     f"{claim.get('verdict', 'not tested')}", fontsize=9)
     ax.set_xscale("log")
     ax.set_yscale("log")
+    _major_labels_only(plt, ax)
     ax.set_xlabel(r"$k$ (1/σ)")
     ax.set_ylabel(r"half-width $\Gamma_l$ (1/τ)")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=9)
     return fig
 
 
@@ -356,7 +365,7 @@ def _fluid_state(plt, summary, main, analyses):
     ax.xaxis.set_minor_formatter(plt.NullFormatter())  # minor labels collide
     ax.set_xlabel("injected energy E_SW (K)")
     ax.set_ylabel("pressure (K/σ²)")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=9)
     g = [main["shear_modulus"], summary["compressed"]["shear_modulus"],
          summary["compressed_at_rest"]["shear_modulus"]]
     bar.bar([0, 1, 2], [q[0] for q in g], yerr=[q[1] for q in g],
@@ -380,7 +389,7 @@ def _fluid_state(plt, summary, main, analyses):
     relax.set_ylabel(r"$G(t) = -\langle\Delta\sigma_{xy}(t)\rangle/\Delta\gamma$ (K/σ²)")
     relax.set_title(f"stress relaxation, mean of {main['shear_switches']} switches "
                     f"(band: ±1 s.e.)", fontsize=9)
-    relax.legend(fontsize=7)
+    relax.legend(fontsize=9)
     return fig
 
 

@@ -41,7 +41,7 @@ def waterfall(ax, distance, time, vx, impact_speed, *, count=8, offset=0.35):
     for k, t in enumerate(picks):
         ax.plot(distance, np.nan_to_num(vx[t]) / impact_speed + k * offset, lw=0.8,
                 color="C0")
-        ax.text(0.01, k * offset + 0.05, f"t = {time[t]:.0f} τ", ha="left", fontsize=7,
+        ax.text(0.01, k * offset + 0.05, f"t = {time[t]:.0f} τ", ha="left", fontsize=9,
                 transform=ax.get_yaxis_transform())  # x in axes fraction, y in data
     ax.set_xlabel("grains travelled n")
     ax.set_ylabel(r"$v_x / U_p$ (offset per snapshot)")

@@ -206,8 +206,8 @@ def _decay_figure(path, studies):
             ax.set_xlabel("n, grains travelled (window centre; windows × 2)")
             ax.set_ylabel(f"local {words}")
             ax.set_title(f"{study}: {case['label']}, N = {case['n']}, "
-                         f"{len(case['seeds'])} seed(s)", fontsize=8)
-        left.legend(fontsize=7)
+                         f"{len(case['seeds'])} seed(s)", fontsize=9)
+        left.legend(fontsize=9)
     save(fig, path)
 
 

@@ -298,8 +298,8 @@ def _figure(path, result):
     plain_log_axis(right)
     right.set(xlabel="k (1/σ), window centre (windows × 3)",
               ylabel="local slope d ln Γ_L / d ln k", ylim=(0.8, 2.6))
-    left.legend(fontsize=7)
-    right.legend(fontsize=6, loc="lower right")  # the small-k points sit upper left
+    left.legend(fontsize=9)
+    right.legend(fontsize=9, loc="lower right")  # the small-k points sit upper left
     fig.suptitle(f"sound damping over {len(result['runs'])} packings, records of "
                  f"{result['record']:.0f} τ (resolved points only)", fontsize=9)
     save(fig, path)

@@ -144,7 +144,8 @@ def plot_scaling(rows, exponents, path):
             v = np.array([float(r.get(q, math.nan)) for r in mine])
             err = np.array([float(r.get(f"{q}_error", math.nan)) for r in mine])
             ax.errorbar(u, v, yerr=np.where(np.isfinite(err), err, 0), fmt="o-", ms=3,
-                        lw=0.6, color=f"C{i % 10}", alpha=0.8, label=f"seed {seed}")
+                        lw=0.6, color=f"C{i % 10}", alpha=0.8,
+                        label=f"each of {e['seeds']} seeds" if i == 0 else None)
         u = np.array([float(r.get(x, math.nan)) for r in members])
         v = np.array([float(r.get(q, math.nan)) for r in members])
         ok = np.isfinite(u) & np.isfinite(v) & (u > 0) & (v > 0)
@@ -162,8 +163,8 @@ def plot_scaling(rows, exponents, path):
         ax.set_ylabel(f"{q} ({_UNITS.get(q, '')})".replace(" ()", ""))
         where = ", ".join(f"{k} = {v}" for k, v in at.items())
         ax.set_title(f"{q} ∝ {x}^a over {e['seeds']} seeds{f' ({where})' if where else ''}",
-                     fontsize=8)
-        ax.legend(fontsize=6, ncol=2)
+                     fontsize=9)
+        ax.legend(fontsize=9)  # three entries: the seeds, the mean fit, the reference
     save(fig, path)
     return Path(path)
 
