@@ -152,12 +152,13 @@ def _figures(name, cases, summaries, out):
                      fontsize=9)
     save(fig, out / f"{name}_waterfall.png")
 
-    fig, axes = plt.subplots(len(cases), 2, figsize=(10, 3.2 * len(cases)), squeeze=False)
+    fig, axes = plt.subplots(len(cases), 2, figsize=(11, 4.2 * len(cases)), squeeze=False)
     for row, s in zip(axes, summaries):
         amplitude_decay(row[0], row[1], s)
         row[0].set_title(legend_text(s), fontsize=9, loc="left")
-        row[1].set_title("— mean ± s.e.  -- fits  red: paper n^{-1/2}\ngreen: collision model "
-                         "on the same masses (amplitude rate = energy rate / 2)", fontsize=9)
+        row[1].set_title("— mean ± s.e.   -- fits   red: the paper's n^{-1/2}\ngreen: "
+                         "collision model, same masses (amplitude rate = energy rate/2)",
+                         fontsize=9, loc="left")
     save(fig, out / f"{name}_decay.png")
 
 

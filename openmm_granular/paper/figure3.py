@@ -308,8 +308,11 @@ def _fig3b(plt, summary, main, analyses):
 
 
 def _major_labels_only(plt, ax):
-    """No labels on a log axis's minor ticks: over less than a decade they overlap."""
+    """Log axes labelled at 1, 2 and 5 of each decade in plain numbers, the minor ticks
+    unlabelled: matplotlib's labels of the minor ticks overlap over less than a decade."""
     for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_locator(plt.LogLocator(subs=(1.0, 2.0, 5.0)))
+        axis.set_major_formatter(plt.FuncFormatter(lambda value, _: f"{value:g}"))
         axis.set_minor_formatter(plt.NullFormatter())
 
 
