@@ -115,3 +115,23 @@ def test_an_option_outside_a_literal_keeps_its_two_hyphens(site):
     found = [(page.name, m.group(0)) for page in _pages(site)
              for m in dashed.finditer(page.read_text())]
     assert found == []
+
+
+def test_the_paper_page_opens_with_its_claims_table_typeset_by_mathjax(site):
+    """The paper page began with commit hashes and machine history, had no claims table
+    and its math was plain text (ε^{2.258 ± 0.006})."""
+    text = (site.parents[1] / "paper.md").read_text()
+    sections = re.findall(r"^## (.+)$", text, re.MULTILINE)
+    assert sections[0] == "The claims at a glance" and sections[-1] == "Provenance"
+    html = (site / "paper.html").read_text()
+    assert re.search(r"<script[^>]+mathjax", html, re.IGNORECASE)
+    table = html[html.index("<table"):html.index("</table>")]
+    assert html.index("<table") < html.index('id="fig-2-the-solitary-wave-decays"')
+    rows = re.findall(r"<tr[^>]*>(.*?)</tr>", table, re.DOTALL)[1:]
+    assert len(rows) >= 14
+    for figure in ("Fig. 2a", "Fig. 2b", "Fig. 2c", "Appendix (1D)", "Fig. 3"):
+        assert any(figure in row for row in rows), figure
+    verdicts = [re.sub(r"<[^>]+>", "", row.rsplit("<td", 1)[1]) for row in rows]
+    assert all(re.search(r"agrees|disagrees|inconclusive|reported", v) for v in verdicts)
+    math = re.findall(r'<span class="math notranslate nohighlight">(.*?)</span>', table)
+    assert len(math) >= 20 and not re.search(r"\^\{", re.sub(r"\\\(.*?\\\)", "", table))
