@@ -66,3 +66,18 @@ def test_empty_axes_finds_a_panel_that_draws_nothing():
     assert data_points(image) == 3 and data_points(bars) == 2
     jammed.errorbar([1.0, 2.0], [1.0, 0.5], yerr=[0.1, 0.1])
     assert empty_axes(fig) == [zeros]
+
+
+def test_the_code_of_the_extending_page_runs_and_its_stream_follows_the_wave():
+    """docs/extending.md's reporter, as a reader would paste it."""
+    import contextlib
+    import io
+    import re
+
+    text = (ROOT / "docs" / "extending.md").read_text()
+    (block,) = re.findall(r"```python\n(.*?)```", text, re.DOTALL)
+    space = {}
+    with contextlib.redirect_stdout(io.StringIO()):
+        exec(compile(block, "docs/extending.md", "exec"), space)
+    x = space["writer"].arrays()["fastest"]["x"]
+    assert len(x) == 10 and x[-1] > x[0] + 2.0  # σ: the peak travels with the wave

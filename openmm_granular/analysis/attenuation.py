@@ -217,9 +217,11 @@ def profile_of_run(run, *, spacing=1.0, **options):
     >>> from openmm_granular.analysis.attenuation import profile_of_run
     >>> run = g.run_impulse(g.hexagonal(30, 4), 0.01, steps=400, interval=20,
     ...                     platform="Reference")
-    >>> p = profile_of_run(run, spacing=np.sqrt(3) / 2)
+    >>> p = profile_of_run(run, spacing=np.sqrt(3) / 2, skip=(1.0, 1.0))  # a short run
     >>> p.distance.size == run.bins.count, p.time.size == run.streams["bins"]["time"].size
     (True, True)
+    >>> int(p.usable.sum()) > 0
+    True
     >>> round(float(p.span), 4)  # the last of 30 layers
     29.0
     >>> bool(p.front_distance[-1] > p.front_distance[0])  # the front has moved on
