@@ -32,6 +32,12 @@ def _latest(pattern):
     return folders[-1]
 
 
+def _latest_full_on_two_workers():
+    """The timings.txt of the newest ``reproduce --full --workers 2`` of docs/results."""
+    return [t for t in sorted(RESULTS.glob("reproduce-full-*/timings.txt"))
+            if "--workers 2" in t.read_text().splitlines()[0]][-1]
+
+
 def _real_minutes(timings):
     """The ``real XmY.Ys`` of a timings.txt header, in minutes."""
     m, s = re.search(r"real (\d+)m([\d.]+)s", timings.read_text()).groups()
@@ -48,9 +54,7 @@ def test_the_quick_and_full_times_a_page_quotes_are_the_registrys(page):
                      r"cores one protocol at a time, about (\d+) with `--workers 2`", text)
     assert full, f"{page} does not quote --full's time as the others do"
     assert int(full[1]) == _minutes(registry.typical_minutes(quick=False))
-    latest = _real_minutes(
-        [t for t in sorted(RESULTS.glob("reproduce-full-*/timings.txt"))
-         if "--workers 2" in t.read_text().splitlines()[0]][-1])
+    latest = _real_minutes(_latest_full_on_two_workers())
     assert abs(int(full[2]) - latest) <= 1.5
     for sentence in re.split(r"(?<=[.;])\s", text):
         assert not ("--full" in sentence and "hours" in sentence), sentence
@@ -92,3 +96,20 @@ def test_the_quick_claim_counts_the_readme_quotes_are_the_latest_quick_reports()
                        r"reported", " ".join(PAGES["README.md"].split())).groups()
     assert quoted == counts
     assert sum(map(int, counts[1:])) == int(counts[0])
+
+
+def test_the_performance_headlines_are_the_benchmarks_and_the_results():
+    text = " ".join((ROOT / "docs" / "performance.md").read_text().split())
+    lo, hi = map(float, re.search(r"\| (\d\.\d+)–(\d\.\d+) of LAMMPS's time per step",
+                                  text).groups())
+    bench = (ROOT / "benchmarks" / "README.md").read_text()
+    summary = bench[bench.index("Summary (ours / the fastest LAMMPS style"):]
+    summary = summary[:summary.index("\n\n", summary.index("|---"))]
+    ratios = [float(row.split("|")[-2]) for row in summary.splitlines()
+              if re.match(r"\| \d+ \| \d \|", row)]
+    assert len(ratios) == 6 and (lo, hi) == (min(ratios), max(ratios))
+    full = re.search(r"about (\d+) min with `--workers 2` \(([\d.]+) min, code of `(\w+)`\)",
+                     text)
+    timings = _latest_full_on_two_workers()
+    assert full and float(full[2]) == round(_real_minutes(timings), 1)
+    assert full[3] in timings.read_text().splitlines()[0]  # the commit that made it
