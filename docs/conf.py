@@ -9,6 +9,8 @@ import os
 import re
 import sys
 
+from sphinx.ext import autosummary
+
 import openmm_granular
 
 project = "openmm-granular"
@@ -30,10 +32,18 @@ root_doc = "index"
 exclude_patterns = ["_build", "results/**/*.md", "tutorials/*", "gallery/*.ipynb",
                     "gallery/*.py", "gallery/*.zip", "gallery/*.md5", "gallery/*.json"]
 
+# Smart quotes and ellipses, but no dashes: "--quick" outside a literal must stay an option,
+# not become "–quick" (the pages write their en dashes as "–").
+smartquotes_action = "qe"
+
 myst_enable_extensions = ["dollarmath", "colon_fence"]
 myst_heading_anchors = 3
 
 autosummary_generate = True
+# A summary is the docstring's first sentence, cut at ". "; the docstrings cite the paper's
+# figures and equations ("(Fig. 2a)"), so these are abbreviations, not ends of sentences.
+autosummary.WELL_KNOWN_ABBREVIATIONS = (*autosummary.WELL_KNOWN_ABBREVIATIONS,
+                                        "Fig.", "Figs.", "Eq.", "Eqs.", "Ref.", "Sec.")
 autodoc_default_options = {"members": True, "show-inheritance": False}
 autodoc_mock_imports = []
 numpydoc_show_class_members = False
@@ -41,6 +51,7 @@ numpydoc_xref_param_type = False
 numpydoc_validation_checks = set()
 
 sphinx_gallery_conf = {
+    "image_scrapers": ("gallery_checks.scrape_checked",),  # refuses empty panels
     "examples_dirs": "tutorials",
     "gallery_dirs": "gallery",
     "filename_pattern": r"/t\d\d_",  # every tutorial is executed
@@ -61,6 +72,7 @@ html_static_path = []
 os.environ.setdefault("TQDM_DISABLE", "1")
 os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "warning")  # the sweep tutorial's cluster
 sys.path.insert(0, os.path.abspath(".."))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # gallery_checks
 
 
 # The docstrings write |v|, |E - E_0|, |ΔE/E| as physicists do; to reStructuredText a bar

@@ -94,3 +94,44 @@ def test_every_measured_number_on_a_results_page_names_the_commit_that_made_it(p
     missing = [c for c in sorted(named) if subprocess.run(
         [git, "cat-file", "-e", f"{c}^{{commit}}"], cwd=root, capture_output=True).returncode]
     assert missing == []
+
+
+def _pages(site):
+    return sorted(site.rglob("*.html"))
+
+
+def test_no_api_summary_is_cut_at_an_abbreviation(site):
+    """autosummary cuts a summary at the first ". ": "(Fig. 2a)" left "... (Fig." (17 of
+    them); ``docs/conf.py`` names Fig., Eq., ... as abbreviations."""
+    cell = re.compile(r"<td><p>([^<]*)</p></td>")
+    cut = [(page.name, text) for page in _pages(site) for text in cell.findall(page.read_text())
+           if re.search(r"\b(Figs?|Eqs?|Ref|Sec)\.$", text)]
+    assert cut == []
+
+
+def test_an_option_outside_a_literal_keeps_its_two_hyphens(site):
+    """Smart quotes turned "--quick" into "–quick" (an en dash) on two pages."""
+    dashed = re.compile(r"(?:^|[\s(>])–(quick|full|help|out|only|workers|platform)\b")
+    found = [(page.name, m.group(0)) for page in _pages(site)
+             for m in dashed.finditer(page.read_text())]
+    assert found == []
+
+
+def test_the_paper_page_opens_with_its_claims_table_typeset_by_mathjax(site):
+    """The paper page began with commit hashes and machine history, had no claims table
+    and its math was plain text (ε^{2.258 ± 0.006})."""
+    text = (site.parents[1] / "paper.md").read_text()
+    sections = re.findall(r"^## (.+)$", text, re.MULTILINE)
+    assert sections[0] == "The claims at a glance" and sections[-1] == "Provenance"
+    html = (site / "paper.html").read_text()
+    assert re.search(r"<script[^>]+mathjax", html, re.IGNORECASE)
+    table = html[html.index("<table"):html.index("</table>")]
+    assert html.index("<table") < html.index('id="fig-2-the-solitary-wave-decays"')
+    rows = re.findall(r"<tr[^>]*>(.*?)</tr>", table, re.DOTALL)[1:]
+    assert len(rows) >= 14
+    for figure in ("Fig. 2a", "Fig. 2b", "Fig. 2c", "Appendix (1D)", "Fig. 3"):
+        assert any(figure in row for row in rows), figure
+    verdicts = [re.sub(r"<[^>]+>", "", row.rsplit("<td", 1)[1]) for row in rows]
+    assert all(re.search(r"agrees|disagrees|inconclusive|reported", v) for v in verdicts)
+    math = re.findall(r'<span class="math notranslate nohighlight">(.*?)</span>', table)
+    assert len(math) >= 20 and not re.search(r"\^\{", re.sub(r"\\\(.*?\\\)", "", table))

@@ -6,6 +6,7 @@ Reduced units throughout: σ, m, K, τ.
 from __future__ import annotations
 
 import argparse
+import sys
 
 from .common import EXIT_FAILURE, EXIT_USAGE, dask_options, fail, os_message
 
@@ -19,15 +20,16 @@ def add(commands):
     p = commands.add_parser(
         "run", help="run one protocol of the paper (fig2a, fig3b, chain_1d, ...)",
         description="Run one protocol of the paper with its packaged parameter file (or "
-        "--config FILE) into --out DIR; --quick applies the file's [quick] table. "
-        f"Protocols: {', '.join(registry.names())}.",
-        add_help=False)
-    p.add_argument("protocol", metavar="NAME", choices=registry.names(),
-                   help="the protocol (see the registry)")
+        "--config FILE) into --out DIR; --quick applies the file's [quick] table.  'run "
+        "NAME --help' lists the options of protocol NAME.",
+        epilog=_protocol_table(registry.PROTOCOLS),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("protocol", metavar="NAME", nargs="?", choices=registry.names(),
+                   help="the protocol, one of those listed below")
     p.add_argument("options", nargs=argparse.REMAINDER,
                    help="the protocol's own options: [--quick] [--config FILE] [--out DIR] "
-                   "(NAME --help lists them)")
-    p.set_defaults(handler=_run_protocol)
+                   "('run NAME --help' lists them)")
+    p.set_defaults(handler=_run_protocol, help_text=p.format_help())
 
 
     p = commands.add_parser(
@@ -35,8 +37,11 @@ def add(commands):
         description="Run the paper's protocols (Fig. 2a, its inset, 2b, 2c, the 1D appendix "
         "checks, Fig. 3a-c, the fluid state, and snapshots of the grains) into DIR, skipping "
         "those already complete there, then write DIR/report.md and DIR/report.html: each "
-        "claim of the paper beside our measurement. --quick (the default): about 3 min on "
-        "2 cores; --full: the paper's sizes, for a GPU or a cluster.")
+        "claim of the paper beside our measurement. --quick (the default): about "
+        f"{_minutes(registry.typical_minutes(quick=True))} min on 2 cores; --full: the paper's "
+        f"sizes, about {_minutes(registry.typical_minutes(quick=False))} min on 2 cores one "
+        "protocol at a "
+        "time, about half that with --workers 2.")
     size = p.add_mutually_exclusive_group()
     size.add_argument("--quick", dest="quick", action="store_true", default=True,
                       help="smaller systems, fewer seeds, same code (default)")
@@ -61,9 +66,25 @@ def add(commands):
     p.set_defaults(handler=_report)
 
 
+def _minutes(minutes):
+    """Minutes rounded half up, as the pages quote them (2.5 is "about 3")."""
+    return int(minutes + 0.5)
+
+
+def _protocol_table(protocols):
+    """The protocols as a table for ``run --help``: name, figure of the paper, what it does."""
+    width = max(len(p.name) for p in protocols)
+    rows = [f"  {p.name:<{width}}  {p.figure + ': ' if p.figure else ''}{p.title}"
+            for p in protocols]
+    return "protocols:\n" + "\n".join(rows)
+
+
 def _run_protocol(args):
     from ..paper import registry
 
+    if args.protocol is None:  # 'run' alone: what it takes, and a usage error
+        sys.stderr.write(args.help_text)
+        return fail("name a protocol (see the list above)", EXIT_USAGE)
     try:
         return registry.run(args.protocol, args.options)
     except SystemExit as exc:  # the protocol's --help and usage errors

@@ -47,7 +47,7 @@ KEYS = {
                      fit_range=list, platform=str),
 }
 
-#: The table of --quick overrides for each table.
+#: The table of ``--quick`` overrides for each table.
 QUICK = {"interface": "quick", "disorder": "quick_disorder"}
 
 
@@ -171,7 +171,7 @@ def plot_disorder(rows, path):
     ax.set_xlabel("grains travelled n")
     ax.set_ylabel(r"$\langle T_n\rangle / \langle T_{n_0}\rangle$")
     ax.set_title("Disordered chains: measured (—), collision model (--)", fontsize=10)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=9)
     save(fig, path)
 
 

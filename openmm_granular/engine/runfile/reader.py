@@ -40,6 +40,27 @@ ROWS = _ROWS = "rows"
 #: Groups of a run file that are not streams.
 _META = ("packing", "parameters", "final")
 
+#: The names of the axes after the first (time) of the columns that have more: the
+#: dimensions of the run file's HDF5 dimension scales (netCDF-4's dimensions, so
+#: ``xarray.open_dataset(path, engine="h5netcdf", group=stream)`` names them) and of
+#: :func:`to_xarray`.  Other columns' extra axes are ``<column>_dim<k>``.
+DIMS = {"count": ("bin",), "vx": ("bin",), "vy": ("bin",), "kinetic_bin": ("bin",),
+        "potential_bin": ("bin",), "j": ("k", "axis"), "stress_kinetic": ("i", "j"),
+        "stress_contact": ("i", "j"), "momentum": ("axis",)}
+
+
+def dims_of(column, ndim):
+    """The dimension names of a stream column with ``ndim`` axes, the first ``time``.
+
+    Examples
+    --------
+    >>> from openmm_granular.engine.runfile.reader import dims_of
+    >>> dims_of("vx", 2), dims_of("time", 1), dims_of("extra", 3)
+    (('time', 'bin'), ('time',), ('time', 'extra_dim0', 'extra_dim1'))
+    """
+    extra = DIMS.get(column, tuple(f"{column}_dim{k}" for k in range(ndim - 1)))
+    return ("time",) + tuple(extra[: ndim - 1])
+
 
 def checkpoint_path(output):
     """The OpenMM checkpoint beside a run file: ``<output>.chk``.
@@ -55,14 +76,15 @@ def checkpoint_path(output):
     return output.with_name(output.name + ".chk")
 
 
-@dataclass
+@dataclass(repr=False)
 class Run:
     """One impulse run: its packing, parameters, streams and final state.
 
     What :func:`~openmm_granular.engine.run.impulse_run.run_impulse` returns and :func:`load_run`
     reads back.  ``run["bins"]``, ``run["packing"]``, ``run["parameters"]``,
     ``run["final"]``, ``run["attrs"]`` and ``"currents" in run`` also work (the dict a
-    run file was read into before 0.2).  All quantities in reduced units (σ = m = K = 1).
+    run file was read into in earlier versions).  All quantities in reduced units
+    (σ = m = K = 1).
 
     Attributes
     ----------
@@ -80,8 +102,13 @@ class Run:
         The run file, if there is one.
     attrs : dict
         The file's root attributes (``format``, ``version``, ``complete``, ...).
-    wall_seconds : float
-        Wall-clock time of the integration, in seconds (0 for a run read from a file).
+    units : dict
+        ``{stream: {column: units}}`` as the reporters declared them (``"sigma/tau"``,
+        ``"K"``, ...; the ``units`` attributes of the run file's datasets).
+    wall_seconds : float or None
+        Wall-clock time of the integration, in seconds, as recorded in the run file when
+        the run reached its end (of the last session for a resumed run); None where
+        nothing was recorded (an interrupted run, a file of an earlier version).
 
     Examples
     --------
@@ -93,6 +120,8 @@ class Run:
     (True, True)
     >>> run["thermo"] is run.streams["thermo"], "currents" in run
     (True, False)
+    >>> repr(run)  # doctest: +ELLIPSIS
+    "Run(N=80, complete=True, steps=100, streams={'bins': 101, 'thermo': 101}, wall=...s)"
     """
 
     packing: object
@@ -101,7 +130,8 @@ class Run:
     final: dict | None = None
     path: str | None = None
     attrs: dict = field(default_factory=dict)
-    wall_seconds: float = 0.0
+    wall_seconds: float | None = None
+    units: dict = field(default_factory=dict)
 
     @property
     def complete(self) -> bool:
@@ -126,17 +156,28 @@ class Run:
         """Largest |E(t) - E(0)| / |E(0)| over the reports."""
         return float(np.max(np.abs(self.streams["thermo"]["drift"])))
 
+    def _wall(self):
+        return "" if self.wall_seconds is None else f" wall={self.wall_seconds:.1f}s"
+
     def summary(self) -> str:
-        """One line: size, time, energy drift, largest overlap, speed."""
+        """One line: size, time, energy drift, largest overlap, wall time (if recorded)."""
         p = self.parameters
         return (f"N={self.packing.n} U_p={p['impact_speed']:g} dt={p['dt']:.4g} "
                 f"steps={p['steps']} t={p['steps'] * p['dt']:.4g} platform={p['platform']}"
                 f"/{p['precision']} force={p.get('contact_force', 'custom')} "
-                f"|dE/E|max={self.energy_drift:.2e} "
-                f"max δ/σ={self.max_overlap:.3g} wall={self.wall_seconds:.1f}s"
-                + (f" -> {self.path}" if self.path else ""))
+                f"|dE/E|max={self.energy_drift:.2e} max δ/σ={self.max_overlap:.3g}"
+                + self._wall() + (f" -> {self.path}" if self.path else ""))
 
-    # the mapping of a run file read before 0.2
+    def __repr__(self):
+        """One line: the arrays stay out of it (a run's streams hold megabytes)."""
+        rows = {name: len(columns.get("step", columns.get("time", ())))
+                for name, columns in self.streams.items()}
+        return (f"Run(N={self.packing.n}, complete={self.complete}, "
+                f"steps={self.parameters.get('steps')}, streams={rows}"
+                + self._wall().replace(" wall=", ", wall=")
+                + (f", path={self.path!r}" if self.path else "") + ")")
+
+    # the mapping a run file was read into in earlier versions
     def _meta(self):
         meta = dict(packing=self.packing, parameters=self.parameters, attrs=self.attrs)
         if self.final is not None:
@@ -272,7 +313,8 @@ class RunFile:
         start, stop, step = rows.indices(n)
         out = {}
         for col, data in group.items():
-            if col == _ROWS or (columns is not None and col not in columns):
+            if (col == _ROWS or data.attrs.get("kind") == "axis"  # labels an axis only
+                    or (columns is not None and col not in columns)):
                 continue
             out[col] = (data[()] if data.attrs.get("kind") == "coordinate"
                         else data[start:stop:step])
@@ -291,8 +333,13 @@ class RunFile:
     def read(self, streams=None):
         """Everything (or only the named ``streams``) as a :class:`Run`."""
         names = [s for s in self.streams if streams is None or s in streams]
+        wall = (self.file["final"].attrs.get("wall_seconds") if "final" in self.file
+                else None)
+        units = {s: {c: str(d.attrs["units"]) for c, d in self.file[s].items()
+                     if "units" in d.attrs} for s in names}
         return Run(self.packing, self.parameters, {s: self.stream(s) for s in names},
-                   final=self.final, path=str(self.path), attrs=self.attrs)
+                   final=self.final, path=str(self.path), attrs=self.attrs,
+                   wall_seconds=None if wall is None else float(wall), units=units)
 
     @classmethod
     def read_path(cls, path, streams=None):
@@ -314,7 +361,7 @@ def load_run(path, *, streams=None):
     -------
     Run
         Each stream cut to its complete rows; ``final`` the last state of a complete
-        run.  ``run["bins"]``, ``run["packing"]``, ... read as the dict of before 0.2.
+        run.  ``run["bins"]``, ``run["packing"]``, ... read as the dict of earlier versions.
 
     Examples
     --------
@@ -335,6 +382,10 @@ def load_run(path, *, streams=None):
 def to_xarray(run, stream):
     """One stream of a loaded run as an ``xarray.Dataset`` on a ``time`` axis.
 
+    The raw file opens the same way without this function:
+    ``xarray.open_dataset(path, engine="h5netcdf", group=stream)`` (every written row,
+    where this function has the complete ones).
+
     Parameters
     ----------
     run : Run
@@ -346,8 +397,9 @@ def to_xarray(run, stream):
     -------
     xarray.Dataset
         Columns with one value per row become variables on ``time``; per-row arrays get
-        dimensions named ``<column>_dim<k>`` except the known ones (``bin``, ``k``,
-        ``axis``).
+        the dimensions of :data:`DIMS` (``bin``, ``k``, ``axis``, ``i``, ``j``), else
+        ``<column>_dim<k>``.  Coordinates ``time`` (τ), ``bin`` (the bin centres, σ) and
+        ``k`` (1/σ); every variable keeps its ``units`` attribute.
 
     Examples
     --------
@@ -356,20 +408,21 @@ def to_xarray(run, stream):
     >>> bins = g.to_xarray(run, "bins")
     >>> dict(bins.sizes) == {"time": 11, "bin": run.bins.count}, bins["vx"].dims
     (True, ('time', 'bin'))
+    >>> bins["vx"].attrs["units"], bins["bin"].attrs["units"], bins["time"].attrs["units"]
+    ('sigma/tau', 'sigma', 'tau')
     """
     try:
         import xarray as xr
     except ImportError as exc:  # optional dependency
         raise ImportError("to_xarray needs xarray: pip install 'openmm-granular[xarray]'") from exc
     data = dict(run[stream])
-    coords = {"time": data.pop("time")}
+    units = run.units.get(stream, {})
+    coords = {"time": ("time", data.pop("time"), {"units": units.get("time", "tau")})}
     if "k" in data and data["k"].ndim == 1 and "j" in data:
-        coords["k"] = data.pop("k")
-    dims = {"count": ("bin",), "vx": ("bin",), "vy": ("bin",), "kinetic_bin": ("bin",),
-            "potential_bin": ("bin",), "j": ("k", "axis"), "stress_kinetic": ("i", "j"),
-            "stress_contact": ("i", "j"), "momentum": ("axis",)}
-    variables = {}
-    for name, values in data.items():
-        extra = dims.get(name, tuple(f"{name}_dim{k}" for k in range(values.ndim - 1)))
-        variables[name] = (("time",) + extra[: values.ndim - 1], values)
+        coords["k"] = ("k", data.pop("k"), {"units": units.get("k", "1/sigma")})
+    if "vx" in data and stream == "bins":
+        coords["bin"] = ("bin", run.bins.centers, {"units": "sigma"})
+    variables = {name: (dims_of(name, values.ndim), values,
+                        {"units": units[name]} if name in units else {})
+                 for name, values in data.items()}
     return xr.Dataset(variables, coords=coords)
