@@ -254,9 +254,69 @@ inline void phase(const double u, double& c, double& s) {
     s = (half || k == -1.0) ? -b : b;  // quarter turns 2 and 3
 }
 
-/* copy LANES doubles (no alignment needed) into a vector register */
+/* copy LANES doubles (no alignment needed) into a vector register, and back */
 inline void load(Lanes& lanes, const double* from) {
     std::memcpy(&lanes, from, sizeof(Lanes));
+}
+
+inline void store(double* to, const Lanes& lanes) {
+    std::memcpy(to, &lanes, sizeof(Lanes));
+}
+
+/* The two loops of the currents, compiled twice where the build is portable on x86-64:
+ * for the baseline and for x86-64-v3 (AVX2 with fused multiply-adds), the one this CPU
+ * runs chosen when the library loads (GCC/Clang function multiversioning).  A build for
+ * this CPU (GRANULAR_NATIVE) or another architecture compiles them once. */
+#if defined(__x86_64__) && defined(__ELF__) && !defined(__AVX2__)
+#define GRANULAR_LANES_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define GRANULAR_LANES_CLONES
+#endif
+
+/* u (turns) in cs -> cs, sn = cos, sin 2 pi u, for n grains in lanes. */
+GRANULAR_LANES_CLONES
+void phases(double* cs, double* sn, int n) {
+#pragma omp simd
+    for (int i = 0; i < n; i++)
+        phase(cs[i], cs[i], sn[i]);
+}
+
+/* The sums of the current densities over padded grains (a multiple of CHUNK) for the
+ * rows n = 1 .. nk, lane by lane into sums (4 nk x LANES doubles, zero at first: Re, Im
+ * of j_x, then of j_y; no alignment assumed, as a vector<double> has none to spare).  A
+ * chunk of 2 x LANES grains at a time: its e^(i n k1 x) stay in registers while n runs,
+ * the sums of each row accumulate lane by lane in memory (reassociated, as numba's
+ * fastmath does), summed over the lanes by the caller. */
+GRANULAR_LANES_CLONES
+void currentSums(const double* cs, const double* sn, const double* vx, const double* vy,
+                 int padded, int nk, double* sums) {
+    for (int first = 0; first < padded; first += CHUNK) {
+        Lanes c0, c1, s0, s1, x0, x1, y0, y1;
+        load(c0, cs + first), load(c1, cs + first + LANES);
+        load(s0, sn + first), load(s1, sn + first + LANES);
+        load(x0, vx + first), load(x1, vx + first + LANES);
+        load(y0, vy + first), load(y1, vy + first + LANES);
+        Lanes re0 = c0, re1 = c1, im0 = s0, im1 = s1;
+        double* a = sums;
+        for (int row = 0; row < nk; row++, a += 4 * LANES) {
+            Lanes a0, a1, a2, a3;
+            load(a0, a), load(a1, a + LANES), load(a2, a + 2 * LANES), load(a3, a + 3 * LANES);
+            a0 = a0 + x0 * re0;  // one fused multiply-add each (where there are)
+            a0 = a0 + x1 * re1;
+            a1 = a1 + x0 * im0;
+            a1 = a1 + x1 * im1;
+            a2 = a2 + y0 * re0;
+            a2 = a2 + y1 * re1;
+            a3 = a3 + y0 * im0;
+            a3 = a3 + y1 * im1;
+            store(a, a0), store(a + LANES, a1), store(a + 2 * LANES, a2), store(a + 3 * LANES, a3);
+            const Lanes t0 = re0 * c0 - im0 * s0, t1 = re1 * c1 - im1 * s1;
+            im0 = re0 * s0 + im0 * c0;
+            im1 = re1 * s1 + im1 * c1;
+            re0 = t0;
+            re1 = t1;
+        }
+    }
 }
 
 } // namespace
@@ -297,41 +357,13 @@ void GranularVerletIntegrator::currentsRow(double k1, int nk, double* out) {
         vx[i] = synchronousVelocity(g, i, 0);
         vy[i] = synchronousVelocity(g, i, 1);
     }
-#pragma omp simd
-    for (int i = 0; i < n; i++)
-        phase(cs[i], cs[i], sn[i]);
-    // A chunk of 2 x LANES grains at a time: its e^(i n k1 x) stay in registers while n
-    // runs, the sums of each row n accumulate lane by lane in memory (reassociated, as
-    // numba's fastmath does), summed over the lanes at the end.
-    vector<Lanes> sums((size_t) nk * 4, Lanes{});
-    for (int first = 0; first < padded; first += CHUNK) {
-        Lanes c0, c1, s0, s1, x0, x1, y0, y1;
-        load(c0, cs + first), load(c1, cs + first + LANES);
-        load(s0, sn + first), load(s1, sn + first + LANES);
-        load(x0, vx.data() + first), load(x1, vx.data() + first + LANES);
-        load(y0, vy.data() + first), load(y1, vy.data() + first + LANES);
-        Lanes re0 = c0, re1 = c1, im0 = s0, im1 = s1;
-        Lanes* a = sums.data();
-        for (int row = 0; row < nk; row++, a += 4) {
-            a[0] = a[0] + x0 * re0;  // one fused multiply-add each
-            a[0] = a[0] + x1 * re1;
-            a[1] = a[1] + x0 * im0;
-            a[1] = a[1] + x1 * im1;
-            a[2] = a[2] + y0 * re0;
-            a[2] = a[2] + y1 * re1;
-            a[3] = a[3] + y0 * im0;
-            a[3] = a[3] + y1 * im1;
-            const Lanes t0 = re0 * c0 - im0 * s0, t1 = re1 * c1 - im1 * s1;
-            im0 = re0 * s0 + im0 * c0;
-            im1 = re1 * s1 + im1 * c1;
-            re0 = t0;
-            re1 = t1;
-        }
-    }
+    phases(cs, sn, n);
+    vector<double> sums((size_t) nk * 4 * LANES, 0.0);
+    currentSums(cs, sn, vx.data(), vy.data(), padded, nk, sums.data());
     const double norm = n > 0 ? 1.0 / std::sqrt((double) n) : 0.0;
     for (int row = 0; row < nk; row++)
         for (int component = 0; component < 4; component++) {
-            const Lanes& lanes = sums[4 * row + component];
+            const double* lanes = sums.data() + (size_t) (4 * row + component) * LANES;
             double total = 0;
             for (int l = 0; l < LANES; l++)
                 total += lanes[l];
