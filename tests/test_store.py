@@ -225,3 +225,27 @@ def test_two_processes_finding_one_damaged_run_set_it_aside_once(stored, tmp_pat
     assert len([p for p in (root / "damaged").iterdir() if p.suffix != ".json"
                 and ".json." not in p.name]) == 1
     assert run_damage(path) is None
+
+
+def test_a_key_changes_with_a_library_version_or_the_plugins_flags(monkeypatch):
+    """A product made by other libraries is not reused after an upgrade: the versions of
+    OpenMM, numpy, scipy, numba and h5py and the plugin's build flags are in every key (the
+    key covered only the package's own code)."""
+    from openmm_granular.workflow import store
+
+    here = store.Key("run", "x", {"a": 1}, code="c")
+    assert here.record["libraries"] == store.library_versions()
+    assert set(here.record["libraries"]) == set(store.LIBRARIES) | {"plugin"}
+    for name in store.LIBRARIES + ("plugin",):
+        other = dict(store.library_versions(), **{name: "0.0-another"})
+        moved = store.Key("run", "x", {"a": 1}, code="c", libraries=other)
+        assert moved.digest != here.digest
+        assert moved.differences(here.record) == ["libraries"]
+    store.library_versions.cache_clear()
+    monkeypatch.setenv("GRANULAR_NATIVE", "1")  # a plugin built for this CPU
+    try:
+        assert store.Key("run", "x", {"a": 1}, code="c").digest != here.digest
+    finally:
+        monkeypatch.delenv("GRANULAR_NATIVE")
+        store.library_versions.cache_clear()
+    assert store.Key("run", "x", {"a": 1}, code="c").digest == here.digest

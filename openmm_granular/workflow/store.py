@@ -7,7 +7,10 @@ parameters and from other products.  Its :class:`Key` is a digest of
 * its full parameters (canonical JSON: floats written exactly, keys sorted),
 * the keys of its inputs (the packing a run starts from, the run a strain continues),
 * the source of the code that makes it: the module named, and every module of this
-  package that it imports, transitively (:func:`code_digest`).
+  package that it imports, transitively (:func:`code_digest`),
+* the versions of the libraries that compute with it (OpenMM, numpy, scipy, numba, h5py)
+  and the flags of the native plugin's build (:func:`library_versions`): an upgrade, or
+  a plugin built for this CPU, makes the products anew.
 
 A product lives at ``<root>/<kind>/<label>-<digest>.<ext>`` beside a ``.json`` record of
 its key's ingredients; it is written to a temporary name in the same folder and renamed
@@ -41,18 +44,22 @@ from pathlib import Path
 
 import numpy as np
 
+from ..engine.law import nativebuild
+
 try:  # POSIX; elsewhere one writer per product is the user's to ensure
     import fcntl
 except ImportError:  # pragma: no cover - not POSIX
     fcntl = None
 
 __all__ = ["Key", "Store", "code_digest", "canonical", "say", "file_digest",
-           "check_writable"]
+           "check_writable", "library_versions", "LIBRARIES"]
 
 #: Length of the digest in file names (hex characters; 64 bits).
 DIGEST_LENGTH = 16
 _PACKAGE = "openmm_granular"
 _ROOT = Path(__file__).resolve().parents[1]
+#: The libraries whose versions are part of every key (distribution names).
+LIBRARIES = ("openmm", "numpy", "scipy", "numba", "h5py")
 
 
 def say(message):
@@ -220,13 +227,38 @@ def code_digest(*modules, files=()):
     digest = hashlib.sha256()
     for name in sorted(sources):
         digest.update(name.encode() + b"\0" + Path(sources[name]).read_bytes() + b"\0")
-    if f"{_PACKAGE}.engine.law.plugin" in sources:
-        tree = _ROOT / "engine" / "cpp"
-        for cpp in sorted(tree.rglob("*")):
-            if cpp.is_file() and cpp.suffix in (".cpp", ".h", ".txt", ".i"):
-                digest.update(cpp.relative_to(tree).as_posix().encode() + b"\0"
-                              + cpp.read_bytes())
+    if f"{_PACKAGE}.engine.law.plugin" in sources:  # the plugin's sources, as its build
+        digest.update(b"cpp\0" + nativebuild.sources_digest().encode())
     return digest.hexdigest()
+
+
+@functools.lru_cache(maxsize=None)
+def library_versions():
+    """The versions of :data:`LIBRARIES` installed here and the flags the native plugin is
+    built with (``"portable"``, or ``"native"`` under ``$GRANULAR_NATIVE``).
+
+    Returns
+    -------
+    dict
+        Distribution name to version (None where it is not installed), and ``"plugin"``.
+
+    Examples
+    --------
+    >>> versions = library_versions()
+    >>> sorted(versions) == sorted(LIBRARIES + ("plugin",)), versions["plugin"] in (
+    ...     "portable", "native")
+    (True, True)
+    """
+    from importlib.metadata import PackageNotFoundError, version
+
+    versions = {}
+    for name in LIBRARIES:
+        try:
+            versions[name] = version(name)
+        except PackageNotFoundError:
+            versions[name] = None
+    versions["plugin"] = "native" if nativebuild.native_requested() else "portable"
+    return versions
 
 
 @dataclass(frozen=True)
@@ -245,6 +277,9 @@ class Key:
         The digests of the products it is made from.
     code : str
         :func:`code_digest` of the code that makes it.
+    libraries : dict
+        The versions of the libraries it is computed with (default
+        :func:`library_versions`, this environment's).
     """
 
     kind: str
@@ -252,12 +287,13 @@ class Key:
     params: dict = field(default_factory=dict)
     inputs: tuple = ()
     code: str = ""
+    libraries: dict = field(default_factory=lambda: dict(library_versions()))
 
     @functools.cached_property
     def record(self):
-        """The JSON-ready ingredients of the key (kind, params, inputs, code)."""
+        """The JSON-ready ingredients of the key (kind, params, inputs, code, libraries)."""
         return dict(kind=self.kind, params=canonical(self.params), inputs=list(self.inputs),
-                    code=self.code)
+                    code=self.code, libraries=dict(sorted(self.libraries.items())))
 
     @functools.cached_property
     def digest(self):
@@ -270,7 +306,8 @@ class Key:
         mine = self.record
         if not isinstance(other, dict):
             return ["no key"]
-        out = [name for name in ("kind", "inputs", "code") if other.get(name) != mine[name]]
+        out = [name for name in ("kind", "inputs", "code", "libraries")
+               if other.get(name) != mine[name]]
         theirs = other.get("params", {}) if isinstance(other.get("params"), dict) else {}
         out += [f"params.{k}" for k in sorted(set(mine["params"]) | set(theirs))
                 if mine["params"].get(k) != theirs.get(k)]
