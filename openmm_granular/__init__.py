@@ -19,7 +19,7 @@ time τ = σ (m/K)^{1/2}.  OpenMM's nm, amu, kJ/mol and ps map onto σ, m, K and
 
 import importlib
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 from .engine import EXPORTS as _ENGINE  # noqa: E402  (a table of names: imports nothing)
 

@@ -15,6 +15,7 @@ import openmm_granular
 
 ROOT = Path(__file__).resolve().parents[1]
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+HATCH = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["hatch"]
 
 
 def test_the_licence_file_is_the_mit_licence_pyproject_declares():
@@ -26,7 +27,7 @@ def test_the_licence_file_is_the_mit_licence_pyproject_declares():
 def test_the_citation_file_names_this_version_and_the_paper_of_citation():
     cff = yaml.safe_load((ROOT / "CITATION.cff").read_text())
     assert cff["cff-version"] == "1.2.0" and cff["type"] == "software"
-    assert cff["version"] == PYPROJECT["version"] == openmm_granular.__version__
+    assert cff["version"] == openmm_granular.__version__
     assert cff["license"] == PYPROJECT["license"]
     paper = cff["preferred-citation"]
     assert paper["title"].lower() in " ".join(openmm_granular.__citation__.split()).lower()
@@ -34,6 +35,14 @@ def test_the_citation_file_names_this_version_and_the_paper_of_citation():
     assert [a["family-names"] for a in paper["authors"]] == ["Upadhyaya", "Gómez", "Vitelli"]
     arxiv = [i["value"] for i in paper["identifiers"]]
     assert arxiv == ["arXiv:1304.6692"] and arxiv[0] in openmm_granular.__citation__
+
+
+def test_the_version_has_one_definition():
+    """pyproject reads it from the package (``__version__``), never writes its own."""
+    assert "version" not in PYPROJECT and "version" in PYPROJECT["dynamic"]
+    assert HATCH["version"]["path"] == "openmm_granular/__init__.py"
+    assert re.search(r'^__version__ = "(.+)"$', (ROOT / HATCH["version"]["path"]).read_text(),
+                     re.MULTILINE).group(1) == openmm_granular.__version__
 
 
 def test_the_changelog_has_this_version_and_a_section_for_what_is_not_released():
