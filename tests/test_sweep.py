@@ -535,3 +535,51 @@ def test_the_client_holds_one_wave_of_tasks_not_the_whole_sweep(tmp_path, monkey
                  progress=False)
     assert len(rows) == len(held) == 8 and all(r["status"] == "ran" for r in rows)
     assert max(held) <= 3  # a wave (1 worker × 2), and the one being released
+
+
+# --- the Dask client: one given, or the configured scheduler, instead of a local cluster ---
+
+def _no_local_cluster(monkeypatch):
+    """From here on, starting a ``LocalCluster`` fails the test."""
+    import distributed
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the sweep started a LocalCluster of its own")
+
+    monkeypatch.setattr(distributed, "LocalCluster", refuse)
+
+
+def test_a_sweep_runs_on_the_client_it_is_given_and_leaves_it_open(tmp_path, monkeypatch):
+    from distributed import Client, LocalCluster, get_task_stream
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        _no_local_cluster(monkeypatch)
+        with get_task_stream(client) as stream:
+            rows = sweep(_spec(tmp_path / "c", seeds=(0,)), client=client, progress=False)
+        assert [r["status"] for r in rows] == ["ran", "ran"]
+        assert client.status == "running"  # still open: the caller's to close
+        ran = sorted(t["key"] for t in stream.data if t["key"].startswith("granular-run-"))
+        assert len(ran) == 2 and all(r["label"] in "".join(ran) for r in rows)
+        assert client.submit(sum, [1, 2]).result() == 3  # and still usable
+        with pytest.raises(ValueError, match="client=.* and scheduler=.*: give one"):
+            sweep(_spec(tmp_path / "c", seeds=(0,)), client=client,
+                  scheduler=cluster.scheduler_address, progress=False)
+
+
+def test_a_sweep_uses_the_scheduler_address_dask_is_configured_with(tmp_path, monkeypatch):
+    import dask
+    from distributed import Client, LocalCluster, get_task_stream
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster, Client(cluster) as watcher:
+        _no_local_cluster(monkeypatch)
+        with dask.config.set({"scheduler-address": cluster.scheduler_address}):
+            with get_task_stream(watcher) as stream:
+                rows = sweep(_spec(tmp_path / "a", seeds=(0,)), workers=2, progress=False)
+        assert [r["status"] for r in rows] == ["ran", "ran"]
+        ran = [t["key"] for t in stream.data if t["key"].startswith("granular-run-")]
+        assert len(ran) == 2  # on the configured scheduler's worker, not a cluster of 2
+    with dask.config.set({"scheduler-address": "tcp://127.0.0.1:1"}):  # named in the error
+        with pytest.raises(ValueError, match="dask.config scheduler-address='tcp://127"):
+            sweep(_spec(tmp_path / "a", seeds=(0,)), progress=False)

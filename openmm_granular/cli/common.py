@@ -61,7 +61,8 @@ def dask_options(p, workers, help):
                        default=workers, metavar="N", help=help)
     where.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="a running Dask scheduler (tcp://host:8786) whose workers see "
-                       "the same file system")
+                       "the same file system (default: Dask's configured scheduler-address, "
+                       "e.g. $DASK_SCHEDULER_ADDRESS, else a local cluster)")
 
 
 def fail(message, status):

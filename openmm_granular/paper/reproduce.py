@@ -71,7 +71,7 @@ def _config(source, target, platform):
 
 
 def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler=None,
-              protocols=None):
+              client=None, protocols=None):
     """Run every protocol not yet done in ``out``, then write the report.
 
     Parameters
@@ -87,11 +87,16 @@ def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler
         OpenMM platform replacing each parameter file's ``platform``.
     workers : int
         Protocol groups (output folders) run at once, on a Dask ``LocalCluster`` of that
-        many single-threaded worker processes (1: in this process, no Dask).
+        many single-threaded worker processes, or (``workers > 1``) at Dask's configured
+        ``scheduler-address`` (``DASK_SCHEDULER_ADDRESS``) when one is set (1, with no
+        ``scheduler`` or ``client``: in this process, no Dask).
     scheduler : str, optional
         Address of a running Dask scheduler (``tcp://host:8786``): the groups run on its
         workers instead, the same code path; they must see ``out`` at the same path (a
         shared file system) and have this package installed.
+    client : distributed.Client, optional
+        A client of one's own (a dask-jobqueue or Kubernetes cluster): the groups run on
+        its workers, as with ``scheduler``, and it is left open.  Not with ``scheduler``.
     protocols : sequence of Protocol, optional
         Protocols of one's own to run instead of the registry's (``only`` is ignored).
 
@@ -125,7 +130,7 @@ def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler
         todo.append(p)
         argv = ["--out", str(out / p.folder), "--config", str(config)]
         jobs.append((p, argv + (["--quick"] if quick else [])))
-    _run_all(jobs, workers, scheduler, quick)
+    _run_all(jobs, workers, scheduler, client, quick)
     result = write_report(out)
     result.update(ran=[p.name for p in todo], skipped=[p.name for p in skipped])
     return result
@@ -167,7 +172,7 @@ def time_left(running, waiting, slots):
     return max(free, default=0.0)
 
 
-def _run_all(jobs, workers, scheduler, quick):
+def _run_all(jobs, workers, scheduler, given, quick):
     """Run the jobs, with progress and ETA: in registry order in this process, or one
     group (an output folder, its protocols in registry order) per task on Dask, the
     longest groups first (the greedy rule for a short total wall time).  The ETA plays
@@ -189,7 +194,7 @@ def _run_all(jobs, workers, scheduler, quick):
         protocol.say(f"[{i}/{len(jobs)}] {p.name}: finished in {seconds:.0f} s; "
                      + (f"about {left / 60:.0f} min left" if i < len(jobs) else "all done"))
 
-    if workers == 1 and scheduler is None:
+    if workers == 1 and scheduler is None and given is None:
         for i, (p, argv) in enumerate(jobs, 1):
             protocol.say(f"[{i}/{len(jobs)}] {p.name}: running ({'quick' if quick else 'full'})")
             t = time.time()
@@ -205,7 +210,7 @@ def _run_all(jobs, workers, scheduler, quick):
 
     waiting = sorted(groups.values(), reverse=True,
                      key=lambda group: sum(_typical_seconds(p, quick) for p, _ in group))
-    with dask_client(workers, scheduler) as client:
+    with dask_client(workers, scheduler, given=given) as client:
         # one group a worker thread, the next submitted as one ends: the scheduler's own
         # order (priorities, a second task queued on a busy worker) would not keep ours
         futures, running = {}, as_completed()

@@ -28,9 +28,12 @@ The task's kind is the base key ``task``:
   Ensemble: the Fig. 3b inset, c_L against E_SW over packings.  The square-wave strain
   of the Fig. 3 study is not part of it.
 
-The tasks run on ``dask.distributed``: a ``LocalCluster`` of ``workers`` single-threaded
-processes by default, or the workers of a running scheduler at ``scheduler`` (they must
-see the output folder at the same path), one code path.
+The tasks run on ``dask.distributed``, one code path (:func:`.cluster.client`): on the
+``client`` given (a ``distributed.Client`` of one's own: a dask-jobqueue or Kubernetes
+cluster; left open), on the workers of a running scheduler at ``scheduler``, or at Dask's
+configured ``scheduler-address`` (``DASK_SCHEDULER_ADDRESS``), and otherwise on a
+``LocalCluster`` of ``workers`` single-threaded processes.  Workers elsewhere must see the
+output folder at the same path.
 
 Every product goes through the sweep's store, ``<out>/store`` (:mod:`.store`,
 :mod:`.products`): a run file appears under its final name
@@ -435,8 +438,8 @@ def _results(client, spec, store, retries, progress, runs):
     return rows
 
 
-def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress=True,
-          max_runs=None):
+def sweep(spec, *, workers=2, scheduler=None, client=None, platform=None, retries=3,
+          progress=True, max_runs=None):
     """Run a sweep on Dask; its results index (a list of rows, also ``<out>/index.csv``).
 
     Parameters
@@ -444,9 +447,15 @@ def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress
     spec : str, Path or dict
         See the module docstring (:func:`load_spec` checks it before anything runs).
     workers : int
-        Processes of the local cluster (ignored with ``scheduler``).
+        Processes of the local cluster (ignored with ``client``, ``scheduler`` or a
+        configured scheduler address).
     scheduler : str, optional
         Address of a running Dask scheduler; refused within a few seconds if unreachable.
+        Default: Dask's configured ``scheduler-address`` (``DASK_SCHEDULER_ADDRESS``), if
+        any, else a local cluster.
+    client : distributed.Client, optional
+        A client of one's own (a dask-jobqueue, Kubernetes or local cluster): the tasks
+        run on it, and it is left open.  Not with ``scheduler``.
     platform : str, optional
         Replaces every run's platform.
     retries : int
@@ -465,7 +474,8 @@ def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress
     ------
     ValueError
         A bad spec, or one of more runs than ``max_runs`` (before anything starts: the
-        count and the work, in grain·τ, are logged first).
+        count and the work, in grain·τ, are logged first); both ``client`` and
+        ``scheduler``; a scheduler that cannot be reached.
     """
     from .cluster import client as dask_client
 
@@ -476,11 +486,11 @@ def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress
     runs = _announce(spec, max_runs)
     check_writable(spec["out"], "sweep.out")  # before any cluster or run starts
     store = Path(spec["out"]) / "store"
-    with dask_client(workers, scheduler, dashboard=progress) as client:
+    with dask_client(workers, scheduler, dashboard=progress, given=client) as connection:
         Path(spec["out"]).mkdir(parents=True, exist_ok=True)
-        if progress and client.dashboard_link:
-            print(f"Dask dashboard: {client.dashboard_link}")
-        rows = _results(client, spec, store, retries, progress, runs)
+        if progress and connection.dashboard_link:
+            print(f"Dask dashboard: {connection.dashboard_link}")
+        rows = _results(connection, spec, store, retries, progress, runs)
     ordered = [rows[label] for _, _, label in iter_tasks(spec)]
     _write_csv(Path(spec["out"]) / "index.csv", ordered)
     _write_csv(Path(spec["out"]) / "ensemble.csv", _ensemble(
