@@ -3,8 +3,9 @@ A sweep on a Dask cluster
 =========================
 
 :func:`~openmm_granular.workflow.sweep.sweep` runs every combination of varied parameters
-over seeds on Dask: a local cluster of worker processes, or the workers of a running
-scheduler (the same code path: here a ``LocalCluster`` stands in for a remote one).
+over seeds on Dask: a local cluster of worker processes, the workers of a running
+scheduler, or a ``distributed.Client`` of one's own (the same code path: here a
+``LocalCluster`` stands in for a remote one).
 Every run goes through the sweep's store, so a rerun reuses what is complete.
 Reduced units: σ, m, K, τ.
 """
@@ -12,7 +13,7 @@ Reduced units: σ, m, K, τ.
 import tempfile
 
 import matplotlib.pyplot as plt
-from distributed import LocalCluster
+from distributed import Client, LocalCluster
 
 from openmm_granular.workflow.sweep import sweep
 
@@ -37,7 +38,10 @@ ax.legend()
 fig.tight_layout()
 
 # %%
-# The same spec on a scheduler's workers: everything is reused.
+# The same spec on a client of one's own (a dask-jobqueue or Kubernetes cluster's, made
+# the same way; ``scheduler="tcp://host:8786"`` connects to a running one instead):
+# everything is reused, and the client is left open for what comes next.
 with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
-    again = sweep(spec, scheduler=cluster.scheduler_address, progress=False)
-print({r["status"] for r in again})
+    with Client(cluster) as client:
+        again = sweep(spec, client=client, progress=False)
+        print({r["status"] for r in again}, client.status)
