@@ -13,13 +13,21 @@ Three layers, data flowing one way:
 - :mod:`openmm_granular.paper`: the paper's protocols (one registry), figures, claims,
   the report and ``reproduce``.
 
+Messages are Python ``logging`` records of the loggers under ``openmm_granular`` (only
+a ``NullHandler`` here: the program decides what is shown; see
+:mod:`openmm_granular.workflow.messages`).
+
 Reduced units throughout: mean diameter σ = 1, mean mass m = 1, contact stiffness K = 1,
 time τ = σ (m/K)^{1/2}.  OpenMM's nm, amu, kJ/mol and ps map onto σ, m, K and τ exactly.
 """
 
 import importlib
+import logging
 
 __version__ = "0.1.0"
+
+# messages go to loggers under "openmm_granular"; the program that imports us shows them
+logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 from .engine import EXPORTS as _ENGINE  # noqa: E402  (a table of names: imports nothing)
 

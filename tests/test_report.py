@@ -314,25 +314,29 @@ def test_the_time_left_of_a_two_worker_run_counts_the_work_running_beside():
 
 
 def test_a_changed_parameter_or_protocol_module_remakes_that_summary_only(tmp_path,
-                                                                         monkeypatch, capsys):
+                                                                         monkeypatch, caplog):
     """Edit one output folder's parameter file, then one protocol's module: each time that
     protocol runs again (the log says what changed) and the other is reused."""
     from openmm_granular.paper.reproduce import reproduce
 
+    caplog.set_level("INFO", logger="openmm_granular")  # the log: the package's records
     stubs = _stubs(tmp_path, monkeypatch)
     out = tmp_path / "out"
     assert sorted(reproduce(out, protocols=stubs)["ran"]) == ["alpha", "beta"]
     config = out / "beta" / "beta.toml"
     config.write_text(config.read_text() + "ratios = [0.8, 1.25, 2.0]\n")
-    capsys.readouterr()
+    caplog.clear()
     result = reproduce(out, protocols=stubs)
     assert result["ran"] == ["beta"] and result["skipped"] == ["alpha"]
-    assert "beta: its summary was made from other params.config" in capsys.readouterr().err
+    assert "beta: its summary was made from other params.config" in caplog.text
     assert "2.0" in json.loads((out / "beta" / "beta-quick.json").read_text())["text"]
     # the folder's edited file is kept (not overwritten by the protocol's own)
     assert "2.0" in config.read_text()
     module = tmp_path / f"{stubs[0].module}.py"
     module.write_text(module.read_text() + "\n# a change to the protocol's code\n")
+    caplog.clear()
     result = reproduce(out, protocols=stubs)
     assert result["ran"] == ["alpha"] and result["skipped"] == ["beta"]
-    assert "alpha: its summary was made from other code" in capsys.readouterr().err
+    assert "alpha: its summary was made from other code" in caplog.text
+    assert {r.name for r in caplog.records if "its summary" in r.getMessage()} == {
+        "openmm_granular.paper.reproduce"}

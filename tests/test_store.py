@@ -21,6 +21,7 @@ from openmm_granular.workflow.store import Key, Store
 STEPS, INTERVAL = 3000, 10
 
 _MAKER = textwrap.dedent(f"""
+    import logging
     import os
     import sys
     import time
@@ -31,6 +32,7 @@ _MAKER = textwrap.dedent(f"""
     from openmm_granular.workflow.products import run_file
     from openmm_granular.workflow.store import Store
 
+    logging.basicConfig(level=logging.INFO)  # the store's messages, on stderr
     packing = g.hexagonal(40, 4)
     spec = RunSpec.build(packing, 0.01, steps={STEPS}, interval={INTERVAL},
                          platform="Reference")

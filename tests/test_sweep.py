@@ -482,7 +482,7 @@ def _big_spec(out):
 
 
 def test_a_sweep_of_a_million_runs_is_counted_and_refused_before_anything_starts(
-        tmp_path, capsys, monkeypatch):
+        tmp_path, capsys, caplog, monkeypatch):
     """Three ranges of 100 values were accepted silently: the client grew to 1.7 GB and
     ran 188 of what would be a week's runs."""
     from openmm_granular import cli
@@ -493,11 +493,12 @@ def test_a_sweep_of_a_million_runs_is_counted_and_refused_before_anything_starts
     # 160 grains × (the 100 durations sum to 10⁴ τ) × 10⁴ other combinations
     assert size(load_spec(spec)) == (10 ** 6, pytest.approx(1.6e10, rel=1e-12))
     monkeypatch.setattr(cluster, "client", lambda *a, **k: pytest.fail("a cluster started"))
+    caplog.set_level("INFO", logger="openmm_granular")  # the count: a record of the package
     with pytest.raises(ValueError, match=r"the sweep has 1,000,000 runs, more than "
                                          r"max_runs = 10,000: .* max_runs = 1000000"):
         sweep(spec, progress=False)
     assert ("sweep: 1,000,000 runs (1,000,000 combinations × 1 seeds), 1.6e+10 grain·τ"
-            in capsys.readouterr().err)
+            in caplog.text)
     assert not (tmp_path / "big").exists()
     assert load_spec(spec)["max_runs"] == MAX_RUNS
     with pytest.raises(ValueError, match="sweep.max_runs = 0 must be an integer >= 1"):

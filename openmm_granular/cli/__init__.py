@@ -15,6 +15,12 @@
 
 Every command's ``--help`` (``-h``) says what it takes and exits 0.
 
+Messages (what is made or reused, a sweep's size, a protocol finished and the time left)
+are the package's ``logging`` records (:mod:`openmm_granular.workflow.messages`), shown
+one a line on stderr as ``[HH:MM:SS] message``: ``INFO`` and above by default, only
+warnings with ``--quiet`` (which also turns the progress bars off), ``DEBUG`` too with
+``--verbose`` (``openmm-granular --quiet sweep SPEC``: before the command).
+
 User errors (a bad value, an unavailable platform, a time step beyond the stability
 limit, an existing output file) end with one line ``openmm-granular: error: ...`` on
 stderr and exit status 2; the package's own ``ValueError`` messages (``PackingError``,
@@ -30,6 +36,7 @@ energies in K, time in τ = σ (m/K)^{1/2}, velocities in σ/τ.
 
 from __future__ import annotations
 
+import logging
 import sys
 
 from .. import __version__
@@ -47,6 +54,12 @@ def _parser():
                     "diameter), m (mean mass), K (contact stiffness), τ = σ (m/K)^{1/2}.")
     parser.add_argument("--version", action="version",
                         version=f"%(prog)s {__version__} (OpenMM {openmm.__version__})")
+    talk = parser.add_mutually_exclusive_group()
+    talk.add_argument("-q", "--quiet", dest="log_level", action="store_const",
+                      const=logging.WARNING, default=logging.INFO,
+                      help="warnings and errors only, and no progress bars")
+    talk.add_argument("-v", "--verbose", dest="log_level", action="store_const",
+                      const=logging.DEBUG, help="debug messages too (which Dask client, ...)")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
                                      parser_class=Parser)
     for room in (runs, tools, paper):
@@ -73,10 +86,18 @@ def main(argv=None):
     except SystemExit as exc:  # --help, --version and usage errors
         code = exc.code
         return 0 if code is None else code if isinstance(code, int) else EXIT_USAGE
-    try:
-        return args.handler(args)
-    except OSError as exc:  # a full disk, a read-only or lost folder: one line, no traceback
-        return fail(os_message(exc), EXIT_FAILURE)
+    from ..workflow.messages import console
+
+    if args.log_level > logging.INFO:  # --quiet: no progress bars either
+        if hasattr(args, "no_progress"):
+            args.no_progress = True
+        if getattr(args, "protocol", None) is not None:  # 'run NAME': the protocol's option
+            args.options = [*args.options, "--no-progress"]
+    with console(args.log_level):
+        try:
+            return args.handler(args)
+        except OSError as exc:  # a full disk, a read-only or lost folder: one line
+            return fail(os_message(exc), EXIT_FAILURE)
 
 
 if __name__ == "__main__":

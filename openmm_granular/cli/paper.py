@@ -55,6 +55,8 @@ def add(commands):
                   "processes (default 1: in this process)")
     p.add_argument("--only", default=None, metavar="LIST",
                    help="comma-separated protocols, e.g. fig2a,fig3b (default: all)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bars in the protocols (--quiet implies it)")
     p.set_defaults(handler=_reproduce)
 
 
@@ -103,7 +105,8 @@ def _reproduce(args):
 
     try:
         result = reproduce(args.out, quick=args.quick, only=args.only, platform=args.platform,
-                           workers=args.workers, scheduler=args.scheduler)
+                           workers=args.workers, scheduler=args.scheduler,
+                           progress=not args.no_progress)
     except (ValueError, FileNotFoundError) as exc:
         return fail(exc, EXIT_USAGE)
     except RuntimeError as exc:

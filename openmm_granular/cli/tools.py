@@ -48,6 +48,8 @@ def add(commands):
     p.add_argument("--max-runs", type=COUNT, default=None, metavar="N",
                    help="allow up to N runs (default: the spec's [sweep] max_runs, else "
                    "10000); the count and the work are printed before anything starts")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar over runs and no dashboard (--quiet implies it)")
     p.set_defaults(handler=_sweep)
 
 
@@ -108,7 +110,8 @@ def _sweep(args):
     try:
         folder = load_spec(args.spec)["out"]
         rows = sweep(args.spec, workers=args.workers, scheduler=args.scheduler,
-                     platform=args.platform, max_runs=args.max_runs)
+                     platform=args.platform, max_runs=args.max_runs,
+                     progress=not args.no_progress)
     except (ValueError, FileNotFoundError) as exc:
         return fail(exc, EXIT_USAGE)
     except KeyboardInterrupt:

@@ -348,5 +348,6 @@ def main(name, argv=None, *, jammed_packing=False, inset=False):
     store = Store(args.out / "store")  # packings and run files, reused when their keys match
     cases = jammed_cases(p, store) if jammed_packing else hexagonal_cases(p)
     (run_inset if inset else run_protocol)(name, cases, p, args.out, quick=args.quick,
-                                           progress=True, config=args.config)
+                                           progress=not args.no_progress,
+                                           config=args.config)
     return 0

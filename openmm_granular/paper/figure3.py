@@ -39,6 +39,7 @@ Reduced units throughout: σ, m, K, τ; energies in K, pressures and moduli in K
 
 from __future__ import annotations
 
+import logging
 from dataclasses import replace
 from pathlib import Path
 
@@ -55,13 +56,15 @@ from ..engine.run.simulation import make_simulation
 from ..engine.reports.state import set_velocities
 from ..engine.run.strain import square_strain
 from ..workflow.products import jammed_packing, run_file, strain_record
-from ..workflow.store import Store, say
+from ..workflow.store import Store
 from ..workflow.tasks import BIN_WIDTH, check_wavenumbers, compressed_energy, fluid_spec
 from . import protocol
 from .claims import FIG3_RESOLUTION, verdict
 from .figures import pyplot, save
 
 __all__ = ["KEYS", "study", "main"]
+
+_log = logging.getLogger(__name__)
 
 #: Keys (and types) of the ``[run]`` table of ``fig3.toml``.
 KEYS = dict(n=int, aspect=float, fragile_pressure=float, compressed_pressure=float, seed=int,
@@ -90,10 +93,10 @@ def _wrapped(packing, positions):
     return replace(packing, positions=np.mod(positions, packing.box))
 
 
-def _run(label, packing, speed, p, store):
+def _run(label, packing, speed, p, store, progress):
     """One fluctuating-state run, from the store."""
     run, _ = run_file(store, packing, fluid_spec(packing, speed, p), label=label,
-                      progress=True)
+                      progress=progress)
     return run
 
 
@@ -108,8 +111,8 @@ def _shear(store, label, packing, velocities, dt, p, gamma):
     velocities = np.asarray(velocities, float)
 
     def make():
-        say(f"{label}: square-wave strain γ = {gamma:g}, {2 * p['shear_cycles'] + 1} × "
-            f"{half} steps")
+        _log.info("%s: square-wave strain γ = %g, %d × %d steps", label, gamma,
+                  2 * p["shear_cycles"] + 1, half)
         simulation = make_simulation(packing, dt=dt, platform=p["platform"], max_overlap=1.0)
         set_velocities(simulation, velocities)
         return square_strain(simulation, packing, gamma, half_period=half,
@@ -131,10 +134,10 @@ def _shear_record(shear):
                                 error=shear.relaxation_error))
 
 
-def _state(label, packing, energy, bins, p, store):
+def _state(label, packing, energy, bins, p, store, progress):
     """Run, analyse and shear one state; a JSON-ready record and the analysis."""
     speed = impact_speed_for(packing, energy, bins)
-    data = _run(label, packing, speed, p, store)
+    data = _run(label, packing, speed, p, store, progress)
     result = analyse(data, segment=p["segment"], k_max=p["k_max"])
     shear = _shear(store, f"{label}-shear",
                    _wrapped(data["packing"], data["final"]["positions"]),
@@ -161,28 +164,30 @@ def _state(label, packing, energy, bins, p, store):
     return record, data, result
 
 
-def study(p, out):
-    """Every state of the Fig. 3 study; the summary dict (see the module docstring)."""
+def study(p, out, *, progress=True):
+    """Every state of the Fig. 3 study; the summary dict (see the module docstring).
+    ``progress``: the progress bars of the jamming and of the runs."""
     store = Store(out / "store")
-    say(f"jamming N = {p['n']} at P = {p['fragile_pressure']:g} and "
-        f"{p['compressed_pressure']:g} (from {store.root})")
+    _log.info("jamming N = %d at P = %g and %g (from %s)", p["n"], p["fragile_pressure"],
+              p["compressed_pressure"], store.root)
     fragile = jammed_packing(store, p["n"], p["fragile_pressure"], aspect=p["aspect"],
                              seed=p["seed"], force_tolerance=p["fragile_force_tolerance"],
-                             progress=True)
+                             progress=progress)
     # the compressed packing keeps the default 1e-6 P σ: its modulus at rest is measured
     # from stress changes γG ~ 1e-4, which residual forces of 1e-4 P σ would drown
     compressed = jammed_packing(store, p["n"], p["compressed_pressure"], aspect=p["aspect"],
-                                seed=p["seed"], progress=True)
+                                seed=p["seed"], progress=progress)
     e_pc = compressed_energy(compressed)
     bins = Bins.covering(fragile, BIN_WIDTH)
     states, analyses = [], {}
     for f in p["energy_factors"]:
-        record, data, result = _state(f"fragile-f{f:g}", fragile, f * e_pc, bins, p, store)
+        record, data, result = _state(f"fragile-f{f:g}", fragile, f * e_pc, bins, p, store,
+                                      progress)
         record["energy_factor"] = f
         states.append(record)
         analyses[record["label"]] = (data, result)
     record, data, result = _state("compressed-f1", compressed, e_pc,
-                                  Bins.covering(compressed, BIN_WIDTH), p, store)
+                                  Bins.covering(compressed, BIN_WIDTH), p, store, progress)
     record["energy_factor"] = 1.0
     analyses[record["label"]] = (data, result)
     # the compressed solid as prepared (at rest, in force balance): its static modulus
@@ -424,7 +429,7 @@ def main(name, argv=None):
         raise ValueError(f"{args.config}: key {error}") from None
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    summary, analyses = study(p, out)
+    summary, analyses = study(p, out, progress=not args.no_progress)
     stem = protocol.output_name(name, args.quick)
     _figure(name, summary, analyses, out / f"{stem}.png")
     from .. import __version__

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..workflow.store import Key, code_digest, say
+from ..workflow.store import Key, code_digest
 
-__all__ = ["load_parameters", "read_toml", "parser", "write_summary", "output_name", "plain", "say",
+__all__ = ["load_parameters", "read_toml", "parser", "write_summary", "output_name", "plain",
            "summary_key"]
 
 
@@ -125,7 +125,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def parser(name, *, quick_help="smaller sizes and fewer seeds, same code path"):
-    """The command line every protocol takes: ``--quick``, ``--config FILE``, ``--out DIR``.
+    """The command line every protocol takes: ``--quick``, ``--config FILE``, ``--out DIR``,
+    ``--no-progress`` (``args.no_progress``: no progress bars).
 
     The defaults are the registry's: the packaged parameter file of ``name`` and
     ``runs/<folder>``.
@@ -141,6 +142,7 @@ def parser(name, *, quick_help="smaller sizes and fewer seeds, same code path"):
                    help="parameter file (TOML; default: the packaged one)")
     p.add_argument("--out", type=Path, default=Path("runs") / entry.folder,
                    help="output folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
 
 

@@ -23,15 +23,19 @@ Reduced units throughout (σ, m, K, τ).
 from __future__ import annotations
 
 import json
+import logging
 import re
 import time
 from pathlib import Path
 
+from ..workflow.messages import console, console_level
 from ..workflow.store import check_writable
 from . import protocol, registry
 from .report import write_report
 
 __all__ = ["reproduce", "status"]
+
+_log = logging.getLogger(__name__)
 
 
 def _summary_path(out, p, quick):
@@ -71,7 +75,7 @@ def _config(source, target, platform):
 
 
 def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler=None,
-              client=None, protocols=None):
+              client=None, progress=True, protocols=None):
     """Run every protocol not yet done in ``out``, then write the report.
 
     Parameters
@@ -97,6 +101,9 @@ def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler
     client : distributed.Client, optional
         A client of one's own (a dask-jobqueue or Kubernetes cluster): the groups run on
         its workers, as with ``scheduler``, and it is left open.  Not with ``scheduler``.
+    progress : bool
+        The protocols' progress bars (on a terminal); False passes ``--no-progress`` to
+        each.
     protocols : sequence of Protocol, optional
         Protocols of one's own to run instead of the registry's (``only`` is ignored).
 
@@ -122,14 +129,15 @@ def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler
         config = _config(registry.config_path(p), out / p.folder / Path(p.config).name,
                          platform)
         done, reason = status(out, p, quick)
-        protocol.say(f"{p.name}: {reason}" + ("" if done else "; running it (products "
-                                                             "whose keys match are reused)"))
+        _log.info("%s: %s%s", p.name, reason,
+                  "" if done else "; running it (products whose keys match are reused)")
         if done:
             skipped.append(p)
             continue
         todo.append(p)
         argv = ["--out", str(out / p.folder), "--config", str(config)]
-        jobs.append((p, argv + (["--quick"] if quick else [])))
+        jobs.append((p, argv + (["--quick"] if quick else [])
+                     + ([] if progress else ["--no-progress"])))
     _run_all(jobs, workers, scheduler, client, quick)
     result = write_report(out)
     result.update(ran=[p.name for p in todo], skipped=[p.name for p in skipped])
@@ -191,12 +199,13 @@ def _run_all(jobs, workers, scheduler, given, quick):
                           for t0, group in running],
                          [speed * sum(typical[q.name] for q in group) for group in waiting],
                          slots)
-        protocol.say(f"[{i}/{len(jobs)}] {p.name}: finished in {seconds:.0f} s; "
-                     + (f"about {left / 60:.0f} min left" if i < len(jobs) else "all done"))
+        _log.info("[%d/%d] %s: finished in %.0f s; %s", i, len(jobs), p.name, seconds,
+                  f"about {left / 60:.0f} min left" if i < len(jobs) else "all done")
 
     if workers == 1 and scheduler is None and given is None:
         for i, (p, argv) in enumerate(jobs, 1):
-            protocol.say(f"[{i}/{len(jobs)}] {p.name}: running ({'quick' if quick else 'full'})")
+            _log.info("[%d/%d] %s: running (%s)", i, len(jobs), p.name,
+                      "quick" if quick else "full")
             t = time.time()
             _check(p, registry.run(p, argv))
             report(p, time.time() - t, i, [], [[q] for q, _ in jobs[i:]], 1)
@@ -218,7 +227,7 @@ def _run_all(jobs, workers, scheduler, given, quick):
 
         def submit():
             group = waiting.pop(0)
-            future = client.submit(_run_group, group, pure=False)
+            future = client.submit(_run_group, group, console_level(), pure=False)
             futures[future] = (time.time(), group)
             running.add(future)
 
@@ -237,12 +246,14 @@ def _run_all(jobs, workers, scheduler, given, quick):
                        [[q for q, _ in g] for g in waiting], slots)
 
 
-def _run_group(group):
-    """Run one folder's protocols in order (in a worker process)."""
+def _run_group(group, level=None):
+    """Run one folder's protocols in order (in a worker process), its messages shown at
+    ``level`` (:func:`~openmm_granular.workflow.messages.console`)."""
     results = []
-    for p, argv in group:
-        t = time.time()
-        results.append((registry.run(p, argv), time.time() - t))
+    with console(level):
+        for p, argv in group:
+            t = time.time()
+            results.append((registry.run(p, argv), time.time() - t))
     return results
 
 

@@ -47,7 +47,7 @@ def load_parameters(path, table, *, quick=False):
                                     tables=set(QUICK) | set(QUICK.values()))
 
 
-def _run(name, packing, p, store):
+def _run(name, packing, p, store, progress):
     """The impulse run of one packing, with its trajectory, from the store; its path."""
     duration = p["duration_factor"] * crossing_time(packing, p["impact_speed"])
     dt = g.default_timestep(p["impact_speed"], packing.masses)
@@ -56,7 +56,7 @@ def _run(name, packing, p, store):
     spec = g.RunSpec.build(packing, p["impact_speed"], steps=steps, dt=dt, interval=every,
                            platform=p["platform"], trajectory="trajectory.h5",
                            trajectory_interval=every)
-    run, _ = run_file(store, packing, spec, label=name, progress=True)
+    run, _ = run_file(store, packing, spec, label=name, progress=progress)
     return Path(run.path)
 
 
@@ -78,7 +78,7 @@ def main(name="snapshots", argv=None):
     records = {}
     store = Store(out / "store")
     for name, p, q in (("hexagonal", lattice, h), ("jammed", packing, j)):
-        run = _run(f"{stem}-{name}", p, q, store)
+        run = _run(f"{stem}-{name}", p, q, store, not args.no_progress)
         label = (f"hexagonal {h['nx']}×{h['ny']}, ε = {h['epsilon']:g}" if name == "hexagonal"
                  else f"jammed, N = {packing.n}, P = {j['pressure']:g}")
         times = snapshots(run, out / f"{stem}_{name}.png",

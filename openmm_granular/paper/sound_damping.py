@@ -362,7 +362,8 @@ def main(name, argv=None):
 
     args = protocol.parser(name).parse_args(argv)
     p = load(args.config, quick=args.quick)
-    rows = sweep(sweep_spec(p, Path(args.out).resolve()), workers=p["workers"])
+    rows = sweep(sweep_spec(p, Path(args.out).resolve()), workers=p["workers"],
+                 progress=not args.no_progress)
     paths = [r["path"] for r in rows if r["status"] != "failed"]
     summarise(paths, p, args.out, name=name, quick=args.quick, config=args.config)
     return 0

@@ -35,9 +35,9 @@ import contextlib
 import functools
 import hashlib
 import json
+import logging
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,7 +51,7 @@ try:  # POSIX; elsewhere one writer per product is the user's to ensure
 except ImportError:  # pragma: no cover - not POSIX
     fcntl = None
 
-__all__ = ["Key", "Store", "code_digest", "canonical", "say", "file_digest",
+__all__ = ["Key", "Store", "code_digest", "canonical", "file_digest",
            "check_writable", "library_versions", "LIBRARIES"]
 
 #: Length of the digest in file names (hex characters; 64 bits).
@@ -60,11 +60,7 @@ _PACKAGE = "openmm_granular"
 _ROOT = Path(__file__).resolve().parents[1]
 #: The libraries whose versions are part of every key (distribution names).
 LIBRARIES = ("openmm", "numpy", "scipy", "numba", "h5py")
-
-
-def say(message):
-    """A progress line on stderr with the wall-clock time (runs last for hours)."""
-    print(f"[{time.strftime('%H:%M:%S')}] {message}", file=sys.stderr, flush=True)
+_log = logging.getLogger(__name__)
 
 
 def check_writable(folder, what="--out"):
@@ -322,13 +318,14 @@ class Store:
     root : str or Path
         The store's folder (made on first use).
     log : callable, optional
-        Called with one line per product fetched ("reused ..." or "making ...");
-        default: :func:`say`.
+        Called with one line per product fetched ("reused ..." or "making ...", and
+        the waits and damaged files); default: the ``INFO`` records of the logger
+        ``openmm_granular.workflow.store`` (:mod:`.messages`).
     """
 
-    def __init__(self, root, *, log=say):
+    def __init__(self, root, *, log=None):
         self.root = Path(root)
-        self.log = log
+        self.log = _log.info if log is None else log
 
     def __repr__(self):
         return f"Store({str(self.root)!r})"

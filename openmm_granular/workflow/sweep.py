@@ -117,6 +117,7 @@ from __future__ import annotations
 
 import csv
 import itertools
+import logging
 import math
 import os
 import tomllib
@@ -125,6 +126,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .messages import console, console_level
 from .store import check_writable
 from .scaling import SCALED, SCALING_COLUMNS, plot_scaling, scalings
 from .tasks import (DEFAULTS, FLUID_KEYS, PACKING_KEYS, QUANTITIES, RUN_KEYS, TASKS,
@@ -137,6 +139,8 @@ _REQUIRED = dict(impulse=("packing", "impact_speed", "duration"),
                  fluid=("n", "pressure", "duration"))
 _REQUIRED_PACKING = dict(hexagonal=("nx", "ny"), jammed=("n", "pressure"))
 
+
+_log = logging.getLogger(__name__)
 
 #: Runs a sweep may have unless its spec (``[sweep] max_runs``) or the caller says more.
 MAX_RUNS = 10_000
@@ -386,12 +390,15 @@ def _ensemble(rows, varied, quantities):
 
 def _announce(spec, max_runs):
     """Say how many runs the sweep has and their work; refuse one beyond ``max_runs``."""
-    from .store import say
-
     runs, work = size(spec)
     combinations = runs // len(spec["seeds"])
-    say(f"sweep: {runs:,} runs ({combinations:,} combinations × {len(spec['seeds'])} "
-        f"seeds), {work:.3g} grain·τ of simulated time in all")
+    if _log.isEnabledFor(logging.DEBUG):  # a long list by its ends
+        vary = {k: v if len(v) <= 6 else f"{len(v)} values, {v[0]!r} ... {v[-1]!r}"
+                for k, v in spec["vary"].items()}
+        _log.debug("sweep: into %s; base %s; vary %s; seeds %s", spec["out"], spec["base"],
+                   vary, spec["seeds"])
+    _log.info("sweep: %s runs (%s combinations × %d seeds), %.3g grain·τ of simulated "
+              "time in all", f"{runs:,}", f"{combinations:,}", len(spec["seeds"]), work)
     limit = spec["max_runs"] if max_runs is None else max_runs
     if runs > limit:
         raise ValueError(f"the sweep has {runs:,} runs, more than max_runs = {limit:,}: "
@@ -400,14 +407,22 @@ def _announce(spec, max_runs):
     return runs
 
 
+def _shown(level, *task):
+    """:func:`~.tasks.run_task` on a worker, its messages shown as the submitter's are."""
+    with console(level):
+        return run_task(*task)
+
+
 def _results(client, spec, store, retries, progress, runs):
     """Submit the sweep's tasks in waves; each row by label as it completes."""
     from distributed import as_completed
     from tqdm.auto import tqdm
 
+    level = console_level()  # the workers show the lines this process shows
+
     def submit(task):
         params, seed, label = task
-        return client.submit(run_task, params, seed, label, str(store), retries=retries,
+        return client.submit(_shown, level, params, seed, label, str(store), retries=retries,
                              key=f"granular-run-{label}-{abs(hash(str(store)))}",
                              pure=False)
 
@@ -424,8 +439,8 @@ def _results(client, spec, store, retries, progress, runs):
                 future.release()
                 rows[row["label"]] = row
                 if row["status"] == "failed":
-                    tqdm.write(f"sweep: seed {row['seed']} of {row['label']} failed "
-                               f"({row['note']}); the others go on")
+                    _log.warning("sweep: seed %s of %s failed (%s); the others go on",
+                                 row["seed"], row["label"], row["note"])
                 bar.update(1)
                 for task in itertools.islice(todo, 1):
                     running.add(submit(task))
