@@ -72,15 +72,19 @@ def test_the_command_shows_its_lines_as_before_quiet_fewer_verbose_more(tmp_path
     assert "not allowed with" in capsys.readouterr().err
 
 
-def test_the_console_lines_name_any_level_but_info_and_nest_once(capsys):
+def test_the_console_lines_name_any_level_but_info_and_overlap_on_one_handler(capsys):
     log = logging.getLogger("openmm_granular.somewhere")
-    with console(logging.INFO):
-        assert console_level() == logging.INFO
-        with console(logging.DEBUG):  # one handler already: nothing changes
-            log.debug("hidden")
-        log.info("progress")
-        log.warning("trouble")
-    log.warning("after the block")  # the NullHandler only: not shown
+    outer, inner = console(logging.INFO), console(logging.DEBUG)
+    outer.__enter__()
+    assert console_level() == logging.INFO
+    inner.__enter__()  # one handler already: its level stays
+    log.debug("hidden")
+    outer.__exit__(None, None, None)  # the first block ends before the second (threads)
+    log.info("progress")  # still shown: the second block holds the handler
+    log.warning("trouble")
+    inner.__exit__(None, None, None)
+    log.warning("after the blocks")  # the NullHandler only: not shown
+    assert console_level() is None and logging.getLogger(PACKAGE).level == logging.NOTSET
     lines = capsys.readouterr().err.splitlines()
     assert len(lines) == 2 and re.match(STAMP + "progress$", lines[0])
     assert re.match(STAMP + "warning: trouble$", lines[1])

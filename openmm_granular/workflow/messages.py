@@ -21,12 +21,14 @@ from __future__ import annotations
 
 import logging
 import sys
+import threading
 from contextlib import contextmanager
 
 __all__ = ["PACKAGE", "console", "console_level"]
 
 #: The package's root logger; every module's logger is below it.
 PACKAGE = "openmm_granular"
+_LOCK = threading.Lock()  # the blocks of the threads of one process share one handler
 
 
 class _Lines(logging.Formatter):
@@ -78,20 +80,28 @@ def console(level=logging.INFO):
     Notes
     -----
     The package logger's level is set to ``level`` for the block and restored after it;
-    its records still reach the handlers of the root logger too.  Inside a block that
-    shows them already (a Dask worker thread of this process), a second one changes
-    nothing.
+    its records still reach the handlers of the root logger too.  Blocks that overlap (a
+    Dask worker thread of this process inside the command's; two tasks on the threads of
+    one worker) share the first one's handler and level, removed when the last ends.
     """
-    logger = logging.getLogger(PACKAGE)
-    if level is None or _installed() is not None:
+    if level is None:
         yield
         return
-    handler, before = _Console(level), logger.level
-    handler.setFormatter(_Lines())
-    logger.addHandler(handler)
-    logger.setLevel(level)
+    logger = logging.getLogger(PACKAGE)
+    with _LOCK:
+        handler = _installed()
+        if handler is None:
+            handler = _Console(level)
+            handler.setFormatter(_Lines())
+            handler.users, handler.before = 0, logger.level
+            logger.addHandler(handler)
+            logger.setLevel(level)
+        handler.users += 1
     try:
         yield
     finally:
-        logger.removeHandler(handler)
-        logger.setLevel(before)
+        with _LOCK:
+            handler.users -= 1
+            if handler.users == 0:
+                logger.removeHandler(handler)
+                logger.setLevel(handler.before)
