@@ -23,15 +23,19 @@ Reduced units throughout (σ, m, K, τ).
 from __future__ import annotations
 
 import json
+import logging
 import re
 import time
 from pathlib import Path
 
+from ..workflow.messages import console, console_level
 from ..workflow.store import check_writable
 from . import protocol, registry
 from .report import write_report
 
 __all__ = ["reproduce", "status"]
+
+_log = logging.getLogger(__name__)
 
 
 def _summary_path(out, p, quick):
@@ -71,7 +75,7 @@ def _config(source, target, platform):
 
 
 def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler=None,
-              protocols=None):
+              client=None, progress=True, protocols=None):
     """Run every protocol not yet done in ``out``, then write the report.
 
     Parameters
@@ -87,11 +91,19 @@ def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler
         OpenMM platform replacing each parameter file's ``platform``.
     workers : int
         Protocol groups (output folders) run at once, on a Dask ``LocalCluster`` of that
-        many single-threaded worker processes (1: in this process, no Dask).
+        many single-threaded worker processes, or (``workers > 1``) at Dask's configured
+        ``scheduler-address`` (``DASK_SCHEDULER_ADDRESS``) when one is set (1, with no
+        ``scheduler`` or ``client``: in this process, no Dask).
     scheduler : str, optional
         Address of a running Dask scheduler (``tcp://host:8786``): the groups run on its
         workers instead, the same code path; they must see ``out`` at the same path (a
         shared file system) and have this package installed.
+    client : distributed.Client, optional
+        A client of one's own (a dask-jobqueue or Kubernetes cluster): the groups run on
+        its workers, as with ``scheduler``, and it is left open.  Not with ``scheduler``.
+    progress : bool
+        The protocols' progress bars (on a terminal); False passes ``--no-progress`` to
+        each.
     protocols : sequence of Protocol, optional
         Protocols of one's own to run instead of the registry's (``only`` is ignored).
 
@@ -117,15 +129,16 @@ def reproduce(out, *, quick=True, only=None, platform=None, workers=1, scheduler
         config = _config(registry.config_path(p), out / p.folder / Path(p.config).name,
                          platform)
         done, reason = status(out, p, quick)
-        protocol.say(f"{p.name}: {reason}" + ("" if done else "; running it (products "
-                                                             "whose keys match are reused)"))
+        _log.info("%s: %s%s", p.name, reason,
+                  "" if done else "; running it (products whose keys match are reused)")
         if done:
             skipped.append(p)
             continue
         todo.append(p)
         argv = ["--out", str(out / p.folder), "--config", str(config)]
-        jobs.append((p, argv + (["--quick"] if quick else [])))
-    _run_all(jobs, workers, scheduler, quick)
+        jobs.append((p, argv + (["--quick"] if quick else [])
+                     + ([] if progress else ["--no-progress"])))
+    _run_all(jobs, workers, scheduler, client, quick)
     result = write_report(out)
     result.update(ran=[p.name for p in todo], skipped=[p.name for p in skipped])
     return result
@@ -167,7 +180,7 @@ def time_left(running, waiting, slots):
     return max(free, default=0.0)
 
 
-def _run_all(jobs, workers, scheduler, quick):
+def _run_all(jobs, workers, scheduler, given, quick):
     """Run the jobs, with progress and ETA: in registry order in this process, or one
     group (an output folder, its protocols in registry order) per task on Dask, the
     longest groups first (the greedy rule for a short total wall time).  The ETA plays
@@ -186,12 +199,13 @@ def _run_all(jobs, workers, scheduler, quick):
                           for t0, group in running],
                          [speed * sum(typical[q.name] for q in group) for group in waiting],
                          slots)
-        protocol.say(f"[{i}/{len(jobs)}] {p.name}: finished in {seconds:.0f} s; "
-                     + (f"about {left / 60:.0f} min left" if i < len(jobs) else "all done"))
+        _log.info("[%d/%d] %s: finished in %.0f s; %s", i, len(jobs), p.name, seconds,
+                  f"about {left / 60:.0f} min left" if i < len(jobs) else "all done")
 
-    if workers == 1 and scheduler is None:
+    if workers == 1 and scheduler is None and given is None:
         for i, (p, argv) in enumerate(jobs, 1):
-            protocol.say(f"[{i}/{len(jobs)}] {p.name}: running ({'quick' if quick else 'full'})")
+            _log.info("[%d/%d] %s: running (%s)", i, len(jobs), p.name,
+                      "quick" if quick else "full")
             t = time.time()
             _check(p, registry.run(p, argv))
             report(p, time.time() - t, i, [], [[q] for q, _ in jobs[i:]], 1)
@@ -205,7 +219,7 @@ def _run_all(jobs, workers, scheduler, quick):
 
     waiting = sorted(groups.values(), reverse=True,
                      key=lambda group: sum(_typical_seconds(p, quick) for p, _ in group))
-    with dask_client(workers, scheduler) as client:
+    with dask_client(workers, scheduler, given=given) as client:
         # one group a worker thread, the next submitted as one ends: the scheduler's own
         # order (priorities, a second task queued on a busy worker) would not keep ours
         futures, running = {}, as_completed()
@@ -213,7 +227,7 @@ def _run_all(jobs, workers, scheduler, quick):
 
         def submit():
             group = waiting.pop(0)
-            future = client.submit(_run_group, group, pure=False)
+            future = client.submit(_run_group, group, console_level(), pure=False)
             futures[future] = (time.time(), group)
             running.add(future)
 
@@ -232,12 +246,14 @@ def _run_all(jobs, workers, scheduler, quick):
                        [[q for q, _ in g] for g in waiting], slots)
 
 
-def _run_group(group):
-    """Run one folder's protocols in order (in a worker process)."""
+def _run_group(group, level=None):
+    """Run one folder's protocols in order (in a worker process), its messages shown at
+    ``level`` (:func:`~openmm_granular.workflow.messages.console`)."""
     results = []
-    for p, argv in group:
-        t = time.time()
-        results.append((registry.run(p, argv), time.time() - t))
+    with console(level):
+        for p, argv in group:
+            t = time.time()
+            results.append((registry.run(p, argv), time.time() - t))
     return results
 
 

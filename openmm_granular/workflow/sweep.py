@@ -28,9 +28,12 @@ The task's kind is the base key ``task``:
   Ensemble: the Fig. 3b inset, c_L against E_SW over packings.  The square-wave strain
   of the Fig. 3 study is not part of it.
 
-The tasks run on ``dask.distributed``: a ``LocalCluster`` of ``workers`` single-threaded
-processes by default, or the workers of a running scheduler at ``scheduler`` (they must
-see the output folder at the same path), one code path.
+The tasks run on ``dask.distributed``, one code path (:func:`.cluster.client`): on the
+``client`` given (a ``distributed.Client`` of one's own: a dask-jobqueue or Kubernetes
+cluster; left open), on the workers of a running scheduler at ``scheduler``, or at Dask's
+configured ``scheduler-address`` (``DASK_SCHEDULER_ADDRESS``), and otherwise on a
+``LocalCluster`` of ``workers`` single-threaded processes.  Workers elsewhere must see the
+output folder at the same path.
 
 Every product goes through the sweep's store, ``<out>/store`` (:mod:`.store`,
 :mod:`.products`): a run file appears under its final name
@@ -114,6 +117,7 @@ from __future__ import annotations
 
 import csv
 import itertools
+import logging
 import math
 import os
 import tomllib
@@ -122,6 +126,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .messages import console, console_level
 from .store import check_writable
 from .scaling import SCALED, SCALING_COLUMNS, plot_scaling, scalings
 from .tasks import (DEFAULTS, FLUID_KEYS, PACKING_KEYS, QUANTITIES, RUN_KEYS, TASKS,
@@ -134,6 +139,8 @@ _REQUIRED = dict(impulse=("packing", "impact_speed", "duration"),
                  fluid=("n", "pressure", "duration"))
 _REQUIRED_PACKING = dict(hexagonal=("nx", "ny"), jammed=("n", "pressure"))
 
+
+_log = logging.getLogger(__name__)
 
 #: Runs a sweep may have unless its spec (``[sweep] max_runs``) or the caller says more.
 MAX_RUNS = 10_000
@@ -383,12 +390,15 @@ def _ensemble(rows, varied, quantities):
 
 def _announce(spec, max_runs):
     """Say how many runs the sweep has and their work; refuse one beyond ``max_runs``."""
-    from .store import say
-
     runs, work = size(spec)
     combinations = runs // len(spec["seeds"])
-    say(f"sweep: {runs:,} runs ({combinations:,} combinations × {len(spec['seeds'])} "
-        f"seeds), {work:.3g} grain·τ of simulated time in all")
+    if _log.isEnabledFor(logging.DEBUG):  # a long list by its ends
+        vary = {k: v if len(v) <= 6 else f"{len(v)} values, {v[0]!r} ... {v[-1]!r}"
+                for k, v in spec["vary"].items()}
+        _log.debug("sweep: into %s; base %s; vary %s; seeds %s", spec["out"], spec["base"],
+                   vary, spec["seeds"])
+    _log.info("sweep: %s runs (%s combinations × %d seeds), %.3g grain·τ of simulated "
+              "time in all", f"{runs:,}", f"{combinations:,}", len(spec["seeds"]), work)
     limit = spec["max_runs"] if max_runs is None else max_runs
     if runs > limit:
         raise ValueError(f"the sweep has {runs:,} runs, more than max_runs = {limit:,}: "
@@ -397,14 +407,22 @@ def _announce(spec, max_runs):
     return runs
 
 
+def _shown(level, *task):
+    """:func:`~.tasks.run_task` on a worker, its messages shown as the submitter's are."""
+    with console(level):
+        return run_task(*task)
+
+
 def _results(client, spec, store, retries, progress, runs):
     """Submit the sweep's tasks in waves; each row by label as it completes."""
     from distributed import as_completed
     from tqdm.auto import tqdm
 
+    level = console_level()  # the workers show the lines this process shows
+
     def submit(task):
         params, seed, label = task
-        return client.submit(run_task, params, seed, label, str(store), retries=retries,
+        return client.submit(_shown, level, params, seed, label, str(store), retries=retries,
                              key=f"granular-run-{label}-{abs(hash(str(store)))}",
                              pure=False)
 
@@ -421,8 +439,8 @@ def _results(client, spec, store, retries, progress, runs):
                 future.release()
                 rows[row["label"]] = row
                 if row["status"] == "failed":
-                    tqdm.write(f"sweep: seed {row['seed']} of {row['label']} failed "
-                               f"({row['note']}); the others go on")
+                    _log.warning("sweep: seed %s of %s failed (%s); the others go on",
+                                 row["seed"], row["label"], row["note"])
                 bar.update(1)
                 for task in itertools.islice(todo, 1):
                     running.add(submit(task))
@@ -435,8 +453,8 @@ def _results(client, spec, store, retries, progress, runs):
     return rows
 
 
-def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress=True,
-          max_runs=None):
+def sweep(spec, *, workers=2, scheduler=None, client=None, platform=None, retries=3,
+          progress=True, max_runs=None):
     """Run a sweep on Dask; its results index (a list of rows, also ``<out>/index.csv``).
 
     Parameters
@@ -444,9 +462,15 @@ def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress
     spec : str, Path or dict
         See the module docstring (:func:`load_spec` checks it before anything runs).
     workers : int
-        Processes of the local cluster (ignored with ``scheduler``).
+        Processes of the local cluster (ignored with ``client``, ``scheduler`` or a
+        configured scheduler address).
     scheduler : str, optional
         Address of a running Dask scheduler; refused within a few seconds if unreachable.
+        Default: Dask's configured ``scheduler-address`` (``DASK_SCHEDULER_ADDRESS``), if
+        any, else a local cluster.
+    client : distributed.Client, optional
+        A client of one's own (a dask-jobqueue, Kubernetes or local cluster): the tasks
+        run on it, and it is left open.  Not with ``scheduler``.
     platform : str, optional
         Replaces every run's platform.
     retries : int
@@ -465,7 +489,8 @@ def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress
     ------
     ValueError
         A bad spec, or one of more runs than ``max_runs`` (before anything starts: the
-        count and the work, in grain·τ, are logged first).
+        count and the work, in grain·τ, are logged first); both ``client`` and
+        ``scheduler``; a scheduler that cannot be reached.
     """
     from .cluster import client as dask_client
 
@@ -476,11 +501,11 @@ def sweep(spec, *, workers=2, scheduler=None, platform=None, retries=3, progress
     runs = _announce(spec, max_runs)
     check_writable(spec["out"], "sweep.out")  # before any cluster or run starts
     store = Path(spec["out"]) / "store"
-    with dask_client(workers, scheduler, dashboard=progress) as client:
+    with dask_client(workers, scheduler, dashboard=progress, given=client) as connection:
         Path(spec["out"]).mkdir(parents=True, exist_ok=True)
-        if progress and client.dashboard_link:
-            print(f"Dask dashboard: {client.dashboard_link}")
-        rows = _results(client, spec, store, retries, progress, runs)
+        if progress and connection.dashboard_link:
+            print(f"Dask dashboard: {connection.dashboard_link}")
+        rows = _results(connection, spec, store, retries, progress, runs)
     ordered = [rows[label] for _, _, label in iter_tasks(spec)]
     _write_csv(Path(spec["out"]) / "index.csv", ordered)
     _write_csv(Path(spec["out"]) / "ensemble.csv", _ensemble(
