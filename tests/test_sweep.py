@@ -128,6 +128,7 @@ def test_a_worker_killed_mid_sweep_still_gives_every_run_once(tmp_path):
     assert all(load_run(p)["attrs"]["complete"] for p in paths)
 
 
+@pytest.mark.filterwarnings("ignore:no grain is usable")  # 30 τ: the fits have no grain
 def test_a_run_in_a_worker_equals_the_same_run_here(tmp_path):
     spec = load_spec(_spec(tmp_path / "w", seeds=(3,), duration=30.0))
     rows = sweep(_spec(tmp_path / "w", seeds=(3,), duration=30.0), workers=1, progress=False)
