@@ -5,9 +5,11 @@ build environment has OpenMM, a build requirement, but not the package's other
 dependencies): CMake (PyPI's ``cmake``, another build requirement) compiles
 ``openmm_granular/engine/cpp`` against the headers and ``libOpenMM`` of the ``openmm``
 wheel in the build environment, for the compiler's portable baseline (x86-64 on amd64).
-The libraries and ``build-info.json`` go into the wheel at ``openmm_granular/engine/cpp/
-lib/``; the wheel is then platform-tagged and pins the OpenMM it was built against
-(``openmm==X``), whose version the package checks before it loads the library.
+The libraries, the plugin's SWIG wrapper (``granularplugin.py`` and its extension, for the
+building Python, where SWIG and Python's headers were found) and ``build-info.json`` go into
+the wheel at ``openmm_granular/engine/cpp/lib/``; the wheel is then platform-tagged and
+pins the OpenMM it was built against (``openmm==X``), whose version the package checks
+before it loads the library.
 
 Without a C++ compiler, CMake or OpenMM's headers, or when the build fails, the hook says
 so in one line and the wheel is pure Python: the package then builds the plugin into its
