@@ -7,8 +7,8 @@
  *     V(r) = K s^alpha,  s = 1 - r / sigma_ij > 0,  sigma_ij = R_i + R_j,
  *     |F(r)| = -dV/dr = K alpha s^(alpha - 1) / sigma_ij,
  *
- * in reduced units (lengths sigma, energies K).  Each function works in units of K: the
- * callers multiply by K once.  */
+ * in reduced units (lengths sigma, energies K).  The host's functions work in units of K
+ * (their callers multiply by K once); the device source folds K into its constants.  */
 #ifndef GRANULAR_HERTZ_PAIR_H_
 #define GRANULAR_HERTZ_PAIR_H_
 
