@@ -229,8 +229,9 @@ REDUCED = re.compile(r"σ|τ|\bK\b(?![,_])|\b([Ii]n|of) m\b|1/m\b|\(m\)|\bm σ|\
 COUNTED = re.compile(r"(?i)\b(steps|reports|grains|layers|rows|bins|particles|points|"
                      r"blocks|segments|contacts|frames|realisations|seeds|threads|"
                      r"count|number of|index|indices|seed|bytes|seconds|in s)\b")
-#: A pure number, or one in the units of another input.
-OTHERWISE = re.compile(r"(?i)dimensionless|units of")
+#: A pure number, one in the units of another input, or an SI input at the package's edge
+#: (a material's properties, converted once, engine.law.units).
+OTHERWISE = re.compile(r"(?i)dimensionless|units of|\bSI\b")
 
 
 def test_every_numeric_entry_of_a_public_docstring_names_its_units():

@@ -41,7 +41,7 @@ EXPORTS = {
     "hertz_force": "law.forces", "ContactLaw": "law.forces",
     "build_system": "law.system", "get_platform": "law.system", "PlatformError": "law.system",
     "VelocityVerletIntegrator": "law.integrators", "collision_time": "law.integrators",
-    "default_timestep": "law.integrators",
+    "default_timestep": "law.integrators", "Material": "law.units",
     "read_state": "reports.state", "set_velocities": "reports.state",
     "BinnedVelocityReporter": "reports.reporters", "CurrentDensityReporter": "reports.reporters",
     "ThermoReporter": "reports.reporters", "TrajectoryReporter": "reports.reporters",

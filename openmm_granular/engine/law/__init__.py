@@ -19,6 +19,8 @@ Rooms:
     From a packing to an OpenMM ``System``, ``Topology`` and platform.
 ``integrators``
     Energy-conserving velocity Verlet and the time step it needs.
+``units``
+    Real units: a material's grains (E, ν, ρ, d) and the SI value of σ, m, K and τ.
 
 The law is the lowest room of the engine: it imports nothing else of it, so the model's
 builders (the jammed packings' minimiser) can use it.
