@@ -1,8 +1,8 @@
 """Real units: a material's grains mapped to the reduced units and back.
 
-The check against published numbers: the duration of a collision of two elastic spheres,
-K. L. Johnson, *Contact Mechanics* (Cambridge University Press, 1985), §11.4, eq. (11.24):
-T = 2.87 (m*² / (R* E*² V))^{1/5}, with m* = m/2, R* = d/4, E* = E/(2(1 - ν²)) for two
+The check against a published number: the duration of the impact of two elastic spheres,
+T = 2.87 (m*² / (R* E*² V))^{1/5} (K. L. Johnson, *Contact Mechanics*, Cambridge
+University Press, 1985, ch. 11), with m* = m/2, R* = d/4, E* = E/(2(1 - ν²)) for two
 identical spheres meeting at V.  The package's reduced units carry it through Material;
 reduced units (σ, m, K, τ) everywhere but in the SI numbers of the test.
 """

@@ -5,7 +5,7 @@ law's energy scale K = 1, and τ = σ (m/K)^{1/2}.  A :class:`Material` says wha
 each is in SI for grains of one material: spheres of diameter d confined to a plane (the
 paper's frictionless "disks" interact as spheres do, with the Hertz exponent 5/2).  Two
 identical elastic spheres pressed together by δ store (Hertz; K. L. Johnson, *Contact
-Mechanics*, Cambridge 1985, §4.2)
+Mechanics*, Cambridge 1985, ch. 4)
 
     V(δ) = (8/15) E* √R* δ^{5/2},   E* = E / (2 (1 - ν²)),   R* = d/4,
 
