@@ -128,17 +128,23 @@ def _candidate_pairs(positions, box, periodic, cutoff):
 
 
 @numba.njit(cache=True)
+def image(d, period):
+    """One separation along one axis by the minimum image, in compiled loops: folded into
+    [-period/2, period/2] where period > 0 (a periodic axis), unchanged where it is 0 (an
+    open one).  The same arithmetic as :func:`minimum_image`; lengths in σ."""
+    if period > 0:
+        return d - period * np.rint(d / period)
+    return d
+
+
+@numba.njit(cache=True)
 def _moved_beyond(positions, reference, limit, period_x, period_y):
     """Whether any grain is farther than √limit from its reference position, by the
     minimum image along an axis of period > 0 (a grain folded back into the box after
     crossing its edge has not moved by a box length)."""
     for i in range(positions.shape[0]):
-        dx = positions[i, 0] - reference[i, 0]
-        dy = positions[i, 1] - reference[i, 1]
-        if period_x > 0:
-            dx -= period_x * np.rint(dx / period_x)
-        if period_y > 0:
-            dy -= period_y * np.rint(dy / period_y)
+        dx = image(positions[i, 0] - reference[i, 0], period_x)
+        dy = image(positions[i, 1] - reference[i, 1], period_y)
         if dx * dx + dy * dy > limit:
             return True
     return False

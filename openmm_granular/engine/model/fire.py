@@ -24,7 +24,7 @@ import numba
 import numpy as np
 
 from ..law.forces import hertz_force_magnitude, hertz_pair, hertz_stiffness
-from .contacts import _candidate_pairs
+from .contacts import _candidate_pairs, image
 
 __all__ = ["FIRE", "STABLE_STEP", "State"]
 
@@ -55,10 +55,8 @@ def _forces(x, radii, box, pi, pj, alpha, f):
     for p in range(pi.shape[0]):
         i = pi[p]
         j = pj[p]
-        dx = x[j, 0] - x[i, 0]
-        dy = x[j, 1] - x[i, 1]
-        dx -= box[0] * np.rint(dx / box[0])
-        dy -= box[1] * np.rint(dy / box[1])
+        dx = image(x[j, 0] - x[i, 0], box[0])  # periodic along both axes
+        dy = image(x[j, 1] - x[i, 1], box[1])
         s = radii[i] + radii[j]
         r2 = dx * dx + dy * dy
         if r2 < s * s:

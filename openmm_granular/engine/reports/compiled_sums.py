@@ -34,6 +34,7 @@ import numba
 import numpy as np
 
 from ..law.forces import hertz_pair
+from ..model.contacts import image
 from .observables import particle_energies
 
 __all__ = ["COMPILED", "PairSums", "GrainSums", "synchronise", "pair_sums",
@@ -230,12 +231,8 @@ def _pair_sums(x, radii, box, periodic, pi, pj, K, alpha, energy):
     for p in range(pi.shape[0]):
         i = pi[p]
         j = pj[p]
-        dx = x[j, 0] - x[i, 0]
-        dy = x[j, 1] - x[i, 1]
-        if periodic[0]:
-            dx -= box[0] * np.rint(dx / box[0])
-        if periodic[1]:
-            dy -= box[1] * np.rint(dy / box[1])
+        dx = image(x[j, 0] - x[i, 0], box[0] if periodic[0] else 0.0)
+        dy = image(x[j, 1] - x[i, 1], box[1] if periodic[1] else 0.0)
         s = radii[i] + radii[j]
         r2 = dx * dx + dy * dy
         if r2 > s * s * (1.0 + 1e-12):  # most candidates are apart: no square root
@@ -332,8 +329,7 @@ def _sheared_stress(x, radii, lx, ly, gamma, pi, pj, K, alpha):
         dy = x[j, 1] - x[i, 1]
         images = np.rint(dy / ly)
         dy -= ly * images
-        dx = x[j, 0] - x[i, 0] - gamma * ly * images
-        dx -= lx * np.rint(dx / lx)
+        dx = image(x[j, 0] - x[i, 0] - gamma * ly * images, lx)
         s = radii[i] + radii[j]
         r2 = dx * dx + dy * dy
         if r2 >= s * s:
