@@ -146,3 +146,25 @@ def test_energy_is_conserved_on_threads(knobs):
         before = energy()
         simulation.step(2000)
         assert abs(energy() - before) < 1e-4 * before, threads
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_one_call_of_many_steps_is_the_steps_one_call_at_a_time(knobs, threads):
+    # inside one call, a step's closing kick goes with the next step's opening kick and
+    # drift in one loop (GranularVerletIntegrator::step); a call of one step makes both
+    # kicks itself: the same operations on each grain, so the same bits
+    packing = g.hexagonal(60, 10, orientation="layers", mass_disorder=0.1, seed=1)
+    knobs(grains=1)
+    ends = []
+    for calls, steps in ((1, 120), (120, 1)):
+        simulation = g.make_simulation(packing, dt=0.005, platform="Reference", threads=threads,
+                                       integrator="velocity-verlet", contact_force="plugin")
+        g.set_velocities(simulation, g.impulse_velocities(packing, 1.0))
+        for _ in range(calls):
+            simulation.integrator.step(steps)
+        state = simulation.context.getState(getPositions=True, getVelocities=True)
+        ends.append((state.getPositions(asNumpy=True)._value,
+                     state.getVelocities(asNumpy=True)._value))
+    (x_one, v_one), (x_many, v_many) = ends
+    assert np.array_equal(x_one, x_many)
+    assert np.array_equal(v_one, v_many)

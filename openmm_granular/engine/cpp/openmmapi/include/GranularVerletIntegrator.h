@@ -24,6 +24,14 @@
  * to: where those were set since, f_d is evaluated again from v(t).  A State's forces are
  * the elastic ones.
  *
+ * Where the HertzForce is the System's only force on Reference (ForceMemo), a step's force
+ * evaluation goes straight into the context's force array (ForceMemo::evaluateInto: the
+ * context's serial zeroing of that array and its sum of the force's own array into it
+ * skipped), and within one step() call velocity Verlet's closing kick of a step and the
+ * next step's opening kick and drift run in one loop, unless a sampler reads the instant
+ * between them: the same operations on each grain in the same order, so the same bits as
+ * one step() call a step.
+ *
  * It runs without the per-particle overhead of OpenMM's reference implementation (which supports
  * constraints; this one refuses them).  It works
  * directly on the ReferencePlatform's arrays, which both the Reference and the CPU

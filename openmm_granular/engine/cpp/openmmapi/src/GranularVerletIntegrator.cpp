@@ -106,6 +106,18 @@ void GranularVerletIntegrator::step(int steps) {
     const int n = (int) inverseMass.size();
     const int groups = getIntegrationForceGroups();
     const double kick = synchronous ? 0.5 * dt : dt;  // velocity Verlet kicks twice a step
+    // Velocity Verlet's closing kick of a step and the next step's opening kick and drift
+    // go in one loop (one pass over the grains, one call on the threads: the same
+    // operations on each grain in the same order) where nothing comes between them: no
+    // sampler, and the HertzForce the System's only force (memo), whose state update
+    // changes nothing.  pending: the closing kick of the last step is still to make.
+    const bool fuse = synchronous && damper == nullptr && samplers.empty() && memo != nullptr;
+    bool pending = false;
+    Workers* pool = stepThreads != nullptr ? stepThreads->workers(n) : nullptr;
+    Vec3* const x = d.positions->data();
+    Vec3* const v = d.velocities->data();
+    const Vec3* const f = d.forces->data();
+    const double* const im = inverseMass.data();
     for (int s = 0; s < steps; s++) {
         const bool changed = context->updateContextState();
         // f(t): velocity Verlet keeps the last step's; either may reuse a State's at s = 0;
@@ -121,25 +133,33 @@ void GranularVerletIntegrator::step(int steps) {
         if (damper != nullptr)
             dampedStep(dt, groups);
         else {
-            // each grain on its own: in shares on the force's threads (the same numbers)
-            Workers* pool = stepThreads != nullptr ? stepThreads->workers(n) : nullptr;
-            Vec3* const x = d.positions->data();
-            Vec3* const v = d.velocities->data();
-            const Vec3* const f = d.forces->data();
-            const double* const im = inverseMass.data();
-            // (captured by value: the stores into v and x cannot change them)
-            forShares(pool, n, [=](int first, int last) {
-                for (int i = first; i < last; i++) {
-                    v[i] += f[i] * (kick * im[i]);
-                    x[i] += v[i] * dt;
-                }
-            });
+            // each grain on its own: in shares on the force's threads (the same numbers);
+            // the arrays captured by value (the stores into v and x cannot change them)
+            if (pending)  // (f: f(t), unchanged: the state update changes nothing here)
+                forShares(pool, n, [=](int first, int last) {
+                    for (int i = first; i < last; i++) {
+                        v[i] += f[i] * (kick * im[i]);  // the last step's closing kick
+                        v[i] += f[i] * (kick * im[i]);
+                        x[i] += v[i] * dt;
+                    }
+                });
+            else
+                forShares(pool, n, [=](int first, int last) {
+                    for (int i = first; i < last; i++) {
+                        v[i] += f[i] * (kick * im[i]);
+                        x[i] += v[i] * dt;
+                    }
+                });
+            pending = false;
             if (synchronous) {
                 updateForces(false, groups);  // f(t + dt), at the positions just made
-                forShares(pool, n, [=](int first, int last) {
-                    for (int i = first; i < last; i++)
-                        v[i] += f[i] * (kick * im[i]);
-                });
+                if (fuse && s + 1 < steps)
+                    pending = true;  // made with the next step's opening kick
+                else
+                    forShares(pool, n, [=](int first, int last) {
+                        for (int i = first; i < last; i++)
+                            v[i] += f[i] * (kick * im[i]);
+                    });
             }
         }
         d.time += dt;
@@ -255,7 +275,10 @@ void GranularVerletIntegrator::updateForces(bool reuse, int groups) {
         return;
     if (memo != nullptr)
         memo->setStepping(true);
-    context->calcForcesAndEnergy(true, false, groups);
+    if (memo != nullptr && memo->evaluateInto(*context, groups, *d.positions, *d.forces))
+        context->getLastForceGroups() = groups;  // as the context's evaluation records it
+    else
+        context->calcForcesAndEnergy(true, false, groups);
     if (memo != nullptr)
         memo->setStepping(false);
 }

@@ -20,7 +20,9 @@ namespace GranularPlugin {
  * before its first evaluation of a step() call and skips it when the context's force
  * array still holds those forces: the same positions and box to the bit, no evaluation
  * since, and the force the System's only one (checked by the integrator).  Positions
- * are copied only for evaluations outside a step (one per report), never per step. */
+ * are copied only for evaluations outside a step (one per report), never per step.  The
+ * integrator's own evaluations then go straight into the context's force array
+ * (evaluateInto). */
 class ForceMemo {
 public:
     virtual ~ForceMemo() = default;
@@ -36,6 +38,14 @@ public:
     /** The potential energy (K) of this force's last evaluation, whose forces holds() and
      *  remember() speak of (every evaluation sums it, asked for or not). */
     virtual double lastEnergy() const = 0;
+    /** The integrator's own evaluation, straight into the context's force array (the
+     *  System's only force, on Reference): forces set to this force's at positions, as
+     *  the context's evaluation would leave them (its zeroing and its sum of the force's
+     *  array into the context's skipped, both serial); false, nothing done, where groups
+     *  do not hold its group (the caller then asks the context). */
+    virtual bool evaluateInto(OpenMM::ContextImpl& context, int groups,
+                              const std::vector<OpenMM::Vec3>& positions,
+                              std::vector<OpenMM::Vec3>& forces) = 0;
 };
 
 /** What the reporters need of the contacts, summed in one force evaluation (reduced units:

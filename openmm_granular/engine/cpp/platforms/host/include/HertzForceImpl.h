@@ -97,6 +97,14 @@ public:
         memoValid = true;
     }
     double lastEnergy() const override { return energyOfLast; }
+    bool evaluateInto(OpenMM::ContextImpl& context, int groups, const std::vector<OpenMM::Vec3>& positions,
+                      std::vector<OpenMM::Vec3>& forces) override {
+        if (onDevice || (groups & (1 << owner.getForceGroup())) == 0)
+            return false;
+        memoValid = false;  // as calcForcesAndEnergy: the earlier forces are gone
+        computeForce(context, positions, forces);  // (sets every grain's force)
+        return true;
+    }
     bool damps() const override { return dampingLaw != NO_DAMPING; }
     void dampWith(const std::vector<OpenMM::Vec3>* velocities, std::vector<OpenMM::Vec3>* damping) override {
         dampingVelocities = velocities;
