@@ -16,6 +16,11 @@ configurations:
   and integrator on T threads (HertzForce's minimum of grains per thread applies: below
   it the step runs on one thread, see HertzForceImpl::minimumGrains).
 
+With ``--apart`` the lattice is spread by 1e-3 σ (positions and box times 1.001): every
+neighbour is still listed (the skin is 0.3) but none touches until the front reaches it,
+so that the three walk the same list and compute almost no contact: the floor of the list
+walk and the integration, which no pair arithmetic can go below.
+
 The three are timed round robin, ``--repeats`` rounds of ``--steps`` steps each (the order
 rotated every round, so that a load spike on a shared machine hits all of them); the
 median µs/step is printed with the ratios of each round's times, medians over rounds:
@@ -52,13 +57,17 @@ SPEED = 0.01
 DT = 0.005
 SKIN = 0.3
 ALPHA = 2.5
+APART = 1.001  # --apart: the lattice's spread (gaps of 1e-3 σ: listed within the skin)
 
 
-def lattice(n):
-    """A ``layers`` lattice of about n grains, nx ≈ 10 ny."""
+def lattice(n, spread=1.0):
+    """A ``layers`` lattice of about n grains, nx ≈ 10 ny, its positions and box times spread."""
     ny = max(2, round((n / 10) ** 0.5))
-    return g.hexagonal(max(2, round(n / ny)), ny, orientation="layers", mass_disorder=0.1,
-                       seed=1)
+    p = g.hexagonal(max(2, round(n / ny)), ny, orientation="layers", mass_disorder=0.1, seed=1)
+    if spread == 1.0:
+        return p
+    return g.Packing(p.positions * spread, p.radii, p.masses, np.asarray(p.box) * spread,
+                     p.periodic)
 
 
 @numba.njit(cache=True)
@@ -204,8 +213,8 @@ class PluginRun:
         return np.asarray(state.getPositions(asNumpy=True)._value)[:, :2]
 
 
-def bench(n, steps, repeats, threads):
-    p = lattice(n)
+def bench(n, steps, repeats, threads, spread=1.0):
+    p = lattice(n, spread)
     velocities = g.impulse_velocities(p, SPEED)
     runs = {"numba": NumbaRun(p, velocities)}
     for t in threads:
@@ -243,6 +252,9 @@ def main(argv=None):
                         help="steps a round at N = 4000 (fewer, in proportion, above)")
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--json", default=None, help="write the results here")
+    parser.add_argument("--apart", action="store_true",
+                        help=f"the lattice spread by {APART - 1:.0e} (its neighbours listed, "
+                             "none in contact but at the front): the list walk's floor")
     args = parser.parse_args(argv)
     print(f"# {os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.2f} at the start")
     names = ["numba"] + [f"plugin {t}" for t in args.threads]
@@ -255,14 +267,15 @@ def main(argv=None):
     rows = []
     for n in args.sizes:
         steps = max(10, args.steps * 4000 // max(n, 4000))
-        row = bench(n, steps, args.repeats, args.threads)
+        row = bench(n, steps, args.repeats, args.threads, APART if args.apart else 1.0)
         rows.append(row)
         print(f"| {row['n']} | " + " | ".join(f"{row['median'][k]:.0f}" for k in names) + " | "
               + " | ".join(f"{row['ratios'][k]:.3f}" for k in ratio_names) + " |", flush=True)
     print(f"# load average {os.getloadavg()[0]:.2f} at the end")
     if args.json:
         with open(args.json, "w") as handle:
-            json.dump(dict(argv=sys.argv[1:], cpus=os.cpu_count(), rows=rows), handle, indent=1)
+            json.dump(dict(argv=sys.argv[1:], cpus=os.cpu_count(), spread=APART if args.apart else 1.0,
+                           rows=rows), handle, indent=1)
 
 
 if __name__ == "__main__":
