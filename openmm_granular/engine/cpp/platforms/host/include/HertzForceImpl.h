@@ -55,9 +55,11 @@ namespace GranularPlugin {
  * mostly to pairs apart: a lattice at rest, where the pairs touch within round-off).  Both
  * make the same products in the same order, without contraction, so that they give the
  * same bits: the choice changes no result.  The pair loop (both forms, the damping, the
- * threads) is the same for 2D and 3D: it always works on the three components of the
- * separations, and z = 0 in 2D contributes exact zeros (x x + y y + 0 is x x + y y, to
- * the bit), so that a 3D force runs in the same SIMD lanes. */
+ * threads) is the same for 2D and 3D: the lanes always work on the three components of
+ * the separations, and z = 0 in 2D contributes exact zeros (x x + y y + 0 is x x + y y,
+ * to the bit), so that a 3D force runs in the same SIMD lanes; the loop one pair at a
+ * time carries the components of the force's dimension only (in 2D some 7 % faster on
+ * the lattice of bench_threads.py, the same bits). */
 class HertzForceImpl : public OpenMM::CustomCPPForceImpl, public ForceMemo, public ContactSummer,
                        public ContactDamper, public StepThreads {
 public:
@@ -135,11 +137,17 @@ private:
     bool listStale(const std::vector<OpenMM::Vec3>& positions) const;
     void build(const std::vector<OpenMM::Vec3>& positions);
     /* Pass 2 one pair at a time: grains first..last-1 of the share that ends at high
-     * (Split: before the last grain; Count: the contacts counted into touching). */
-    template <bool Damped, bool Split, bool Count>
+     * (Dim: the components the loop carries, 2 for a 2D force, 3 for a 3D one; Split:
+     * before the last grain; Count: the contacts counted into touching). */
+    template <int Dim, bool Damped, bool Split, bool Count>
     double scalarPairs(const std::vector<OpenMM::Vec3>& positions, const OpenMM::Vec3* velocities,
                        int first, int last, int high, OpenMM::Vec3* forces, OpenMM::Vec3* damping,
                        double& power, long& touching) const;
+    /* scalarPairs of the form split and count ask for. */
+    template <int Dim, bool Damped>
+    double scalarChunk(const std::vector<OpenMM::Vec3>& positions, const OpenMM::Vec3* velocities,
+                       int first, int last, int high, bool split, bool count, OpenMM::Vec3* forces,
+                       OpenMM::Vec3* damping, double& power, long& touching) const;
     /* Whether a grain first..last-1 moved by more than skin/2 since the list was built. */
     bool displaced(const std::vector<OpenMM::Vec3>& positions, int first, int last) const;
     /* Plan the shares of count threads (grainBounds, the crossing pairs) for this list. */

@@ -593,27 +593,43 @@ void HertzForceImpl::crossPairs(const vector<Vec3>& positions, const Vec3* veloc
     }
 }
 
-template <bool Damped, bool Split, bool Count>
+template <int Dim, bool Damped, bool Split, bool Count>
 double HertzForceImpl::scalarPairs(const vector<Vec3>& positions, const Vec3* velocities, int first,
                                    int last, int high, Vec3* forces, Vec3* damping, double& power,
                                    long& touching) const {
     // grains first..last-1 of a share ending at high, one pair at a time (those apart
     // skipped): the lanes' products, one by one; their energy returned (times K: the
-    // caller's).  (The serial loop as it was: other forms of it, with the arrays in
-    // locals, run some 8 % slower on the lattice of bench_threads.py.)
+    // caller's).  Dim components of each vector (2: the plane, whose z the lanes carry as
+    // exact zeros, so that both give the same bits; 3: space), in Vec3's order of sums:
+    // (x x + y y) + z z.
+    static_assert(Dim == 2 || Dim == 3, "the plane or space");
+    static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 holds three doubles");
+    const double* const x = reinterpret_cast<const double*>(positions.data());
+    const double* const v = reinterpret_cast<const double*>(velocities);
+    double* const fo = reinterpret_cast<double*>(forces);
+    double* const go = reinterpret_cast<double*>(damping);
+    const ListEntry* const listed = entries.data();
+    const int* const from = start.data();
+    const Vec3* const images = shifts.data();
     const bool hertz = isHertz(alpha);
     double energy = 0;
     long count = 0;
     for (int i = first; i < last; i++) {
-        const Vec3 pi = positions[i];
-        Vec3 fi, di, vi;
-        if (Damped)
-            vi = velocities[i];
-        for (int k = start[i]; k < start[i + 1]; k++) {
-            const ListEntry& e = entries[k];
-            // the minimum image found when the list was built
-            const Vec3 d = positions[e.j] - pi - shifts[e.image];
-            const double r2 = d.dot(d);
+        double pi[Dim], vi[Dim], fi[Dim], di[Dim];
+        for (int a = 0; a < Dim; a++) {
+            pi[a] = x[3 * i + a];
+            vi[a] = Damped ? v[3 * i + a] : 0.0;
+            fi[a] = di[a] = 0.0;
+        }
+        for (int k = from[i]; k < from[i + 1]; k++) {
+            const ListEntry e = listed[k];
+            const Vec3& shift = images[e.image];  // the minimum image found when the list was built
+            double d[Dim];
+            for (int a = 0; a < Dim; a++)
+                d[a] = x[3 * e.j + a] - pi[a] - shift[a];
+            double r2 = d[0] * d[0];
+            for (int a = 1; a < Dim; a++)
+                r2 += d[a] * d[a];
             const double q = e.invSigma;
             if (r2 * q * q >= 1.0 || r2 == 0)  // apart, or a grain on itself
                 continue;
@@ -623,27 +639,52 @@ double HertzForceImpl::scalarPairs(const vector<Vec3>& positions, const Vec3* ve
             const double s = 1.0 - r * q;
             const double power_ = strainPower(s, alpha, hertz);
             energy += pairEnergy(s, power_);
-            const Vec3 f = d * forceOverDistance(alpha, q, power_, r);  // on j (times K below)
-            if (!Split || e.j < high)  // else pass 1 gave it to its share
-                forces[e.j] += f;
-            fi -= f;
+            const double c = forceOverDistance(alpha, q, power_, r);  // on j, d c (times K below)
+            const bool ours = !Split || e.j < high;  // else pass 1 gave it to its share
+            for (int a = 0; a < Dim; a++) {
+                if (ours)
+                    fo[3 * e.j + a] += d[a] * c;
+                fi[a] -= d[a] * c;
+            }
             if (Damped) {  // internal/HertzPair.h: F_d from the rate of closing -dr/dt
-                const double closing = -d.dot(velocities[e.j] - vi) / r;
+                double dw = d[0] * (v[3 * e.j] - vi[0]);
+                for (int a = 1; a < Dim; a++)
+                    dw += d[a] * (v[3 * e.j + a] - vi[a]);
+                const double closing = -dw / r;
                 const double fd = dampingForce(dampingLaw, dampingCoefficient, dampingClipped, K,
                                                alpha, q, s, strainRoot(s, alpha, hertz), closing);
                 power += fd * closing;
-                const Vec3 g = d * (fd / r);  // on j, apart where fd > 0 (K included)
-                if (!Split || e.j < high)
-                    damping[e.j] += g;
-                di -= g;
+                const double h = fd / r;  // on j, apart where fd > 0 (K included)
+                for (int a = 0; a < Dim; a++) {
+                    if (ours)
+                        go[3 * e.j + a] += d[a] * h;
+                    di[a] -= d[a] * h;
+                }
             }
         }
-        forces[i] += fi;  // complete: every pair (i', i) has i' < i
-        if (Damped)
-            damping[i] += di;
+        for (int a = 0; a < Dim; a++) {  // complete: every pair (i', i) has i' < i
+            fo[3 * i + a] += fi[a];
+            if (Damped)
+                go[3 * i + a] += di[a];
+        }
     }
     touching += count;
     return energy;
+}
+
+template <int Dim, bool Damped>
+double HertzForceImpl::scalarChunk(const vector<Vec3>& positions, const Vec3* velocities, int first,
+                                   int last, int high, bool split, bool count, Vec3* forces,
+                                   Vec3* damping, double& power, long& touching) const {
+    if (split)
+        return count ? scalarPairs<Dim, Damped, true, true>(positions, velocities, first, last, high, forces,
+                                                            damping, power, touching)
+                     : scalarPairs<Dim, Damped, true, false>(positions, velocities, first, last, high, forces,
+                                                             damping, power, touching);
+    return count ? scalarPairs<Dim, Damped, false, true>(positions, velocities, first, last, high, forces,
+                                                         damping, power, touching)
+                 : scalarPairs<Dim, Damped, false, false>(positions, velocities, first, last, high, forces,
+                                                          damping, power, touching);
 }
 
 template <bool Damped>
@@ -678,14 +719,10 @@ void HertzForceImpl::pairs(const vector<Vec3>& positions, const Vec3* velocities
             // choice of the loop's form at one evaluation in COUNT_EVERY only)
             const bool split = high < (int) positions.size(), count = evaluations % COUNT_EVERY == 0;
             chunkEnergy[c0 / CHUNK] =
-                split ? (count ? scalarPairs<Damped, true, true>(positions, velocities, c0, c1, high, forces,
-                                                                 damping, power, touching)
-                               : scalarPairs<Damped, true, false>(positions, velocities, c0, c1, high, forces,
-                                                                  damping, power, touching))
-                      : (count ? scalarPairs<Damped, false, true>(positions, velocities, c0, c1, high, forces,
-                                                                  damping, power, touching)
-                               : scalarPairs<Damped, false, false>(positions, velocities, c0, c1, high, forces,
-                                                                   damping, power, touching));
+                dimension == 2 ? scalarChunk<2, Damped>(positions, velocities, c0, c1, high, split, count,
+                                                        forces, damping, power, touching)
+                               : scalarChunk<3, Damped>(positions, velocities, c0, c1, high, split, count,
+                                                        forces, damping, power, touching);
             chunkPower[c0 / CHUNK] = power;
         }
         if (scaled)  // times K, once each grain is complete
