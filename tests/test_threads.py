@@ -80,8 +80,14 @@ def _packings():
                                 [10.999999, 0.0]]),
                       np.array([0.5, 0.5, 0.25, 0.5, 0.5, 0.5]), np.ones(6),
                       np.array([20.0, 20.0]), (False, False))
+    # periodic boxes of 2, 3 and 5 cells a side (the list's rows of one cell each, the same
+    # row above and below; and rows that wrap), squeezed so that most listed pairs touch
+    small = {}
+    for name, n in (("two cells", 16), ("three cells", 36), ("five cells", 64)):
+        p = g.jammed(n, 1e-2, seed=5)
+        small[name] = g.Packing(p.positions * 0.97, p.radii, p.masses, p.box * 0.97, p.periodic)
     return {"jammed": jammed, "squeezed": squeezed, "random": random, "lattice": lattice,
-            "exact": exact}
+            "exact": exact, **small}
 
 
 PACKINGS = _packings()

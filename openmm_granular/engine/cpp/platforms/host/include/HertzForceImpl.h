@@ -32,8 +32,9 @@ namespace GranularPlugin {
  * Candidates come from a grid of cells, in the plane for a 2D force and in space for a 3D
  * one (HertzForce::setDimension; fractional coordinates of the reduced box when periodic,
  * the positions' bounding box when not), each at least 2 max(R) + skin wide, and each
- * cell's 3 x 3 (2D) or 3 x 3 x 3 (3D) block.  The list is the same set of pairs, in the
- * same order, whatever the grid: only the candidates' search depends on it.
+ * cell's 3 x 3 (2D) or 3 x 3 x 3 (3D) block, searched in shares of the cells on the
+ * step's threads.  The list is the same set of pairs, in the same order, whatever the
+ * grid and the threads: only the candidates' search depends on them.
  *
  * The step's threads (threads > 1, Workers: internal/Workers.h) each take a contiguous
  * share of the grains, whole chunks of CHUNK grains about equal in listed pairs; the
@@ -135,7 +136,8 @@ private:
     OpenMM::Vec3 memoA, memoB, memoC;
     void readBox(OpenMM::ContextImpl& context);
     bool listStale(const std::vector<OpenMM::Vec3>& positions) const;
-    void build(const std::vector<OpenMM::Vec3>& positions);
+    /* The list at these positions, its candidates on pool's threads (nullptr: one). */
+    void build(const std::vector<OpenMM::Vec3>& positions, Workers* pool);
     /* Pass 2 one pair at a time: grains first..last-1 of the share that ends at high
      * (Dim: the components the loop carries, 2 for a 2D force, 3 for a 3D one; Split:
      * before the last grain; Count: the contacts counted into touching). */
@@ -181,12 +183,14 @@ private:
     OpenMM::Vec3 builtA, builtB, builtC;
     std::vector<OpenMM::Vec3> shifts;           // the distinct images of the listed pairs
     std::vector<int> shiftKeys;         // (n_a, n_b, n_c) of each, flattened
+    std::vector<int> imageTable;        // shifts' index of the nearby (n_a, n_b, n_c), or -1
     int image(int na, int nb, int nc);
     std::vector<OpenMM::Vec3> builtPositions;
     std::vector<int> start;      // CSR: entries[start[i]..start[i+1]) belong to particle i
     std::vector<ListEntry> entries;
     std::vector<int> entryOwner; // the particle i of each entry
-    std::vector<int> candidateI, candidateJ, candidateImage;
+    std::vector<std::vector<int>> shareCandidates;  // a share's (i, j, n_a, n_b, n_c) of each
+    std::vector<size_t> shareKept;                  // the candidates each share kept
     int maxChunkEntries = 0;          // the most entries of a chunk of grains
     int plannedFor = 0;               // the threads the shares below are for (0: none)
     std::vector<int> grainBounds;     // share t: grains grainBounds[t] .. grainBounds[t + 1] - 1

@@ -28,10 +28,74 @@ namespace GranularPlugin {
 
 namespace {
 
+/* The functions of the pair loop and the list's candidates, compiled twice where the build
+ * is portable on x86-64: for the baseline and for x86-64-v3 (AVX2, and SSE4.1's one-
+ * instruction floor), the one this CPU runs chosen when the library loads, as
+ * GranularVerletIntegrator.cpp's currents.  Without contraction both give the same bits. */
+#if defined(__x86_64__) && defined(__ELF__) && !defined(__AVX2__)
+#define GRANULAR_PAIR_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define GRANULAR_PAIR_CLONES
+#endif
+
+/* What a share of the list's build reads: the particles, their order by cell, the box. */
+struct CandidateGrid {
+    const Vec3* positions;
+    const double* radii;
+    const int* order;
+    double skin;
+    bool periodic, space;
+    Vec3 a, b, c;           // the periodic box's vectors
+    double ia, ib, ic;      // 1 / a_x, 1 / b_y, 1 / c_z
+};
+
+/* The candidates of the particles at first .. last - 1 in order (one cell): for each, those
+ * after it in order in ranges [lows[r], highs[r]) of order, within reach R_i + R_j + skin
+ * through the minimum image.  Each written at out + 5 kept as (i, j, n_a, n_b, n_c), i < j,
+ * and kept advanced where it is within reach (no branch on the test); returns kept. */
+GRANULAR_PAIR_CLONES
+size_t cellCandidates(const CandidateGrid& g, int first, int last, const int* lows, const int* highs,
+                      int rows, int* out, size_t kept) {
+    for (int u = first; u < last; u++) {
+        const int i = g.order[u];
+        const double ri = g.radii[i];
+        for (int r = 0; r < rows; r++)
+            for (int w = std::max(lows[r], u + 1); w < highs[r]; w++) {
+                const int j = g.order[w];
+                const int lo = std::min(i, j), hi = std::max(i, j);
+                Vec3 d = g.positions[hi] - g.positions[lo];  // from the lower index
+                int nc = 0, nb = 0, na = 0;
+                if (g.periodic) {  // minimum image (positions are not wrapped)
+                    if (g.space) {  // (in 2D, d and the box's third vector lie along z: nc = 0)
+                        nc = (int) std::floor(d[2] * g.ic + 0.5);
+                        d -= g.c * nc;
+                    }
+                    nb = (int) std::floor(d[1] * g.ib + 0.5);
+                    d -= g.b * nb;
+                    na = (int) std::floor(d[0] * g.ia + 0.5);
+                    d -= g.a * na;
+                }
+                const double reach = ri + g.radii[j] + g.skin;
+                int* const slot = out + 5 * kept;
+                slot[0] = lo;
+                slot[1] = hi;
+                slot[2] = na;
+                slot[3] = nb;
+                slot[4] = nc;
+                kept += d.dot(d) < reach * reach;
+            }
+    }
+    return kept;
+}
+
 /* Grains per chunk of the pair loop: the chunk's gathered separations and forces (13
  * doubles an entry) stay in L1; the energy is summed by chunks, so that its sum does not
  * depend on the threads.  Entries per block of the crossing pairs (pass 1). */
 const int CHUNK = 64;
+
+/* The images (n_a, n_b, n_c) of the list's pairs with every |n| <= IMAGE_REACH are found
+ * through a table (a grain's unwrapped position a few boxes out), the others by a search. */
+const int IMAGE_REACH = 8;
 const int BLOCK = 256;
 
 /* The fewest grains per thread for which threads are used: below, the step runs on one
@@ -156,15 +220,24 @@ bool HertzForceImpl::listStale(const vector<Vec3>& positions) const {
 }
 
 int HertzForceImpl::image(int na, int nb, int nc) {
+    // the images within IMAGE_REACH boxes through a table, the others by a search
+    const int w = 2 * IMAGE_REACH + 1;
+    const bool near = std::abs(na) <= IMAGE_REACH && std::abs(nb) <= IMAGE_REACH && std::abs(nc) <= IMAGE_REACH;
+    int* const known = near ? &imageTable[(na + IMAGE_REACH) + w * ((nb + IMAGE_REACH) + w * (nc + IMAGE_REACH))]
+                            : nullptr;
+    if (known != nullptr && *known >= 0)
+        return *known;
     for (size_t k = 0; k < shifts.size(); k++)
         if (shiftKeys[3 * k] == na && shiftKeys[3 * k + 1] == nb && shiftKeys[3 * k + 2] == nc)
             return (int) k;
     shiftKeys.insert(shiftKeys.end(), {na, nb, nc});
     shifts.push_back(boxA * na + boxB * nb + boxC * nc);
+    if (known != nullptr)
+        *known = (int) shifts.size() - 1;
     return (int) shifts.size() - 1;
 }
 
-void HertzForceImpl::build(const vector<Vec3>& positions) {
+void HertzForceImpl::build(const vector<Vec3>& positions, Workers* pool) {
     const int n = (int) positions.size();
     const double reach = 2 * maxRadius + skin;
     const bool space = dimension == 3;  // cells in space (3D), else in the plane (nz = 1)
@@ -227,6 +300,7 @@ void HertzForceImpl::build(const vector<Vec3>& positions) {
     }
     shifts.clear();
     shiftKeys.clear();
+    imageTable.assign((2 * IMAGE_REACH + 1) * (2 * IMAGE_REACH + 1) * (2 * IMAGE_REACH + 1), -1);
     // At most a few cells per particle (a grain far from the others must not make the
     // grid huge): wider cells still hold every pair within reach in a 3 x 3 (x 3) block.
     while ((long) ncx * ncy * ncz > 4L * n + 64) {
@@ -251,83 +325,113 @@ void HertzForceImpl::build(const vector<Vec3>& positions) {
         for (int i = 0; i < n; i++)
             order[fill[cell[i]]++] = i;
     }
-    // Candidate pairs from each cell and its neighbours (each distinct cell pair once).
-    candidateI.clear();
-    candidateJ.clear();
-    candidateImage.clear();
-    int others[27];
-    const int block = space ? 27 : 9;  // a cell's 3 x 3 x 3 (3D) or 3 x 3 (2D) neighbourhood
-    for (int c = 0; c < ncells; c++) {
-        const int cx = c % ncx, cy = (c / ncx) % ncy, cz = c / (ncx * ncy);
-        int count = 0;
-        for (int k = 0; k < block; k++) {  // dx fastest, then dy, then dz
-            int x = cx + k % 3 - 1, y = cy + (k / 3) % 3 - 1, z = cz + (space ? k / 9 - 1 : 0);
-            if (periodic) {
-                x = (x + ncx) % ncx;
-                y = (y + ncy) % ncy;
-                z = (z + ncz) % ncz;
-            }
-            else if (x < 0 || x >= ncx || y < 0 || y >= ncy || z < 0 || z >= ncz)
-                continue;
-            const int c2 = x + ncx * (y + ncy * z);
-            if (c2 >= c && std::find(others, others + count, c2) == others + count)
-                others[count++] = c2;
-        }
-        for (int o = 0; o < count; o++) {
-            const int c2 = others[o];
-            for (int a = cellStart[c]; a < cellStart[c + 1]; a++) {
-                const int i = order[a];
-                for (int b = (c2 == c ? a + 1 : cellStart[c2]); b < cellStart[c2 + 1]; b++) {
-                    const int j = order[b];
-                    const int lo = std::min(i, j), hi = std::max(i, j);
-                    Vec3 d = positions[hi] - positions[lo];
-                    int nc = 0, nb = 0, na = 0;
-                    if (periodic) {  // minimum image (positions are not wrapped)
-                        nc = (int) std::floor(d[2] * invC + 0.5);
-                        d -= boxC * nc;
-                        nb = (int) std::floor(d[1] * invB + 0.5);
-                        d -= boxB * nb;
-                        na = (int) std::floor(d[0] * invA + 0.5);
-                        d -= boxA * na;
+    // Candidate pairs: for each particle (at u in order), those after it in order in its
+    // cell's 3 x 3 (x 3) block, where the cells x - 1 .. x + 1 of each row of the block
+    // lie together in order (one range of it, two where the row wraps): every pair within
+    // the block once, from the first of the two in order.  In shares of the cells on the
+    // step's threads (each share its own candidates, kept without a branch: each written
+    // and the count advanced where it is within reach, an unpredictable test), joined in
+    // the shares' order: the same candidates in the same order for any number of threads.
+    const int shareCount = pool != nullptr ? pool->size() : 1;
+    if ((int) shareCandidates.size() < shareCount)
+        shareCandidates.resize(shareCount);
+    const CandidateGrid grid{positions.data(), radii.data(), order.data(), skin, periodic, space,
+                             boxA, boxB, boxC, invA, invB, invC};
+    auto candidates = [&](int t) {
+        int firstCell, lastCell;
+        share(ncells, shareCount, t, firstCell, lastCell);
+        vector<int>& found = shareCandidates[t];  // i, j, n_a, n_b, n_c of each
+        size_t kept = 0;
+        for (int c = firstCell; c < lastCell; c++) {
+            const int cx = c % ncx, cy = (c / ncx) % ncy, cz = c / (ncx * ncy);
+            int lows[18], highs[18], rows = 0, seen[9];  // the block's ranges of order
+            int distinct = 0;
+            for (int dz = (space ? -1 : 0); dz <= (space ? 1 : 0); dz++)
+                for (int dy = -1; dy <= 1; dy++) {
+                    int y = cy + dy, z = cz + dz;
+                    if (periodic) {
+                        y = (y + ncy) % ncy;
+                        z = (z + ncz) % ncz;
                     }
-                    const double r = radii[lo] + radii[hi] + skin;
-                    if (d.dot(d) < r * r) {
-                        candidateI.push_back(lo);
-                        candidateJ.push_back(hi);
-                        candidateImage.push_back(image(na, nb, nc));
+                    else if (y < 0 || y >= ncy || z < 0 || z >= ncz)
+                        continue;
+                    const int row = y + ncy * z;
+                    if (std::find(seen, seen + distinct, row) != seen + distinct)
+                        continue;  // (a grid of fewer than 3 rows: the same row twice)
+                    seen[distinct++] = row;
+                    const int base = ncx * row;
+                    auto range = [&](int x0, int x1) {  // cells x0 .. x1 of the row
+                        lows[rows] = cellStart[base + x0];
+                        highs[rows++] = cellStart[base + x1 + 1];
+                    };
+                    if (!periodic)
+                        range(std::max(0, cx - 1), std::min(ncx - 1, cx + 1));
+                    else if (ncx <= 3)
+                        range(0, ncx - 1);  // the whole row
+                    else if (cx == 0) {
+                        range(0, 1);
+                        range(ncx - 1, ncx - 1);
                     }
+                    else if (cx == ncx - 1) {
+                        range(0, 0);
+                        range(ncx - 2, ncx - 1);
+                    }
+                    else
+                        range(cx - 1, cx + 1);
                 }
-            }
+            size_t most = kept + 1;
+            for (int r = 0; r < rows; r++)
+                most += (size_t) (highs[r] - lows[r]) * (cellStart[c + 1] - cellStart[c]);
+            if (found.size() < 5 * most)  // room for every candidate of the cell
+                found.resize(5 * std::max(most, found.size() / 5 * 2));
+            kept = cellCandidates(grid, cellStart[c], cellStart[c + 1], lows, highs, rows, found.data(), kept);
         }
-    }
+        shareKept[t] = kept;
+    };
+    shareKept.assign(shareCount, 0);
+    if (pool != nullptr)
+        pool->run(candidates);
+    else
+        candidates(0);
     // The CSR list: the pairs sorted by their first particle and, for each, by the second
-    // (two counting sorts, by j then stably by i).  The order is the pairs' own, not that
-    // of the cells at the build, so that the forces' sums do not depend on where the list
-    // was built: a run resumed from a checkpoint (the list built anew) goes on to the bit.
-    const size_t pairCount = candidateI.size();
-    vector<int> byJ(pairCount);
-    {
-        vector<int> fill(n + 1, 0);
-        for (int j : candidateJ)
-            fill[j + 1]++;
-        for (int j = 0; j < n; j++)
-            fill[j + 1] += fill[j];
-        for (size_t p = 0; p < pairCount; p++)
-            byJ[fill[candidateJ[p]]++] = (int) p;
-    }
+    // (placed by i in the candidates' order, then each grain's few sorted by j).  The order
+    // is the pairs' own, not that of the cells at the build, so that the forces' sums do
+    // not depend on where the list was built: a run resumed from a checkpoint (the list
+    // built anew) goes on to the bit.  The images' indices in the candidates' order.
     start.assign(n + 1, 0);
-    for (int i : candidateI)
-        start[i + 1]++;
+    for (int t = 0; t < shareCount; t++)
+        for (size_t k = 0; k < shareKept[t]; k++)
+            start[shareCandidates[t][5 * k] + 1]++;
     for (int i = 0; i < n; i++)
         start[i + 1] += start[i];
-    entries.resize(pairCount);
+    entries.resize(start[n]);
     {
         vector<int> fill(start.begin(), start.end() - 1);
-        for (const int p : byJ) {
-            const int i = candidateI[p], j = candidateJ[p];
-            entries[fill[i]++] = ListEntry{j, candidateImage[p], 1.0 / (radii[i] + radii[j])};
-        }
+        for (int t = 0; t < shareCount; t++)
+            for (size_t k = 0; k < shareKept[t]; k++) {
+                const int* const slot = shareCandidates[t].data() + 5 * k;
+                const int i = slot[0], j = slot[1];
+                entries[fill[i]++] = ListEntry{j, image(slot[2], slot[3], slot[4]), 1.0 / (radii[i] + radii[j])};
+            }
     }
+    ListEntry* const listed = entries.data();
+    const int* const from = start.data();
+    forShares(pool, n, [=](int first, int last) {  // each grain's pairs by j (a few: insertion)
+        for (int i = first; i < last; i++) {
+            if (from[i + 1] - from[i] > 16) {  // (many: a sort)
+                std::sort(listed + from[i], listed + from[i + 1],
+                          [](const ListEntry& x, const ListEntry& y) { return x.j < y.j; });
+                continue;
+            }
+            for (int k = from[i] + 1; k < from[i + 1]; k++) {
+                const ListEntry e = listed[k];
+                int u = k;
+                for (; u > from[i] && listed[u - 1].j > e.j; u--)
+                    listed[u] = listed[u - 1];
+                listed[u] = e;
+            }
+        }
+    });
     entryOwner.resize(entries.size());
     for (int i = 0; i < n; i++)
         std::fill(entryOwner.begin() + start[i], entryOwner.begin() + start[i + 1], i);
@@ -415,15 +519,7 @@ inline __attribute__((always_inline)) void lanesBody(const double* d, int m, con
 }
 
 /* Hertz's 5/2 (square roots in lanes), compiled twice where the build is portable on
- * x86-64: for the baseline and for x86-64-v3 (AVX2), the one this CPU runs chosen when the
- * library loads, as GranularVerletIntegrator.cpp's currents.  Without contraction both
- * give the same bits. */
-#if defined(__x86_64__) && defined(__ELF__) && !defined(__AVX2__)
-#define GRANULAR_PAIR_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define GRANULAR_PAIR_CLONES
-#endif
-
+ * x86-64 (GRANULAR_PAIR_CLONES, at the top of the file). */
 GRANULAR_PAIR_CLONES
 void hertzLanes(const double* d, int m, const Law& law, double* f, size_t stride, double& energy) {
     double power;
@@ -811,11 +907,12 @@ double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& po
         memoPositions = positions;
         context.getPeriodicBoxVectors(memoA, memoB, memoC);
     }
+    const int n = (int) positions.size();
+    Workers* threadsOf = workers(n);
     const bool fresh = listStale(positions);
     if (fresh)
-        build(positions);
+        build(positions, threadsOf);
     checkMoves = !fresh;
-    const int n = (int) positions.size();
     const bool damped = dampingVelocities != nullptr && dampingOut != nullptr && damps();
     if (damped) {
         if (dampingVelocities->size() != positions.size())
@@ -823,7 +920,6 @@ double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& po
         dampingOut->resize(n);
     }
     const Vec3* v = damped ? dampingVelocities->data() : nullptr;
-    Workers* threadsOf = workers(n);
     const int count = threadsOf != nullptr ? threadsOf->size() : 1;
     plan(count);
     auto first = [&](int t) {  // pass 1: the pairs that cross into a later share
@@ -848,7 +944,7 @@ double HertzForceImpl::computeForce(ContextImpl& context, const vector<Vec3>& po
     else if (checkMoves)
         moved[0] = displaced(positions, 0, n);
     if (std::find(moved.begin(), moved.end(), 1) != moved.end()) {  // the list is stale:
-        build(positions);                                            // pass 1 again
+        build(positions, threadsOf);                                 // pass 1 again
         plan(count);
         checkMoves = false;
         if (threadsOf != nullptr)
