@@ -3,9 +3,10 @@
 What it measures
 ----------------
 The peers' problem: a Hertz lattice ``hexagonal(nx, ny, orientation="layers",
-mass_disorder=0.1, seed=1)`` (masses 1 + 0.1 ξ), an impulse U_p = 0.01 on its leftmost
-bin, dt = 0.005, velocity Verlet, no reporters, at each N of ``--sizes``, in three
-configurations:
+mass_disorder=0.1, seed=1)`` (masses 1 + 0.1 ξ), an impulse U_p on its leftmost bin
+(``--speed``, default 0.01; at 1, as in ``compare_lammps.py``, the lists are built anew
+every few dozen steps), dt = 0.005, velocity Verlet, no reporters, at each N of
+``--sizes``, in three configurations:
 
 * ``numba``: a compact velocity Verlet written here (one thread, numba ``njit`` without
   fastmath): a Verlet list (skin 0.3) built from a cell grid when a grain has moved more
@@ -213,9 +214,9 @@ class PluginRun:
         return np.asarray(state.getPositions(asNumpy=True)._value)[:, :2]
 
 
-def bench(n, steps, repeats, threads, spread=1.0):
+def bench(n, steps, repeats, threads, spread=1.0, speed=SPEED):
     p = lattice(n, spread)
-    velocities = g.impulse_velocities(p, SPEED)
+    velocities = g.impulse_velocities(p, speed)
     runs = {"numba": NumbaRun(p, velocities)}
     for t in threads:
         runs[f"plugin {t}"] = PluginRun(p, velocities, t)
@@ -252,11 +253,15 @@ def main(argv=None):
                         help="steps a round at N = 4000 (fewer, in proportion, above)")
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--json", default=None, help="write the results here")
+    parser.add_argument("--speed", type=float, default=SPEED,
+                        help="the impulse U_p (σ/τ; at 1 the front outruns the skin every few "
+                             "dozen steps: the list is built anew on the way)")
     parser.add_argument("--apart", action="store_true",
                         help=f"the lattice spread by {APART - 1:.0e} (its neighbours listed, "
                              "none in contact but at the front): the list walk's floor")
     args = parser.parse_args(argv)
-    print(f"# {os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.2f} at the start")
+    print(f"# {os.cpu_count()} CPUs; U_p = {args.speed}{', apart' if args.apart else ''}; "
+          f"load average {os.getloadavg()[0]:.2f} at the start")
     names = ["numba"] + [f"plugin {t}" for t in args.threads]
     ratio_names = [f"{name} / numba" for name in names[1:]]
     if len(args.threads) > 1:
@@ -267,14 +272,15 @@ def main(argv=None):
     rows = []
     for n in args.sizes:
         steps = max(10, args.steps * 4000 // max(n, 4000))
-        row = bench(n, steps, args.repeats, args.threads, APART if args.apart else 1.0)
+        row = bench(n, steps, args.repeats, args.threads, APART if args.apart else 1.0, args.speed)
         rows.append(row)
         print(f"| {row['n']} | " + " | ".join(f"{row['median'][k]:.0f}" for k in names) + " | "
               + " | ".join(f"{row['ratios'][k]:.3f}" for k in ratio_names) + " |", flush=True)
     print(f"# load average {os.getloadavg()[0]:.2f} at the end")
     if args.json:
         with open(args.json, "w") as handle:
-            json.dump(dict(argv=sys.argv[1:], cpus=os.cpu_count(), spread=APART if args.apart else 1.0,
+            json.dump(dict(argv=sys.argv[1:], cpus=os.cpu_count(), speed=args.speed,
+                           spread=APART if args.apart else 1.0,
                            rows=rows), handle, indent=1)
 
 
