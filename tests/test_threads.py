@@ -174,3 +174,25 @@ def test_one_call_of_many_steps_is_the_steps_one_call_at_a_time(knobs, threads):
     (x_one, v_one), (x_many, v_many) = ends
     assert np.array_equal(x_one, x_many)
     assert np.array_equal(v_one, v_many)
+
+
+def test_grains_many_boxes_away_get_their_minimum_images(knobs):
+    # the positions are not wrapped: grains that have crossed the periodic box many times
+    # (beyond the list's near images, 8 boxes) still meet their neighbours through the
+    # minimum image; the forces are those of the wrapped packing (to the round-off of
+    # positions tens of boxes out)
+    packing = PACKINGS["squeezed"]
+    rng = np.random.default_rng(7)
+    far = packing.positions + packing.box * rng.integers(-30, 31, (packing.n, 2))
+    moved = g.Packing(far, packing.radii, packing.masses, packing.box, packing.periodic)
+    _, expected, largest = _all_pairs(packing)
+    for threads in (1, 2):
+        knobs(grains=1)
+        system, _ = build_system(moved, contact_force="plugin", threads=threads, max_overlap=1.0)
+        context = openmm.Context(system, openmm.VerletIntegrator(0.001),
+                                 openmm.Platform.getPlatformByName("Reference"))
+        xyz = np.zeros((moved.n, 3))
+        xyz[:, :2] = moved.positions
+        context.setPositions(xyz)
+        forces = context.getState(getForces=True).getForces(asNumpy=True)._value[:, :2]
+        np.testing.assert_allclose(forces, expected, rtol=0, atol=1e-8 * largest)

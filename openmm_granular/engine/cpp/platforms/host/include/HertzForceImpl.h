@@ -181,9 +181,8 @@ private:
     double invA = 0, invB = 0, invC = 0;
     bool built = false;
     OpenMM::Vec3 builtA, builtB, builtC;
-    std::vector<OpenMM::Vec3> shifts;           // the distinct images of the listed pairs
+    std::vector<OpenMM::Vec3> shifts;           // the images: the near ones at nearImage's index, then the far
     std::vector<int> shiftKeys;         // (n_a, n_b, n_c) of each, flattened
-    std::vector<int> imageTable;        // shifts' index of the nearby (n_a, n_b, n_c), or -1
     int image(int na, int nb, int nc);
     std::vector<OpenMM::Vec3> builtPositions;
     std::vector<int> start;      // CSR: entries[start[i]..start[i+1]) belong to particle i
@@ -191,6 +190,7 @@ private:
     std::vector<int> entryOwner; // the particle i of each entry
     std::vector<std::vector<int>> shareCandidates;  // a share's (i, j, n_a, n_b, n_c) of each
     std::vector<size_t> shareKept;                  // the candidates each share kept
+    std::vector<std::vector<int>> farImages;        // a share's (entry, n_a, n_b, n_c) beyond the near images
     int maxChunkEntries = 0;          // the most entries of a chunk of grains
     int plannedFor = 0;               // the threads the shares below are for (0: none)
     std::vector<int> grainBounds;     // share t: grains grainBounds[t] .. grainBounds[t + 1] - 1

@@ -93,9 +93,19 @@ size_t cellCandidates(const CandidateGrid& g, int first, int last, const int* lo
  * depend on the threads.  Entries per block of the crossing pairs (pass 1). */
 const int CHUNK = 64;
 
-/* The images (n_a, n_b, n_c) of the list's pairs with every |n| <= IMAGE_REACH are found
- * through a table (a grain's unwrapped position a few boxes out), the others by a search. */
+/* The images (n_a, n_b, n_c) of the list's pairs with every |n| <= IMAGE_REACH (the
+ * positions are not wrapped: a grain that has crossed the box a few times) have shifts at
+ * the index nearImage gives, the others after them (HertzForceImpl::image). */
 const int IMAGE_REACH = 8;
+const int IMAGE_WIDTH = 2 * IMAGE_REACH + 1;
+const int NEAR_IMAGES = IMAGE_WIDTH * IMAGE_WIDTH * IMAGE_WIDTH;
+
+/* The index of a near image's shift, or -1 for one beyond IMAGE_REACH. */
+inline int nearImage(int na, int nb, int nc) {
+    if (std::abs(na) > IMAGE_REACH || std::abs(nb) > IMAGE_REACH || std::abs(nc) > IMAGE_REACH)
+        return -1;
+    return (na + IMAGE_REACH) + IMAGE_WIDTH * ((nb + IMAGE_REACH) + IMAGE_WIDTH * (nc + IMAGE_REACH));
+}
 const int BLOCK = 256;
 
 /* The fewest grains per thread for which threads are used: below, the step runs on one
@@ -220,20 +230,12 @@ bool HertzForceImpl::listStale(const vector<Vec3>& positions) const {
 }
 
 int HertzForceImpl::image(int na, int nb, int nc) {
-    // the images within IMAGE_REACH boxes through a table, the others by a search
-    const int w = 2 * IMAGE_REACH + 1;
-    const bool near = std::abs(na) <= IMAGE_REACH && std::abs(nb) <= IMAGE_REACH && std::abs(nc) <= IMAGE_REACH;
-    int* const known = near ? &imageTable[(na + IMAGE_REACH) + w * ((nb + IMAGE_REACH) + w * (nc + IMAGE_REACH))]
-                            : nullptr;
-    if (known != nullptr && *known >= 0)
-        return *known;
-    for (size_t k = 0; k < shifts.size(); k++)
+    // an image beyond IMAGE_REACH boxes: after the near ones, found by a search
+    for (size_t k = NEAR_IMAGES; k < shifts.size(); k++)
         if (shiftKeys[3 * k] == na && shiftKeys[3 * k + 1] == nb && shiftKeys[3 * k + 2] == nc)
             return (int) k;
     shiftKeys.insert(shiftKeys.end(), {na, nb, nc});
     shifts.push_back(boxA * na + boxB * nb + boxC * nc);
-    if (known != nullptr)
-        *known = (int) shifts.size() - 1;
     return (int) shifts.size() - 1;
 }
 
@@ -244,14 +246,17 @@ void HertzForceImpl::build(const vector<Vec3>& positions, Workers* pool) {
     // Fractional coordinates in the plane (2D) or in space (3D).
     vector<double> fx(n), fy(n), fz(space ? n : 0);
     int ncx, ncy, ncz = 1;
+    // (each particle on its own: in shares on the step's threads)
     if (periodic && !space) {
-        for (int i = 0; i < n; i++) {
-            const Vec3& p = positions[i];
-            double sy = p[1] * invB;
-            double sx = (p[0] - boxB[0] * sy) * invA;
-            fx[i] = sx - std::floor(sx);
-            fy[i] = sy - std::floor(sy);
-        }
+        forShares(pool, n, [&](int first, int last) {
+            for (int i = first; i < last; i++) {
+                const Vec3& p = positions[i];
+                double sy = p[1] * invB;
+                double sx = (p[0] - boxB[0] * sy) * invA;
+                fx[i] = sx - std::floor(sx);
+                fy[i] = sy - std::floor(sy);
+            }
+        });
         double tilt = 1.0 + std::fabs(boxB[0]) * invB;
         ncx = std::max(1, (int) std::floor(boxA[0] / (reach * tilt)));
         ncy = std::max(1, (int) std::floor(boxB[1] / reach));
@@ -260,15 +265,17 @@ void HertzForceImpl::build(const vector<Vec3>& positions, Workers* pool) {
         // the reduced box a = (a_x, 0, 0), b = (b_x, b_y, 0), c = (c_x, c_y, c_z): a pair
         // within reach differs by less than reach / c_z in s_z, reach tiltY / b_y in s_y and
         // reach tiltX / a_x in s_x, so that cells this wide hold it in a 3 x 3 x 3 block
-        for (int i = 0; i < n; i++) {
-            const Vec3& p = positions[i];
-            const double sz = p[2] * invC;
-            const double sy = (p[1] - boxC[1] * sz) * invB;
-            const double sx = (p[0] - boxB[0] * sy - boxC[0] * sz) * invA;
-            fx[i] = sx - std::floor(sx);
-            fy[i] = sy - std::floor(sy);
-            fz[i] = sz - std::floor(sz);
-        }
+        forShares(pool, n, [&](int first, int last) {
+            for (int i = first; i < last; i++) {
+                const Vec3& p = positions[i];
+                const double sz = p[2] * invC;
+                const double sy = (p[1] - boxC[1] * sz) * invB;
+                const double sx = (p[0] - boxB[0] * sy - boxC[0] * sz) * invA;
+                fx[i] = sx - std::floor(sx);
+                fy[i] = sy - std::floor(sy);
+                fz[i] = sz - std::floor(sz);
+            }
+        });
         const double tiltY = 1.0 + std::fabs(boxC[1]) * invC;
         const double tiltX = 1.0 + std::fabs(boxB[0]) * invB * tiltY + std::fabs(boxC[0]) * invC;
         ncx = std::max(1, (int) std::floor(boxA[0] / (reach * tiltX)));
@@ -291,16 +298,24 @@ void HertzForceImpl::build(const vector<Vec3>& positions, Workers* pool) {
         ncy = std::max(1, std::min(1 << 14, (int) std::floor(span[1] / reach)));
         if (space)
             ncz = std::max(1, std::min(1 << 14, (int) std::floor(span[2] / reach)));
-        for (int i = 0; i < n; i++) {
-            fx[i] = (positions[i][0] - lo[0]) / span[0];
-            fy[i] = (positions[i][1] - lo[1]) / span[1];
-            if (space)
-                fz[i] = (positions[i][2] - lo[2]) / span[2];
-        }
+        forShares(pool, n, [&](int first, int last) {
+            for (int i = first; i < last; i++) {
+                fx[i] = (positions[i][0] - lo[0]) / span[0];
+                fy[i] = (positions[i][1] - lo[1]) / span[1];
+                if (space)
+                    fz[i] = (positions[i][2] - lo[2]) / span[2];
+            }
+        });
     }
+    // The images within IMAGE_REACH boxes at their keys (nearImage), the others after.
     shifts.clear();
     shiftKeys.clear();
-    imageTable.assign((2 * IMAGE_REACH + 1) * (2 * IMAGE_REACH + 1) * (2 * IMAGE_REACH + 1), -1);
+    for (int nc = -IMAGE_REACH; nc <= IMAGE_REACH; nc++)
+        for (int nb = -IMAGE_REACH; nb <= IMAGE_REACH; nb++)
+            for (int na = -IMAGE_REACH; na <= IMAGE_REACH; na++) {
+                shiftKeys.insert(shiftKeys.end(), {na, nb, nc});
+                shifts.push_back(boxA * na + boxB * nb + boxC * nc);
+            }
     // At most a few cells per particle (a grain far from the others must not make the
     // grid huge): wider cells still hold every pair within reach in a 3 x 3 (x 3) block.
     while ((long) ncx * ncy * ncz > 4L * n + 64) {
@@ -394,26 +409,54 @@ void HertzForceImpl::build(const vector<Vec3>& positions, Workers* pool) {
     else
         candidates(0);
     // The CSR list: the pairs sorted by their first particle and, for each, by the second
-    // (placed by i in the candidates' order, then each grain's few sorted by j).  The order
-    // is the pairs' own, not that of the cells at the build, so that the forces' sums do
-    // not depend on where the list was built: a run resumed from a checkpoint (the list
-    // built anew) goes on to the bit.  The images' indices in the candidates' order.
+    // (placed by i, then each grain's few sorted by j).  The order is the pairs' own, not
+    // that of the cells at the build, so that the forces' sums do not depend on where the
+    // list was built: a run resumed from a checkpoint (the list built anew) goes on to the
+    // bit.
+    // (the counts and places by i taken with atomic additions on the threads: which
+    // thread places a pair first changes only the order within a grain, sorted below)
     start.assign(n + 1, 0);
-    for (int t = 0; t < shareCount; t++)
+    int* const counts = start.data();
+    auto count = [&](int t) {
+        const int* const slot = shareCandidates[t].data();
         for (size_t k = 0; k < shareKept[t]; k++)
-            start[shareCandidates[t][5 * k] + 1]++;
+            if (pool != nullptr)
+                __atomic_fetch_add(&counts[slot[5 * k] + 1], 1, __ATOMIC_RELAXED);
+            else
+                counts[slot[5 * k] + 1]++;
+    };
+    if (pool != nullptr)
+        pool->run(count);
+    else
+        count(0);
     for (int i = 0; i < n; i++)
         start[i + 1] += start[i];
     entries.resize(start[n]);
-    {
-        vector<int> fill(start.begin(), start.end() - 1);
-        for (int t = 0; t < shareCount; t++)
-            for (size_t k = 0; k < shareKept[t]; k++) {
-                const int* const slot = shareCandidates[t].data() + 5 * k;
-                const int i = slot[0], j = slot[1];
-                entries[fill[i]++] = ListEntry{j, image(slot[2], slot[3], slot[4]), 1.0 / (radii[i] + radii[j])};
-            }
-    }
+    vector<int> fill(start.begin(), start.end() - 1);
+    farImages.resize(shareCount);
+    auto place = [&](int t) {
+        const int* const slot = shareCandidates[t].data();
+        int* const places = fill.data();
+        farImages[t].clear();
+        for (size_t k = 0; k < shareKept[t]; k++) {
+            const int* const pair = slot + 5 * k;
+            const int i = pair[0], j = pair[1];
+            const int at = pool != nullptr ? __atomic_fetch_add(&places[i], 1, __ATOMIC_RELAXED) : places[i]++;
+            const int key = nearImage(pair[2], pair[3], pair[4]);
+            entries[at] = ListEntry{j, key, 1.0 / (radii[i] + radii[j])};
+            if (key < 0)  // its image found after, in order
+                farImages[t].insert(farImages[t].end(), {at, pair[2], pair[3], pair[4]});
+        }
+    };
+    if (pool != nullptr)
+        pool->run(place);
+    else
+        place(0);
+    for (int t = 0; t < shareCount; t++)
+        for (size_t k = 0; k < farImages[t].size(); k += 4) {
+            const int* const far = farImages[t].data() + k;
+            entries[far[0]].image = image(far[1], far[2], far[3]);
+        }
     ListEntry* const listed = entries.data();
     const int* const from = start.data();
     forShares(pool, n, [=](int first, int last) {  // each grain's pairs by j (a few: insertion)
