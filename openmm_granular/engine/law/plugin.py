@@ -358,8 +358,9 @@ def plugin_force(radii, *, K=1.0, alpha=2.5, periodic=False, skin=DEFAULT_SKIN, 
     threads : int
         Threads of the step (1: serial): the pair loop, the list's checks and, with the
         plugin's integrators, their loops, each thread on a contiguous share of the
-        grains.  Below 4000 grains a thread the step runs on one (threads do not pay
-        there).  Every grain's forces are summed in the serial order, so that any number
+        grains.  Below 1000 grains a thread the step runs on one (threads do not pay
+        there), and where another job holds the cores it runs on one for a while (the
+        step measures whether its threads pay).  Every grain's forces are summed in the serial order, so that any number
         of threads gives the trajectory of one, to the bit.
     device : bool
         On a GPU platform with a device kernel (:func:`device_platforms`), run there;

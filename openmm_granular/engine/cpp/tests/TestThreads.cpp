@@ -2,7 +2,8 @@
  * one pair at a time give the same forces to the bit, and both the Hertz law summed over
  * all pairs to round-off, on random, jammed-like and lattice packings and at exactly the
  * contact distance; the whole step on 1, 2 and 3 threads gives the same trajectory to the
- * bit, elastic and damped; velocity Verlet still conserves the energy.  The forms and the
+ * bit, elastic and damped; velocity Verlet still conserves the energy; the pool's choice
+ * between its threads and the caller alone (ThreadsPay) follows its rule.  The forms and the
  * threads are forced through HertzForceImpl's tuning knobs (GRANULAR_PAIR_LOOP,
  * GRANULAR_THREAD_GRAINS = 1: threads even for a few hundred grains).  Reduced units:
  * lengths sigma, energies K, masses m, times tau. */
@@ -10,6 +11,7 @@
 #include "HertzForce.h"
 #include "TestSupport.h"
 #include "internal/HertzPair.h"
+#include "internal/Workers.h"
 
 #include "openmm/Context.h"
 #include "openmm/State.h"
@@ -180,6 +182,37 @@ void energyConserved() {
     }
 }
 
+/* The pool's choice between its threads and the caller alone (internal/Workers.h), from
+ * made-up call times: the logic only (the times themselves are never asserted). */
+void threadsPayPolicy() {
+    ThreadsPay pays;
+    GRANULAR_CHECK(pays.threaded(), "the threads are tried first");
+    for (int k = 0; k < ThreadsPay::WINDOW; k++)
+        pays.threadedCall(1.0, 1.9);  // they win
+    GRANULAR_CHECK(pays.threaded(), "the threads stay where they win");
+    long expected = ThreadsPay::FIRST;
+    for (int round = 0; round < 3; round++, expected *= 2) {
+        for (int k = 0; k < ThreadsPay::WINDOW; k++)
+            pays.threadedCall(2.0, 1.0);  // they lose (a helper held back by another job)
+        for (long k = 0; k < expected; k++) {
+            GRANULAR_CHECK(!pays.threaded(), "call " << k << " of " << expected << " runs on the caller alone");
+            pays.aloneCall();
+        }
+        GRANULAR_CHECK(pays.threaded(), "the threads are tried again after " << expected << " calls");
+    }
+    for (int k = 0; k < ThreadsPay::WINDOW; k++)
+        pays.threadedCall(1.0, 1.9);  // they win again: the next loss waits FIRST calls only
+    for (int k = 0; k < ThreadsPay::WINDOW; k++)
+        pays.threadedCall(2.0, 1.0);
+    for (long k = 0; k < ThreadsPay::FIRST; k++)
+        pays.aloneCall();
+    GRANULAR_CHECK(pays.threaded(), "after a win the wait is FIRST calls again");
+    ThreadsPay partial;
+    for (int k = 0; k < ThreadsPay::WINDOW - 1; k++)
+        partial.threadedCall(2.0, 1.0);
+    GRANULAR_CHECK(partial.threaded(), "no choice before a whole window");
+}
+
 } // namespace
 
 int main() {
@@ -188,5 +221,6 @@ int main() {
         exactContact();
         threadsGiveTheSameTrajectory();
         energyConserved();
+        threadsPayPolicy();
     });
 }

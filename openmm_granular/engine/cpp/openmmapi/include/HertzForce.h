@@ -38,7 +38,8 @@ class HertzForce : public OpenMM::Force {
 public:
     /** K: energy scale (K); alpha: exponent (>= 2); skin: neighbour-list skin (sigma);
      *  threads: threads of the step (1: serial; the pair loop, the list's checks and
-     *  GranularVerletIntegrator's loops; one below 4000 grains a thread), the results
+     *  GranularVerletIntegrator's loops; one below 1000 grains a thread, or where another
+     *  job holds the cores: internal/Workers.h), the results
      *  those of one thread to the bit for any count. */
     explicit HertzForce(double K = 1.0, double alpha = 2.5, double skin = 0.3, int threads = 1);
     int addParticle(double radius);

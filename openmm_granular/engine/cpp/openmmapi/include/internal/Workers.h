@@ -6,11 +6,21 @@
  * Waking a sleeping thread costs ~100 us on a virtual machine (a third of the pair loop at
  * N = 16000), so a helper spins (yielding) for a while after each call and only then
  * sleeps on a condition variable; spinning yields, so a busy machine is not stalled the
- * way OpenMP's busy waiting stalls it.  The calling thread does share 0. */
+ * way OpenMP's busy waiting stalls it.  The calling thread does share 0.
+ *
+ * Where another job holds a core, the system stops a helper in the middle of its share
+ * for a time slice (milliseconds), and every call waits for it: measured on 2 cores with
+ * a busy loop on one, N = 64000, a step on 2 threads took 1.5-1.8 times one thread's.  So
+ * the pool watches whether its threads pay (ThreadsPay): it compares the time of its
+ * calls with what the caller's own shares say one thread would have taken, and where the
+ * threads lose, runs every share on the caller for a while, then tries the threads again.
+ * The shares are the same either way, so this changes no result. */
 #ifndef GRANULAR_WORKERS_H_
 #define GRANULAR_WORKERS_H_
 
+#include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <condition_variable>
 #include <functional>
@@ -19,6 +29,44 @@
 #include <vector>
 
 namespace GranularPlugin {
+
+/** Whether a pool's threads pay, from its calls' times (seconds): after each WINDOW of
+ *  calls on the threads, if they took longer than one thread would have (estimated from
+ *  the caller's own shares), the next BACKOFF calls run on the caller alone, BACKOFF
+ *  doubling (up to LONGEST) while the threads keep losing and back to FIRST once they win.
+ *  Wall-clock times choose only who runs the shares, never what they compute. */
+class ThreadsPay {
+public:
+    static const int WINDOW = 128;
+    static const long FIRST = 2048, LONGEST = 65536;
+    /** Whether the next call runs on the threads (else every share on the caller). */
+    bool threaded() const { return alone == 0; }
+    /** A call made on the caller alone. */
+    void aloneCall() {
+        if (alone > 0)
+            alone--;
+    }
+    /** A call made on the threads: it took seconds; one thread would have taken oneThread. */
+    void threadedCall(double seconds, double oneThread) {
+        spent += seconds;
+        single += oneThread;
+        if (++calls < WINDOW)
+            return;
+        if (spent > single) {  // the threads lost over this window
+            alone = backoff;
+            backoff = std::min(2 * backoff, LONGEST);
+        }
+        else
+            backoff = FIRST;
+        spent = single = 0;
+        calls = 0;
+    }
+private:
+    long alone = 0;       // calls still to run on the caller alone
+    long backoff = FIRST;
+    int calls = 0;        // in this window
+    double spent = 0, single = 0;
+};
 
 class Workers {
 public:
@@ -49,6 +97,13 @@ public:
      *  slow to run leaves its share to the others (on a busy machine the call costs about
      *  what one thread would); which thread runs a share changes nothing of its result. */
     void run(const std::function<void(int)>& work) {
+        if (!pays.threaded()) {  // every share on the caller, in order
+            for (int t = 0; t < count; t++)
+                work(t);
+            pays.aloneCall();
+            return;
+        }
+        const auto begin = std::chrono::steady_clock::now();
         task = &work;
         done.store(0, std::memory_order_relaxed);
         const unsigned long call = (unsigned long) generation.load(std::memory_order_relaxed) + 1;
@@ -59,21 +114,35 @@ public:
             if (sleeping > 0)  // a helper still spinning sees the generation by itself
                 wake.notify_all();
         }
-        claim(call);
+        double busy = 0;  // the caller's shares: how many, and their time
+        const int own = claim(call, &busy);
         while (done.load(std::memory_order_acquire) < count)
             std::this_thread::yield();
+        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
+        // (a call whose shares the caller ran none of says nothing of one thread's time)
+        pays.threadedCall(seconds, own > 0 ? busy / own * count : 0.0);
     }
+    /** The threads' policy (read by the tests). */
+    const ThreadsPay& policy() const { return pays; }
 private:
-    /* Run the shares of call not claimed yet, one at a time. */
-    void claim(unsigned long call) {
+    /* Run the shares of call not claimed yet, one at a time; how many it ran (busy: the
+     * caller's, their time added). */
+    int claim(unsigned long call, double* busy = nullptr) {
+        int ran = 0;
         unsigned long next = ticket.load(std::memory_order_acquire);
         while ((next >> 32) == call && (long) (next & 0xffffffffUL) < count) {
             if (!ticket.compare_exchange_weak(next, next + 1, std::memory_order_acq_rel))
                 continue;  // next reloaded
+            const auto begin = busy != nullptr ? std::chrono::steady_clock::now()
+                                               : std::chrono::steady_clock::time_point();
             (*task)((int) (next & 0xffffffffUL));
+            if (busy != nullptr)
+                *busy += std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
+            ran++;
             done.fetch_add(1, std::memory_order_release);
             next = ticket.load(std::memory_order_acquire);
         }
+        return ran;
     }
     void loop() {
         long seen = 0;
@@ -104,6 +173,7 @@ private:
     std::atomic<int> done{0};
     const std::function<void(int)>* task = nullptr;
     std::atomic<bool> stop{false};
+    ThreadsPay pays;  // the caller's only
 };
 
 /** The share [first, last) t of count in 0 .. n. */

@@ -109,9 +109,11 @@ inline int nearImage(int na, int nb, int nc) {
 const int BLOCK = 256;
 
 /* The fewest grains per thread for which threads are used: below, the step runs on one
- * (the helpers' wake-ups and the passes' barriers cost more than they save; measured with
- * benchmarks/bench_threads.py). */
-const int MINIMUM_GRAINS = 4000;
+ * (the helpers' wake-ups and the passes' barriers cost more than they save).  Measured on
+ * 2 idle cores of an AMD EPYC (bench_threads.py's lattice, U_p = 0.01), the step on two
+ * threads against one: 125 grains a thread 0.85 x as fast, 250 1.02 x, 500 1.28 x, 1000
+ * 1.58 x, 2000 1.65 x. */
+const int MINIMUM_GRAINS = 1000;
 
 /* The share of the listed pairs in contact above which the pair loop runs in SIMD lanes
  * (every listed pair computed, the contacts selected): below, one pair at a time with
