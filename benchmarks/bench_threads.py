@@ -22,6 +22,10 @@ neighbour is still listed (the skin is 0.3) but none touches until the front rea
 so that the three walk the same list and compute almost no contact: the floor of the list
 walk and the integration, which no pair arithmetic can go below.
 
+With ``--busy`` a busy loop runs in another process throughout: another job on one of the
+cores, where a helper thread is stopped for whole time slices (the step's threads then
+measure that they lose and run on one for a while, see internal/Workers.h).
+
 The three are timed round robin, ``--repeats`` rounds of ``--steps`` steps each (the order
 rotated every round, so that a load spike on a shared machine hits all of them); the
 median µs/step is printed with the ratios of each round's times, medians over rounds:
@@ -45,6 +49,7 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
 import time
 
@@ -259,8 +264,12 @@ def main(argv=None):
     parser.add_argument("--apart", action="store_true",
                         help=f"the lattice spread by {APART - 1:.0e} (its neighbours listed, "
                              "none in contact but at the front): the list walk's floor")
+    parser.add_argument("--busy", action="store_true",
+                        help="a busy loop in another process throughout (another job on a "
+                             "core: whether the threads still pay)")
     args = parser.parse_args(argv)
-    print(f"# {os.cpu_count()} CPUs; U_p = {args.speed}{', apart' if args.apart else ''}; "
+    print(f"# {os.cpu_count()} CPUs; U_p = {args.speed}{', apart' if args.apart else ''}"
+          f"{', beside a busy loop' if args.busy else ''}; "
           f"load average {os.getloadavg()[0]:.2f} at the start")
     names = ["numba"] + [f"plugin {t}" for t in args.threads]
     ratio_names = [f"{name} / numba" for name in names[1:]]
@@ -270,17 +279,25 @@ def main(argv=None):
           + " | ".join(ratio_names) + " |")
     print("|---:" * (1 + len(names) + len(ratio_names)) + "|")
     rows = []
-    for n in args.sizes:
-        steps = max(10, args.steps * 4000 // max(n, 4000))
-        row = bench(n, steps, args.repeats, args.threads, APART if args.apart else 1.0, args.speed)
-        rows.append(row)
-        print(f"| {row['n']} | " + " | ".join(f"{row['median'][k]:.0f}" for k in names) + " | "
-              + " | ".join(f"{row['ratios'][k]:.3f}" for k in ratio_names) + " |", flush=True)
+    busy = (subprocess.Popen([sys.executable, "-c", "while True: pass"]) if args.busy else None)
+    try:
+        for n in args.sizes:
+            steps = max(10, args.steps * 4000 // max(n, 4000))
+            row = bench(n, steps, args.repeats, args.threads, APART if args.apart else 1.0,
+                        args.speed)
+            rows.append(row)
+            print(f"| {row['n']} | " + " | ".join(f"{row['median'][k]:.0f}" for k in names)
+                  + " | " + " | ".join(f"{row['ratios'][k]:.3f}" for k in ratio_names) + " |",
+                  flush=True)
+    finally:
+        if busy is not None:
+            busy.kill()
+            busy.wait()
     print(f"# load average {os.getloadavg()[0]:.2f} at the end")
     if args.json:
         with open(args.json, "w") as handle:
             json.dump(dict(argv=sys.argv[1:], cpus=os.cpu_count(), speed=args.speed,
-                           spread=APART if args.apart else 1.0,
+                           spread=APART if args.apart else 1.0, busy=args.busy,
                            rows=rows), handle, indent=1)
 
 
