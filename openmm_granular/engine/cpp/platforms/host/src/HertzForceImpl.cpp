@@ -744,11 +744,10 @@ double HertzForceImpl::scalarPairs(const vector<Vec3>& positions, const Vec3* ve
     // exact zeros, so that both give the same bits; 3: space), in Vec3's order of sums:
     // (x x + y y) + z z.
     static_assert(Dim == 2 || Dim == 3, "the plane or space");
-    static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 holds three doubles");
-    const double* const x = reinterpret_cast<const double*>(positions.data());
-    const double* const v = reinterpret_cast<const double*>(velocities);
-    double* const fo = reinterpret_cast<double*>(forces);
-    double* const go = reinterpret_cast<double*>(damping);
+    const Vec3* const x = positions.data();
+    const Vec3* const v = velocities;
+    Vec3* const fo = forces;
+    Vec3* const go = damping;
     const ListEntry* const listed = entries.data();
     const int* const from = start.data();
     const Vec3* const images = shifts.data();
@@ -758,8 +757,8 @@ double HertzForceImpl::scalarPairs(const vector<Vec3>& positions, const Vec3* ve
     for (int i = first; i < last; i++) {
         double pi[Dim], vi[Dim], fi[Dim], di[Dim];
         for (int a = 0; a < Dim; a++) {
-            pi[a] = x[3 * i + a];
-            vi[a] = Damped ? v[3 * i + a] : 0.0;
+            pi[a] = x[i][a];
+            vi[a] = Damped ? v[i][a] : 0.0;
             fi[a] = di[a] = 0.0;
         }
         for (int k = from[i]; k < from[i + 1]; k++) {
@@ -767,7 +766,7 @@ double HertzForceImpl::scalarPairs(const vector<Vec3>& positions, const Vec3* ve
             const Vec3& shift = images[e.image];  // the minimum image found when the list was built
             double d[Dim];
             for (int a = 0; a < Dim; a++)
-                d[a] = x[3 * e.j + a] - pi[a] - shift[a];
+                d[a] = x[e.j][a] - pi[a] - shift[a];
             double r2 = d[0] * d[0];
             for (int a = 1; a < Dim; a++)
                 r2 += d[a] * d[a];
@@ -784,13 +783,13 @@ double HertzForceImpl::scalarPairs(const vector<Vec3>& positions, const Vec3* ve
             const bool ours = !Split || e.j < high;  // else pass 1 gave it to its share
             for (int a = 0; a < Dim; a++) {
                 if (ours)
-                    fo[3 * e.j + a] += d[a] * c;
+                    fo[e.j][a] += d[a] * c;
                 fi[a] -= d[a] * c;
             }
             if (Damped) {  // internal/HertzPair.h: F_d from the rate of closing -dr/dt
-                double dw = d[0] * (v[3 * e.j] - vi[0]);
+                double dw = d[0] * (v[e.j][0] - vi[0]);
                 for (int a = 1; a < Dim; a++)
-                    dw += d[a] * (v[3 * e.j + a] - vi[a]);
+                    dw += d[a] * (v[e.j][a] - vi[a]);
                 const double closing = -dw / r;
                 const double fd = dampingForce(dampingLaw, dampingCoefficient, dampingClipped, K,
                                                alpha, q, s, strainRoot(s, alpha, hertz), closing);
@@ -798,15 +797,15 @@ double HertzForceImpl::scalarPairs(const vector<Vec3>& positions, const Vec3* ve
                 const double h = fd / r;  // on j, apart where fd > 0 (K included)
                 for (int a = 0; a < Dim; a++) {
                     if (ours)
-                        go[3 * e.j + a] += d[a] * h;
+                        go[e.j][a] += d[a] * h;
                     di[a] -= d[a] * h;
                 }
             }
         }
         for (int a = 0; a < Dim; a++) {  // complete: every pair (i', i) has i' < i
-            fo[3 * i + a] += fi[a];
+            fo[i][a] += fi[a];
             if (Damped)
-                go[3 * i + a] += di[a];
+                go[i][a] += di[a];
         }
     }
     touching += count;
