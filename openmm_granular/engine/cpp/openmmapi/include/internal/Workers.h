@@ -27,6 +27,10 @@
 #include <mutex>
 #include <thread>
 #include <vector>
+#if defined(__linux__)
+#include <pthread.h>
+#include <sched.h>
+#endif
 
 namespace GranularPlugin {
 
@@ -74,6 +78,7 @@ public:
     explicit Workers(int threads) : count(SHARES * threads) {
         for (int t = 1; t < threads; t++)
             helpers.emplace_back([this]() { loop(); });
+        pinHelpers();
     }
     ~Workers() {
         {
@@ -143,6 +148,32 @@ private:
             next = ticket.load(std::memory_order_acquire);
         }
         return ran;
+    }
+    /* Each helper on a CPU of its own, none on the one the caller runs on now (Linux; where
+     * the process may run on as many CPUs as there are threads).  Unpinned, the system
+     * now and then put a helper on the caller's CPU (waking it there, or balancing it
+     * there) and left the two to share it for many steps: measured on 2 cores, N = 64000,
+     * a step 1.35-1.45 times faster on two threads than on one in some processes against
+     * 1.8-1.85 in others.  The caller stays free: where a helper's CPU is busy, the
+     * system moves the caller, not the helper, and ThreadsPay sees it where that loses. */
+    void pinHelpers() {
+#if defined(__linux__)
+        cpu_set_t allowed;
+        if (helpers.empty() || sched_getaffinity(0, sizeof(allowed), &allowed) != 0
+                || CPU_COUNT(&allowed) < (int) helpers.size() + 1)
+            return;
+        const int caller = sched_getcpu();
+        std::vector<int> others;
+        for (int cpu = 0; cpu < CPU_SETSIZE; cpu++)
+            if (CPU_ISSET(cpu, &allowed) && cpu != caller)
+                others.push_back(cpu);
+        for (size_t t = 0; t < helpers.size(); t++) {
+            cpu_set_t one;
+            CPU_ZERO(&one);
+            CPU_SET(others[t % others.size()], &one);
+            pthread_setaffinity_np(helpers[t].native_handle(), sizeof(one), &one);  // (best effort)
+        }
+#endif
     }
     void loop() {
         long seen = 0;
