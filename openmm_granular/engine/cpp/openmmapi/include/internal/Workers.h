@@ -76,9 +76,12 @@ class Workers {
 public:
     /** threads, the caller's included; the calls' work in shares, SHARES a thread */
     explicit Workers(int threads) : count(SHARES * threads) {
+#if defined(__linux__)
+        if (sched_getaffinity(0, sizeof(allowed), &allowed) != 0)
+            CPU_ZERO(&allowed);
+#endif
         for (int t = 1; t < threads; t++)
             helpers.emplace_back([this]() { loop(); });
-        pinHelpers();
     }
     ~Workers() {
         {
@@ -109,6 +112,9 @@ public:
             return;
         }
         const auto begin = std::chrono::steady_clock::now();
+#if defined(__linux__)
+        callerCpu.store(sched_getcpu(), std::memory_order_relaxed);
+#endif
         task = &work;
         done.store(0, std::memory_order_relaxed);
         const unsigned long call = (unsigned long) generation.load(std::memory_order_relaxed) + 1;
@@ -149,30 +155,21 @@ private:
         }
         return ran;
     }
-    /* Each helper on a CPU of its own, none on the one the caller runs on now (Linux; where
-     * the process may run on as many CPUs as there are threads).  Unpinned, the system
-     * now and then put a helper on the caller's CPU (waking it there, or balancing it
-     * there) and left the two to share it for many steps: measured on 2 cores, N = 64000,
-     * a step 1.35-1.45 times faster on two threads than on one in some processes against
-     * 1.8-1.85 in others.  The caller stays free: where a helper's CPU is busy, the
-     * system moves the caller, not the helper, and ThreadsPay sees it where that loses. */
-    void pinHelpers() {
+    /* Keep a helper off the caller's CPU (Linux): the system now and then put a helper
+     * on the CPU the caller runs on (waking it there, or balancing it there) and left the
+     * two to share it for many steps (measured on 2 cores, N = 64000: two threads 1.35-1.45
+     * times faster than one in some processes, 1.8-1.9 in others).  A helper that finds
+     * itself on the caller's CPU at the start of a call moves to the process's other CPUs
+     * (the affinity the process had when the pool was made, less that CPU). */
+    void keepOffCaller() {
 #if defined(__linux__)
-        cpu_set_t allowed;
-        if (helpers.empty() || sched_getaffinity(0, sizeof(allowed), &allowed) != 0
-                || CPU_COUNT(&allowed) < (int) helpers.size() + 1)
+        const int caller = callerCpu.load(std::memory_order_relaxed);
+        if (caller < 0 || sched_getcpu() != caller || !CPU_ISSET(caller, &allowed)
+                || CPU_COUNT(&allowed) < 2)
             return;
-        const int caller = sched_getcpu();
-        std::vector<int> others;
-        for (int cpu = 0; cpu < CPU_SETSIZE; cpu++)
-            if (CPU_ISSET(cpu, &allowed) && cpu != caller)
-                others.push_back(cpu);
-        for (size_t t = 0; t < helpers.size(); t++) {
-            cpu_set_t one;
-            CPU_ZERO(&one);
-            CPU_SET(others[t % others.size()], &one);
-            pthread_setaffinity_np(helpers[t].native_handle(), sizeof(one), &one);  // (best effort)
-        }
+        cpu_set_t others = allowed;
+        CPU_CLR(caller, &others);
+        sched_setaffinity(0, sizeof(others), &others);  // (best effort)
 #endif
     }
     void loop() {
@@ -190,6 +187,7 @@ private:
             seen = generation.load(std::memory_order_acquire);
             if (stop)
                 return;
+            keepOffCaller();
             claim((unsigned long) seen);
         }
     }
@@ -205,6 +203,10 @@ private:
     const std::function<void(int)>* task = nullptr;
     std::atomic<bool> stop{false};
     ThreadsPay pays;  // the caller's only
+    std::atomic<int> callerCpu{-1};  // the CPU the caller ran on at its last call
+#if defined(__linux__)
+    cpu_set_t allowed;  // the process's CPUs when the pool was made
+#endif
 };
 
 /** The share [first, last) t of count in 0 .. n. */
