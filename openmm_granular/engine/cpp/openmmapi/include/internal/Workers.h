@@ -10,7 +10,7 @@
  *
  * Where another job holds a core, the system stops a helper in the middle of its share
  * for a time slice (milliseconds), and every call waits for it: measured on 2 cores with
- * a busy loop on one, N = 64000, a step on 2 threads took 1.5-1.8 times one thread's.  So
+ * a busy loop on one, N = 64000, a step on 2 threads took 1.4-2.4 times one thread's.  So
  * the pool watches whether its threads pay (ThreadsPay): it compares the time of its
  * calls with what the caller's own shares say one thread would have taken, and where the
  * threads lose, runs every share on the caller for a while, then tries the threads again.
@@ -133,8 +133,6 @@ public:
         // (a call whose shares the caller ran none of says nothing of one thread's time)
         pays.threadedCall(seconds, own > 0 ? busy / own * count : 0.0);
     }
-    /** The threads' policy (read by the tests). */
-    const ThreadsPay& policy() const { return pays; }
 private:
     /* Run the shares of call not claimed yet, one at a time; how many it ran (busy: the
      * caller's, their time added). */

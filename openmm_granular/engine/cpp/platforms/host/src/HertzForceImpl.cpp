@@ -414,9 +414,8 @@ void HertzForceImpl::build(const vector<Vec3>& positions, Workers* pool) {
     // (placed by i, then each grain's few sorted by j).  The order is the pairs' own, not
     // that of the cells at the build, so that the forces' sums do not depend on where the
     // list was built: a run resumed from a checkpoint (the list built anew) goes on to the
-    // bit.
-    // (the counts and places by i taken with atomic additions on the threads: which
-    // thread places a pair first changes only the order within a grain, sorted below)
+    // bit.  On the threads the counts and places by i are taken with atomic additions:
+    // which thread places a pair first changes only the order within a grain, sorted after.
     start.assign(n + 1, 0);
     int* const counts = start.data();
     auto count = [&](int t) {
