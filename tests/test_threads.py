@@ -188,11 +188,5 @@ def test_grains_many_boxes_away_get_their_minimum_images(knobs):
     _, expected, largest = _all_pairs(packing)
     for threads in (1, 2):
         knobs(grains=1)
-        system, _ = build_system(moved, contact_force="plugin", threads=threads, max_overlap=1.0)
-        context = openmm.Context(system, openmm.VerletIntegrator(0.001),
-                                 openmm.Platform.getPlatformByName("Reference"))
-        xyz = np.zeros((moved.n, 3))
-        xyz[:, :2] = moved.positions
-        context.setPositions(xyz)
-        forces = context.getState(getForces=True).getForces(asNumpy=True)._value[:, :2]
+        _, forces = _plugin(moved, threads)
         np.testing.assert_allclose(forces, expected, rtol=0, atol=1e-8 * largest)
